@@ -1,0 +1,46 @@
+"""Command-line interface: a thin layer over the Python API.
+
+Every subcommand parses its arguments and calls one public function; the functions are what
+tests and notebooks use.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="formation-dfd",
+        description="Decentralized fault detection in leader-to-follower formations "
+        "(Lechevin & Rabbath, JGCD 2007).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    from formation_dfd.simulation import run_cli
+
+    run_cli.add_arguments(sub.add_parser("run", help="simulate a scenario (file or built-in name)"))
+
+    from formation_dfd.detection import first_order_cli
+
+    first_order_cli.add_arguments(
+        sub.add_parser("first-order", help="the first-order example of Sec. III.A (Fig. 3)")
+    )
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``formation-dfd`` console command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except KeyboardInterrupt:
+        print("formation-dfd: interrupted; nothing was written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
