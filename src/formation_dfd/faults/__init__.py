@@ -1,0 +1,29 @@
+"""Actuator faults, Eqs. (2), (3) and (28)."""
+
+from formation_dfd.faults.kinds import (
+    FAULT_KINDS,
+    Fault,
+    FaultTable,
+    apply_fault,
+    build_fault_table,
+    hardover,
+    lock_in_place,
+    loss_of_effectiveness,
+    motor_off,
+    no_user_fault,
+    user_fault,
+)
+
+__all__ = [
+    "FAULT_KINDS",
+    "Fault",
+    "FaultTable",
+    "apply_fault",
+    "build_fault_table",
+    "hardover",
+    "lock_in_place",
+    "loss_of_effectiveness",
+    "motor_off",
+    "no_user_fault",
+    "user_fault",
+]

@@ -1,0 +1,103 @@
+"""Figures of a simulation run: paths, spacing errors, altitude, spacing along the string."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from formation_dfd.results.result import SimulationResult
+
+
+def _faulty(result: SimulationResult) -> set[int]:
+    return {f.vehicle for f in result.scenario.faults}
+
+
+def plot_paths(result: SimulationResult) -> Figure:
+    """Planar paths of all vehicles (Fig. 4 / Fig. 7 of the paper), with the reference."""
+    from formation_dfd.trajectories.path import reference
+
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ref, _ = reference(result.scenario.path(), result.time)
+    ax.plot(ref[:, 0], ref[:, 1], color="0.6", lw=3, alpha=0.5, label="reference")
+    faulty = _faulty(result)
+    cmap = plt.get_cmap("viridis")
+    n = result.scenario.n_vehicles
+    for v in range(n):
+        xy = result.traces.state[:, v, :2]
+        style = "--" if v + 1 in faulty else "-"
+        ax.plot(xy[:, 0], xy[:, 1], style, color=cmap(v / max(n - 1, 1)), lw=1, label=f"{v + 1}")
+        ax.plot(xy[-1, 0], xy[-1, 1], "o", color=cmap(v / max(n - 1, 1)), ms=3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"Planar paths, scenario {result.scenario.name} (dashed: faulty)")
+    if n <= 12:
+        ax.legend(fontsize=7, ncol=2, title="vehicle")
+    fig.tight_layout()
+    return fig
+
+
+def plot_spacing_error(result: SimulationResult) -> Figure:
+    """Spacing error of every follower over time; faults marked."""
+    fig, ax = plt.subplots(figsize=(9, 4))
+    err = result.spacing_error()
+    cmap = plt.get_cmap("viridis")
+    n = result.scenario.n_vehicles
+    leaders = result.traces.links[0, :, 0] < 0
+    for v in range(n):
+        if leaders[v]:
+            continue
+        ax.plot(result.time, err[:, v], color=cmap(v / max(n - 1, 1)), lw=0.8, label=f"{v + 1}")
+    for f in result.scenario.faults:
+        ax.axvline(f.time, color="r", ls=":", lw=1)
+    ax.set_yscale("log")
+    ax.set_ylim(1e-3, None)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("spacing error (m)")
+    ax.set_title("Distance to where Eq. (A4) puts each follower (dotted: faults)")
+    if n <= 12:
+        ax.legend(fontsize=7, ncol=4)
+    fig.tight_layout()
+    return fig
+
+
+def plot_altitude(result: SimulationResult) -> Figure:
+    """Altitude −z of every vehicle over time."""
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    cmap = plt.get_cmap("viridis")
+    n = result.scenario.n_vehicles
+    for v in range(n):
+        ax.plot(result.time, -result.traces.state[:, v, 2], color=cmap(v / max(n - 1, 1)), lw=0.8)
+    ax.axhline(-result.scenario.guidance.altitude, color="k", ls=":", lw=1, label="z_t")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("altitude −z (m)")
+    ax.set_title("Altitude")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def plot_spacing_along_string(result: SimulationResult) -> Figure:
+    """Mean and max spacing error against position in the string (healthy samples)."""
+    stats = result.spacing_statistics()
+    ids = [int(k) for k in stats if stats[k]["mean"] is not None]
+    means = [stats[str(i)]["mean"] for i in ids]
+    maxes = [stats[str(i)]["max"] for i in ids]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.bar(np.array(ids) - 0.2, means, width=0.4, label="mean")
+    ax.bar(np.array(ids) + 0.2, maxes, width=0.4, label="max")
+    ax.set_xlabel("vehicle (position in the string)")
+    ax.set_ylabel("spacing error (m)")
+    ax.set_title("Spacing error along the string (after 60 s, healthy links)")
+    ax.set_xticks(ids)
+    ax.legend()
+    fig.tight_layout()
+    return fig

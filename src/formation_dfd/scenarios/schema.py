@@ -1,0 +1,251 @@
+"""The scenario schema: one pydantic model, every default from the paper's dataclasses.
+
+A scenario file is TOML. Sections ``[vehicle]``, ``[autopilot]``, ``[guidance]``,
+``[sensors]``, ``[navigation]`` take the fields of the dataclasses of those subpackages (their
+defaults are the paper's, or our documented choices); ``[trajectory]``, ``[graph]``,
+``[[faults]]`` and ``[[relinks]]`` are defined here. Unknown keys, wrong types, negative periods
+and faults outside the run are refused with one line that names the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field, Strict, model_validator
+
+from formation_dfd.autopilot.pid import AutopilotGains
+from formation_dfd.errors import GraphError, ScenarioError
+from formation_dfd.faults.kinds import Fault
+from formation_dfd.formation.graph import FormationGraph
+from formation_dfd.guidance.laws import GuidanceParams
+from formation_dfd.navigation.filters import NavigationParams
+from formation_dfd.sensors.suite import SensorSuite, sample_periods
+from formation_dfd.trajectories.path import PlanarPath
+from formation_dfd.vehicle.params import VehicleParams
+
+PositiveReal = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
+NonNegativeReal = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+FiniteReal = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+VehicleId = Annotated[int, Strict(), Field(ge=1)]
+
+BUILTIN_DIR = Path(__file__).parent / "builtin"
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class TrajectorySpec(_Section):
+    """The leader's reference path (Sec. IV: a 100 m square at 1 m/s)."""
+
+    kind: Literal["square", "circle", "waypoints"] = "square"
+    speed: PositiveReal = 1.0  # m/s, constant along the path
+    side: PositiveReal = 100.0  # m, square
+    radius: PositiveReal = 50.0  # m, circle
+    heading: FiniteReal = 0.0  # rad, direction of the first leg of the square
+    points: list[tuple[FiniteReal, FiniteReal]] = Field(default_factory=list)  # m, waypoints
+    closed: Annotated[bool, Strict()] = False  # waypoints: loop back to the first point
+
+    @model_validator(mode="after")
+    def _points_for_waypoints(self) -> TrajectorySpec:
+        if self.kind == "waypoints" and len(self.points) < 2:
+            raise ValueError("trajectory.points: a waypoint path needs at least 2 points [x, y]")
+        return self
+
+    def build(self) -> PlanarPath:
+        """The path as a :class:`PlanarPath`."""
+        if self.kind == "square":
+            return PlanarPath.square(self.side, self.speed, heading=self.heading)
+        if self.kind == "circle":
+            return PlanarPath.circle(self.radius, self.speed)
+        return PlanarPath.waypoints(self.points, self.speed, closed=self.closed)
+
+
+class GraphSpec(_Section):
+    """The sensing graph (Sec. II.A). ``string``: N_i = {i−1}. ``links`` overrides vehicles:
+    ``links = { "4" = [2, 3] }`` makes vehicle 4 sense vehicles 2 and 3."""
+
+    kind: Literal["string"] = "string"
+    links: dict[str, list[VehicleId]] = Field(default_factory=dict)
+
+
+class RelinkSpec(_Section):
+    """A scheduled change of one vehicle's links during the run."""
+
+    time: NonNegativeReal  # s
+    vehicle: VehicleId
+    sense: list[VehicleId]
+
+
+class Scenario(_Section):
+    """A complete, validated scenario. Build one with :func:`load_scenario` or
+    :func:`scenario_from_dict`; change one with :meth:`override`."""
+
+    name: str = "custom"
+    description: str = ""
+    n_vehicles: VehicleId = 9
+    duration: PositiveReal = 300.0  # s
+    dt: PositiveReal = 0.01  # s, RK4 step and control period (Sec. IV: 10 ms)
+    record_interval: PositiveReal = 0.1  # s, sampling of the saved traces
+    seed: Annotated[int, Strict(), Field(ge=0)] = 0
+    trajectory: TrajectorySpec = Field(default_factory=TrajectorySpec)
+    graph: GraphSpec = Field(default_factory=GraphSpec)
+    vehicle: VehicleParams = Field(default_factory=VehicleParams)
+    autopilot: AutopilotGains = Field(default_factory=AutopilotGains)
+    guidance: GuidanceParams = Field(default_factory=GuidanceParams)
+    sensors: SensorSuite = Field(default_factory=SensorSuite)
+    navigation: NavigationParams = Field(default_factory=NavigationParams)
+    faults: list[Fault] = Field(default_factory=list)
+    relinks: list[RelinkSpec] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        steps = self.duration / self.dt
+        if abs(steps - round(steps)) > 1e-6 * max(steps, 1.0):
+            raise ValueError(f"duration: {self.duration} s is not a whole number of steps dt")
+        ratio = self.record_interval / self.dt
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ValueError(
+                f"record_interval: {self.record_interval} s must be a whole multiple of dt "
+                f"({self.dt} s)"
+            )
+        try:
+            sample_periods(self.sensors, self.dt)
+        except ValueError as exc:
+            raise ValueError(str(exc)) from None
+        for i, fault in enumerate(self.faults):
+            if fault.vehicle > self.n_vehicles:
+                raise ValueError(
+                    f"faults[{i}].vehicle: vehicle {fault.vehicle} is unknown; vehicles are "
+                    f"numbered 1..{self.n_vehicles}"
+                )
+            if fault.time > self.duration:
+                raise ValueError(
+                    f"faults[{i}].time: t_f = {fault.time} s lies after the end of the run "
+                    f"(duration = {self.duration} s)"
+                )
+        seen = set()
+        for i, fault in enumerate(self.faults):
+            if (fault.vehicle, fault.motor) in seen:
+                raise ValueError(
+                    f"faults[{i}]: a second fault on motor {fault.motor} of vehicle "
+                    f"{fault.vehicle}; give each motor at most one fault"
+                )
+            seen.add((fault.vehicle, fault.motor))
+        graph = self.formation_graph()
+        for i, relink in enumerate(sorted(self.relinks, key=lambda r: r.time)):
+            if relink.time > self.duration:
+                raise ValueError(
+                    f"relinks[{i}].time: {relink.time} s lies after the end of the run"
+                )
+            try:
+                graph = graph.relink(relink.vehicle, relink.sense)
+            except GraphError as exc:
+                raise ValueError(f"relinks[{i}]: {exc}") from None
+        return self
+
+    def formation_graph(self) -> FormationGraph:
+        """The sensing graph at t = 0."""
+        try:
+            if not self.graph.links:
+                return FormationGraph.string(self.n_vehicles)
+            mapping: dict[int, list[int]] = {}
+            for key, value in self.graph.links.items():
+                if not key.strip().isdigit():
+                    raise GraphError(f"graph.links: key {key!r} is not a vehicle number")
+                mapping[int(key)] = value
+            return FormationGraph.from_mapping(self.n_vehicles, mapping)
+        except GraphError as exc:
+            raise ValueError(f"graph: {exc}") from None
+
+    def path(self) -> PlanarPath:
+        """The leader's reference path."""
+        return self.trajectory.build()
+
+    def override(self, **changes: Any) -> Scenario:
+        """A new validated scenario with top-level keys replaced (e.g. ``n_vehicles=20``).
+
+        Nested sections take dicts, merged into the current section: ``guidance={"spacing": 2}``.
+        """
+        data = self.model_dump()
+        for key, value in changes.items():
+            if key not in data:
+                raise ScenarioError(f"scenario has no key {key!r}")
+            if isinstance(value, dict) and isinstance(data[key], dict):
+                data[key] = {**data[key], **value}
+            else:
+                data[key] = value
+        return scenario_from_dict(data, source=f"{self.name} (overridden)")
+
+
+def _format_error(exc: pydantic.ValidationError, source: str) -> str:
+    parts = []
+    for err in exc.errors():
+        loc = ".".join(str(x) for x in err["loc"])
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden" or err["type"] == "unexpected_keyword_argument":
+            msg = "unknown key (check its spelling against the documented scenario keys)"
+        elif "input" in err and err["type"] not in ("value_error", "assertion_error"):
+            msg = f"{msg} (got {err['input']!r})"
+        parts.append(f"{loc}: {msg}" if loc else msg)
+    return f"invalid scenario {source}: " + "; ".join(parts)
+
+
+def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML).
+
+    Raises
+    ------
+    ScenarioError
+        With one line naming each offending key.
+    """
+    try:
+        return Scenario.model_validate(data)
+    except pydantic.ValidationError as exc:
+        raise ScenarioError(_format_error(exc, source)) from None
+    except (ValueError, TypeError) as exc:  # raised by a path constructor, say
+        raise ScenarioError(f"invalid scenario {source}: {exc}") from None
+
+
+def builtin_scenarios() -> tuple[str, ...]:
+    """Names of the scenarios shipped with the package."""
+    return tuple(sorted(p.stem for p in BUILTIN_DIR.glob("*.toml")))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario by name (``"paper"``) or a TOML file by path.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name, missing or unreadable file, bad TOML, or invalid content.
+    """
+    text_path = Path(name_or_path)
+    if text_path.suffix != ".toml" and str(name_or_path) in builtin_scenarios():
+        text_path = BUILTIN_DIR / f"{name_or_path}.toml"
+    if not text_path.is_file():
+        raise ScenarioError(
+            f"no scenario {str(name_or_path)!r}: give a TOML file or one of the built-in "
+            f"names {', '.join(builtin_scenarios())}"
+        )
+    try:
+        data = tomllib.loads(text_path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{text_path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"{text_path}: cannot read: {exc.strerror}") from None
+    return scenario_from_dict(data, source=str(text_path))
+
+
+def n_steps(scenario: Scenario) -> int:
+    """Number of RK4 steps of the run."""
+    return round(scenario.duration / scenario.dt)
+
+
+def record_every(scenario: Scenario) -> int:
+    """Steps between two saved samples."""
+    return max(1, round(scenario.record_interval / scenario.dt))

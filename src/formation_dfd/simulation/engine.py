@@ -1,0 +1,258 @@
+"""From a scenario to a result: pack the arrays, run the compiled loop, label what comes out."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from formation_dfd.errors import ScenarioError
+from formation_dfd.faults.kinds import CODE_USER, build_fault_table, no_user_fault
+from formation_dfd.guidance.laws import kappa_for
+from formation_dfd.navigation.filters import kalman_gains
+from formation_dfd.results.result import SimulationResult, Traces
+from formation_dfd.scenarios.schema import Scenario, n_steps, record_every
+from formation_dfd.sensors.suite import sample_periods
+from formation_dfd.simulation import kernel
+from formation_dfd.simulation.kernel import CFG_FIELDS
+
+
+def pack_config(scenario: Scenario) -> np.ndarray:
+    """The float configuration vector of the kernel, in the order of ``kernel.CFG_FIELDS``."""
+    ap, gd, sn = scenario.autopilot, scenario.guidance, scenario.sensors
+    values = {
+        "dt": scenario.dt,
+        "tilt_limit": ap.tilt_limit,
+        "tilt_p": ap.tilt_p,
+        "tilt_i": ap.tilt_i,
+        "tilt_d": ap.tilt_d,
+        "tilt_ilim": ap.tilt_integral_limit,
+        "yaw_p": ap.yaw_p,
+        "yaw_i": ap.yaw_i,
+        "yaw_d": ap.yaw_d,
+        "yaw_ilim": ap.yaw_integral_limit,
+        "alt_p": ap.altitude_p,
+        "alt_i": ap.altitude_i,
+        "alt_d": ap.altitude_d,
+        "alt_ilim": ap.altitude_integral_limit,
+        "hover_trim": float(ap.hover_trim),
+        "altitude": gd.altitude,
+        "yaw_ref": ap.yaw_reference,
+        "kp": gd.kp,
+        "kd": gd.kd,
+        "tau_i": gd.tau_i,
+        "spacing": gd.spacing,
+        "angle": gd.angle,
+        "feedforward": 1.0 if gd.feedforward == "plan" else 0.0,
+        "heading_min_speed": gd.heading_min_speed,
+        "sigma_gps": sn.gps.sigma,
+        "sigma_sonar": sn.sonar.sigma,
+        "sigma_tilt": sn.tilt.sigma,
+        "sigma_compass": sn.compass.sigma,
+        "sigma_range": sn.relative_range.sigma,
+        "sigma_bearing": sn.relative_bearing.sigma,
+        "ideal": float(sn.ideal),
+    }
+    return np.array([values[name] for name in CFG_FIELDS], dtype=np.float64)
+
+
+def initial_state(scenario: Scenario) -> tuple[np.ndarray, float]:
+    """At rest at z_t: the leader at the path's start, each follower ρ* behind its first
+    predecessor along the first leg. Returns the (n, 12) state and the first leg's heading."""
+    path = scenario.path()
+    vertices = path.vertices
+    heading = math.atan2(vertices[1, 1] - vertices[0, 1], vertices[1, 0] - vertices[0, 0])
+    graph = scenario.formation_graph()
+    n = scenario.n_vehicles
+    state = np.zeros((n, 12))
+    state[:, 2] = scenario.guidance.altitude
+    back = scenario.guidance.spacing * np.array([math.cos(heading), math.sin(heading)])
+    for vehicle in graph.topological_order():
+        preds = graph.predecessors[vehicle - 1]
+        if not preds:
+            state[vehicle - 1, :2] = vertices[0]
+        else:
+            state[vehicle - 1, :2] = state[preds[0] - 1, :2] - back
+    return state, heading
+
+
+@dataclass(frozen=True)
+class KernelInputs:
+    """Everything the compiled loop takes, packed once (reused across seeds of a campaign)."""
+
+    n_steps: int
+    rec_every: int
+    cfg: np.ndarray
+    periods: np.ndarray
+    gains: np.ndarray
+    params: np.ndarray
+    kappa: np.ndarray
+    links: np.ndarray
+    link_gains: np.ndarray
+    relink_step: np.ndarray
+    relink_vehicle: np.ndarray
+    relink_links: np.ndarray
+    relink_gains: np.ndarray
+    path: tuple[np.ndarray, np.ndarray, bool, float]
+    fault_code: np.ndarray
+    fault_time: np.ndarray
+    fault_coef: np.ndarray
+    state0: np.ndarray
+    heading0: float
+
+
+def prepare(scenario: Scenario) -> KernelInputs:
+    """Pack a validated scenario for :func:`kernel.simulate_kernel`."""
+    dt = scenario.dt
+    periods = sample_periods(scenario.sensors, dt)
+    graph = scenario.formation_graph()
+    widest = max(
+        [len(p) for p in graph.predecessors] + [len(r.sense) for r in scenario.relinks] + [1]
+    )
+    links, link_gains = graph.to_arrays(widest)
+    relinks = sorted(scenario.relinks, key=lambda r: r.time)
+    relink_links = np.full((len(relinks), widest), -1, dtype=np.int64)
+    relink_gains = np.zeros((len(relinks), widest))
+    current = graph
+    for i, r in enumerate(relinks):
+        current = current.relink(r.vehicle, r.sense)
+        rows, gains = current.to_arrays(widest)
+        relink_links[i] = rows[r.vehicle - 1]
+        relink_gains[i] = gains[r.vehicle - 1]
+    faults = build_fault_table(
+        scenario.faults, scenario.n_vehicles, scenario.vehicle.motor_max, scenario.duration
+    )
+    state0, heading0 = initial_state(scenario)
+    return KernelInputs(
+        n_steps=n_steps(scenario),
+        rec_every=record_every(scenario),
+        cfg=pack_config(scenario),
+        periods=np.array(
+            [periods[k] for k in ("gps", "sonar", "tilt", "compass", "relative")], dtype=np.int64
+        ),
+        gains=kalman_gains(scenario.sensors, scenario.navigation, dt),
+        params=scenario.vehicle.as_array(),
+        kappa=kappa_for(scenario.guidance, scenario.n_vehicles),
+        links=links,
+        link_gains=link_gains,
+        relink_step=np.array([round(r.time / dt) for r in relinks], dtype=np.int64),
+        relink_vehicle=np.array([r.vehicle - 1 for r in relinks], dtype=np.int64),
+        relink_links=relink_links,
+        relink_gains=relink_gains,
+        path=scenario.path().as_arrays(),
+        fault_code=faults.code,
+        fault_time=faults.time,
+        fault_coef=faults.coef,
+        state0=state0,
+        heading0=heading0,
+    )
+
+
+UserFault = Callable[[float, float, int, int], float]
+
+
+def _compiled_user_fault(user_fault: UserFault | None):
+    if user_fault is None:
+        return no_user_fault
+    if isinstance(user_fault, numba.core.registry.CPUDispatcher):
+        return user_fault
+    try:
+        compiled = numba.njit(user_fault)
+        compiled(0.0, 1.0, 1, 1)
+    except Exception as exc:  # numba raises many types; the message says what to do
+        raise ScenarioError(
+            "user_fault must be a function f(t, nominal_force, vehicle, motor) -> force that "
+            f"Numba can compile (plain arithmetic and math/numpy calls): {type(exc).__name__}"
+        ) from None
+    return compiled
+
+
+def simulate(
+    scenario: Scenario,
+    seed: int | None = None,
+    user_fault: UserFault | None = None,
+) -> SimulationResult:
+    """Simulate one run of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario (:func:`formation_dfd.load_scenario`).
+    seed : int, optional
+        Seed of the run's ``numpy.random.Generator``; default ``scenario.seed``. The same
+        scenario and seed give bit-identical results.
+    user_fault : callable, optional
+        ``f(t, nominal_force, vehicle, motor) -> force`` (s, N, 1-based ids, N) for faults of
+        kind ``"user"``; compiled with Numba.
+
+    Returns
+    -------
+    SimulationResult
+        Traces, status (``complete`` or ``nan_value`` with the vehicle and time) and summary.
+    """
+    if any(f.kind == "user" for f in scenario.faults) and user_fault is None:
+        raise ScenarioError("a fault of kind 'user' needs the user_fault function argument")
+    inputs = prepare(scenario)
+    fn = _compiled_user_fault(user_fault)
+    seed = scenario.seed if seed is None else seed
+    rng = np.random.default_rng(seed)
+    n = scenario.n_vehicles
+    n_rec = inputs.n_steps // inputs.rec_every + 1
+    n_links = inputs.links.shape[1]
+    traces = Traces.empty(n_rec, n, n_links)
+    state = inputs.state0.copy()
+    links = inputs.links.copy()
+    link_gains = inputs.link_gains.copy()
+    heading = np.full(n, inputs.heading0)
+    if not np.any(inputs.fault_code == CODE_USER):
+        fn = no_user_fault
+    start = time.perf_counter()
+    status, bad_vehicle, bad_step, recorded = kernel.simulate_kernel(
+        inputs.n_steps,
+        inputs.rec_every,
+        inputs.cfg,
+        inputs.periods,
+        inputs.gains,
+        inputs.params,
+        inputs.kappa,
+        links,
+        link_gains,
+        inputs.relink_step,
+        inputs.relink_vehicle,
+        inputs.relink_links,
+        inputs.relink_gains,
+        *inputs.path,
+        inputs.fault_code,
+        inputs.fault_time,
+        inputs.fault_coef,
+        fn,
+        state,
+        heading,
+        rng,
+        traces.state,
+        traces.estimate,
+        traces.measured,
+        traces.relative,
+        traces.forces,
+        traces.command,
+        traces.target,
+        traces.heading,
+        traces.links,
+    )
+    wall = time.perf_counter() - start
+    traces = traces.truncated(recorded)
+    times = np.arange(recorded) * inputs.rec_every * scenario.dt
+    return SimulationResult(
+        scenario=scenario,
+        seed=seed,
+        time=times,
+        traces=traces,
+        status="complete" if status == kernel.STATUS_COMPLETE else "nan_value",
+        nan_vehicle=None if bad_vehicle < 0 else int(bad_vehicle) + 1,
+        nan_time=None if bad_vehicle < 0 else float(bad_step * scenario.dt),
+        wall_time_s=wall,
+    )

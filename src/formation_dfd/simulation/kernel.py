@@ -1,0 +1,582 @@
+"""The compiled fleet loop: sensors, navigation, guidance, autopilot, faults and RK4, per step.
+
+One call simulates one run. Per step of ``dt`` and per vehicle, in this order:
+
+1. scheduled re-links take effect (the graph changes mid-run);
+2. each sensor due at this step samples the true state with white Gaussian noise (Table 1),
+   the others hold their last sample; the navigation filter corrects its estimate;
+3. guidance (Eq. A3 for the leader, Eq. A4 for followers) gives pitch/roll commands from the
+   *estimates*; the autopilot (Eq. A2) gives the four motor forces, saturated; faults (Eq. 2)
+   alter the forces actually produced;
+4. the navigation filter predicts the next step with the vehicle's own model driven by its own
+   commanded forces (it does not know about a fault);
+5. the true state advances by one classical RK4 step of Eq. (A1), forces held over the step
+   (sampled-data control at the integration rate, as in Sec. IV: 10 ms).
+
+The controllers' own states (PID integrators, the lag of h_i(s)) are discrete-time at the same
+rate: forward-Euler integrators and the exact discretisation of 1/(1 + τ_I s).
+
+Randomness comes only from the ``numpy.random.Generator`` passed in, drawn in a fixed order, so
+the same inputs and seed give the same bits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from formation_dfd.autopilot.pid import mix_motors, saturate
+from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
+from formation_dfd.guidance.laws import drag_feedforward, formation_offset
+from formation_dfd.trajectories.path import project_onto_path, reference_point
+from formation_dfd.vehicle.dynamics import (
+    P_ARM,
+    P_ARM_B,
+    P_BUOYANCY,
+    P_CANT,
+    P_CPITCH,
+    P_CROLL,
+    P_CX,
+    P_CY,
+    P_CYAW,
+    P_CZ,
+    P_GRAVITY,
+    P_J_PITCH,
+    P_J_ROLL,
+    P_J_YAW,
+    P_MASS,
+    P_MOTOR_MAX,
+    rigid_body_derivative,
+)
+
+# Layout of the float configuration vector ``cfg`` (built by simulation.engine.pack_config).
+CFG_FIELDS: tuple[str, ...] = (
+    "dt",
+    "tilt_limit",
+    "tilt_p",
+    "tilt_i",
+    "tilt_d",
+    "tilt_ilim",
+    "yaw_p",
+    "yaw_i",
+    "yaw_d",
+    "yaw_ilim",
+    "alt_p",
+    "alt_i",
+    "alt_d",
+    "alt_ilim",
+    "hover_trim",
+    "altitude",
+    "yaw_ref",
+    "kp",
+    "kd",
+    "tau_i",
+    "spacing",
+    "angle",
+    "feedforward",
+    "heading_min_speed",
+    "sigma_gps",
+    "sigma_sonar",
+    "sigma_tilt",
+    "sigma_compass",
+    "sigma_range",
+    "sigma_bearing",
+    "ideal",
+)
+C_DT = 0
+C_TILT_LIMIT = 1
+C_TILT_P = 2
+C_TILT_I = 3
+C_TILT_D = 4
+C_TILT_ILIM = 5
+C_YAW_P = 6
+C_YAW_I = 7
+C_YAW_D = 8
+C_YAW_ILIM = 9
+C_ALT_P = 10
+C_ALT_I = 11
+C_ALT_D = 12
+C_ALT_ILIM = 13
+C_HOVER_TRIM = 14
+C_ALTITUDE = 15
+C_YAW_REF = 16
+C_KP = 17
+C_KD = 18
+C_TAU_I = 19
+C_SPACING = 20
+C_ANGLE = 21
+C_FEEDFORWARD = 22
+C_HEADING_MIN_SPEED = 23
+C_SIGMA_GPS = 24
+C_SIGMA_SONAR = 25
+C_SIGMA_TILT = 26
+C_SIGMA_COMPASS = 27
+C_SIGMA_RANGE = 28
+C_SIGMA_BEARING = 29
+C_IDEAL = 30
+assert CFG_FIELDS.index("ideal") == C_IDEAL
+
+# Sensor order in ``periods`` and ``gains``.
+S_GPS = 0
+S_SONAR = 1
+S_TILT = 2
+S_COMPASS = 3
+S_RELATIVE = 4
+
+# Held measurements per vehicle, ``rec_meas`` channels.
+MEAS_NAMES: tuple[str, ...] = (
+    "gps_x",
+    "gps_y",
+    "sonar_z",
+    "tilt_pitch",
+    "tilt_roll",
+    "compass_yaw",
+)
+
+STATUS_COMPLETE = 0
+STATUS_NAN = 1
+
+
+@numba.njit(cache=True, inline="always")
+def wrap_angle(a):
+    """Angle wrapped to [−π, π), rad."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True, inline="always")
+def _correct(est, v, i_val, i_rate, innovation, k0, k1):
+    est[v, i_val] += k0 * innovation
+    est[v, i_rate] += k1 * innovation
+
+
+@numba.njit(cache=True)
+def _sense_and_correct(
+    k, v, state, est, meas, rel, rel_ok, relmeas, links, cfg, periods, gains, rng
+):
+    """Step 2 for vehicle v: sample the sensors due at step k, correct the estimates."""
+    if k % periods[S_GPS] == 0:
+        meas[v, 0] = state[v, 0] + cfg[C_SIGMA_GPS] * rng.standard_normal()
+        meas[v, 1] = state[v, 1] + cfg[C_SIGMA_GPS] * rng.standard_normal()
+        _correct(est, v, 0, 6, meas[v, 0] - est[v, 0], gains[S_GPS, 0], gains[S_GPS, 1])
+        _correct(est, v, 1, 7, meas[v, 1] - est[v, 1], gains[S_GPS, 0], gains[S_GPS, 1])
+    if k % periods[S_SONAR] == 0:
+        meas[v, 2] = state[v, 2] + cfg[C_SIGMA_SONAR] * rng.standard_normal()
+        _correct(est, v, 2, 8, meas[v, 2] - est[v, 2], gains[S_SONAR, 0], gains[S_SONAR, 1])
+    if k % periods[S_TILT] == 0:
+        meas[v, 3] = state[v, 4] + cfg[C_SIGMA_TILT] * rng.standard_normal()
+        meas[v, 4] = state[v, 5] + cfg[C_SIGMA_TILT] * rng.standard_normal()
+        _correct(est, v, 4, 10, meas[v, 3] - est[v, 4], gains[S_TILT, 0], gains[S_TILT, 1])
+        _correct(est, v, 5, 11, meas[v, 4] - est[v, 5], gains[S_TILT, 0], gains[S_TILT, 1])
+    if k % periods[S_COMPASS] == 0:
+        meas[v, 5] = wrap_angle(state[v, 3] + cfg[C_SIGMA_COMPASS] * rng.standard_normal())
+        innovation = wrap_angle(meas[v, 5] - est[v, 3])
+        _correct(est, v, 3, 9, innovation, gains[S_COMPASS, 0], gains[S_COMPASS, 1])
+        est[v, 3] = wrap_angle(est[v, 3])
+    if k % periods[S_RELATIVE] == 0:
+        k0 = gains[S_RELATIVE, 0]
+        k1 = gains[S_RELATIVE, 1]
+        for m in range(links.shape[1]):
+            j = links[v, m]
+            if j < 0:
+                continue
+            dx = state[j, 0] - state[v, 0]
+            dy = state[j, 1] - state[v, 1]
+            rng_m = math.hypot(dx, dy) + cfg[C_SIGMA_RANGE] * rng.standard_normal()
+            brg_m = wrap_angle(
+                math.atan2(dy, dx) - state[v, 3] + cfg[C_SIGMA_BEARING] * rng.standard_normal()
+            )
+            relmeas[v, m, 0] = rng_m
+            relmeas[v, m, 1] = brg_m
+            # The bearing is measured in the body frame: rotate by the vehicle's own yaw estimate.
+            mx = rng_m * math.cos(brg_m + est[v, 3])
+            my = rng_m * math.sin(brg_m + est[v, 3])
+            if not rel_ok[v, m]:
+                rel[v, m, 0] = mx
+                rel[v, m, 1] = my
+                rel[v, m, 2] = 0.0
+                rel[v, m, 3] = 0.0
+                rel_ok[v, m] = True
+            else:
+                ix = mx - rel[v, m, 0]
+                iy = my - rel[v, m, 1]
+                rel[v, m, 0] += k0 * ix
+                rel[v, m, 1] += k0 * iy
+                rel[v, m, 2] += k1 * ix
+                rel[v, m, 3] += k1 * iy
+
+
+@numba.njit(cache=True)
+def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
+    """Ideal sensors: the vehicle sees its true state and true relative positions."""
+    for c in range(12):
+        est[v, c] = state[v, c]
+    meas[v, 0] = state[v, 0]
+    meas[v, 1] = state[v, 1]
+    meas[v, 2] = state[v, 2]
+    meas[v, 3] = state[v, 4]
+    meas[v, 4] = state[v, 5]
+    meas[v, 5] = state[v, 3]
+    for m in range(links.shape[1]):
+        j = links[v, m]
+        if j < 0:
+            continue
+        rel[v, m, 0] = state[j, 0] - state[v, 0]
+        rel[v, m, 1] = state[j, 1] - state[v, 1]
+        rel[v, m, 2] = state[j, 6] - state[v, 6]
+        rel[v, m, 3] = state[j, 7] - state[v, 7]
+        rel_ok[v, m] = True
+        relmeas[v, m, 0] = math.hypot(rel[v, m, 0], rel[v, m, 1])
+        relmeas[v, m, 1] = wrap_angle(math.atan2(rel[v, m, 1], rel[v, m, 0]) - state[v, 3])
+
+
+@numba.njit(cache=True)
+def _predict(v, est, rel, links, commanded, p, dt):
+    """Step 4 for vehicle v: propagate the estimates one step with the onboard model of (A1)."""
+    f1 = commanded[v, 0]
+    f2 = commanded[v, 1]
+    f3 = commanded[v, 2]
+    f4 = commanded[v, 3]
+    total = f1 + f2 + f3 + f4
+    mass = p[P_MASS]
+    sp = math.sin(est[v, 4])
+    sr = math.sin(est[v, 5])
+    acc0 = (total * sp - p[P_CX] * est[v, 6]) / mass
+    acc1 = (total * sr - p[P_CY] * est[v, 7]) / mass
+    acc2 = (
+        -total * math.cos(est[v, 4]) * math.cos(est[v, 5])
+        - p[P_BUOYANCY]
+        + mass * p[P_GRAVITY]
+        - p[P_CZ] * est[v, 8]
+    ) / mass
+    acc3 = ((f1 - f2 + f3 - f4) * p[P_ARM] * math.sin(p[P_CANT]) - p[P_CYAW] * est[v, 9]) / p[
+        P_J_YAW
+    ]
+    bt = p[P_BUOYANCY] * p[P_ARM_B]
+    acc4 = ((f1 - f3) * p[P_ARM] - bt * sp - p[P_CPITCH] * est[v, 10]) / p[P_J_PITCH]
+    acc5 = ((f4 - f2) * p[P_ARM] - bt * sr - p[P_CROLL] * est[v, 11]) / p[P_J_ROLL]
+    half = 0.5 * dt * dt
+    est[v, 0] += est[v, 6] * dt + acc0 * half
+    est[v, 1] += est[v, 7] * dt + acc1 * half
+    est[v, 2] += est[v, 8] * dt + acc2 * half
+    est[v, 3] = wrap_angle(est[v, 3] + est[v, 9] * dt + acc3 * half)
+    est[v, 4] += est[v, 10] * dt + acc4 * half
+    est[v, 5] += est[v, 11] * dt + acc5 * half
+    est[v, 6] += acc0 * dt
+    est[v, 7] += acc1 * dt
+    est[v, 8] += acc2 * dt
+    est[v, 9] += acc3 * dt
+    est[v, 10] += acc4 * dt
+    est[v, 11] += acc5 * dt
+    for m in range(links.shape[1]):
+        if links[v, m] >= 0:
+            rel[v, m, 0] += rel[v, m, 2] * dt
+            rel[v, m, 1] += rel[v, m, 3] * dt
+
+
+@numba.njit(cache=True)
+def _guidance(
+    v,
+    t,
+    est,
+    rel,
+    rel_ok,
+    links,
+    link_gains,
+    kappa,
+    heading,
+    gfilt,
+    gf_ok,
+    hint,
+    cfg,
+    p,
+    path_vertices,
+    path_cum,
+    path_closed,
+    path_speed,
+    lag_coef,
+    cmd,
+):
+    """Step 3a for vehicle v: pitch and roll commands (rad) of Eq. (A3) or (A4), saturated."""
+    net_weight = p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]
+    ffx = 0.0
+    ffy = 0.0
+    if links[v, 0] < 0:
+        # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ on the reference trajectory.
+        rx, ry, rvx, rvy = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
+        ux = cfg[C_KP] * (rx - est[v, 0]) - cfg[C_KD] * est[v, 6]
+        uy = cfg[C_KP] * (ry - est[v, 1]) - cfg[C_KD] * est[v, 7]
+        if cfg[C_FEEDFORWARD] > 0.0:
+            ffx = drag_feedforward(p[P_CX], rvx, net_weight)
+            ffy = drag_feedforward(p[P_CY], rvy, net_weight)
+    else:
+        # Follower, Eq. (A4). ψ_i is the vehicle's course, held while it is nearly at rest.
+        speed = math.hypot(est[v, 6], est[v, 7])
+        if speed > cfg[C_HEADING_MIN_SPEED]:
+            heading[v] = math.atan2(est[v, 7], est[v, 6])
+        ox, oy = formation_offset(cfg[C_SPACING], cfg[C_ANGLE], heading[v])
+        ex = 0.0
+        ey = 0.0
+        for m in range(links.shape[1]):
+            if links[v, m] >= 0 and rel_ok[v, m]:
+                ex += link_gains[v, m] * (rel[v, m, 0] - ox)
+                ey += link_gains[v, m] * (rel[v, m, 1] - oy)
+        if not gf_ok[v]:
+            # Bumpless start (and re-link): the lag starts at the current error.
+            gfilt[v, 0] = ex
+            gfilt[v, 1] = ey
+            gf_ok[v] = True
+        # h_i(s) = κ (k_p + k_d s)/(1 + τ_I s) = κ [k_p w + k_d (e − w)/τ_I], τ_I ẇ = e − w.
+        kap = kappa[v]
+        ux = kap * (cfg[C_KP] * gfilt[v, 0] + cfg[C_KD] * (ex - gfilt[v, 0]) / cfg[C_TAU_I])
+        uy = kap * (cfg[C_KP] * gfilt[v, 1] + cfg[C_KD] * (ey - gfilt[v, 1]) / cfg[C_TAU_I])
+        gfilt[v, 0] = lag_coef * gfilt[v, 0] + (1.0 - lag_coef) * ex
+        gfilt[v, 1] = lag_coef * gfilt[v, 1] + (1.0 - lag_coef) * ey
+        if cfg[C_FEEDFORWARD] > 0.0:
+            seg, tx, ty, s = project_onto_path(
+                path_vertices, path_cum, path_closed, est[v, 0], est[v, 1], hint[v]
+            )
+            hint[v] = seg
+            if path_closed or s < path_cum[path_cum.shape[0] - 1]:
+                ffx = drag_feedforward(p[P_CX], path_speed * tx, net_weight)
+                ffy = drag_feedforward(p[P_CY], path_speed * ty, net_weight)
+    limit = cfg[C_TILT_LIMIT]
+    cmd[v, 0] = saturate(ux + ffx, -limit, limit)
+    cmd[v, 1] = saturate(uy + ffy, -limit, limit)
+
+
+@numba.njit(cache=True)
+def _autopilot(v, est, integ, cmd, cfg, p, dt, out):
+    """Step 3b for vehicle v: the four PID loops and the motor mixing of Eq. (A2)."""
+    e_pitch = cmd[v, 0] - est[v, 4]
+    e_roll = cmd[v, 1] - est[v, 5]
+    e_yaw = wrap_angle(cfg[C_YAW_REF] - est[v, 3])
+    e_alt = est[v, 2] - cfg[C_ALTITUDE]
+    f = cfg[C_TILT_P] * e_pitch + integ[v, 0] - cfg[C_TILT_D] * est[v, 10]
+    h = cfg[C_TILT_P] * e_roll + integ[v, 1] - cfg[C_TILT_D] * est[v, 11]
+    g = cfg[C_YAW_P] * e_yaw + integ[v, 2] - cfg[C_YAW_D] * est[v, 9]
+    lam = cfg[C_ALT_P] * e_alt + integ[v, 3] + cfg[C_ALT_D] * est[v, 8]
+    if cfg[C_HOVER_TRIM] > 0.0:
+        tilt = max(math.cos(est[v, 4]) * math.cos(est[v, 5]), 0.5)
+        lam += 0.25 * (p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]) / tilt
+    # Integrators hold their contribution (N), clamped: a plain anti-windup.
+    lim = cfg[C_TILT_ILIM]
+    integ[v, 0] = saturate(integ[v, 0] + cfg[C_TILT_I] * e_pitch * dt, -lim, lim)
+    integ[v, 1] = saturate(integ[v, 1] + cfg[C_TILT_I] * e_roll * dt, -lim, lim)
+    lim = cfg[C_YAW_ILIM]
+    integ[v, 2] = saturate(integ[v, 2] + cfg[C_YAW_I] * e_yaw * dt, -lim, lim)
+    lim = cfg[C_ALT_ILIM]
+    integ[v, 3] = saturate(integ[v, 3] + cfg[C_ALT_I] * e_alt * dt, -lim, lim)
+    mix_motors(f, g, h, lam, p[P_MOTOR_MAX], out)
+
+
+@numba.njit(cache=True)
+def _rk4_step(x, forces, p, dt, k1, k2, k3, k4, tmp):
+    """One classical RK4 step of Eq. (A1), forces held; x updated in place."""
+    rigid_body_derivative(x, forces, p, k1)
+    for c in range(12):
+        tmp[c] = x[c] + 0.5 * dt * k1[c]
+    rigid_body_derivative(tmp, forces, p, k2)
+    for c in range(12):
+        tmp[c] = x[c] + 0.5 * dt * k2[c]
+    rigid_body_derivative(tmp, forces, p, k3)
+    for c in range(12):
+        tmp[c] = x[c] + dt * k3[c]
+    rigid_body_derivative(tmp, forces, p, k4)
+    sixth = dt / 6.0
+    for c in range(12):
+        x[c] += sixth * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
+
+
+@numba.njit(cache=True)
+def simulate_kernel(
+    n_steps,
+    rec_every,
+    cfg,
+    periods,
+    gains,
+    p,
+    kappa,
+    links,
+    link_gains,
+    relink_step,
+    relink_vehicle,
+    relink_links,
+    relink_gains,
+    path_vertices,
+    path_cum,
+    path_closed,
+    path_speed,
+    fault_code,
+    fault_time,
+    fault_coef,
+    user_fault_fn,
+    state,
+    heading,
+    rng,
+    rec_state,
+    rec_est,
+    rec_meas,
+    rec_rel,
+    rec_forces,
+    rec_cmd,
+    rec_target,
+    rec_heading,
+    rec_links,
+):
+    """Simulate ``n_steps`` steps; ``state``, ``links`` and ``link_gains`` are updated in place.
+
+    Returns
+    -------
+    status, vehicle, step, n_recorded : int
+        ``status`` is STATUS_COMPLETE or STATUS_NAN; for NaN, the 0-based vehicle and the step
+        at which its state stopped being finite; ``n_recorded`` samples were written.
+    """
+    n = state.shape[0]
+    n_links = links.shape[1]
+    dt = cfg[C_DT]
+    ideal = cfg[C_IDEAL] > 0.0
+    lag_coef = math.exp(-dt / cfg[C_TAU_I])
+    motor_max = p[P_MOTOR_MAX]
+
+    est = state.copy()
+    meas = np.zeros((n, 6))
+    rel = np.zeros((n, n_links, 4))
+    rel_ok = np.zeros((n, n_links), dtype=np.bool_)
+    relmeas = np.zeros((n, n_links, 2))
+    integ = np.zeros((n, 4))
+    gfilt = np.zeros((n, 2))
+    gf_ok = np.zeros(n, dtype=np.bool_)
+    hint = np.zeros(n, dtype=np.int64)
+    cmd = np.zeros((n, 2))
+    commanded = np.zeros((n, 4))
+    applied = np.zeros((n, 4))
+    locked = np.zeros((n, 4))
+    lock_set = np.zeros((n, 4), dtype=np.bool_)
+    k1 = np.empty(12)
+    k2 = np.empty(12)
+    k3 = np.empty(12)
+    k4 = np.empty(12)
+    tmp = np.empty(12)
+    mix = np.empty(4)
+    # The filters start aligned: estimates at the true initial state, links seen at t = 0.
+    for v in range(n):
+        for m in range(n_links):
+            j = links[v, m]
+            if j >= 0:
+                rel[v, m, 0] = state[j, 0] - state[v, 0]
+                rel[v, m, 1] = state[j, 1] - state[v, 1]
+                rel_ok[v, m] = True
+
+    next_relink = 0
+    n_rec = 0
+    for k in range(n_steps + 1):
+        t = k * dt
+        while next_relink < relink_step.shape[0] and relink_step[next_relink] <= k:
+            v = relink_vehicle[next_relink]
+            for m in range(n_links):
+                if links[v, m] != relink_links[next_relink, m]:
+                    rel_ok[v, m] = False
+                links[v, m] = relink_links[next_relink, m]
+                link_gains[v, m] = relink_gains[next_relink, m]
+            gf_ok[v] = False
+            next_relink += 1
+
+        for v in range(n):
+            if ideal:
+                _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links)
+            else:
+                _sense_and_correct(
+                    k, v, state, est, meas, rel, rel_ok, relmeas, links, cfg, periods, gains, rng
+                )
+        for v in range(n):
+            _guidance(
+                v,
+                t,
+                est,
+                rel,
+                rel_ok,
+                links,
+                link_gains,
+                kappa,
+                heading,
+                gfilt,
+                gf_ok,
+                hint,
+                cfg,
+                p,
+                path_vertices,
+                path_cum,
+                path_closed,
+                path_speed,
+                lag_coef,
+                cmd,
+            )
+            _autopilot(v, est, integ, cmd, cfg, p, dt, mix)
+            for m in range(4):
+                nominal = mix[m]
+                commanded[v, m] = nominal
+                code = fault_code[v, m]
+                if code != CODE_NONE and t >= fault_time[v, m]:
+                    if code == CODE_LOCK and not lock_set[v, m]:
+                        locked[v, m] = nominal
+                        lock_set[v, m] = True
+                    if code == CODE_USER:
+                        value = user_fault_fn(t, nominal, v + 1, m + 1)
+                        applied[v, m] = saturate(value, 0.0, motor_max)
+                    else:
+                        applied[v, m] = apply_fault(
+                            code, fault_coef[v, m], locked[v, m], nominal, motor_max
+                        )
+                else:
+                    applied[v, m] = nominal
+
+        if k % rec_every == 0:
+            r = n_rec
+            for v in range(n):
+                for c in range(12):
+                    rec_state[r, v, c] = state[v, c]
+                    rec_est[r, v, c] = est[v, c]
+                for c in range(6):
+                    rec_meas[r, v, c] = meas[v, c]
+                rec_rel[r, v, 0] = relmeas[v, 0, 0]
+                rec_rel[r, v, 1] = relmeas[v, 0, 1]
+                for c in range(4):
+                    rec_forces[r, v, c] = applied[v, c]
+                rec_cmd[r, v, 0] = cmd[v, 0]
+                rec_cmd[r, v, 1] = cmd[v, 1]
+                rec_heading[r, v] = heading[v]
+                for m in range(n_links):
+                    rec_links[r, v, m] = links[v, m]
+                # Where the vehicle's law puts it, from the true positions (spacing error).
+                if links[v, 0] < 0:
+                    rx, ry, _, _ = reference_point(
+                        path_vertices, path_cum, path_closed, path_speed, t
+                    )
+                    rec_target[r, v, 0] = rx
+                    rec_target[r, v, 1] = ry
+                else:
+                    ox, oy = formation_offset(cfg[C_SPACING], cfg[C_ANGLE], heading[v])
+                    tx = 0.0
+                    ty = 0.0
+                    for m in range(n_links):
+                        j = links[v, m]
+                        if j >= 0:
+                            tx += link_gains[v, m] * (state[j, 0] - ox)
+                            ty += link_gains[v, m] * (state[j, 1] - oy)
+                    rec_target[r, v, 0] = tx
+                    rec_target[r, v, 1] = ty
+            n_rec += 1
+        if k == n_steps:
+            break
+
+        for v in range(n):
+            if not ideal:
+                _predict(v, est, rel, links, commanded, p, dt)
+            x = state[v]
+            _rk4_step(x, applied[v], p, dt, k1, k2, k3, k4, tmp)
+            for c in range(12):
+                if not math.isfinite(x[c]):
+                    return STATUS_NAN, v, k + 1, n_rec
+    return STATUS_COMPLETE, -1, n_steps, n_rec

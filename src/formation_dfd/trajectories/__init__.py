@@ -1,0 +1,27 @@
+"""Reference trajectories of the leader (paper Sec. IV): constant-speed planar polylines."""
+
+from formation_dfd.trajectories.path import (
+    FULL_SEARCH_MAX_SEGMENTS,
+    PROJECTION_HALF_WINDOW,
+    PlanarPath,
+    circle,
+    circle_chord_error,
+    project_onto_path,
+    reference,
+    reference_point,
+    square,
+    waypoints,
+)
+
+__all__ = [
+    "FULL_SEARCH_MAX_SEGMENTS",
+    "PROJECTION_HALF_WINDOW",
+    "PlanarPath",
+    "circle",
+    "circle_chord_error",
+    "project_onto_path",
+    "reference",
+    "reference_point",
+    "square",
+    "waypoints",
+]

@@ -1,0 +1,128 @@
+"""Eq. (A1): the 6-DOF rigid-body model of the ALTAV, as a pure compiled function.
+
+State of one vehicle, shape (12,), SI units, z positive down::
+
+    0 x  1 y  2 z  3 yaw θ  4 pitch γ  5 roll φ      (m, m, m, rad, rad, rad)
+    6 ẋ  7 ẏ  8 ż  9 θ̇     10 γ̇       11 φ̇          (m/s, rad/s)
+
+The fleet's state is one array of shape (n_vehicles, 12); nothing else packs or unpacks it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from formation_dfd.vehicle.params import VEHICLE_FIELDS, VehicleParams
+
+STATE_NAMES: tuple[str, ...] = (
+    "x",
+    "y",
+    "z",
+    "yaw",
+    "pitch",
+    "roll",
+    "vx",
+    "vy",
+    "vz",
+    "yaw_rate",
+    "pitch_rate",
+    "roll_rate",
+)
+STATE_UNITS: tuple[str, ...] = ("m",) * 3 + ("rad",) * 3 + ("m/s",) * 3 + ("rad/s",) * 3
+N_STATES = 12
+
+# Indices into VehicleParams.as_array(); module-level ints are compile-time constants for Numba.
+P_MASS = VEHICLE_FIELDS.index("mass")
+P_BUOYANCY = VEHICLE_FIELDS.index("buoyancy")
+P_GRAVITY = VEHICLE_FIELDS.index("gravity")
+P_J_YAW = VEHICLE_FIELDS.index("inertia_yaw")
+P_J_PITCH = VEHICLE_FIELDS.index("inertia_pitch")
+P_J_ROLL = VEHICLE_FIELDS.index("inertia_roll")
+P_ARM = VEHICLE_FIELDS.index("arm")
+P_ARM_B = VEHICLE_FIELDS.index("buoyancy_arm")
+P_CANT = VEHICLE_FIELDS.index("cant_angle")
+P_CX = VEHICLE_FIELDS.index("drag_x")
+P_CY = VEHICLE_FIELDS.index("drag_y")
+P_CZ = VEHICLE_FIELDS.index("drag_z")
+P_CYAW = VEHICLE_FIELDS.index("drag_yaw")
+P_CPITCH = VEHICLE_FIELDS.index("drag_pitch")
+P_CROLL = VEHICLE_FIELDS.index("drag_roll")
+P_MOTOR_MAX = VEHICLE_FIELDS.index("motor_max")
+
+
+@numba.njit(cache=True, inline="always")
+def rigid_body_derivative(state, forces, p, out):
+    """Write d(state)/dt of Eq. (A1) into ``out``.
+
+    Parameters
+    ----------
+    state : ndarray, shape (12,)
+        Vehicle state (see module docstring).
+    forces : ndarray, shape (4,)
+        Motor forces F_1..F_4 actually produced, N (after saturation and faults).
+    p : ndarray
+        ``VehicleParams.as_array()``.
+    out : ndarray, shape (12,)
+        Written in place.
+
+    Notes
+    -----
+    Eq. (A1), with z positive down (gravity enters +, buoyancy and thrust −)::
+
+        M ẍ = ΣF sin γ − C_x ẋ           M ÿ = ΣF sin φ − C_y ẏ
+        M z̈ = −ΣF cos γ cos φ − F_B + F_g − C_z ż
+        J_θ θ̈ = (F1 l1 − F2 l2 + F3 l3 − F4 l4) sin ρ − C_θ θ̇
+        J_γ γ̈ = F1 l1 − F3 l3 − F_B l_B sin γ − C_γ γ̇
+        J_φ φ̈ = −F2 l2 + F4 l4 − F_B l_B sin φ − C_φ φ̇
+
+    The paper's last line lacks its ``φ̇``; the drag term is restored by symmetry with pitch.
+    """
+    f1 = forces[0]
+    f2 = forces[1]
+    f3 = forces[2]
+    f4 = forces[3]
+    total = f1 + f2 + f3 + f4
+    pitch = state[4]
+    roll = state[5]
+    s_pitch = math.sin(pitch)
+    s_roll = math.sin(roll)
+    mass = p[P_MASS]
+    arm = p[P_ARM]
+    buoy_torque = p[P_BUOYANCY] * p[P_ARM_B]
+    out[0] = state[6]
+    out[1] = state[7]
+    out[2] = state[8]
+    out[3] = state[9]
+    out[4] = state[10]
+    out[5] = state[11]
+    out[6] = (total * s_pitch - p[P_CX] * state[6]) / mass
+    out[7] = (total * s_roll - p[P_CY] * state[7]) / mass
+    out[8] = (
+        -total * math.cos(pitch) * math.cos(roll)
+        - p[P_BUOYANCY]
+        + mass * p[P_GRAVITY]
+        - p[P_CZ] * state[8]
+    ) / mass
+    out[9] = ((f1 - f2 + f3 - f4) * arm * math.sin(p[P_CANT]) - p[P_CYAW] * state[9]) / p[P_J_YAW]
+    out[10] = ((f1 - f3) * arm - buoy_torque * s_pitch - p[P_CPITCH] * state[10]) / p[P_J_PITCH]
+    out[11] = ((f4 - f2) * arm - buoy_torque * s_roll - p[P_CROLL] * state[11]) / p[P_J_ROLL]
+
+
+def hover_thrust(params: VehicleParams, pitch: float = 0.0, roll: float = 0.0) -> float:
+    """Total thrust ΣF that holds altitude at the given attitude, N: (F_g − F_B)/(cos γ cos φ)."""
+    return params.net_weight / (math.cos(pitch) * math.cos(roll))
+
+
+def derivative(state: np.ndarray, forces: np.ndarray, params: VehicleParams) -> np.ndarray:
+    """Eq. (A1) for one vehicle, allocating; for tests and notebooks."""
+    out = np.empty(N_STATES)
+    rigid_body_derivative(
+        np.ascontiguousarray(state, dtype=np.float64),
+        np.ascontiguousarray(forces, dtype=np.float64),
+        params.as_array(),
+        out,
+    )
+    return out
