@@ -237,14 +237,15 @@ def step_rms_matrix(system: control.LTI, tau: float) -> NDArray[np.float64]:
 
     Lambda = sqrt(1/tau int_0^tau Y(t)^T Y(t) dt) with Y(t) = L^-1{G(s)/s} the step-response
     matrix (outputs x inputs), the matrix square root taken as the positive semi-definite one.
-    The integral is a finite-horizon observability Gramian of the step-response realization
-    x' = [[A, B], [0, 0]] x, Y = [C, D] x, x(0) = [0; I], computed exactly by Van Loan's block
-    matrix exponential.
+    For a Hurwitz A, Y(t) = Y_inf + C exp(A t) X0 with X0 = A^-1 B and Y_inf = D - C X0, so the
+    integral is exact in terms of expm(A tau), int_0^tau exp(A t) dt = A^-1 (expm(A tau) - I)
+    and the finite-horizon observability Gramian W(tau) = W - expm(A tau)^T W expm(A tau),
+    W the solution of A^T W + W A + C^T C = 0 (all decaying exponentials, so no overflow).
 
     Parameters
     ----------
     system : control.StateSpace or control.TransferFunction
-        Continuous-time, shape (n_out, n_in).
+        Continuous-time, asymptotically stable, shape (n_out, n_in).
     tau : float
         Window length, s, > 0.
 
@@ -256,15 +257,18 @@ def step_rms_matrix(system: control.LTI, tau: float) -> NDArray[np.float64]:
     if not tau > 0.0:
         raise ValueError(f"tau must be positive (got {tau!r})")
     sys = control.ss(system)
-    n, m = sys.nstates, sys.ninputs
-    a_bar = np.block([[sys.A, sys.B], [np.zeros((m, n + m))]])
-    c_bar = np.hstack([sys.C, sys.D])
-    k = n + m
-    van_loan = np.block([[-a_bar.T, c_bar.T @ c_bar], [np.zeros((k, k)), a_bar]]) * tau
-    e = scipy.linalg.expm(van_loan)
-    gramian = e[k:, k:].T @ e[:k, k:]
-    mean_square = gramian[n:, n:] / tau
-    mean_square = 0.5 * (mean_square + mean_square.T)
+    a, b, c, dd = sys.A, sys.B, sys.C, sys.D
+    if np.any(np.linalg.eigvals(a).real >= 0.0):
+        raise ValueError("the step-response rms is computed here for a stable system only")
+    x0 = np.linalg.solve(a, b)
+    y_inf = dd - c @ x0
+    e = scipy.linalg.expm(a * tau)
+    phi = np.linalg.solve(a, e - np.eye(a.shape[0]))
+    w_inf = scipy.linalg.solve_continuous_lyapunov(a.T, -c.T @ c)
+    w_tau = w_inf - e.T @ w_inf @ e
+    cross = y_inf.T @ c @ phi @ x0
+    integral = tau * y_inf.T @ y_inf + cross + cross.T + x0.T @ w_tau @ x0
+    mean_square = 0.5 * (integral + integral.T) / tau
     w, v = np.linalg.eigh(mean_square)
     return (v * np.sqrt(np.clip(w, 0.0, None))) @ v.T
 

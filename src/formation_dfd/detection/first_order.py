@@ -22,24 +22,34 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from formation_dfd.detection import detectability
+from formation_dfd.errors import FormationDFDError
 
 __all__ = [
     "Fig3Data",
-    "TradeoffGrid",
     "Fig3Scenario",
     "FirstOrderFigures",
     "FirstOrderParams",
     "FirstOrderResponse",
+    "ParameterError",
+    "TradeoffGrid",
     "closed_loop_system",
     "error_transfer",
     "fig3_data",
     "figures",
-    "printed_error_transfer",
     "measurement_noise_transfer",
+    "printed_error_transfer",
     "simulate",
     "step_fault",
     "tradeoff_grid",
 ]
+
+
+class ParameterError(FormationDFDError, ValueError):
+    """A parameter of the first-order example is out of range; `name` is the field."""
+
+    def __init__(self, name: str, message: str) -> None:
+        super().__init__(f"{name} {message}")
+        self.name = name
 
 
 @dataclass(frozen=True)
@@ -60,20 +70,19 @@ class FirstOrderParams:
     def __post_init__(self) -> None:
         for name in ("a", "a_tilde", "lo", "tau_f", "tau", "e_bar"):
             value = getattr(self, name)
-            if not np.isfinite(value):
-                raise ValueError(f"{name} must be a finite number (got {value!r})")
-        if self.a <= 0.0:
-            raise ValueError(f"a must be positive (got {self.a!r})")
-        if self.a + self.a_tilde <= 0.0:
-            raise ValueError(f"a_tilde must keep a + a_tilde positive (got {self.a_tilde!r})")
-        if self.lo < 0.0:
-            raise ValueError(f"lo must be non-negative (got {self.lo!r})")
-        if self.tau_f <= 0.0:
-            raise ValueError(f"tau_f must be positive (got {self.tau_f!r})")
-        if self.tau <= 0.0:
-            raise ValueError(f"tau must be positive (got {self.tau!r})")
-        if self.e_bar < 0.0:
-            raise ValueError(f"e_bar must be non-negative (got {self.e_bar!r})")
+            if not (isinstance(value, int | float) and np.isfinite(value)):
+                raise ParameterError(name, f"must be a finite number (got {value!r})")
+        checks = (
+            ("a", self.a > 0.0, "must be positive"),
+            ("a_tilde", self.a + self.a_tilde > 0.0, "must keep a + a_tilde positive"),
+            ("lo", self.lo >= 0.0, "must be non-negative"),
+            ("tau_f", self.tau_f > 0.0, "must be positive"),
+            ("tau", self.tau > 0.0, "must be positive"),
+            ("e_bar", self.e_bar >= 0.0, "must be non-negative"),
+        )
+        for name, ok, rule in checks:
+            if not ok:
+                raise ParameterError(name, f"{rule} (got {getattr(self, name)!r})")
 
     @property
     def a_true(self) -> float:
@@ -188,7 +197,7 @@ class FirstOrderFigures:
     threshold: float  # unit of x, J_th = 2 e_bar ||H||_inf
     lambda_h: float  # -, Lambda_H(tau - t_f), rms of the unit-step response over [t_f, t_f+tau]
     min_detectable_fault: float  # unit of delta, Eq. (11)
-    lambda_h_method: str  # "closed form (a~ = 0)" or "numerical (Van Loan)"
+    lambda_h_method: str  # "closed form (a~ = 0)" or "numerical (Gramian)"
 
 
 def figures(params: FirstOrderParams) -> FirstOrderFigures:
@@ -204,7 +213,7 @@ def figures(params: FirstOrderParams) -> FirstOrderFigures:
         method = "closed form (a~ = 0)"
     else:
         lam = detectability.step_rms(h, params.tau)
-        method = "numerical (Van Loan)"
+        method = "numerical (Gramian)"
     return FirstOrderFigures(
         params=params,
         hinf_norm=hinf,
@@ -299,8 +308,14 @@ def tradeoff_grid(
     for i, lo in enumerate(los):
         for j, tf_ in enumerate(tfs):
             p = replace(params, lo=float(lo), tau_f=float(tf_))
-            f = figures(p)
-            dmin[i, j], jth[i, j] = f.min_detectable_fault, f.threshold
+            if p.a_tilde == 0.0:  # closed forms, checked against python-control in the tests
+                hinf = detectability.hinf_norm_first_order(p.a, p.lo, p.tau_f)
+                lam = detectability.lambda_h_first_order(p.a, p.lo, p.tau_f, p.tau)
+            else:
+                f = figures(p)
+                hinf, lam = f.hinf_norm, f.lambda_h
+            jth[i, j] = detectability.threshold(p.e_bar, hinf)
+            dmin[i, j] = detectability.min_detectable_fault(p.e_bar, hinf, lam)
             noise[i, j] = control.norm(measurement_noise_transfer(p), 2, method="scipy")
     return TradeoffGrid(
         tau_f=tfs, lo=los, min_detectable_fault=dmin, threshold=jth, noise_gain=noise

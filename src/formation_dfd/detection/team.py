@@ -303,7 +303,7 @@ class StringScenario:
     speed: float = 1.0  # m/s, leader's reference speed on the leg
     t_corner: float = 100.0  # s, when the reference stops on this axis
     duration: float = 200.0  # s
-    dt: float = 0.05  # s
+    dt: float = 0.1  # s, sample period (the rms window holds 10 samples)
     tau: float = 1.0  # s, rms window
     vehicles: Mapping[int, tuple[float, float]] = field(default_factory=lambda: SEC_IV_VEHICLES)
     rho: float = 1.0  # m, spacing rho* along the string

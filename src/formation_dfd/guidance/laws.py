@@ -43,10 +43,13 @@ class GuidanceParams:
     spacing: Real = 1.0  # m, ρ*_ij
     angle: Real = 0.0  # rad, λ*_ij
     feedforward: Feedforward = "plan"
+    feedforward_window: Real = 0.0  # m: the plan velocity is averaged over s ± window/2
     heading_min_speed: Real = 0.2  # m/s: below this the course ψ_i is held, not recomputed
     altitude: Real = -10.0  # m, z_t (z positive down: −10 m is 10 m above the ground)
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.feedforward_window) and self.feedforward_window >= 0):
+            raise ValueError("guidance.feedforward_window must be a finite number >= 0 (m)")
         for name in ("kp", "kd", "tau_i", "spacing", "heading_min_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):

@@ -9,7 +9,6 @@ and faults outside the run are refused with one line that names the key.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal

@@ -49,6 +49,7 @@ def pack_config(scenario: Scenario) -> np.ndarray:
         "angle": gd.angle,
         "feedforward": 1.0 if gd.feedforward == "plan" else 0.0,
         "heading_min_speed": gd.heading_min_speed,
+        "ff_window": gd.feedforward_window,
         "sigma_gps": sn.gps.sigma,
         "sigma_sonar": sn.sonar.sigma,
         "sigma_tilt": sn.tilt.sigma,

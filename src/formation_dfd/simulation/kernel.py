@@ -77,6 +77,7 @@ CFG_FIELDS: tuple[str, ...] = (
     "angle",
     "feedforward",
     "heading_min_speed",
+    "ff_window",
     "sigma_gps",
     "sigma_sonar",
     "sigma_tilt",
@@ -109,13 +110,14 @@ C_SPACING = 20
 C_ANGLE = 21
 C_FEEDFORWARD = 22
 C_HEADING_MIN_SPEED = 23
-C_SIGMA_GPS = 24
-C_SIGMA_SONAR = 25
-C_SIGMA_TILT = 26
-C_SIGMA_COMPASS = 27
-C_SIGMA_RANGE = 28
-C_SIGMA_BEARING = 29
-C_IDEAL = 30
+C_FF_WINDOW = 24
+C_SIGMA_GPS = 25
+C_SIGMA_SONAR = 26
+C_SIGMA_TILT = 27
+C_SIGMA_COMPASS = 28
+C_SIGMA_RANGE = 29
+C_SIGMA_BEARING = 30
+C_IDEAL = 31
 assert CFG_FIELDS.index("ideal") == C_IDEAL
 
 # Sensor order in ``periods`` and ``gains``.
@@ -275,6 +277,23 @@ def _predict(v, est, rel, links, commanded, p, dt):
             rel[v, m, 1] += rel[v, m, 3] * dt
 
 
+@numba.njit(cache=True, inline="always")
+def _plan_velocity(path_vertices, path_cum, path_closed, path_speed, s, window):
+    """The plan's velocity at arc length s (m), averaged over s ± window/2 (m/s).
+
+    The average rounds the plan's corners, so the feed-forward turns over window/speed seconds
+    instead of stepping by 90° at once (docs/model.md, "Cruise spacing").
+    """
+    half = 0.5 * window
+    _, _, ax, ay = reference_point(
+        path_vertices, path_cum, path_closed, path_speed, (s - half) / path_speed
+    )
+    _, _, bx, by = reference_point(
+        path_vertices, path_cum, path_closed, path_speed, (s + half) / path_speed
+    )
+    return 0.5 * (ax + bx), 0.5 * (ay + by)
+
+
 @numba.njit(cache=True)
 def _guidance(
     v,
@@ -308,8 +327,11 @@ def _guidance(
         ux = cfg[C_KP] * (rx - est[v, 0]) - cfg[C_KD] * est[v, 6]
         uy = cfg[C_KP] * (ry - est[v, 1]) - cfg[C_KD] * est[v, 7]
         if cfg[C_FEEDFORWARD] > 0.0:
-            ffx = drag_feedforward(p[P_CX], rvx, net_weight)
-            ffy = drag_feedforward(p[P_CY], rvy, net_weight)
+            fvx, fvy = _plan_velocity(
+                path_vertices, path_cum, path_closed, path_speed, path_speed * t, cfg[C_FF_WINDOW]
+            )
+            ffx = drag_feedforward(p[P_CX], fvx, net_weight)
+            ffy = drag_feedforward(p[P_CY], fvy, net_weight)
     else:
         # Follower, Eq. (A4). ψ_i is the vehicle's course, held while it is nearly at rest.
         speed = math.hypot(est[v, 6], est[v, 7])
@@ -338,9 +360,11 @@ def _guidance(
                 path_vertices, path_cum, path_closed, est[v, 0], est[v, 1], hint[v]
             )
             hint[v] = seg
-            if path_closed or s < path_cum[path_cum.shape[0] - 1]:
-                ffx = drag_feedforward(p[P_CX], path_speed * tx, net_weight)
-                ffy = drag_feedforward(p[P_CY], path_speed * ty, net_weight)
+            fvx, fvy = _plan_velocity(
+                path_vertices, path_cum, path_closed, path_speed, s, cfg[C_FF_WINDOW]
+            )
+            ffx = drag_feedforward(p[P_CX], fvx, net_weight)
+            ffy = drag_feedforward(p[P_CY], fvy, net_weight)
     limit = cfg[C_TILT_LIMIT]
     cmd[v, 0] = saturate(ux + ffx, -limit, limit)
     cmd[v, 1] = saturate(uy + ffy, -limit, limit)

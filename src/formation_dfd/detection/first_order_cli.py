@@ -1,0 +1,279 @@
+"""``formation-dfd first-order``: the first-order example of Sec. III.A, computed and plotted.
+
+The subcommand only parses; :func:`run_first_order` does the work and is what tests call.
+Output folder (written whole or not at all)::
+
+    DIR/first_order.json          figures (hinf_norm, threshold, lambda_h, min_detectable_fault),
+                                  the parameters, and the team-level figures
+    DIR/fig3_first_order.png      Fig. 3
+    DIR/min_detectable_fault.png  D_min and the noise gain against tau_f and L_o
+    DIR/team_fault_bound.png      Eq. (27)'s bound on D_i against the distance to the leader
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import shutil
+import sys
+import tempfile
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formation_dfd.detection import first_order, team
+from formation_dfd.detection.first_order import FirstOrderFigures, FirstOrderParams
+
+__all__ = [
+    "FirstOrderReport",
+    "OutputDirError",
+    "add_arguments",
+    "run_first_order",
+    "run_from_args",
+]
+
+JSON_NAME = "first_order.json"
+FIG3_NAME = "fig3_first_order.png"
+TRADEOFF_NAME = "min_detectable_fault.png"
+TEAM_NAME = "team_fault_bound.png"
+
+_OPTIONS = {  # FirstOrderParams field -> command-line option
+    "a": "--a",
+    "a_tilde": "--a-tilde",
+    "lo": "--Lo",
+    "tau_f": "--tau-f",
+    "tau": "--tau",
+    "e_bar": "--e-bar",
+}
+_TAU_F_GRID = np.geomspace(0.2, 50.0, 41)  # s
+_LO_GRID = (0.0, 1.0, 2.0, 5.0, 10.0)  # 1/s
+
+
+class OutputDirError(ValueError):
+    """The output folder cannot be replaced (it holds files this command did not write)."""
+
+
+@dataclass(frozen=True)
+class FirstOrderReport:
+    """What :func:`run_first_order` computed and where it wrote it."""
+
+    figures: FirstOrderFigures
+    out_dir: Path
+    files: tuple[Path, ...]
+    team: tuple[team.TeamFigures, ...]
+    string: tuple[team.StringFigures, ...]
+
+
+def run_first_order(
+    params: FirstOrderParams, out_dir: Path | str, *, with_team: bool = True
+) -> FirstOrderReport:
+    """Compute the first-order (and team-level) figures and write the output folder.
+
+    Parameters
+    ----------
+    params : FirstOrderParams
+    out_dir : path
+        Created or replaced whole; an existing folder is replaced only if it is empty or holds
+        a previous run (a ``first_order.json``).
+    with_team : bool
+        Also compute the team-level figures (printed design and a Luenberger design).
+
+    Raises
+    ------
+    OutputDirError
+        If out_dir exists and holds something else.
+    """
+    out = Path(out_dir)
+    _check_replaceable(out)
+    figs = first_order.figures(params)
+    fig3 = first_order.fig3_data(params)
+    grid = first_order.tradeoff_grid(params, _TAU_F_GRID, _LO_GRID)
+    designs = (
+        (team.paper_printed_design(), team.luenberger_design(), team.luenberger_design((10, 20)))
+        if with_team
+        else ()
+    )
+    team_figs = tuple(team.team_figures(d) for d in designs)
+    string_figs = tuple(team.string_figures(d) for d in designs)
+
+    from formation_dfd.plots import first_order as plots
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        plots.plot_fig3(fig3, tmp / FIG3_NAME)
+        plots.plot_tradeoff(grid, tmp / TRADEOFF_NAME, chosen=(params.tau_f, params.lo))
+        names = [JSON_NAME, FIG3_NAME, TRADEOFF_NAME]
+        if string_figs:
+            plots.plot_team_bounds(string_figs, tmp / TEAM_NAME)
+            names.append(TEAM_NAME)
+        payload = _payload(figs, fig3.scenario, team_figs, string_figs)
+        (tmp / JSON_NAME).write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
+        _swap_in(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return FirstOrderReport(
+        figures=figs,
+        out_dir=out,
+        files=tuple(out / n for n in names),
+        team=team_figs,
+        string=string_figs,
+    )
+
+
+def _check_replaceable(out: Path) -> None:
+    if out.exists() and (
+        not out.is_dir() or (any(out.iterdir()) and not (out / JSON_NAME).is_file())
+    ):
+        raise OutputDirError(f"{out} exists and is not an earlier first-order output folder")
+
+
+def _swap_in(tmp: Path, out: Path) -> None:
+    """Rename tmp to out; a previous out is moved aside first and removed after."""
+    if not out.exists():
+        tmp.rename(out)
+        return
+    old = out.with_name(f".{out.name}.old-{uuid.uuid4().hex[:8]}")
+    out.rename(old)
+    try:
+        tmp.rename(out)
+    except BaseException:
+        old.rename(out)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _json_number(x: float) -> float | str:
+    return float(x) if math.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
+
+
+def _payload(
+    figs: FirstOrderFigures,
+    scenario: first_order.Fig3Scenario,
+    team_figs: tuple[team.TeamFigures, ...],
+    string_figs: tuple[team.StringFigures, ...],
+) -> dict[str, Any]:
+    p = figs.params
+    return {
+        "hinf_norm": figs.hinf_norm,
+        "threshold": figs.threshold,
+        "lambda_h": figs.lambda_h,
+        "min_detectable_fault": figs.min_detectable_fault,
+        "lambda_h_method": figs.lambda_h_method,
+        "parameters": {
+            opt.lstrip("-").replace("-", "_"): getattr(p, f) for f, opt in _OPTIONS.items()
+        },
+        "units": {
+            "a": "1/s",
+            "a_tilde": "1/s",
+            "Lo": "1/s",
+            "tau_f": "s",
+            "tau": "s",
+            "e_bar": "unit of x",
+            "threshold": "unit of x",
+            "min_detectable_fault": "unit of delta",
+        },
+        "definitions": {
+            "threshold": "J_th = 2 e_bar ||H||_inf (Eq. 11)",
+            "lambda_h": "rms of the unit-step response of H over [t_f, t_f + tau] (Eq. 12)",
+            "min_detectable_fault": "2 e_bar ||H||_inf / Lambda_H (Eq. 11)",
+        },
+        "fig3_scenario": dataclasses.asdict(scenario),
+        "team": [
+            {
+                **{
+                    k: _json_number(v) if isinstance(v, float) else v
+                    for k, v in dataclasses.asdict(t).items()
+                },
+                "string": {
+                    "watched": list(s.watched),
+                    "distance_m": s.distance.tolist(),
+                    "tracking_rms_m": s.tracking_rms.tolist(),
+                    "required_threshold_m": s.required_threshold.tolist(),
+                    "fault_bound_exact_threshold": s.fault_bound.tolist(),
+                    "bound_threshold_m": s.bound_threshold.tolist(),
+                    "fault_bound_eq27": s.bound_fault.tolist(),
+                    "fault_bound_paper_threshold": s.paper_fault_bound.tolist(),
+                },
+            }
+            for t, s in zip(team_figs, string_figs, strict=True)
+        ],
+    }
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``formation-dfd first-order`` and set its handler."""
+    d = FirstOrderParams()
+    parser.add_argument(
+        "--a", type=float, default=d.a, help=f"nominal pole a*, 1/s (default {d.a})"
+    )
+    parser.add_argument(
+        "--a-tilde",
+        type=float,
+        default=d.a_tilde,
+        help=f"deviation of the true pole, a = a* + a~, 1/s (default {d.a_tilde})",
+    )
+    parser.add_argument(
+        "--Lo", type=float, default=d.lo, help=f"observer gain L_o, 1/s (default {d.lo})"
+    )
+    parser.add_argument(
+        "--tau-f",
+        type=float,
+        default=d.tau_f,
+        help=f"time constant of the inversion filter, Eq. (6), s (default {d.tau_f})",
+    )
+    parser.add_argument("--tau", type=float, default=d.tau, help=f"rms window, s (default {d.tau})")
+    parser.add_argument(
+        "--e-bar",
+        type=float,
+        default=d.e_bar,
+        help=f"bound on the windowed rms of the disturbance (default {d.e_bar})",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("first_order_output"),
+        help="output folder, written whole or not at all (default ./first_order_output)",
+    )
+    parser.add_argument(
+        "--no-team", action="store_true", help="skip the team-level figures (faster)"
+    )
+    parser.set_defaults(handler=run_from_args)
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Handler of the subcommand: 0 on success, 2 for bad options, 1 if writing failed."""
+    prog = "formation-dfd first-order"
+    values = {
+        "a": args.a,
+        "a_tilde": args.a_tilde,
+        "lo": args.Lo,
+        "tau_f": args.tau_f,
+        "tau": args.tau,
+        "e_bar": args.e_bar,
+    }
+    try:
+        params = FirstOrderParams(**values)
+    except first_order.ParameterError as exc:
+        print(f"{prog}: error: {_OPTIONS[exc.name]}: {exc}", file=sys.stderr)
+        return 2
+    try:
+        report = run_first_order(params, args.out, with_team=not args.no_team)
+    except OutputDirError as exc:
+        print(f"{prog}: error: --out: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{prog}: error: could not write {args.out}: {exc}", file=sys.stderr)
+        return 1
+    f = report.figures
+    print(
+        f"||H||_inf = {f.hinf_norm:.6g}, J_th = {f.threshold:.6g}, Lambda_H = {f.lambda_h:.6g}, "
+        f"D_min = {f.min_detectable_fault:.6g}; wrote {report.out_dir}"
+    )
+    return 0
