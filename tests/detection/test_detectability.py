@@ -43,8 +43,17 @@ def _step_response_modal(sys: control.StateSpace):
     return lambda t: y_inf + float(np.real(np.sum(left * np.exp(lam * t) * right)))
 
 
+def _distinct_poles(sys: control.StateSpace) -> bool:
+    lam = np.linalg.eigvals(sys.A)
+    gaps = np.abs(lam[:, None] - lam[None, :])
+    np.fill_diagonal(gaps, np.inf)
+    return bool(np.min(gaps) > 1e-2 * np.max(np.abs(lam)))
+
+
 def _lambda_by_quadrature(sys: control.StateSpace, tau: float, modal: bool = True) -> float:
-    y = _step_response_modal(sys) if modal else _step_response_by_expm(sys)
+    # The modal form is fast but ill-conditioned near a double pole; expm is used there.
+    fast = modal and _distinct_poles(sys)
+    y = _step_response_modal(sys) if fast else _step_response_by_expm(sys)
     val, err = quad(lambda t: y(t) ** 2, 0.0, tau, epsabs=0.0, epsrel=1e-13, limit=200)
     assert err <= 1e-12 * val
     return float(np.sqrt(val / tau))
@@ -117,9 +126,8 @@ def test_hinf_norm_of_a_non_square_system() -> None:
     # python-control 0.10.2 fails on non-square systems; the padding keeps the norm.
     g = control.ss([[-1.0]], [[1.0, 2.0]], [[1.0]], [[0.0, 0.0]])
     assert d.hinf_norm(g) == pytest.approx(np.sqrt(5.0), rel=1e-9)
-    assert d.hinf_norm(g.T if hasattr(g, "T") else control.ss(-1.0, 1.0, [[1.0], [2.0]], 0.0)) == (
-        pytest.approx(np.sqrt(5.0), rel=1e-9)
-    )
+    tall = control.ss([[-1.0]], [[1.0]], [[1.0], [2.0]], [[0.0], [0.0]])
+    assert d.hinf_norm(tall) == pytest.approx(np.sqrt(5.0), rel=1e-9)
 
 
 def test_hinf_norm_refuses_unstable() -> None:

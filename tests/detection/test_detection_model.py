@@ -22,7 +22,7 @@ from formation_dfd.errors import ModelError
 
 def test_axis_matrices_match_sec_iv() -> None:
     a, b = axis_matrices(0.35, 0.85)
-    np.testing.assert_array_equal(a, [[0.0, 1.0], [-0.35**2, -2 * 0.85 * 0.35]])
+    np.testing.assert_array_equal(a, [[0.0, 1.0], [-(0.35**2), -2 * 0.85 * 0.35]])
     np.testing.assert_array_equal(b, [[0.0], [0.35**2]])
 
 

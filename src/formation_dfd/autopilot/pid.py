@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-import numba
 import numpy as np
 
+from formation_dfd.compiled import jit
 from formation_dfd.strict_types import SECTION_CONFIG, Flag, Int, Real  # noqa: F401
 
 
@@ -57,7 +57,7 @@ class AutopilotGains:
             raise ValueError("autopilot.tilt_limit must lie in (0, pi/2) rad")
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def saturate(value, low, high):
     """Sat_{a,b}(x) of Eq. (A2): x clipped to [low, high]."""
     if value > high:
@@ -67,7 +67,7 @@ def saturate(value, low, high):
     return value
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def mix_motors(f, g, h, lam, motor_max, out):
     """Motor mixing of Eq. (A2), each force saturated to [0, S_F]; writes F1..F4 into ``out``."""
     out[0] = saturate(f + g + lam, 0.0, motor_max)

@@ -100,6 +100,8 @@ def error_transfer(params: FirstOrderParams) -> control.TransferFunction:
     """
     a_star, a, tf_, b = params.a, params.a_true, params.tau_f, params.a + params.lo
     s = control.tf("s")
+    if params.a_tilde == 0.0:  # (s + a*) cancels (s + a): keep the realization minimal
+        return -a_star * tf_ * s / ((tf_ * s + 1) * (s + b))
     return -a * tf_ * s * (s + a_star) / ((tf_ * s + 1) * (s + a) * (s + b))
 
 

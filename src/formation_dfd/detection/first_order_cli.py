@@ -50,7 +50,7 @@ _OPTIONS = {  # FirstOrderParams field -> command-line option
     "tau": "--tau",
     "e_bar": "--e-bar",
 }
-_TAU_F_GRID = np.geomspace(0.2, 50.0, 41)  # s
+_TAU_F_GRID = np.geomspace(0.2, 50.0, 25)  # s
 _LO_GRID = (0.0, 1.0, 2.0, 5.0, 10.0)  # 1/s
 
 

@@ -20,9 +20,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
-import numba
 import numpy as np
 
+from formation_dfd.compiled import jit
 from formation_dfd.strict_types import SECTION_CONFIG, Flag, Int, Real  # noqa: F401
 
 FaultKind = Literal[
@@ -171,13 +171,13 @@ def build_fault_table(
     return FaultTable(code, time, coef)
 
 
-@numba.njit(cache=True)
+@jit
 def no_user_fault(t, nominal, vehicle, motor):
     """The default user fault: none (returns the nominal force)."""
     return nominal
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def apply_fault(code, coef, locked, nominal, motor_max):
     """K_i of Eq. (2) after t_f for the codes that need no user function; force in N."""
     if code == CODE_POLYNOMIAL:

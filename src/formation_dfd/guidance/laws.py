@@ -19,9 +19,9 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import numba
 import numpy as np
 
+from formation_dfd.compiled import jit
 from formation_dfd.strict_types import SECTION_CONFIG, Flag, Int, Real  # noqa: F401
 
 # Appendix A: κ_1 = 0.4, κ_2 = κ_3 = 0.3, κ_4 = 0.25, κ_5 = κ_6 = 0.23, κ_7 = κ_8 = 0.21, κ_9 = 0.2.
@@ -43,13 +43,10 @@ class GuidanceParams:
     spacing: Real = 1.0  # m, ρ*_ij
     angle: Real = 0.0  # rad, λ*_ij
     feedforward: Feedforward = "plan"
-    feedforward_window: Real = 0.0  # m: the plan velocity is averaged over s ± window/2
     heading_min_speed: Real = 0.2  # m/s: below this the course ψ_i is held, not recomputed
     altitude: Real = -10.0  # m, z_t (z positive down: −10 m is 10 m above the ground)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.feedforward_window) and self.feedforward_window >= 0):
-            raise ValueError("guidance.feedforward_window must be a finite number >= 0 (m)")
         for name in ("kp", "kd", "tau_i", "spacing", "heading_min_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -67,13 +64,45 @@ def kappa_for(params: GuidanceParams, n_vehicles: int) -> np.ndarray:
     return np.asarray(k, dtype=np.float64)
 
 
-@numba.njit(cache=True, inline="always")
-def formation_offset(spacing, angle, heading):
-    """p*_ij of Eq. (A4): ρ* [cos(λ* + ψ_i), sin(λ* + ψ_i)], m."""
-    return spacing * math.cos(angle + heading), spacing * math.sin(angle + heading)
+@jit(inline="always")
+def formation_offset(spacing, cos_angle, sin_angle, cos_heading, sin_heading):
+    """p*_ij of Eq. (A4): ρ* [cos(λ* + ψ_i), sin(λ* + ψ_i)], m.
+
+    Takes cos/sin of λ* and ψ_i (the simulator keeps the course as a unit vector) and expands
+    the sums by angle addition.
+    """
+    return (
+        spacing * (cos_angle * cos_heading - sin_angle * sin_heading),
+        spacing * (sin_angle * cos_heading + cos_angle * sin_heading),
+    )
 
 
-@numba.njit(cache=True, inline="always")
+def feedforward_table(
+    path_vertices: np.ndarray,
+    closed: bool,
+    path_speed: float,
+    drag_x: float,
+    drag_y: float,
+    net_weight: float,
+) -> np.ndarray:
+    """Drag-balancing pitch and roll of each plan segment, rad, shape (n_segments, 2).
+
+    Segment k runs from vertex k to vertex k+1 (the last to vertex 0 on a closed path), flown at
+    ``path_speed`` (m/s): atan(C v_k / (F_g − F_B)) per axis, see :func:`drag_feedforward`.
+    """
+    v = np.asarray(path_vertices, dtype=np.float64)
+    ends = np.roll(v, -1, axis=0) if closed else v[1:]
+    d = ends - v[: len(ends)]
+    t = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+    return np.column_stack(
+        (
+            np.arctan(drag_x * path_speed * t[:, 0] / net_weight),
+            np.arctan(drag_y * path_speed * t[:, 1] / net_weight),
+        )
+    )
+
+
+@jit(inline="always")
 def drag_feedforward(drag, velocity, net_weight):
     """Attitude that balances linear drag at a level cruise velocity, rad: atan(C v/(F_g − F_B)).
 

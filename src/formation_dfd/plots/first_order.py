@@ -94,7 +94,7 @@ def plot_tradeoff(
 
 def plot_team_bounds(figures: Sequence[StringFigures], path: Path | str) -> Path:
     """The Eq. (27) bound on D_i against the distance to the leader, one colour per design."""
-    fig = _figure(7.5, 4.8)
+    fig = _figure(10.0, 4.8)
     ax = fig.subplots()
     for k, f in enumerate(figures):
         colour = f"C{k}"
@@ -104,5 +104,5 @@ def plot_team_bounds(figures: Sequence[StringFigures], path: Path | str) -> Path
     ax.set_xlabel(r"distance to the leader $\rho_{0i}$ (m)")
     ax.set_ylabel(r"bound on $|D_i|$ (m/s$^2$)")
     ax.set_title("Minimum guaranteed-detectable fault along the string")
-    ax.legend(fontsize="small", ncol=2)
+    fig.legend(loc="outside right upper", fontsize="small")
     return _save(fig, path)

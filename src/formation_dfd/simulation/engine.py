@@ -12,7 +12,7 @@ import numpy as np
 
 from formation_dfd.errors import ScenarioError
 from formation_dfd.faults.kinds import CODE_USER, build_fault_table, no_user_fault
-from formation_dfd.guidance.laws import kappa_for
+from formation_dfd.guidance.laws import feedforward_table, kappa_for
 from formation_dfd.navigation.filters import kalman_gains
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.schema import Scenario, n_steps, record_every
@@ -49,7 +49,6 @@ def pack_config(scenario: Scenario) -> np.ndarray:
         "angle": gd.angle,
         "feedforward": 1.0 if gd.feedforward == "plan" else 0.0,
         "heading_min_speed": gd.heading_min_speed,
-        "ff_window": gd.feedforward_window,
         "sigma_gps": sn.gps.sigma,
         "sigma_sonar": sn.sonar.sigma,
         "sigma_tilt": sn.tilt.sigma,
@@ -99,6 +98,7 @@ class KernelInputs:
     relink_links: np.ndarray
     relink_gains: np.ndarray
     path: tuple[np.ndarray, np.ndarray, bool, float]
+    ff_table: np.ndarray
     fault_code: np.ndarray
     fault_time: np.ndarray
     fault_coef: np.ndarray
@@ -128,6 +128,7 @@ def prepare(scenario: Scenario) -> KernelInputs:
         scenario.faults, scenario.n_vehicles, scenario.vehicle.motor_max, scenario.duration
     )
     state0, heading0 = initial_state(scenario)
+    path = scenario.path()
     return KernelInputs(
         n_steps=n_steps(scenario),
         rec_every=record_every(scenario),
@@ -144,7 +145,15 @@ def prepare(scenario: Scenario) -> KernelInputs:
         relink_vehicle=np.array([r.vehicle - 1 for r in relinks], dtype=np.int64),
         relink_links=relink_links,
         relink_gains=relink_gains,
-        path=scenario.path().as_arrays(),
+        path=path.as_arrays(),
+        ff_table=feedforward_table(
+            path.vertices,
+            path.closed,
+            path.speed,
+            scenario.vehicle.drag_x,
+            scenario.vehicle.drag_y,
+            scenario.vehicle.net_weight,
+        ),
         fault_code=faults.code,
         fault_time=faults.time,
         fault_coef=faults.coef,
@@ -227,6 +236,7 @@ def simulate(
         inputs.relink_links,
         inputs.relink_gains,
         *inputs.path,
+        inputs.ff_table,
         inputs.fault_code,
         inputs.fault_time,
         inputs.fault_coef,

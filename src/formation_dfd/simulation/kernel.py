@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from formation_dfd.autopilot.pid import mix_motors, saturate
+from formation_dfd.compiled import jit
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
 from formation_dfd.guidance.laws import drag_feedforward, formation_offset
 from formation_dfd.trajectories.path import project_onto_path, reference_point
@@ -48,7 +48,7 @@ from formation_dfd.vehicle.dynamics import (
     P_J_YAW,
     P_MASS,
     P_MOTOR_MAX,
-    rigid_body_derivative,
+    derivative_with_trig,
 )
 
 # Layout of the float configuration vector ``cfg`` (built by simulation.engine.pack_config).
@@ -77,7 +77,6 @@ CFG_FIELDS: tuple[str, ...] = (
     "angle",
     "feedforward",
     "heading_min_speed",
-    "ff_window",
     "sigma_gps",
     "sigma_sonar",
     "sigma_tilt",
@@ -110,14 +109,13 @@ C_SPACING = 20
 C_ANGLE = 21
 C_FEEDFORWARD = 22
 C_HEADING_MIN_SPEED = 23
-C_FF_WINDOW = 24
-C_SIGMA_GPS = 25
-C_SIGMA_SONAR = 26
-C_SIGMA_TILT = 27
-C_SIGMA_COMPASS = 28
-C_SIGMA_RANGE = 29
-C_SIGMA_BEARING = 30
-C_IDEAL = 31
+C_SIGMA_GPS = 24
+C_SIGMA_SONAR = 25
+C_SIGMA_TILT = 26
+C_SIGMA_COMPASS = 27
+C_SIGMA_RANGE = 28
+C_SIGMA_BEARING = 29
+C_IDEAL = 30
 assert CFG_FIELDS.index("ideal") == C_IDEAL
 
 # Sensor order in ``periods`` and ``gains``.
@@ -141,42 +139,40 @@ STATUS_COMPLETE = 0
 STATUS_NAN = 1
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def wrap_angle(a):
     """Angle wrapped to [−π, π), rad."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
 def _correct(est, v, i_val, i_rate, innovation, k0, k1):
     est[v, i_val] += k0 * innovation
     est[v, i_rate] += k1 * innovation
 
 
-@numba.njit(cache=True)
-def _sense_and_correct(
-    k, v, state, est, meas, rel, rel_ok, relmeas, links, cfg, periods, gains, rng
-):
-    """Step 2 for vehicle v: sample the sensors due at step k, correct the estimates."""
-    if k % periods[S_GPS] == 0:
+@jit(inline="always")
+def _sense_and_correct(v, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng):
+    """Step 2 for vehicle v: sample the sensors that are ``due`` now, correct the estimates."""
+    if due[S_GPS]:
         meas[v, 0] = state[v, 0] + cfg[C_SIGMA_GPS] * rng.standard_normal()
         meas[v, 1] = state[v, 1] + cfg[C_SIGMA_GPS] * rng.standard_normal()
         _correct(est, v, 0, 6, meas[v, 0] - est[v, 0], gains[S_GPS, 0], gains[S_GPS, 1])
         _correct(est, v, 1, 7, meas[v, 1] - est[v, 1], gains[S_GPS, 0], gains[S_GPS, 1])
-    if k % periods[S_SONAR] == 0:
+    if due[S_SONAR]:
         meas[v, 2] = state[v, 2] + cfg[C_SIGMA_SONAR] * rng.standard_normal()
         _correct(est, v, 2, 8, meas[v, 2] - est[v, 2], gains[S_SONAR, 0], gains[S_SONAR, 1])
-    if k % periods[S_TILT] == 0:
+    if due[S_TILT]:
         meas[v, 3] = state[v, 4] + cfg[C_SIGMA_TILT] * rng.standard_normal()
         meas[v, 4] = state[v, 5] + cfg[C_SIGMA_TILT] * rng.standard_normal()
         _correct(est, v, 4, 10, meas[v, 3] - est[v, 4], gains[S_TILT, 0], gains[S_TILT, 1])
         _correct(est, v, 5, 11, meas[v, 4] - est[v, 5], gains[S_TILT, 0], gains[S_TILT, 1])
-    if k % periods[S_COMPASS] == 0:
+    if due[S_COMPASS]:
         meas[v, 5] = wrap_angle(state[v, 3] + cfg[C_SIGMA_COMPASS] * rng.standard_normal())
         innovation = wrap_angle(meas[v, 5] - est[v, 3])
         _correct(est, v, 3, 9, innovation, gains[S_COMPASS, 0], gains[S_COMPASS, 1])
         est[v, 3] = wrap_angle(est[v, 3])
-    if k % periods[S_RELATIVE] == 0:
+    if due[S_RELATIVE]:
         k0 = gains[S_RELATIVE, 0]
         k1 = gains[S_RELATIVE, 1]
         for m in range(links.shape[1]):
@@ -209,7 +205,7 @@ def _sense_and_correct(
                 rel[v, m, 3] += k1 * iy
 
 
-@numba.njit(cache=True)
+@jit(inline="always")
 def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
     """Ideal sensors: the vehicle sees its true state and true relative positions."""
     for c in range(12):
@@ -233,7 +229,7 @@ def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
         relmeas[v, m, 1] = wrap_angle(math.atan2(rel[v, m, 1], rel[v, m, 0]) - state[v, 3])
 
 
-@numba.njit(cache=True)
+@jit(inline="always")
 def _predict(v, est, rel, links, commanded, p, dt):
     """Step 4 for vehicle v: propagate the estimates one step with the onboard model of (A1)."""
     f1 = commanded[v, 0]
@@ -277,24 +273,7 @@ def _predict(v, est, rel, links, commanded, p, dt):
             rel[v, m, 1] += rel[v, m, 3] * dt
 
 
-@numba.njit(cache=True, inline="always")
-def _plan_velocity(path_vertices, path_cum, path_closed, path_speed, s, window):
-    """The plan's velocity at arc length s (m), averaged over s ± window/2 (m/s).
-
-    The average rounds the plan's corners, so the feed-forward turns over window/speed seconds
-    instead of stepping by 90° at once (docs/model.md, "Cruise spacing").
-    """
-    half = 0.5 * window
-    _, _, ax, ay = reference_point(
-        path_vertices, path_cum, path_closed, path_speed, (s - half) / path_speed
-    )
-    _, _, bx, by = reference_point(
-        path_vertices, path_cum, path_closed, path_speed, (s + half) / path_speed
-    )
-    return 0.5 * (ax + bx), 0.5 * (ay + by)
-
-
-@numba.njit(cache=True)
+@jit(inline="always")
 def _guidance(
     v,
     t,
@@ -304,7 +283,7 @@ def _guidance(
     links,
     link_gains,
     kappa,
-    heading,
+    course,
     gfilt,
     gf_ok,
     hint,
@@ -314,6 +293,9 @@ def _guidance(
     path_cum,
     path_closed,
     path_speed,
+    ff_table,
+    cos_angle,
+    sin_angle,
     lag_coef,
     cmd,
 ):
@@ -327,17 +309,15 @@ def _guidance(
         ux = cfg[C_KP] * (rx - est[v, 0]) - cfg[C_KD] * est[v, 6]
         uy = cfg[C_KP] * (ry - est[v, 1]) - cfg[C_KD] * est[v, 7]
         if cfg[C_FEEDFORWARD] > 0.0:
-            fvx, fvy = _plan_velocity(
-                path_vertices, path_cum, path_closed, path_speed, path_speed * t, cfg[C_FF_WINDOW]
-            )
-            ffx = drag_feedforward(p[P_CX], fvx, net_weight)
-            ffy = drag_feedforward(p[P_CY], fvy, net_weight)
+            ffx = drag_feedforward(p[P_CX], rvx, net_weight)
+            ffy = drag_feedforward(p[P_CY], rvy, net_weight)
     else:
         # Follower, Eq. (A4). ψ_i is the vehicle's course, held while it is nearly at rest.
         speed = math.hypot(est[v, 6], est[v, 7])
         if speed > cfg[C_HEADING_MIN_SPEED]:
-            heading[v] = math.atan2(est[v, 7], est[v, 6])
-        ox, oy = formation_offset(cfg[C_SPACING], cfg[C_ANGLE], heading[v])
+            course[v, 0] = est[v, 6] / speed
+            course[v, 1] = est[v, 7] / speed
+        ox, oy = formation_offset(cfg[C_SPACING], cos_angle, sin_angle, course[v, 0], course[v, 1])
         ex = 0.0
         ey = 0.0
         for m in range(links.shape[1]):
@@ -356,21 +336,20 @@ def _guidance(
         gfilt[v, 0] = lag_coef * gfilt[v, 0] + (1.0 - lag_coef) * ex
         gfilt[v, 1] = lag_coef * gfilt[v, 1] + (1.0 - lag_coef) * ey
         if cfg[C_FEEDFORWARD] > 0.0:
-            seg, tx, ty, s = project_onto_path(
+            seg, _, _, s = project_onto_path(
                 path_vertices, path_cum, path_closed, est[v, 0], est[v, 1], hint[v]
             )
             hint[v] = seg
-            fvx, fvy = _plan_velocity(
-                path_vertices, path_cum, path_closed, path_speed, s, cfg[C_FF_WINDOW]
-            )
-            ffx = drag_feedforward(p[P_CX], fvx, net_weight)
-            ffy = drag_feedforward(p[P_CY], fvy, net_weight)
+            # The drag-balancing attitude of each plan segment is tabulated (ff_table).
+            if path_closed or s < path_cum[path_cum.shape[0] - 1]:
+                ffx = ff_table[seg, 0]
+                ffy = ff_table[seg, 1]
     limit = cfg[C_TILT_LIMIT]
     cmd[v, 0] = saturate(ux + ffx, -limit, limit)
     cmd[v, 1] = saturate(uy + ffy, -limit, limit)
 
 
-@numba.njit(cache=True)
+@jit(inline="always")
 def _autopilot(v, est, integ, cmd, cfg, p, dt, out):
     """Step 3b for vehicle v: the four PID loops and the motor mixing of Eq. (A2)."""
     e_pitch = cmd[v, 0] - est[v, 4]
@@ -395,25 +374,56 @@ def _autopilot(v, est, integ, cmd, cfg, p, dt, out):
     mix_motors(f, g, h, lam, p[P_MOTOR_MAX], out)
 
 
-@numba.njit(cache=True)
-def _rk4_step(x, forces, p, dt, k1, k2, k3, k4, tmp):
+SMALL_ANGLE = 0.05  # rad: below this, sin/cos of a stage's angle come from the step's start
+
+
+@jit(inline="always")
+def _shifted_trig(s0, c0, a0, a1):
+    """sin a1 and cos a1 given s0 = sin a0 and c0 = cos a0.
+
+    For |a1 − a0| ≤ SMALL_ANGLE, by angle addition with the Taylor series of sin δ and cos δ
+    to δ⁹ and δ⁸ (remainders below 3e-20, under double precision); otherwise directly.
+    Within one RK4 step of 10 ms the attitude moves far less than that, so the step needs two
+    sin/cos pairs instead of eight.
+    """
+    d = a1 - a0
+    if abs(d) > SMALL_ANGLE:
+        return math.sin(a1), math.cos(a1)
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+
+
+@jit(inline="always")
+def _rk4_step(x, forces, p, sin_cant, dt, k1, k2, k3, k4, tmp):
     """One classical RK4 step of Eq. (A1), forces held; x updated in place."""
-    rigid_body_derivative(x, forces, p, k1)
+    sp0 = math.sin(x[4])
+    cp0 = math.cos(x[4])
+    sr0 = math.sin(x[5])
+    cr0 = math.cos(x[5])
+    derivative_with_trig(x, forces, p, sin_cant, sp0, cp0, sr0, cr0, k1)
     for c in range(12):
         tmp[c] = x[c] + 0.5 * dt * k1[c]
-    rigid_body_derivative(tmp, forces, p, k2)
+    sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
+    sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
+    derivative_with_trig(tmp, forces, p, sin_cant, sp, cp, sr, cr, k2)
     for c in range(12):
         tmp[c] = x[c] + 0.5 * dt * k2[c]
-    rigid_body_derivative(tmp, forces, p, k3)
+    sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
+    sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
+    derivative_with_trig(tmp, forces, p, sin_cant, sp, cp, sr, cr, k3)
     for c in range(12):
         tmp[c] = x[c] + dt * k3[c]
-    rigid_body_derivative(tmp, forces, p, k4)
+    sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
+    sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
+    derivative_with_trig(tmp, forces, p, sin_cant, sp, cp, sr, cr, k4)
     sixth = dt / 6.0
     for c in range(12):
         x[c] += sixth * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
 
 
-@numba.njit(cache=True)
+@jit
 def simulate_kernel(
     n_steps,
     rec_every,
@@ -432,6 +442,7 @@ def simulate_kernel(
     path_cum,
     path_closed,
     path_speed,
+    ff_table,
     fault_code,
     fault_time,
     fault_coef,
@@ -463,6 +474,15 @@ def simulate_kernel(
     ideal = cfg[C_IDEAL] > 0.0
     lag_coef = math.exp(-dt / cfg[C_TAU_I])
     motor_max = p[P_MOTOR_MAX]
+    sin_cant = math.sin(p[P_CANT])
+    cos_angle = math.cos(cfg[C_ANGLE])
+    sin_angle = math.sin(cfg[C_ANGLE])
+    due = np.zeros(5, dtype=np.bool_)
+    # The course ψ_i is kept as the unit vector (cos ψ_i, sin ψ_i): no trigonometry per step.
+    course = np.empty((n, 2))
+    for v in range(n):
+        course[v, 0] = math.cos(heading[v])
+        course[v, 1] = math.sin(heading[v])
 
     est = state.copy()
     meas = np.zeros((n, 6))
@@ -507,12 +527,14 @@ def simulate_kernel(
             gf_ok[v] = False
             next_relink += 1
 
+        for i in range(5):
+            due[i] = k % periods[i] == 0
         for v in range(n):
             if ideal:
                 _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links)
             else:
                 _sense_and_correct(
-                    k, v, state, est, meas, rel, rel_ok, relmeas, links, cfg, periods, gains, rng
+                    v, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng
                 )
         for v in range(n):
             _guidance(
@@ -524,7 +546,7 @@ def simulate_kernel(
                 links,
                 link_gains,
                 kappa,
-                heading,
+                course,
                 gfilt,
                 gf_ok,
                 hint,
@@ -534,6 +556,9 @@ def simulate_kernel(
                 path_cum,
                 path_closed,
                 path_speed,
+                ff_table,
+                cos_angle,
+                sin_angle,
                 lag_coef,
                 cmd,
             )
@@ -570,7 +595,7 @@ def simulate_kernel(
                     rec_forces[r, v, c] = applied[v, c]
                 rec_cmd[r, v, 0] = cmd[v, 0]
                 rec_cmd[r, v, 1] = cmd[v, 1]
-                rec_heading[r, v] = heading[v]
+                rec_heading[r, v] = math.atan2(course[v, 1], course[v, 0])
                 for m in range(n_links):
                     rec_links[r, v, m] = links[v, m]
                 # Where the vehicle's law puts it, from the true positions (spacing error).
@@ -581,7 +606,9 @@ def simulate_kernel(
                     rec_target[r, v, 0] = rx
                     rec_target[r, v, 1] = ry
                 else:
-                    ox, oy = formation_offset(cfg[C_SPACING], cfg[C_ANGLE], heading[v])
+                    ox, oy = formation_offset(
+                        cfg[C_SPACING], cos_angle, sin_angle, course[v, 0], course[v, 1]
+                    )
                     tx = 0.0
                     ty = 0.0
                     for m in range(n_links):
@@ -599,8 +626,10 @@ def simulate_kernel(
             if not ideal:
                 _predict(v, est, rel, links, commanded, p, dt)
             x = state[v]
-            _rk4_step(x, applied[v], p, dt, k1, k2, k3, k4, tmp)
+            _rk4_step(x, applied[v], p, sin_cant, dt, k1, k2, k3, k4, tmp)
             for c in range(12):
                 if not math.isfinite(x[c]):
                     return STATUS_NAN, v, k + 1, n_rec
+    for v in range(n):
+        heading[v] = math.atan2(course[v, 1], course[v, 0])
     return STATUS_COMPLETE, -1, n_steps, n_rec

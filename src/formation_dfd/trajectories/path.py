@@ -28,9 +28,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
+from formation_dfd.compiled import jit
 from formation_dfd.errors import ScenarioError
 
 __all__ = [
@@ -382,7 +382,7 @@ def reference(path: PlanarPath, t: float | np.ndarray) -> tuple[np.ndarray, np.n
 # --------------------------------------------------------------------- compiled kernels
 
 
-@numba.njit(cache=True)
+@jit
 def _segment_at(cumulative: np.ndarray, s: float) -> int:
     """Largest ``k`` in ``0..n_segments − 1`` with ``cumulative[k] <= s`` (binary search)."""
     lo = 0
@@ -396,7 +396,7 @@ def _segment_at(cumulative: np.ndarray, s: float) -> int:
     return lo
 
 
-@numba.njit(cache=True)
+@jit
 def reference_point(
     vertices: np.ndarray,
     cumulative: np.ndarray,
@@ -459,7 +459,7 @@ def reference_point(
     return x, y, speed * ((bx - ax) / seg_len), speed * ((by - ay) / seg_len)
 
 
-@numba.njit(cache=True)
+@jit
 def project_onto_path(
     vertices: np.ndarray,
     cumulative: np.ndarray,

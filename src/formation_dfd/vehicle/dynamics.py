@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from formation_dfd.compiled import jit
 from formation_dfd.vehicle.params import VEHICLE_FIELDS, VehicleParams
 
 STATE_NAMES: tuple[str, ...] = (
@@ -53,7 +53,36 @@ P_CROLL = VEHICLE_FIELDS.index("drag_roll")
 P_MOTOR_MAX = VEHICLE_FIELDS.index("motor_max")
 
 
-@numba.njit(cache=True, inline="always")
+@jit(inline="always")
+def derivative_with_trig(state, forces, p, sin_cant, sp, cp, sr, cr, out):
+    """Eq. (A1) given the sines and cosines of pitch and roll (the RK4 step reuses them).
+
+    ``sp, cp, sr, cr`` are sin γ, cos γ, sin φ, cos φ of ``state``; ``sin_cant`` is sin ρ.
+    See :func:`rigid_body_derivative` for the equations.
+    """
+    f1 = forces[0]
+    f2 = forces[1]
+    f3 = forces[2]
+    f4 = forces[3]
+    total = f1 + f2 + f3 + f4
+    mass = p[P_MASS]
+    arm = p[P_ARM]
+    buoy_torque = p[P_BUOYANCY] * p[P_ARM_B]
+    out[0] = state[6]
+    out[1] = state[7]
+    out[2] = state[8]
+    out[3] = state[9]
+    out[4] = state[10]
+    out[5] = state[11]
+    out[6] = (total * sp - p[P_CX] * state[6]) / mass
+    out[7] = (total * sr - p[P_CY] * state[7]) / mass
+    out[8] = (-total * cp * cr - p[P_BUOYANCY] + mass * p[P_GRAVITY] - p[P_CZ] * state[8]) / mass
+    out[9] = ((f1 - f2 + f3 - f4) * arm * sin_cant - p[P_CYAW] * state[9]) / p[P_J_YAW]
+    out[10] = ((f1 - f3) * arm - buoy_torque * sp - p[P_CPITCH] * state[10]) / p[P_J_PITCH]
+    out[11] = ((f4 - f2) * arm - buoy_torque * sr - p[P_CROLL] * state[11]) / p[P_J_ROLL]
+
+
+@jit(inline="always")
 def rigid_body_derivative(state, forces, p, out):
     """Write d(state)/dt of Eq. (A1) into ``out``.
 
@@ -80,35 +109,17 @@ def rigid_body_derivative(state, forces, p, out):
 
     The paper's last line lacks its ``φ̇``; the drag term is restored by symmetry with pitch.
     """
-    f1 = forces[0]
-    f2 = forces[1]
-    f3 = forces[2]
-    f4 = forces[3]
-    total = f1 + f2 + f3 + f4
-    pitch = state[4]
-    roll = state[5]
-    s_pitch = math.sin(pitch)
-    s_roll = math.sin(roll)
-    mass = p[P_MASS]
-    arm = p[P_ARM]
-    buoy_torque = p[P_BUOYANCY] * p[P_ARM_B]
-    out[0] = state[6]
-    out[1] = state[7]
-    out[2] = state[8]
-    out[3] = state[9]
-    out[4] = state[10]
-    out[5] = state[11]
-    out[6] = (total * s_pitch - p[P_CX] * state[6]) / mass
-    out[7] = (total * s_roll - p[P_CY] * state[7]) / mass
-    out[8] = (
-        -total * math.cos(pitch) * math.cos(roll)
-        - p[P_BUOYANCY]
-        + mass * p[P_GRAVITY]
-        - p[P_CZ] * state[8]
-    ) / mass
-    out[9] = ((f1 - f2 + f3 - f4) * arm * math.sin(p[P_CANT]) - p[P_CYAW] * state[9]) / p[P_J_YAW]
-    out[10] = ((f1 - f3) * arm - buoy_torque * s_pitch - p[P_CPITCH] * state[10]) / p[P_J_PITCH]
-    out[11] = ((f4 - f2) * arm - buoy_torque * s_roll - p[P_CROLL] * state[11]) / p[P_J_ROLL]
+    derivative_with_trig(
+        state,
+        forces,
+        p,
+        math.sin(p[P_CANT]),
+        math.sin(state[4]),
+        math.cos(state[4]),
+        math.sin(state[5]),
+        math.cos(state[5]),
+        out,
+    )
 
 
 def hover_thrust(params: VehicleParams, pitch: float = 0.0, roll: float = 0.0) -> float:
