@@ -7,8 +7,8 @@ K_i is the identity before t_f and, after, one of:
 - ``lock_in_place``: held at the value it had at t_f;
 - ``loss_of_effectiveness``: a fraction ``effectiveness`` of the nominal force;
 - ``polynomial``: Σ c_k F_in^k (the general form of Sec. II.C), clipped to [0, S_F];
-- ``user``: a Numba-compiled function ``f(t, nominal, vehicle, motor) -> force`` (N), given to
-  the simulator, clipped to [0, S_F].
+- ``user``: a function ``f(t, nominal, vehicle, motor) -> force`` (s, N, ids 1..; N), given to
+  the simulator and compiled by Numba as a C callback, clipped to [0, S_F].
 
 F_in is the nominal motor force after the autopilot's saturation of Eq. (A2).
 """
@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numba
 import numpy as np
 
 from formation_dfd.compiled import jit
@@ -171,7 +172,17 @@ def build_fault_table(
     return FaultTable(code, time, coef)
 
 
-@jit
+USER_FAULT_SIGNATURE = numba.types.float64(
+    numba.types.float64, numba.types.float64, numba.types.int64, numba.types.int64
+)
+"""Signature of a user fault: (t in s, nominal force in N, vehicle id, motor id) -> force in N.
+
+User functions are compiled as C callbacks of this one signature (``numba.cfunc``), so the
+simulator's compiled loop is cached once for all of them.
+"""
+
+
+@numba.cfunc(USER_FAULT_SIGNATURE, cache=True)
 def no_user_fault(t, nominal, vehicle, motor):
     """The default user fault: none (returns the nominal force)."""
     return nominal

@@ -11,7 +11,12 @@ import numba
 import numpy as np
 
 from formation_dfd.errors import ScenarioError
-from formation_dfd.faults.kinds import CODE_USER, build_fault_table, no_user_fault
+from formation_dfd.faults.kinds import (
+    CODE_USER,
+    USER_FAULT_SIGNATURE,
+    build_fault_table,
+    no_user_fault,
+)
 from formation_dfd.guidance.laws import feedforward_table, kappa_for
 from formation_dfd.navigation.filters import kalman_gains
 from formation_dfd.results.result import SimulationResult, Traces
@@ -166,19 +171,20 @@ UserFault = Callable[[float, float, int, int], float]
 
 
 def _compiled_user_fault(user_fault: UserFault | None):
+    """The user fault as a C callback of ``USER_FAULT_SIGNATURE`` (cached loop, any function)."""
     if user_fault is None:
         return no_user_fault
-    if isinstance(user_fault, numba.core.registry.CPUDispatcher):
+    if isinstance(user_fault, numba.core.ccallback.CFunc):
         return user_fault
+    func = getattr(user_fault, "py_func", user_fault)  # an @njit function: take its source
     try:
-        compiled = numba.njit(user_fault)
-        compiled(0.0, 1.0, 1, 1)
-    except Exception as exc:  # numba raises many types; the message says what to do
+        return numba.cfunc(USER_FAULT_SIGNATURE)(func)
+    except Exception as exc:  # Numba raises many types; the message says what to do
         raise ScenarioError(
             "user_fault must be a function f(t, nominal_force, vehicle, motor) -> force that "
-            f"Numba can compile (plain arithmetic and math/numpy calls): {type(exc).__name__}"
+            "Numba can compile (plain arithmetic and math calls on floats and ints); "
+            f"Numba said: {str(exc).splitlines()[0]}"
         ) from None
-    return compiled
 
 
 def simulate(
@@ -207,7 +213,7 @@ def simulate(
     if any(f.kind == "user" for f in scenario.faults) and user_fault is None:
         raise ScenarioError("a fault of kind 'user' needs the user_fault function argument")
     inputs = prepare(scenario)
-    fn = _compiled_user_fault(user_fault)
+    fn = _compiled_user_fault(user_fault) if user_fault is not None else no_user_fault
     seed = scenario.seed if seed is None else seed
     rng = np.random.default_rng(seed)
     n = scenario.n_vehicles

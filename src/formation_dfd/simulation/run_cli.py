@@ -1,0 +1,169 @@
+"""``formation-dfd run``: simulate a scenario, print its headline, write its results folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from formation_dfd.errors import FormationDFDError, ScenarioError
+from formation_dfd.faults.kinds import FAULT_KINDS
+from formation_dfd.scenarios.schema import Scenario, builtin_scenarios, load_scenario
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_NAN = 3
+
+
+def parse_fault(text: str) -> dict[str, Any]:
+    """Parse ``VEHICLE@TIME[:KIND[:MOTOR]]`` (e.g. ``2@150``, ``6@150:motor_off:3``).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the malformed part.
+    """
+    head, *rest = text.split(":")
+    if "@" not in head or len(rest) > 2:
+        raise ScenarioError(f"--fault {text!r}: expected VEHICLE@TIME[:KIND[:MOTOR]], e.g. 2@150")
+    vehicle_text, time_text = head.split("@", 1)
+    try:
+        vehicle = int(vehicle_text)
+    except ValueError:
+        raise ScenarioError(
+            f"--fault {text!r}: vehicle {vehicle_text!r} is not an integer"
+        ) from None
+    try:
+        time_s = float(time_text)
+    except ValueError:
+        raise ScenarioError(f"--fault {text!r}: time {time_text!r} is not a number (s)") from None
+    fault: dict[str, Any] = {"vehicle": vehicle, "time": time_s, "kind": "hardover", "motor": 1}
+    if rest:
+        kind = rest[0].replace("-", "_")
+        if kind not in FAULT_KINDS or kind in ("user", "polynomial"):
+            usable = ", ".join(k for k in FAULT_KINDS if k not in ("user", "polynomial"))
+            raise ScenarioError(f"--fault {text!r}: kind {rest[0]!r} is not one of {usable}")
+        fault["kind"] = kind
+    if len(rest) == 2:
+        try:
+            fault["motor"] = int(rest[1])
+        except ValueError:
+            raise ScenarioError(f"--fault {text!r}: motor {rest[1]!r} is not 1..4") from None
+    return fault
+
+
+def apply_overrides(
+    scenario: Scenario,
+    vehicles: int | None = None,
+    duration: float | None = None,
+    seed: int | None = None,
+    trajectory: str | None = None,
+    faults: list[str] | None = None,
+    no_fault: bool = False,
+    ideal_sensors: bool = False,
+    guidance_law: str | None = None,
+) -> Scenario:
+    """The scenario with the command line's overrides applied, validated again."""
+    changes: dict[str, Any] = {}
+    if vehicles is not None:
+        changes["n_vehicles"] = vehicles
+    if duration is not None:
+        changes["duration"] = duration
+    if seed is not None:
+        changes["seed"] = seed
+    if trajectory is not None:
+        changes["trajectory"] = {"kind": trajectory}
+    if no_fault and faults:
+        raise ScenarioError("--no-fault and --fault contradict each other; give one of them")
+    if no_fault:
+        changes["faults"] = []
+    elif faults:
+        changes["faults"] = [parse_fault(f) for f in faults]
+    if ideal_sensors:
+        changes["sensors"] = {"ideal": True}
+    if guidance_law is not None:
+        changes["guidance"] = {"feedforward": "none" if guidance_law == "printed" else "plan"}
+    return scenario.override(**changes) if changes else scenario
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``formation-dfd run``."""
+    parser.add_argument(
+        "scenario",
+        help=f"a scenario TOML file or a built-in name ({', '.join(builtin_scenarios())})",
+    )
+    parser.add_argument("--vehicles", type=int, metavar="N", help="number of vehicles")
+    parser.add_argument("--duration", type=float, metavar="S", help="duration, s")
+    parser.add_argument("--seed", type=int, metavar="N", help="seed of the sensor noise")
+    parser.add_argument("--trajectory", choices=("square", "circle"), help="leader's path")
+    parser.add_argument(
+        "--fault",
+        action="append",
+        metavar="VEHICLE@TIME[:KIND[:MOTOR]]",
+        help="replace the scenario's faults (repeatable); KIND: hardover (default), motor_off, "
+        "lock_in_place, loss_of_effectiveness; MOTOR 1..4 (default 1)",
+    )
+    parser.add_argument("--no-fault", action="store_true", help="remove all faults")
+    parser.add_argument(
+        "--ideal-sensors", action="store_true", help="guidance and autopilot see the true state"
+    )
+    parser.add_argument(
+        "--guidance",
+        choices=("plan", "printed"),
+        help="plan: Eq. (A4) + plan feed-forward; printed: Eq. (A4) as printed",
+    )
+    parser.add_argument("--out", type=Path, metavar="DIR", help="write the results folder here")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.set_defaults(handler=run_from_args)
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Handler of ``formation-dfd run``; returns the exit status."""
+    from formation_dfd.simulation.engine import simulate
+
+    try:
+        scenario = apply_overrides(
+            load_scenario(args.scenario),
+            vehicles=args.vehicles,
+            duration=args.duration,
+            seed=args.seed,
+            trajectory=args.trajectory,
+            faults=args.fault,
+            no_fault=args.no_fault,
+            ideal_sensors=args.ideal_sensors,
+            guidance_law=args.guidance,
+        )
+    except FormationDFDError as exc:
+        print(f"formation-dfd: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(
+        f"simulating {scenario.name!r}: {scenario.n_vehicles} vehicles, {scenario.duration:g} s "
+        f"at dt = {scenario.dt:g} s, seed {scenario.seed} (the first run compiles the loop)",
+        file=sys.stderr,
+    )
+    start = time.perf_counter()
+    try:
+        result = simulate(scenario)
+    except FormationDFDError as exc:
+        print(f"formation-dfd: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    summary = result.summary()
+    print(
+        f"done in {time.perf_counter() - start:.2f} s (loop {result.wall_time_s:.3f} s): "
+        f"status {result.status}",
+        file=sys.stderr,
+    )
+    if result.status != "complete":
+        print(
+            f"formation-dfd: the state of vehicle {result.nan_vehicle} stopped being finite at "
+            f"t = {result.nan_time:g} s; traces end there (check the scenario's parameters)",
+            file=sys.stderr,
+        )
+    print(json.dumps({"status": summary["status"], "formation": summary["formation"]}, indent=1))
+    if args.out is not None:
+        out = result.save(args.out, figures=not args.no_figures)
+        print(f"results written to {out}", file=sys.stderr)
+    return EXIT_OK if result.status == "complete" else EXIT_NAN
