@@ -1,0 +1,687 @@
+"""Identification of the simplified closed-loop model of Eq. (1) from simulated flights.
+
+The detector of Sec. III.B is designed on a simplified model of each vehicle in closed loop
+with its autopilot and guidance law: per planar axis a second-order block (Sec. IV)::
+
+    q̇ = A_d q + B_d u,   A_d = [[0, 1], [−ω², −2ξω]],   B_d = [0, ω²]ᵀ,   x = q_1
+
+that is ``x(s) = ω² / (s² + 2ξωs + ω²) · u(s)``, with unit DC gain. The input ``u`` is the
+position the vehicle's guidance law puts it at: for a follower Σ_j k_ij (p_j − p*_ij) (the
+recorded ``traces.target``), for the leader its reference point. The paper says that its
+(ω_i, ξ_i) were identified from the closed loop; this module does the same on our simulator
+and compares (docs/identification.md).
+
+Method (:func:`fit_second_order`): the model is simulated exactly for an input that is linear
+between samples (first-order hold, the discretisation :func:`scipy.signal.lsim` uses), from the
+measured initial position and velocity, and (ω, ξ) are fitted by nonlinear least squares
+(:func:`scipy.optimize.least_squares`) over both planar axes jointly, started from the best
+point of a coarse logarithmic grid so that the local solver does not stop in a side valley.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from scipy import linalg, optimize, signal
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from formation_dfd.results.result import SimulationResult
+    from formation_dfd.scenarios.schema import Scenario
+
+__all__ = [
+    "GUIDANCE_LAWS",
+    "PAPER_OMEGA_XI",
+    "POLYTOPE_NOMINAL",
+    "POLYTOPE_SPREAD",
+    "FitResult",
+    "fit_second_order",
+    "identify_fleet",
+    "identify_scenario",
+    "in_polytope",
+    "run_identification",
+    "second_order_response",
+]
+
+# Sec. IV: (ω_i in rad/s, ξ_i) of the simplified model, vehicles 1..9 (1 is the leader). The
+# transcription prints vehicle 8 twice; the second entry (0.33, 1) is vehicle 9.
+PAPER_OMEGA_XI: dict[int, tuple[float, float]] = {
+    1: (0.65, 0.32),
+    2: (0.35, 0.8),
+    3: (0.35, 0.8),
+    4: (0.39, 0.89),
+    5: (0.33, 0.9),
+    6: (0.33, 0.9),
+    7: (0.35, 1.0),
+    8: (0.35, 1.0),
+    9: (0.33, 1.0),
+}
+POLYTOPE_NOMINAL: tuple[float, float] = (0.35, 0.85)  # (rad/s, 1): ω*, ξ* of Sec. IV
+POLYTOPE_SPREAD = 0.2  # the box is nominal·[1 − 0.2, 1 + 0.2] in ω and in ξ (Sec. IV)
+
+GUIDANCE_LAWS: dict[str, str] = {
+    "none": "printed law (A4)",
+    "plan": "A4 + plan feed-forward",
+}
+
+# Coarse start grid of the local solver: ω in rad/s, ξ dimensionless.
+_GRID_OMEGA = np.geomspace(0.03, 5.0, 28)
+_GRID_XI = np.geomspace(0.05, 6.0, 28)
+_OMEGA_BOUNDS = (1e-4, 1e3)  # rad/s
+_XI_BOUNDS = (1e-4, 1e3)
+_UNIFORM_RTOL = 1e-6  # relative tolerance on the sample spacing
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Fitted (ω, ξ) of one vehicle and the quality of the fit.
+
+    Attributes
+    ----------
+    omega : float
+        Natural frequency ω, rad/s.
+    xi : float
+        Damping ratio ξ.
+    rmse : float
+        Root-mean-square output error over all samples and axes, m.
+    max_error : float
+        Largest absolute output error, m.
+    r2 : float
+        Coefficient of determination of the positions, 1 − SSE/Σ(y − ȳ)² (per-axis means).
+        On a 100 m square this is close to 1 for any sensible model; see ``r2_tracking``.
+    r2_tracking : float
+        Fraction of the tracking error explained: 1 − SSE/Σ(y − u)². The naive model "the
+        vehicle is where its law puts it" (x = u) scores 0; a perfect model scores 1.
+    velocity0 : tuple of float
+        Initial velocity per axis used by the simulation, m/s (measured, or fitted).
+    n_samples : int
+        Samples per axis.
+    n_axes : int
+        Number of axes fitted jointly.
+    t_start, t_end : float
+        The time window of the data, s.
+    vehicle : int or None
+        Vehicle id (1..n) when the fit comes from a simulation, else None.
+    success : bool
+        Whether the least-squares solver reported convergence.
+    message : str
+        The solver's message.
+    """
+
+    omega: float
+    xi: float
+    rmse: float
+    max_error: float
+    r2: float
+    r2_tracking: float
+    velocity0: tuple[float, ...]
+    n_samples: int
+    n_axes: int
+    t_start: float
+    t_end: float
+    vehicle: int | None = None
+    success: bool = True
+    message: str = ""
+
+    @property
+    def ramp_lag(self) -> float:
+        """Steady lag behind a ramp input per unit speed, s: 2ξ/ω (m of lag per m/s)."""
+        return 2.0 * self.xi / self.omega
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready dict (adds ``ramp_lag_s``)."""
+        d = asdict(self)
+        d["velocity0"] = list(self.velocity0)
+        d["ramp_lag_s"] = self.ramp_lag
+        return d
+
+
+# ---------------------------------------------------------------------------- the model
+def _foh_matrices(omega: float, xi: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact discretisation of (A_d, B_d) for an input linear between samples.
+
+    Returns Φ (2, 2), Γ0 (2,), Γ1 (2,) with q_{k+1} = Φ q_k + Γ0 u_k + Γ1 u_{k+1}.
+    """
+    a = np.array([[0.0, 1.0], [-(omega**2), -2.0 * xi * omega]])
+    b = np.array([0.0, omega**2])
+    m = np.zeros((4, 4))
+    m[:2, :2] = a * dt
+    m[:2, 2] = b * dt
+    m[2, 3] = 1.0
+    e = linalg.expm(m)
+    phi, g1, g2 = e[:2, :2], e[:2, 2], e[:2, 3]
+    return phi, g1 - g2, g2
+
+
+def _responses(
+    omega: float, xi: float, dt: float, u: np.ndarray, y0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Position response to ``u`` from (y0, velocity 0), and to a unit initial velocity.
+
+    Parameters
+    ----------
+    u : (n_samples, n_axes) array, m
+    y0 : (n_axes,) array, m
+
+    Returns
+    -------
+    forced : (n_samples, n_axes) array, m
+        Response to u from position y0 at rest.
+    free_v : (n_samples,) array, s
+        Position response to a unit initial velocity with u = 0 (the same for every axis).
+    """
+    phi, g0, g1 = _foh_matrices(omega, xi, dt)
+    n = u.shape[0]
+    # With p_k = q_k − Γ1 u_k the recursion is p_{k+1} = Φ p_k + (Γ0 + Φ Γ1) u_k and
+    # x_k = C p_k + C Γ1 u_k: a proper second-order filter, run as an ARMA recursion (lfilter).
+    c = np.array([[1.0, 0.0]])
+    bp = (g0 + phi @ g1)[:, None]
+    num, den = signal.ss2tf(phi, bp, c, np.array([[g1[0]]]))
+    num = num[0]
+    forced = np.empty_like(u)
+    for k in range(u.shape[1]):
+        q0 = np.array([y0[k], 0.0])
+        forced[:, k] = _arma(num, den, phi, g0, g1, q0, u[:, k], n)
+    free_v = _arma(num, den, phi, g0, g1, np.array([0.0, 1.0]), np.zeros(n), n)
+    return forced, free_v
+
+
+def _arma(
+    num: np.ndarray,
+    den: np.ndarray,
+    phi: np.ndarray,
+    g0: np.ndarray,
+    g1: np.ndarray,
+    q0: np.ndarray,
+    u: np.ndarray,
+    n: int,
+) -> np.ndarray:
+    """x_k of the discretised model from state q0 (first two steps explicit, then lfilter)."""
+    out = np.empty(n)
+    out[0] = q0[0]
+    if n == 1:
+        return out
+    q1 = phi @ q0 + g0 * u[0] + g1 * u[1]
+    out[1] = q1[0]
+    if n > 2:
+        zi = signal.lfiltic(num, den, y=[out[1], out[0]], x=[u[1], u[0]])
+        out[2:], _ = signal.lfilter(num, den, u[2:], zi=zi)
+    return out
+
+
+def second_order_response(
+    t: ArrayLike,
+    u: ArrayLike,
+    omega: float,
+    xi: float,
+    y0: ArrayLike | None = None,
+    v0: ArrayLike | None = None,
+) -> np.ndarray:
+    """Simulate ``x(s) = ω²/(s² + 2ξωs + ω²) · u(s)`` per axis (Eq. (1), Sec. IV).
+
+    Parameters
+    ----------
+    t : (n_samples,) array, s
+        Uniformly spaced sample times.
+    u : (n_samples,) or (n_samples, n_axes) array, m
+        Input, taken linear between samples.
+    omega : float
+        ω, rad/s (> 0).
+    xi : float
+        ξ (> 0).
+    y0 : (n_axes,) array, m, optional
+        Initial position (default: u at the first sample).
+    v0 : (n_axes,) array, m/s, optional
+        Initial velocity (default 0).
+
+    Returns
+    -------
+    (n_samples,) or (n_samples, n_axes) array, m
+        The model's position, shaped like u.
+    """
+    t_arr, u_arr, _, squeeze = _check_signals(t, u, u)
+    y0_arr = u_arr[0] if y0 is None else _axis_vector(y0, u_arr.shape[1], "y0")
+    v0_arr = np.zeros(u_arr.shape[1]) if v0 is None else _axis_vector(v0, u_arr.shape[1], "v0")
+    _check_parameters(omega, xi)
+    dt = float(t_arr[1] - t_arr[0])
+    forced, free_v = _responses(float(omega), float(xi), dt, u_arr, y0_arr)
+    y = forced + free_v[:, None] * v0_arr[None, :]
+    return y[:, 0] if squeeze else y
+
+
+# ---------------------------------------------------------------------------- the fit
+def fit_second_order(
+    t: ArrayLike,
+    u: ArrayLike,
+    y: ArrayLike,
+    v0: ArrayLike | None = None,
+    *,
+    initial: tuple[float, float] | None = None,
+    vehicle: int | None = None,
+) -> FitResult:
+    """Fit (ω, ξ) of ``x = ω²/(s² + 2ξωs + ω²) · u`` to measured data, all axes jointly.
+
+    The model is simulated from the measured initial position ``y[0]`` and velocity ``v0``
+    with the measured input (linear between samples), and the output error Σ (y − x)² over all
+    samples and axes is minimised by :func:`scipy.optimize.least_squares`, started from the
+    best point of a logarithmic grid (ω 0.03–5 rad/s, ξ 0.05–6) unless ``initial`` is given.
+
+    Parameters
+    ----------
+    t : (n_samples,) array, s
+        Uniformly spaced sample times (at least 10 samples).
+    u : (n_samples,) or (n_samples, n_axes) array, m
+        Input: the position the guidance law puts the vehicle at.
+    y : array shaped like u, m
+        Measured position.
+    v0 : (n_axes,) array, m/s, optional
+        Measured initial velocity. If omitted it is fitted too; it enters the output
+        linearly and is eliminated in closed form at each (ω, ξ) (variable projection).
+    initial : (ω, ξ), optional
+        Start of the local solver instead of the grid search.
+    vehicle : int, optional
+        Vehicle id recorded in the result.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    ValueError
+        Mismatched lengths or shapes, fewer than 10 samples, non-finite values, times not
+        increasing uniformly, or a non-positive initial guess.
+    """
+    t_arr, u_arr, y_arr, _ = _check_signals(t, u, y)
+    n_axes = u_arr.shape[1]
+    v0_arr = None if v0 is None else _axis_vector(v0, n_axes, "v0")
+    if initial is not None:
+        _check_parameters(*initial)
+    dt = float(t_arr[1] - t_arr[0])
+    y0 = y_arr[0]
+
+    def model(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        forced, free_v = _responses(float(theta[0]), float(theta[1]), dt, u_arr, y0)
+        if v0_arr is not None:
+            vel = v0_arr
+        else:  # least-squares initial velocity per axis, given (ω, ξ)
+            denom = float(free_v @ free_v)
+            vel = (free_v @ (y_arr - forced)) / denom if denom > 0 else np.zeros(n_axes)
+        return forced + free_v[:, None] * vel[None, :], vel
+
+    def residual(log_theta: np.ndarray) -> np.ndarray:
+        x, _ = model(np.exp(log_theta))
+        return (x - y_arr).ravel()
+
+    if initial is None:
+        best, start = math.inf, (POLYTOPE_NOMINAL[0], POLYTOPE_NOMINAL[1])
+        for w in _GRID_OMEGA:
+            for z in _GRID_XI:
+                r = residual(np.log([w, z]))
+                cost = float(r @ r)
+                if cost < best:
+                    best, start = cost, (float(w), float(z))
+    else:
+        start = (float(initial[0]), float(initial[1]))
+
+    sol = optimize.least_squares(
+        residual,
+        np.log(start),
+        bounds=(np.log([_OMEGA_BOUNDS[0], _XI_BOUNDS[0]]), np.log([_OMEGA_BOUNDS[1], _XI_BOUNDS[1]])),
+        method="trf",
+        x_scale=1.0,
+        ftol=1e-14,
+        xtol=1e-14,
+        gtol=1e-14,
+        max_nfev=2000,
+    )
+    omega, xi = (float(v) for v in np.exp(sol.x))
+    x, vel = model(np.array([omega, xi]))
+    err = x - y_arr
+    sse = float(np.sum(err**2))
+    sst = float(np.sum((y_arr - y_arr.mean(axis=0)) ** 2))
+    sst_track = float(np.sum((y_arr - u_arr) ** 2))
+    return FitResult(
+        omega=omega,
+        xi=xi,
+        rmse=math.sqrt(sse / err.size),
+        max_error=float(np.max(np.abs(err))),
+        r2=1.0 - sse / sst if sst > 0 else math.nan,
+        r2_tracking=1.0 - sse / sst_track if sst_track > 0 else math.nan,
+        velocity0=tuple(float(v) for v in vel),
+        n_samples=int(t_arr.size),
+        n_axes=int(n_axes),
+        t_start=float(t_arr[0]),
+        t_end=float(t_arr[-1]),
+        vehicle=vehicle,
+        success=bool(sol.success),
+        message=str(sol.message),
+    )
+
+
+# ---------------------------------------------------------------------------- validation
+def _check_parameters(omega: float, xi: float) -> None:
+    for name, value in (("omega", omega), ("xi", xi)):
+        if not (isinstance(value, int | float | np.floating) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _axis_vector(v: ArrayLike, n_axes: int, name: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(v, dtype=np.float64))
+    if arr.shape != (n_axes,):
+        raise ValueError(f"{name} must have one value per axis ({n_axes}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    return arr
+
+
+def _check_signals(
+    t: ArrayLike, u: ArrayLike, y: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Arrays t (n,), u and y (n, n_axes); whether the input was one axis (n,)."""
+    t_arr = np.asarray(t, dtype=np.float64)
+    u_arr = np.asarray(u, dtype=np.float64)
+    y_arr = np.asarray(y, dtype=np.float64)
+    if t_arr.ndim != 1:
+        raise ValueError(f"t must be one-dimensional (n_samples,), got shape {t_arr.shape}")
+    squeeze = u_arr.ndim == 1
+    if u_arr.ndim not in (1, 2):
+        raise ValueError(f"u must be (n_samples,) or (n_samples, n_axes), got shape {u_arr.shape}")
+    if u_arr.shape[0] != t_arr.size:
+        raise ValueError(f"u has {u_arr.shape[0]} samples but t has {t_arr.size}")
+    if y_arr.shape != u_arr.shape:
+        raise ValueError(f"y has shape {y_arr.shape} but u has shape {u_arr.shape}")
+    if t_arr.size < 10:
+        raise ValueError(f"need at least 10 samples, got {t_arr.size}")
+    for name, arr in (("t", t_arr), ("u", u_arr), ("y", y_arr)):
+        bad = ~np.isfinite(arr)
+        if np.any(bad):
+            first = int(np.argmax(bad.reshape(arr.shape[0], -1).any(axis=1)))
+            raise ValueError(f"{name} is not finite (first at sample {first})")
+    steps = np.diff(t_arr)
+    dt = float(np.mean(steps))
+    if not dt > 0 or np.max(np.abs(steps - dt)) > _UNIFORM_RTOL * dt:
+        raise ValueError("t must increase with a uniform step (resample the data first)")
+    if squeeze:
+        u_arr, y_arr = u_arr[:, None], y_arr[:, None]
+    return t_arr, u_arr, y_arr, squeeze
+
+
+# ---------------------------------------------------------------------------- fleets
+def _default_window(result: SimulationResult, t_end: float | None) -> float:
+    """End of the fault-free part of a run: the earliest fault time, else the last sample."""
+    last = float(result.time[-1])
+    faults = [f.time for f in result.scenario.faults]
+    limit = min([last, *faults])
+    return limit if t_end is None else min(float(t_end), last)
+
+
+def identify_fleet(
+    result: SimulationResult,
+    t_start: float = 0.0,
+    t_end: float | None = None,
+    *,
+    measured_velocity: bool = True,
+) -> list[FitResult]:
+    """Fit (ω, ξ) for every vehicle of a run, ordered by id 1..n.
+
+    Input u: ``traces.target`` (for a follower Σ_j k_ij (p_j − p*_ij) from true positions;
+    for the leader its reference point). Output: the true planar position. Both planar axes
+    are fitted jointly.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    t_start : float
+        Start of the window, s.
+    t_end : float, optional
+        End of the window, s. Default: the earliest fault time of the scenario (a fault
+        changes the dynamics the model describes), else the end of the run.
+    measured_velocity : bool
+        Start the model from the recorded true velocity (default); otherwise fit it.
+
+    Returns
+    -------
+    list of FitResult
+        ``[fit of vehicle 1, ..., fit of vehicle n]``.
+
+    Raises
+    ------
+    ValueError
+        If the window holds fewer than 10 samples or the run stopped early (NaN) before it.
+    """
+    end = _default_window(result, t_end)
+    time = result.time
+    mask = (time >= t_start - 1e-9) & (time <= end + 1e-9)
+    if np.count_nonzero(mask) < 10:
+        raise ValueError(
+            f"window [{t_start}, {end}] s holds {np.count_nonzero(mask)} samples of the run "
+            f"(need at least 10)"
+        )
+    t = time[mask]
+    state = result.traces.state[mask]
+    target = result.traces.target[mask]
+    fits = []
+    for v in range(result.scenario.n_vehicles):
+        v0 = state[0, v, 6:8] if measured_velocity else None
+        fits.append(fit_second_order(t, target[:, v, :], state[:, v, :2], v0, vehicle=v + 1))
+    return fits
+
+
+def identification_scenario(
+    scenario: Scenario, feedforward: Literal["plan", "none"] | None = None, ideal: bool = True
+) -> Scenario:
+    """The fault-free variant of a scenario used for identification.
+
+    Faults and scheduled relinks are removed; ``ideal`` selects ideal sensors (True) or the
+    scenario's own noisy sensors (False); ``feedforward`` overrides the guidance law.
+    """
+    changes: dict[str, Any] = {"faults": [], "relinks": [], "sensors": {"ideal": bool(ideal)}}
+    if feedforward is not None:
+        changes["guidance"] = {"feedforward": feedforward}
+    return scenario.override(**changes)
+
+
+def identify_scenario(
+    scenario: Scenario,
+    seeds: Sequence[int] = (0,),
+    *,
+    feedforward: Literal["plan", "none"] | None = None,
+    ideal: bool = True,
+    t_start: float = 0.0,
+    t_end: float | None = None,
+) -> list[FitResult]:
+    """Simulate fault-free runs of a scenario and fit (ω, ξ) per vehicle.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seeds : sequence of int
+        One run per seed. With several seeds the fits are averaged: ω, ξ and the quality
+        figures are the means over the runs (spread in :func:`_spread`); with ideal sensors
+        the runs are deterministic and one seed suffices.
+    feedforward : {"plan", "none"}, optional
+        Guidance law (default: the scenario's).
+    ideal : bool
+        Ideal sensors (default) or the scenario's sensor noise (Table 1).
+    t_start, t_end : float
+        Window, s (default: the whole run).
+
+    Returns
+    -------
+    list of FitResult
+        Per vehicle 1..n.
+
+    Raises
+    ------
+    RuntimeError
+        If a run does not complete (its state became non-finite).
+    """
+    from formation_dfd.simulation import simulate
+
+    if not seeds:
+        raise ValueError("seeds must hold at least one seed")
+    sc = identification_scenario(scenario, feedforward=feedforward, ideal=ideal)
+    per_seed = []
+    for seed in seeds:
+        result = simulate(sc, seed=int(seed))
+        if result.status != "complete":
+            raise RuntimeError(
+                f"fault-free run of {scenario.name!r} (seed {seed}) ended with status "
+                f"{result.status!r} at t = {result.nan_time} s, vehicle {result.nan_vehicle}"
+            )
+        per_seed.append(identify_fleet(result, t_start=t_start, t_end=t_end))
+    if len(per_seed) == 1:
+        return per_seed[0]
+    return [_mean_fit([fits[v] for fits in per_seed]) for v in range(len(per_seed[0]))]
+
+
+def _mean_fit(fits: Sequence[FitResult]) -> FitResult:
+    """Average of the fits of one vehicle over several runs."""
+    first = fits[0]
+
+    def mean(name: str) -> float:
+        return float(np.mean([getattr(f, name) for f in fits]))
+
+    return FitResult(
+        omega=mean("omega"),
+        xi=mean("xi"),
+        rmse=mean("rmse"),
+        max_error=float(max(f.max_error for f in fits)),
+        r2=mean("r2"),
+        r2_tracking=mean("r2_tracking"),
+        velocity0=first.velocity0,
+        n_samples=sum(f.n_samples for f in fits),
+        n_axes=first.n_axes,
+        t_start=first.t_start,
+        t_end=first.t_end,
+        vehicle=first.vehicle,
+        success=all(f.success for f in fits),
+        message=f"mean of {len(fits)} runs",
+    )
+
+
+def in_polytope(omega: float, xi: float) -> bool:
+    """Whether (ω, ξ) lies in the box of Sec. IV: ω*, ξ* = 0.35 rad/s, 0.85, ± 20 %."""
+    w0, z0 = POLYTOPE_NOMINAL
+    s = POLYTOPE_SPREAD
+    return bool(w0 * (1 - s) <= omega <= w0 * (1 + s) and z0 * (1 - s) <= xi <= z0 * (1 + s))
+
+
+# ---------------------------------------------------------------------------- the report
+CASES: tuple[tuple[str, Literal["plan", "none"], bool], ...] = (
+    ("printed_ideal", "none", True),
+    ("printed_noisy", "none", False),
+    ("plan_ideal", "plan", True),
+    ("plan_noisy", "plan", False),
+)
+JSON_NAME = "identification.json"
+PNG_NAME = "identification.png"
+
+
+def run_identification(
+    scenario_name: str = "paper",
+    out_dir: str | Path | None = None,
+    *,
+    noisy_seeds: Sequence[int] = (0, 1, 2),
+) -> dict[str, Any]:
+    """Identify (ω, ξ) per vehicle in four fault-free settings and compare with Sec. IV.
+
+    Settings: guidance law printed (A4) or with the plan feed-forward, each with ideal sensors
+    (one run) and with the scenario's sensor noise (one run per seed in ``noisy_seeds``,
+    fits averaged). Each run is fitted over its whole duration.
+
+    Parameters
+    ----------
+    scenario_name : str
+        Built-in scenario name or TOML path.
+    out_dir : path, optional
+        If given, ``identification.json`` and ``identification.png`` are written there (the
+        folder is created if needed; the two files are replaced).
+    noisy_seeds : sequence of int
+        Seeds of the noisy runs.
+
+    Returns
+    -------
+    dict
+        The JSON payload: per case, per vehicle, the fit and the paper's values.
+    """
+    from formation_dfd.scenarios import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    cases: dict[str, Any] = {}
+    fits_by_case: dict[str, list[FitResult]] = {}
+    for name, ff, ideal in CASES:
+        seeds = (0,) if ideal else tuple(noisy_seeds)
+        fits = identify_scenario(scenario, seeds=seeds, feedforward=ff, ideal=ideal)
+        fits_by_case[name] = fits
+        cases[name] = {
+            "guidance": GUIDANCE_LAWS[ff],
+            "feedforward": ff,
+            "ideal_sensors": ideal,
+            "seeds": list(seeds),
+            "vehicles": [
+                {
+                    **f.as_dict(),
+                    "paper_omega": PAPER_OMEGA_XI.get(f.vehicle or 0, (None, None))[0],
+                    "paper_xi": PAPER_OMEGA_XI.get(f.vehicle or 0, (None, None))[1],
+                    "in_polytope": in_polytope(f.omega, f.xi),
+                }
+                for f in fits
+            ],
+        }
+    w0, z0 = POLYTOPE_NOMINAL
+    payload: dict[str, Any] = {
+        "scenario": scenario.name,
+        "duration_s": scenario.duration,
+        "model": "x(s) = w^2/(s^2 + 2 xi w s + w^2) u(s) per planar axis, unit DC gain; "
+        "u = traces.target (follower: sum_j k_ij (p_j - p*_ij); leader: reference point)",
+        "units": {"omega": "rad/s", "rmse": "m", "max_error": "m", "ramp_lag_s": "s"},
+        "polytope": {
+            "omega": [w0 * (1 - POLYTOPE_SPREAD), w0 * (1 + POLYTOPE_SPREAD)],
+            "xi": [z0 * (1 - POLYTOPE_SPREAD), z0 * (1 + POLYTOPE_SPREAD)],
+        },
+        "paper": {str(k): {"omega": w, "xi": z} for k, (w, z) in PAPER_OMEGA_XI.items()},
+        "cases": cases,
+    }
+    if out_dir is not None:
+        from formation_dfd.plots.identification import plot_identification
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        fig = plot_identification(
+            {GUIDANCE_LAWS[ff] + (", ideal" if ideal else ", noisy"): fits_by_case[name]
+             for name, ff, ideal in CASES}
+        )
+        fig.savefig(out / PNG_NAME, dpi=120)
+        tmp = out / f".{JSON_NAME}.tmp"
+        tmp.write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
+        tmp.replace(out / JSON_NAME)
+    return payload
+
+
+def format_table(payload: dict[str, Any]) -> str:
+    """The Markdown table of docs/identification.md from a :func:`run_identification` payload."""
+    names = list(payload["cases"])
+    head = "| vehicle | paper ω | paper ξ | " + " | ".join(
+        f"{n} ω | {n} ξ | {n} R²_track" for n in names
+    ) + " |"
+    sep = "|" + "---|" * (3 + 3 * len(names))
+    rows = [head, sep]
+    n = len(payload["cases"][names[0]]["vehicles"])
+    for v in range(n):
+        first = payload["cases"][names[0]]["vehicles"][v]
+        cells = [str(first["vehicle"]), f"{first['paper_omega']}", f"{first['paper_xi']}"]
+        for name in names:
+            f = payload["cases"][name]["vehicles"][v]
+            mark = "" if f["in_polytope"] else "*"
+            cells += [f"{f['omega']:.3f}{mark}", f"{f['xi']:.3f}{mark}", f"{f['r2_tracking']:.3f}"]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows)

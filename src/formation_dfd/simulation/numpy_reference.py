@@ -1,0 +1,870 @@
+"""A plain-NumPy reference of the compiled fleet loop, vectorised over vehicles.
+
+:func:`simulate_reference` does what :func:`formation_dfd.simulation.kernel.simulate_kernel`
+does, step for step and in the same order, written independently with whole-fleet arrays
+(shape ``(n_vehicles, ...)``) instead of per-vehicle scalar code. It exists to check the fast
+path: same inputs and seed, same recorded arrays up to floating-point rounding. It is about two
+orders of magnitude slower; use it on short runs.
+
+Per step ``k`` (time ``t = k dt``):
+
+1. scheduled re-links take effect;
+2. the sensors due at step ``k`` sample the true state with white Gaussian noise (Table 1) and
+   the navigation filters correct (or, with ideal sensors, the estimates are the true state);
+3. guidance, Eq. (A3) for the leader and Eq. (A4) for followers, gives the pitch and roll
+   commands; the autopilot, Eq. (A2), the four motor forces; faults, Eq. (2), alter them;
+4. every ``rec_every`` steps the signals are recorded;
+5. the navigation filters predict with the onboard model of Eq. (A1);
+6. the true state advances by one classical RK4 step of Eq. (A1), forces held;
+7. a vehicle whose state is no longer finite ends the run (``STATUS_NAN``).
+
+Where the two implementations differ on purpose:
+
+* the RK4 stages call ``np.sin``/``np.cos`` at every stage, where the kernel shifts the
+  step's first sines and cosines by an angle-addition series (``kernel._shifted_trig``);
+* the leader's reference comes from the vectorised :func:`formation_dfd.trajectories.reference`
+  (evaluated once for all steps), the followers' path projection from a vectorised search
+  written here, not from the compiled ``reference_point`` / ``project_onto_path``;
+* the random numbers are drawn as one vector per step, ``rng.standard_normal(count)``, and
+  scattered to the sensors; NumPy's ``Generator`` gives the same sequence as ``count`` scalar
+  draws, which is what the kernel makes, in the order vehicle, then sensor (GPS x, GPS y,
+  sonar, tilt pitch, tilt roll, compass, then range and bearing of each link).
+
+Like the kernel (compiled with ``error_model="numpy"``), a division by zero or an overflow gives
+inf/NaN silently; the finite-state check reports it as a status.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_POLYNOMIAL, CODE_USER
+from formation_dfd.results.result import SimulationResult, Traces
+from formation_dfd.scenarios.schema import Scenario
+from formation_dfd.simulation.engine import KernelInputs, prepare
+from formation_dfd.simulation.kernel import (
+    C_ALT_D,
+    C_ALT_I,
+    C_ALT_ILIM,
+    C_ALT_P,
+    C_ALTITUDE,
+    C_ANGLE,
+    C_DT,
+    C_FEEDFORWARD,
+    C_HEADING_MIN_SPEED,
+    C_HOVER_TRIM,
+    C_IDEAL,
+    C_KD,
+    C_KP,
+    C_SIGMA_BEARING,
+    C_SIGMA_COMPASS,
+    C_SIGMA_GPS,
+    C_SIGMA_RANGE,
+    C_SIGMA_SONAR,
+    C_SIGMA_TILT,
+    C_SPACING,
+    C_TAU_I,
+    C_TILT_D,
+    C_TILT_I,
+    C_TILT_ILIM,
+    C_TILT_LIMIT,
+    C_TILT_P,
+    C_YAW_D,
+    C_YAW_I,
+    C_YAW_ILIM,
+    C_YAW_P,
+    C_YAW_REF,
+    S_COMPASS,
+    S_GPS,
+    S_RELATIVE,
+    S_SONAR,
+    S_TILT,
+    STATUS_COMPLETE,
+    STATUS_NAN,
+)
+from formation_dfd.trajectories.path import (
+    FULL_SEARCH_MAX_SEGMENTS,
+    PROJECTION_HALF_WINDOW,
+    PlanarPath,
+    reference,
+)
+from formation_dfd.vehicle.dynamics import (
+    P_ARM,
+    P_ARM_B,
+    P_BUOYANCY,
+    P_CANT,
+    P_CPITCH,
+    P_CROLL,
+    P_CX,
+    P_CY,
+    P_CYAW,
+    P_CZ,
+    P_GRAVITY,
+    P_J_PITCH,
+    P_J_ROLL,
+    P_J_YAW,
+    P_MASS,
+    P_MOTOR_MAX,
+)
+
+__all__ = [
+    "ReferenceRun",
+    "UserFault",
+    "noise_slots",
+    "project_onto_path_vec",
+    "rigid_body_derivative_vec",
+    "rk4_step_vec",
+    "simulate_reference",
+    "simulate_scenario_reference",
+    "wrap_angle",
+]
+
+UserFault = Callable[[float, float, int, int], float]
+
+# Columns of the per-step noise matrix (see noise_slots): own sensors, then (range, bearing)
+# of each link m at columns N_OWN_SLOTS + 2 m and N_OWN_SLOTS + 2 m + 1.
+N_OWN_SLOTS = 6  # gps x, gps y, sonar z, tilt pitch, tilt roll, compass yaw
+_OWN_SLOT_SENSOR = (S_GPS, S_GPS, S_SONAR, S_TILT, S_TILT, S_COMPASS)
+
+
+@dataclass(frozen=True)
+class ReferenceRun:
+    """What :func:`simulate_reference` returns: the kernel's outputs, in NumPy form.
+
+    Attributes
+    ----------
+    traces : Traces
+        The recorded signals, truncated to the ``n_recorded`` samples written.
+    status : int
+        ``kernel.STATUS_COMPLETE`` or ``kernel.STATUS_NAN``.
+    nan_vehicle : int
+        0-based vehicle whose state stopped being finite, −1 if none.
+    nan_step : int
+        Step at which it did (``n_steps`` for a complete run).
+    n_recorded : int
+        Number of samples recorded.
+    state : numpy.ndarray, shape (n_vehicles, 12)
+        True state at the end of the run.
+    heading : numpy.ndarray, shape (n_vehicles,)
+        Course ψ_i at the end of a complete run, rad (the initial heading after a NaN stop,
+        like the kernel, which leaves it untouched then).
+    links, link_gains : numpy.ndarray, shape (n_vehicles, n_links)
+        The sensing graph at the end of the run (after the re-links).
+    """
+
+    traces: Traces
+    status: int
+    nan_vehicle: int
+    nan_step: int
+    n_recorded: int
+    state: np.ndarray
+    heading: np.ndarray
+    links: np.ndarray
+    link_gains: np.ndarray
+
+
+# --------------------------------------------------------------------------- small pieces
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray:
+    """Angle wrapped to [−π, π), rad (floored modulo, as Python's ``%``)."""
+    return np.mod(np.add(a, math.pi), 2.0 * math.pi) - math.pi
+
+
+def rigid_body_derivative_vec(x: np.ndarray, forces: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Eq. (A1) for the whole fleet: d(state)/dt, shape (n, 12).
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (n, 12)
+        States (``vehicle.dynamics`` layout: x, y, z, yaw θ, pitch γ, roll φ, then the rates).
+    forces : numpy.ndarray, shape (n, 4)
+        Motor forces F_1..F_4 actually produced, N.
+    p : numpy.ndarray
+        ``VehicleParams.as_array()``.
+
+    Notes
+    -----
+    With z positive down::
+
+        M ẍ = ΣF sin γ − C_x ẋ           M ÿ = ΣF sin φ − C_y ẏ
+        M z̈ = −ΣF cos γ cos φ − F_B + F_g − C_z ż
+        J_θ θ̈ = (F1 − F2 + F3 − F4) l sin ρ − C_θ θ̇
+        J_γ γ̈ = (F1 − F3) l − F_B l_B sin γ − C_γ γ̇
+        J_φ φ̈ = (F4 − F2) l − F_B l_B sin φ − C_φ φ̇
+    """
+    f1, f2, f3, f4 = forces[:, 0], forces[:, 1], forces[:, 2], forces[:, 3]
+    total = f1 + f2 + f3 + f4
+    sp, cp = np.sin(x[:, 4]), np.cos(x[:, 4])
+    sr, cr = np.sin(x[:, 5]), np.cos(x[:, 5])
+    mass = p[P_MASS]
+    arm = p[P_ARM]
+    buoy_torque = p[P_BUOYANCY] * p[P_ARM_B]
+    out = np.empty_like(x)
+    out[:, 0:6] = x[:, 6:12]
+    out[:, 6] = (total * sp - p[P_CX] * x[:, 6]) / mass
+    out[:, 7] = (total * sr - p[P_CY] * x[:, 7]) / mass
+    out[:, 8] = (-total * cp * cr - p[P_BUOYANCY] + mass * p[P_GRAVITY] - p[P_CZ] * x[:, 8]) / mass
+    out[:, 9] = ((f1 - f2 + f3 - f4) * arm * math.sin(p[P_CANT]) - p[P_CYAW] * x[:, 9]) / p[P_J_YAW]
+    out[:, 10] = ((f1 - f3) * arm - buoy_torque * sp - p[P_CPITCH] * x[:, 10]) / p[P_J_PITCH]
+    out[:, 11] = ((f4 - f2) * arm - buoy_torque * sr - p[P_CROLL] * x[:, 11]) / p[P_J_ROLL]
+    return out
+
+
+def rk4_step_vec(x: np.ndarray, forces: np.ndarray, p: np.ndarray, dt: float) -> np.ndarray:
+    """One classical RK4 step of Eq. (A1) for the fleet, forces held; returns the new (n, 12)."""
+    k1 = rigid_body_derivative_vec(x, forces, p)
+    k2 = rigid_body_derivative_vec(x + 0.5 * dt * k1, forces, p)
+    k3 = rigid_body_derivative_vec(x + 0.5 * dt * k2, forces, p)
+    k4 = rigid_body_derivative_vec(x + dt * k3, forces, p)
+    return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def noise_slots(due: np.ndarray, links: np.ndarray) -> np.ndarray:
+    """Which noise samples are drawn at a step, shape (n, 6 + 2 n_links), bool.
+
+    Row ``v`` holds vehicle ``v``'s draws in the kernel's order: GPS x, GPS y, sonar, tilt
+    pitch, tilt roll, compass (when that sensor is ``due``), then range and bearing of each
+    link ``m`` with ``links[v, m] >= 0`` (when the relative sensor is due). Read row by row, the
+    ``True`` slots are the order of the kernel's scalar ``standard_normal()`` calls, so
+    ``noise[slots] = rng.standard_normal(slots.sum())`` puts each number where the kernel uses
+    it.
+    """
+    n, n_links = links.shape
+    slots = np.zeros((n, N_OWN_SLOTS + 2 * n_links), dtype=bool)
+    slots[:, :N_OWN_SLOTS] = due[list(_OWN_SLOT_SENSOR)]
+    if due[S_RELATIVE]:
+        valid = links >= 0
+        slots[:, N_OWN_SLOTS::2] = valid
+        slots[:, N_OWN_SLOTS + 1 :: 2] = valid
+    return slots
+
+
+def project_onto_path_vec(
+    vertices: np.ndarray,
+    cumulative: np.ndarray,
+    closed: bool,
+    px: np.ndarray,
+    py: np.ndarray,
+    hint: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of the polyline to each point ``(px, py)``, searched around ``hint``.
+
+    The same search as the compiled ``trajectories.project_onto_path``, for many points at
+    once: the whole path if it has at most ``FULL_SEARCH_MAX_SEGMENTS`` segments, otherwise the
+    ``2 · PROJECTION_HALF_WINDOW + 1`` segments around the hint (wrapped on a closed path,
+    shifted inside an open one). Among equally near segments the first one searched wins.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray, shape (m, 2)
+        Vertices, m.
+    cumulative : numpy.ndarray, shape (n_segments + 1,)
+        Arc length at each vertex and at the path end, m.
+    closed : bool
+        Whether the path loops.
+    px, py : numpy.ndarray, shape (k,)
+        The points, m.
+    hint : numpy.ndarray of int, shape (k,)
+        Segment indices near the answers.
+
+    Returns
+    -------
+    segment : numpy.ndarray of int64, shape (k,)
+        Segment holding each nearest point (the wrapped or clipped hint for a non-finite
+        point).
+    s : numpy.ndarray, shape (k,)
+        Arc length at the nearest point, m (in ``[0, length)`` on a closed path); NaN for a
+        non-finite point.
+    """
+    m = vertices.shape[0]
+    n_segments = cumulative.shape[0] - 1
+    hint = np.mod(hint, n_segments) if closed else np.clip(hint, 0, n_segments - 1)
+    if n_segments <= FULL_SEARCH_MAX_SEGMENTS:
+        window = np.broadcast_to(np.arange(n_segments), (px.shape[0], n_segments))
+    else:
+        count = 2 * PROJECTION_HALF_WINDOW + 1
+        first = hint - PROJECTION_HALF_WINDOW
+        if not closed:
+            first = np.clip(first, 0, n_segments - count)
+        window = np.mod(first[:, None] + np.arange(count), n_segments)
+    a = vertices[window]  # (k, count, 2)
+    b = vertices[np.mod(window + 1, m)]
+    d = b - a
+    qx_rel = px[:, None] - a[..., 0]
+    qy_rel = py[:, None] - a[..., 1]
+    f = (qx_rel * d[..., 0] + qy_rel * d[..., 1]) / (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+    f = np.clip(f, 0.0, 1.0)
+    qx = (1.0 - f) * a[..., 0] + f * b[..., 0]
+    qy = (1.0 - f) * a[..., 1] + f * b[..., 1]
+    d2 = (px[:, None] - qx) ** 2 + (py[:, None] - qy) ** 2
+    best = np.argmin(d2, axis=1)
+    rows = np.arange(px.shape[0])
+    seg = window[rows, best]
+    seg_len = cumulative[seg + 1] - cumulative[seg]
+    s = cumulative[seg] + f[rows, best] * seg_len
+    if closed:
+        s = np.where(s >= cumulative[n_segments], s - cumulative[n_segments], s)
+    finite = np.isfinite(px) & np.isfinite(py)
+    return np.where(finite, seg, hint).astype(np.int64), np.where(finite, s, np.nan)
+
+
+# --------------------------------------------------------------------------- the loop state
+
+
+@dataclass
+class _Fleet:
+    """The loop's mutable arrays (the kernel's locals), all stacked over vehicles."""
+
+    state: np.ndarray  # (n, 12) true state
+    est: np.ndarray  # (n, 12) onboard estimate
+    meas: np.ndarray  # (n, 6) held own-sensor samples
+    rel: np.ndarray  # (n, L, 4) relative position and velocity estimate of each link, m, m/s
+    rel_ok: np.ndarray  # (n, L) bool: the link's relative estimate is initialised
+    relmeas: np.ndarray  # (n, L, 2) held range (m) and body-frame bearing (rad)
+    integ: np.ndarray  # (n, 4) PID integrator contributions (pitch, roll, yaw, altitude), N
+    gfilt: np.ndarray  # (n, 2) state w of the lag 1/(1 + τ_I s) of h_i(s), m
+    gf_ok: np.ndarray  # (n,) bool: the lag is initialised
+    hint: np.ndarray  # (n,) int: last path segment found by the projection
+    course: np.ndarray  # (n, 2) the course ψ_i as (cos ψ_i, sin ψ_i)
+    cmd: np.ndarray  # (n, 2) pitch and roll commands, rad
+    commanded: np.ndarray  # (n, 4) motor forces commanded by the autopilot, N
+    applied: np.ndarray  # (n, 4) motor forces produced (after faults), N
+    locked: np.ndarray  # (n, 4) lock-in-place values, N
+    lock_set: np.ndarray  # (n, 4) bool
+    links: np.ndarray  # (n, L) int: 0-based sensed vehicles, −1 padding
+    link_gains: np.ndarray  # (n, L) k_ij
+
+
+def _initial_fleet(inputs: KernelInputs) -> _Fleet:
+    """The kernel's initial values: estimates at the true state, links seen at t = 0."""
+    state = np.array(inputs.state0, dtype=np.float64)
+    links = inputs.links.copy()
+    n, n_links = links.shape
+    valid = links >= 0
+    j = np.where(valid, links, 0)
+    rel = np.zeros((n, n_links, 4))
+    rel[..., 0:2] = np.where(valid[..., None], state[j, 0:2] - state[:, None, 0:2], 0.0)
+    heading = np.full(n, inputs.heading0)
+    return _Fleet(
+        state=state,
+        est=state.copy(),
+        meas=np.zeros((n, 6)),
+        rel=rel,
+        rel_ok=valid.copy(),
+        relmeas=np.zeros((n, n_links, 2)),
+        integ=np.zeros((n, 4)),
+        gfilt=np.zeros((n, 2)),
+        gf_ok=np.zeros(n, dtype=bool),
+        hint=np.zeros(n, dtype=np.int64),
+        course=np.column_stack((np.cos(heading), np.sin(heading))),
+        cmd=np.zeros((n, 2)),
+        commanded=np.zeros((n, 4)),
+        applied=np.zeros((n, 4)),
+        locked=np.zeros((n, 4)),
+        lock_set=np.zeros((n, 4), dtype=bool),
+        links=links,
+        link_gains=inputs.link_gains.copy(),
+    )
+
+
+# --------------------------------------------------------------------------- step 1
+
+
+def _apply_relinks(fleet: _Fleet, inputs: KernelInputs, k: int, next_relink: int) -> int:
+    """Step 1: the re-links scheduled at or before step ``k``; returns the next one's index.
+
+    A link whose sensed vehicle changes loses its relative estimate; the vehicle's guidance
+    lag restarts (bumpless) at its next guidance call.
+    """
+    while next_relink < inputs.relink_step.shape[0] and inputs.relink_step[next_relink] <= k:
+        v = inputs.relink_vehicle[next_relink]
+        new_links = inputs.relink_links[next_relink]
+        fleet.rel_ok[v, fleet.links[v] != new_links] = False
+        fleet.links[v] = new_links
+        fleet.link_gains[v] = inputs.relink_gains[next_relink]
+        fleet.gf_ok[v] = False
+        next_relink += 1
+    return next_relink
+
+
+# --------------------------------------------------------------------------- step 2
+
+
+def _correct(
+    est: np.ndarray, i_val: int, i_rate: int, innovation: np.ndarray, gain: np.ndarray
+) -> None:
+    """Steady-state Kalman correction of a (value, rate) channel: x̂ ← x̂ + K (y − x̂_value)."""
+    est[:, i_val] += gain[0] * innovation
+    est[:, i_rate] += gain[1] * innovation
+
+
+def _sense_and_correct(
+    fleet: _Fleet, due: np.ndarray, noise: np.ndarray, cfg: np.ndarray, gains: np.ndarray
+) -> None:
+    """Step 2, noisy sensors (Table 1): sample the sensors due now, correct the estimates.
+
+    ``noise`` is the (n, 6 + 2 L) matrix of standard normal draws laid out by
+    :func:`noise_slots` (zero where nothing was drawn). Between samples a sensor's output is
+    held. The relative sensor gives range and body-frame bearing to each sensed vehicle; the
+    bearing is turned into the world frame with the vehicle's own yaw estimate.
+    """
+    state, est, meas = fleet.state, fleet.est, fleet.meas
+    if due[S_GPS]:
+        meas[:, 0] = state[:, 0] + cfg[C_SIGMA_GPS] * noise[:, 0]
+        meas[:, 1] = state[:, 1] + cfg[C_SIGMA_GPS] * noise[:, 1]
+        _correct(est, 0, 6, meas[:, 0] - est[:, 0], gains[S_GPS])
+        _correct(est, 1, 7, meas[:, 1] - est[:, 1], gains[S_GPS])
+    if due[S_SONAR]:
+        meas[:, 2] = state[:, 2] + cfg[C_SIGMA_SONAR] * noise[:, 2]
+        _correct(est, 2, 8, meas[:, 2] - est[:, 2], gains[S_SONAR])
+    if due[S_TILT]:
+        meas[:, 3] = state[:, 4] + cfg[C_SIGMA_TILT] * noise[:, 3]
+        meas[:, 4] = state[:, 5] + cfg[C_SIGMA_TILT] * noise[:, 4]
+        _correct(est, 4, 10, meas[:, 3] - est[:, 4], gains[S_TILT])
+        _correct(est, 5, 11, meas[:, 4] - est[:, 5], gains[S_TILT])
+    if due[S_COMPASS]:
+        meas[:, 5] = wrap_angle(state[:, 3] + cfg[C_SIGMA_COMPASS] * noise[:, 5])
+        _correct(est, 3, 9, wrap_angle(meas[:, 5] - est[:, 3]), gains[S_COMPASS])
+        est[:, 3] = wrap_angle(est[:, 3])
+    if due[S_RELATIVE]:
+        valid = fleet.links >= 0
+        j = np.where(valid, fleet.links, 0)
+        dx = state[j, 0] - state[:, None, 0]  # (n, L)
+        dy = state[j, 1] - state[:, None, 1]
+        range_m = np.hypot(dx, dy) + cfg[C_SIGMA_RANGE] * noise[:, N_OWN_SLOTS::2]
+        bearing_m = wrap_angle(
+            np.arctan2(dy, dx)
+            - state[:, None, 3]
+            + cfg[C_SIGMA_BEARING] * noise[:, N_OWN_SLOTS + 1 :: 2]
+        )
+        fleet.relmeas[valid] = np.stack((range_m, bearing_m), axis=-1)[valid]
+        world = bearing_m + est[:, None, 3]
+        mx = range_m * np.cos(world)
+        my = range_m * np.sin(world)
+        rel = fleet.rel
+        fresh = valid & ~fleet.rel_ok  # first sample of a link: start at the measurement
+        update = valid & fleet.rel_ok
+        ix = mx - rel[..., 0]
+        iy = my - rel[..., 1]
+        k0, k1 = gains[S_RELATIVE]
+        rel[..., 0] = np.where(fresh, mx, np.where(update, rel[..., 0] + k0 * ix, rel[..., 0]))
+        rel[..., 1] = np.where(fresh, my, np.where(update, rel[..., 1] + k0 * iy, rel[..., 1]))
+        rel[..., 2] = np.where(fresh, 0.0, np.where(update, rel[..., 2] + k1 * ix, rel[..., 2]))
+        rel[..., 3] = np.where(fresh, 0.0, np.where(update, rel[..., 3] + k1 * iy, rel[..., 3]))
+        fleet.rel_ok |= valid
+
+
+def _ideal_estimates(fleet: _Fleet) -> None:
+    """Step 2, ideal sensors: every vehicle sees its true state and true relative positions."""
+    state = fleet.state
+    fleet.est[:] = state
+    fleet.meas[:] = state[:, [0, 1, 2, 4, 5, 3]]
+    valid = fleet.links >= 0
+    j = np.where(valid, fleet.links, 0)
+    true_rel = np.stack(
+        (
+            state[j, 0] - state[:, None, 0],
+            state[j, 1] - state[:, None, 1],
+            state[j, 6] - state[:, None, 6],
+            state[j, 7] - state[:, None, 7],
+        ),
+        axis=-1,
+    )
+    fleet.rel[valid] = true_rel[valid]
+    fleet.rel_ok |= valid
+    rx, ry = fleet.rel[..., 0], fleet.rel[..., 1]
+    seen = np.stack((np.hypot(rx, ry), wrap_angle(np.arctan2(ry, rx) - state[:, None, 3])), -1)
+    fleet.relmeas[valid] = seen[valid]
+
+
+# --------------------------------------------------------------------------- step 3
+
+
+@dataclass(frozen=True)
+class _Guidance:
+    """Constants of Eqs. (A3)-(A4) used at every step."""
+
+    kp: float  # rad/m
+    kd: float  # rad s/m
+    tau_i: float  # s
+    lag_coef: float  # exp(−dt/τ_I): exact discretisation of 1/(1 + τ_I s)
+    spacing: float  # m, ρ*
+    cos_angle: float  # cos λ*
+    sin_angle: float  # sin λ*
+    heading_min_speed: float  # m/s
+    feedforward: bool
+    tilt_limit: float  # rad
+    net_weight: float  # N, F_g − F_B
+
+
+def _formation_offset(g: _Guidance, course: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """p*_ij of Eq. (A4), ρ* [cos(λ* + ψ_i), sin(λ* + ψ_i)], m, from the course unit vectors."""
+    ch, sh = course[:, 0], course[:, 1]
+    return (
+        g.spacing * (g.cos_angle * ch - g.sin_angle * sh),
+        g.spacing * (g.sin_angle * ch + g.cos_angle * sh),
+    )
+
+
+def _guidance(
+    fleet: _Fleet,
+    g: _Guidance,
+    ref: np.ndarray,
+    kappa: np.ndarray,
+    p: np.ndarray,
+    path: tuple[np.ndarray, np.ndarray, bool, float],
+    ff_table: np.ndarray,
+) -> None:
+    """Step 3a: pitch and roll commands of Eq. (A3) (leaders) or (A4) (followers), saturated.
+
+    ``ref`` is the leader's reference ``(x, y, vx, vy)`` at this step (m, m/s). Writes
+    ``fleet.cmd`` (rad); updates each follower's course, guidance lag and path hint.
+    """
+    est = fleet.est
+    leader = fleet.links[:, 0] < 0
+    ux = np.zeros(est.shape[0])
+    uy = np.zeros(est.shape[0])
+    ffx = np.zeros(est.shape[0])
+    ffy = np.zeros(est.shape[0])
+
+    # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ, plus the drag-balancing attitude at ṗ*.
+    lead = np.flatnonzero(leader)
+    rx, ry, rvx, rvy = ref
+    ux[lead] = g.kp * (rx - est[lead, 0]) - g.kd * est[lead, 6]
+    uy[lead] = g.kp * (ry - est[lead, 1]) - g.kd * est[lead, 7]
+    if g.feedforward:
+        ffx[lead] = np.arctan(p[P_CX] * rvx / g.net_weight)
+        ffy[lead] = np.arctan(p[P_CY] * rvy / g.net_weight)
+
+    # Followers, Eq. (A4): u_i = h_i(Σ_j k_ij [p_j − p_i − p*_ij]) from the relative estimates.
+    fol = np.flatnonzero(~leader)
+    e = est[fol]
+    speed = np.hypot(e[:, 6], e[:, 7])
+    moving = speed > g.heading_min_speed  # below this ψ_i is held
+    fleet.course[fol] = np.divide(
+        e[:, 6:8], speed[:, None], out=fleet.course[fol], where=moving[:, None]
+    )
+    ox, oy = _formation_offset(g, fleet.course[fol])
+    ex = np.zeros(fol.shape[0])
+    ey = np.zeros(fol.shape[0])
+    for m in range(fleet.links.shape[1]):  # a few links: summed in link order, as Eq. (A4)
+        use = (fleet.links[fol, m] >= 0) & fleet.rel_ok[fol, m]
+        gain = fleet.link_gains[fol, m]
+        ex = ex + np.where(use, gain * (fleet.rel[fol, m, 0] - ox), 0.0)
+        ey = ey + np.where(use, gain * (fleet.rel[fol, m, 1] - oy), 0.0)
+    error = np.column_stack((ex, ey))
+    # Bumpless start (and re-link): the lag starts at the current error.
+    w = np.where(fleet.gf_ok[fol, None], fleet.gfilt[fol], error)
+    fleet.gf_ok[fol] = True
+    # h_i(s) = κ (k_p + k_d s)/(1 + τ_I s) = κ [k_p w + k_d (e − w)/τ_I], τ_I ẇ = e − w.
+    kap = kappa[fol]
+    ux[fol] = kap * (g.kp * w[:, 0] + g.kd * (ex - w[:, 0]) / g.tau_i)
+    uy[fol] = kap * (g.kp * w[:, 1] + g.kd * (ey - w[:, 1]) / g.tau_i)
+    fleet.gfilt[fol] = g.lag_coef * w + (1.0 - g.lag_coef) * error
+    if g.feedforward and fol.size:
+        vertices, cumulative, closed, _ = path
+        seg, s = project_onto_path_vec(
+            vertices, cumulative, closed, e[:, 0], e[:, 1], fleet.hint[fol]
+        )
+        fleet.hint[fol] = seg
+        # The plan's drag-balancing attitude on the nearest segment; none past an open end.
+        on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
+        ffx[fol] = np.where(on_plan, ff_table[seg, 0], 0.0)
+        ffy[fol] = np.where(on_plan, ff_table[seg, 1], 0.0)
+
+    fleet.cmd[:, 0] = np.clip(ux + ffx, -g.tilt_limit, g.tilt_limit)
+    fleet.cmd[:, 1] = np.clip(uy + ffy, -g.tilt_limit, g.tilt_limit)
+
+
+def _autopilot(fleet: _Fleet, cfg: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Step 3b: the PID loops and the motor mixing of Eq. (A2); returns the (n, 4) forces, N.
+
+    f tracks the pitch command, h the roll command, g the yaw reference, λ the altitude; then
+    F1 = f+g+λ, F2 = −h−g+λ, F3 = −f+g+λ, F4 = h−g+λ, each saturated to [0, S_F]. The
+    integrators (forward Euler) hold their contribution in N, clamped (anti-windup).
+    """
+    est, integ, cmd, dt = fleet.est, fleet.integ, fleet.cmd, cfg[C_DT]
+    e_pitch = cmd[:, 0] - est[:, 4]
+    e_roll = cmd[:, 1] - est[:, 5]
+    e_yaw = wrap_angle(cfg[C_YAW_REF] - est[:, 3])
+    e_alt = est[:, 2] - cfg[C_ALTITUDE]
+    f = cfg[C_TILT_P] * e_pitch + integ[:, 0] - cfg[C_TILT_D] * est[:, 10]
+    h = cfg[C_TILT_P] * e_roll + integ[:, 1] - cfg[C_TILT_D] * est[:, 11]
+    g = cfg[C_YAW_P] * e_yaw + integ[:, 2] - cfg[C_YAW_D] * est[:, 9]
+    lam = cfg[C_ALT_P] * e_alt + integ[:, 3] + cfg[C_ALT_D] * est[:, 8]
+    if cfg[C_HOVER_TRIM] > 0.0:
+        tilt = np.maximum(np.cos(est[:, 4]) * np.cos(est[:, 5]), 0.5)
+        lam = lam + 0.25 * (p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]) / tilt
+    lim = cfg[C_TILT_ILIM]
+    integ[:, 0] = np.clip(integ[:, 0] + cfg[C_TILT_I] * e_pitch * dt, -lim, lim)
+    integ[:, 1] = np.clip(integ[:, 1] + cfg[C_TILT_I] * e_roll * dt, -lim, lim)
+    lim = cfg[C_YAW_ILIM]
+    integ[:, 2] = np.clip(integ[:, 2] + cfg[C_YAW_I] * e_yaw * dt, -lim, lim)
+    lim = cfg[C_ALT_ILIM]
+    integ[:, 3] = np.clip(integ[:, 3] + cfg[C_ALT_I] * e_alt * dt, -lim, lim)
+    forces = np.column_stack((f + g + lam, -h - g + lam, -f + g + lam, h - g + lam))
+    return np.clip(forces, 0.0, p[P_MOTOR_MAX])
+
+
+def _apply_faults(
+    fleet: _Fleet,
+    nominal: np.ndarray,
+    t: float,
+    inputs: KernelInputs,
+    motor_max: float,
+    user_fault: UserFault | None,
+) -> None:
+    """Step 3c, Eq. (2): F_i = K_i[t_f, t, F_in] on each (vehicle, motor); writes
+    ``fleet.commanded`` (the nominal forces) and ``fleet.applied`` (those produced), N."""
+    code = inputs.fault_code
+    active = (code != CODE_NONE) & (t >= inputs.fault_time)
+    new_lock = active & (code == CODE_LOCK) & ~fleet.lock_set
+    fleet.locked[new_lock] = nominal[new_lock]
+    fleet.lock_set |= new_lock
+    c = inputs.fault_coef
+    polynomial = c[..., 0] + nominal * (c[..., 1] + nominal * (c[..., 2] + nominal * c[..., 3]))
+    faulty = np.where(code == CODE_POLYNOMIAL, polynomial, nominal)
+    faulty = np.where(code == CODE_LOCK, fleet.locked, faulty)
+    applied = np.where(active, np.clip(faulty, 0.0, motor_max), nominal)
+    for v, m in np.argwhere(active & (code == CODE_USER)):  # row-major: the kernel's order
+        value = (
+            nominal[v, m]
+            if user_fault is None
+            else user_fault(t, float(nominal[v, m]), int(v) + 1, int(m) + 1)
+        )
+        applied[v, m] = np.clip(value, 0.0, motor_max)
+    fleet.commanded[:] = nominal
+    fleet.applied[:] = applied
+
+
+# --------------------------------------------------------------------------- step 4
+
+
+def _record(traces: Traces, r: int, fleet: _Fleet, g: _Guidance, ref: np.ndarray) -> None:
+    """Step 4: write sample ``r`` of the traces.
+
+    The target is where the vehicle's law puts it, from the true positions: the reference for
+    a leader, Σ_j k_ij (p_j − p*_ij) for a follower (with its current course).
+    """
+    state, links = fleet.state, fleet.links
+    traces.state[r] = state
+    traces.estimate[r] = fleet.est
+    traces.measured[r] = fleet.meas
+    traces.relative[r] = fleet.relmeas[:, 0, :]
+    traces.forces[r] = fleet.applied
+    traces.command[r] = fleet.cmd
+    traces.heading[r] = np.arctan2(fleet.course[:, 1], fleet.course[:, 0])
+    traces.links[r] = links
+    ox, oy = _formation_offset(g, fleet.course)
+    tx = np.zeros(state.shape[0])
+    ty = np.zeros(state.shape[0])
+    for m in range(links.shape[1]):
+        valid = links[:, m] >= 0
+        j = np.where(valid, links[:, m], 0)
+        tx = tx + np.where(valid, fleet.link_gains[:, m] * (state[j, 0] - ox), 0.0)
+        ty = ty + np.where(valid, fleet.link_gains[:, m] * (state[j, 1] - oy), 0.0)
+    leader = links[:, 0] < 0
+    traces.target[r, :, 0] = np.where(leader, ref[0], tx)
+    traces.target[r, :, 1] = np.where(leader, ref[1], ty)
+
+
+# --------------------------------------------------------------------------- step 5
+
+
+def _predict(fleet: _Fleet, p: np.ndarray, dt: float) -> None:
+    """Step 5: propagate the estimates one step with the onboard model of Eq. (A1).
+
+    Each vehicle drives its model with its own commanded forces (it does not know about a
+    fault): positions by ``v dt + a dt²/2``, rates by ``a dt``, from the step's start. The
+    relative positions move with their estimated relative velocities.
+    """
+    est, forces = fleet.est, fleet.commanded
+    f1, f2, f3, f4 = forces[:, 0], forces[:, 1], forces[:, 2], forces[:, 3]
+    total = f1 + f2 + f3 + f4
+    mass = p[P_MASS]
+    sp = np.sin(est[:, 4])
+    sr = np.sin(est[:, 5])
+    acc = np.empty((est.shape[0], 6))
+    acc[:, 0] = (total * sp - p[P_CX] * est[:, 6]) / mass
+    acc[:, 1] = (total * sr - p[P_CY] * est[:, 7]) / mass
+    acc[:, 2] = (
+        -total * np.cos(est[:, 4]) * np.cos(est[:, 5])
+        - p[P_BUOYANCY]
+        + mass * p[P_GRAVITY]
+        - p[P_CZ] * est[:, 8]
+    ) / mass
+    acc[:, 3] = ((f1 - f2 + f3 - f4) * p[P_ARM] * math.sin(p[P_CANT]) - p[P_CYAW] * est[:, 9]) / p[
+        P_J_YAW
+    ]
+    bt = p[P_BUOYANCY] * p[P_ARM_B]
+    acc[:, 4] = ((f1 - f3) * p[P_ARM] - bt * sp - p[P_CPITCH] * est[:, 10]) / p[P_J_PITCH]
+    acc[:, 5] = ((f4 - f2) * p[P_ARM] - bt * sr - p[P_CROLL] * est[:, 11]) / p[P_J_ROLL]
+    half = 0.5 * dt * dt
+    yaw = wrap_angle(est[:, 3] + est[:, 9] * dt + acc[:, 3] * half)
+    est[:, 0:6] += est[:, 6:12] * dt + acc * half
+    est[:, 3] = yaw
+    est[:, 6:12] += acc * dt
+    valid = fleet.links >= 0
+    fleet.rel[..., 0] = np.where(
+        valid, fleet.rel[..., 0] + fleet.rel[..., 2] * dt, fleet.rel[..., 0]
+    )
+    fleet.rel[..., 1] = np.where(
+        valid, fleet.rel[..., 1] + fleet.rel[..., 3] * dt, fleet.rel[..., 1]
+    )
+
+
+# --------------------------------------------------------------------------- the run
+
+
+def simulate_reference(
+    inputs: KernelInputs,
+    seed: int,
+    n_steps: int | None = None,
+    user_fault: UserFault | None = None,
+) -> ReferenceRun:
+    """Simulate a run as :func:`kernel.simulate_kernel` does, in vectorised NumPy.
+
+    Parameters
+    ----------
+    inputs : KernelInputs
+        From :func:`formation_dfd.simulation.engine.prepare`; not modified.
+    seed : int
+        Seed of the run's ``numpy.random.Generator`` (``default_rng(seed)``), as in
+        :func:`formation_dfd.simulation.engine.simulate`.
+    n_steps : int, optional
+        Number of steps; default ``inputs.n_steps``.
+    user_fault : callable, optional
+        ``f(t, nominal_force, vehicle, motor) -> force`` (s, N, 1-based ids, N) for the motors
+        with a fault of kind ``"user"``, called as plain Python (a Numba dispatcher such as
+        ``faults.kinds.no_user_fault`` works too). Default: none, the nominal force.
+
+    Returns
+    -------
+    ReferenceRun
+        Traces of ``n_steps // inputs.rec_every + 1`` samples (fewer after a NaN stop), the
+        status and the final state.
+    """
+    n_steps = inputs.n_steps if n_steps is None else int(n_steps)
+    rng = np.random.default_rng(seed)
+    cfg, p, dt = inputs.cfg, inputs.params, float(inputs.cfg[C_DT])
+    ideal = cfg[C_IDEAL] > 0.0
+    motor_max = float(p[P_MOTOR_MAX])
+    g = _Guidance(
+        kp=float(cfg[C_KP]),
+        kd=float(cfg[C_KD]),
+        tau_i=float(cfg[C_TAU_I]),
+        lag_coef=math.exp(-dt / cfg[C_TAU_I]),
+        spacing=float(cfg[C_SPACING]),
+        cos_angle=math.cos(cfg[C_ANGLE]),
+        sin_angle=math.sin(cfg[C_ANGLE]),
+        heading_min_speed=float(cfg[C_HEADING_MIN_SPEED]),
+        feedforward=bool(cfg[C_FEEDFORWARD] > 0.0),
+        tilt_limit=float(cfg[C_TILT_LIMIT]),
+        net_weight=float(p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]),
+    )
+    vertices, _, closed, speed = inputs.path
+    steps = np.arange(n_steps + 1)
+    ref_pos, ref_vel = reference(PlanarPath(vertices, closed, speed), steps * dt)
+    refs = np.concatenate((ref_pos, ref_vel), axis=1)  # (n_steps + 1, 4): x, y, vx, vy
+
+    fleet = _initial_fleet(inputs)
+    n, n_links = fleet.links.shape
+    traces = Traces.empty(n_steps // inputs.rec_every + 1, n, n_links)
+    heading = np.full(n, inputs.heading0)
+    n_rec = 0
+    next_relink = 0
+    # As the kernel's error_model="numpy": inf/NaN propagate silently to the finite check.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for k in range(n_steps + 1):
+            t = k * dt
+            next_relink = _apply_relinks(fleet, inputs, k, next_relink)
+            if ideal:
+                _ideal_estimates(fleet)
+            else:
+                due = k % inputs.periods == 0
+                slots = noise_slots(due, fleet.links)
+                noise = np.zeros(slots.shape)
+                noise[slots] = rng.standard_normal(int(slots.sum()))
+                _sense_and_correct(fleet, due, noise, cfg, inputs.gains)
+            _guidance(fleet, g, refs[k], inputs.kappa, p, inputs.path, inputs.ff_table)
+            nominal = _autopilot(fleet, cfg, p)
+            _apply_faults(fleet, nominal, t, inputs, motor_max, user_fault)
+            if k % inputs.rec_every == 0:
+                _record(traces, n_rec, fleet, g, refs[k])
+                n_rec += 1
+            if k == n_steps:
+                break
+            if not ideal:
+                _predict(fleet, p, dt)
+            fleet.state = rk4_step_vec(fleet.state, fleet.applied, p, dt)
+            bad = np.flatnonzero(~np.isfinite(fleet.state).all(axis=1))
+            if bad.size:
+                return ReferenceRun(
+                    traces.truncated(n_rec),
+                    STATUS_NAN,
+                    int(bad[0]),
+                    k + 1,
+                    n_rec,
+                    fleet.state,
+                    heading,
+                    fleet.links,
+                    fleet.link_gains,
+                )
+    heading = np.arctan2(fleet.course[:, 1], fleet.course[:, 0])
+    return ReferenceRun(
+        traces.truncated(n_rec),
+        STATUS_COMPLETE,
+        -1,
+        n_steps,
+        n_rec,
+        fleet.state,
+        heading,
+        fleet.links,
+        fleet.link_gains,
+    )
+
+
+def simulate_scenario_reference(
+    scenario: Scenario,
+    seed: int | None = None,
+    user_fault: UserFault | None = None,
+) -> SimulationResult:
+    """:func:`formation_dfd.simulation.engine.simulate`, on the NumPy reference.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    seed : int, optional
+        Seed of the run's generator; default ``scenario.seed``.
+    user_fault : callable, optional
+        For faults of kind ``"user"``: ``f(t, nominal_force, vehicle, motor) -> force``, plain
+        Python.
+
+    Returns
+    -------
+    SimulationResult
+        As ``engine.simulate`` returns it (same traces, status, summary and plots).
+    """
+    inputs = prepare(scenario)
+    seed = scenario.seed if seed is None else seed
+    start = time.perf_counter()
+    run = simulate_reference(inputs, seed, user_fault=user_fault)
+    wall = time.perf_counter() - start
+    nan = run.status == STATUS_NAN
+    return SimulationResult(
+        scenario=scenario,
+        seed=seed,
+        time=np.arange(run.n_recorded) * inputs.rec_every * scenario.dt,
+        traces=run.traces,
+        status="nan_value" if nan else "complete",
+        nan_vehicle=run.nan_vehicle + 1 if nan else None,
+        nan_time=run.nan_step * scenario.dt if nan else None,
+        wall_time_s=wall,
+    )

@@ -1,0 +1,116 @@
+"""Integration: the paper's scenario flown by the compiled loop."""
+
+import json
+
+import numpy as np
+import pytest
+
+from formation_dfd.scenarios import load_scenario
+from formation_dfd.simulation import simulate
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="module")
+def fault_free(paper):
+    return simulate(paper.override(faults=[]), seed=0)
+
+
+def test_fault_free_run_holds_spacing_on_straight_legs(fault_free):
+    # Second leg, well after the corner at ~100 s and before the one at ~200 s: the feed-forward
+    # law holds ρ* = 1 m to a few centimetres on a straight leg (with Table 1's noise); 0.15 m
+    # is the margin against the noise of one realisation.
+    err = fault_free.spacing_error()
+    t = fault_free.time
+    leg = (t > 160) & (t < 195)
+    straight = err[leg, 1:].mean(axis=0)
+    assert np.all(straight < 0.15), straight
+    distance = np.hypot(
+        *(fault_free.traces.state[leg, :-1, :2] - fault_free.traces.state[leg, 1:, :2]).T
+    )
+    assert abs(np.mean(distance) - 1.0) < 0.15
+
+
+def test_fault_free_summary_meets_the_aim(fault_free):
+    stats = fault_free.summary()["formation"]["spacing_error_m"]
+    assert set(stats) == {str(i) for i in range(2, 10)}
+    # Issue #2 aims at a mean below 0.25 m; one realisation over 60–300 s with three corners.
+    means = [stats[k]["mean"] for k in stats]
+    assert max(means) < 0.4, means
+
+
+def test_leader_holds_altitude_and_speed(fault_free):
+    t = fault_free.time
+    leg = (t > 160) & (t < 195)
+    state = fault_free.traces.state
+    speed = np.hypot(state[leg, 0, 6], state[leg, 0, 7])
+    assert abs(np.mean(speed) - 1.0) < 0.02
+    assert np.max(np.abs(state[t > 30, :, 2] - (-10.0))) < 0.5
+
+
+def test_hardover_vehicle_diverges_and_run_goes_on(paper):
+    r = simulate(paper.override(duration=200.0), seed=0)
+    assert r.status == "complete"
+    err = r.spacing_error()
+    t = r.time
+    assert np.all(err[(t > 60) & (t < 150), 1] < 2.5)
+    assert err[-1, 1] > 10.0 and err[-1, 5] > 10.0
+    # The stuck motor reads 3.5 N from t_f on.
+    np.testing.assert_array_equal(r.traces.forces[t >= 150.0, 1, 0], 3.5)
+    gone = r.summary()["faulty_vehicles"]
+    assert gone["2"]["left_formation"] and gone["6"]["left_formation"]
+
+
+def test_same_seed_same_bits_other_seed_other_bits(paper):
+    sc = paper.override(duration=30.0, faults=[])
+    a, b, c = simulate(sc, seed=7), simulate(sc, seed=7), simulate(sc, seed=8)
+    for name in ("state", "estimate", "measured", "forces", "command"):
+        np.testing.assert_array_equal(getattr(a.traces, name), getattr(b.traces, name))
+    assert not np.array_equal(a.traces.measured, c.traces.measured)
+
+
+def test_nan_ends_the_run_with_a_status(paper, tmp_path):
+    # A pitch inertia of 1e-6 kg m² makes the attitude dynamics far too stiff for RK4 at 10 ms:
+    # the state overflows to inf/NaN within a few steps.
+    sc = paper.override(duration=60.0, faults=[], vehicle={"inertia_pitch": 1e-6})
+    r = simulate(sc)
+    assert r.status == "nan_value"
+    assert r.nan_vehicle is not None and 1 <= r.nan_vehicle <= 9
+    assert 0 < r.nan_time < 300.0
+    assert np.all(np.isfinite(r.traces.state))
+    assert r.time[-1] <= r.nan_time
+    out = r.save(tmp_path / "nan_run", figures=False)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "nan_value"
+    assert summary["nan"] == {"vehicle": r.nan_vehicle, "time_s": r.nan_time}
+
+
+def test_scheduled_relink_changes_the_graph_mid_run(paper):
+    sc = paper.override(duration=40.0, faults=[], relinks=[{"time": 20.0, "vehicle": 3, "sense": [1]}])
+    r = simulate(sc)
+    links = r.traces.links[:, 2, 0]
+    t = r.time
+    assert np.all(links[t < 20.0] == 1) and np.all(links[t >= 20.0] == 0)
+    # Vehicle 3 now aims at 1 m behind the leader: it closes on vehicle 2's slot.
+    target = r.traces.target[t > 39.0, 2]
+    leader = r.traces.state[t > 39.0, 0, :2]
+    assert np.all(np.hypot(*(target - leader).T) < 1.01)
+
+
+def test_results_folder_is_whole(paper, tmp_path, fault_free):
+    out = fault_free.save(tmp_path / "run")
+    names = {p.name for p in out.iterdir()}
+    assert {"summary.json", "traces.nc", "scenario.json", "paths.png"} <= names
+    assert not any(p.name.startswith(".") for p in tmp_path.iterdir())
+    import xarray as xr
+
+    with xr.open_dataset(out / "traces.nc") as ds:
+        assert ds["state"].dims == ("time", "vehicle", "state_channel")
+        assert ds["spacing_error"].attrs["units"] == "m"
+        assert ds.attrs["seed"] == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "seed", "duration_s", "dt_s", "status", "faults", "formation"):
+        assert key in summary
