@@ -72,8 +72,8 @@ GUIDANCE_LAWS: dict[str, str] = {
 }
 
 # Coarse start grid of the local solver: ω in rad/s, ξ dimensionless.
-_GRID_OMEGA = np.geomspace(0.03, 5.0, 28)
-_GRID_XI = np.geomspace(0.05, 6.0, 28)
+_GRID_OMEGA = np.geomspace(0.03, 5.0, 20)
+_GRID_XI = np.geomspace(0.05, 6.0, 20)
 _OMEGA_BOUNDS = (1e-4, 1e3)  # rad/s
 _XI_BOUNDS = (1e-4, 1e3)
 _UNIFORM_RTOL = 1e-6  # relative tolerance on the sample spacing
@@ -113,6 +113,10 @@ class FitResult:
         Whether the least-squares solver reported convergence.
     message : str
         The solver's message.
+    n_runs : int
+        Number of runs averaged (:func:`identify_scenario` with several seeds), else 1.
+    omega_spread, xi_spread : float
+        Sample standard deviation of ω (rad/s) and ξ over those runs; 0 for a single run.
     """
 
     omega: float
@@ -129,6 +133,9 @@ class FitResult:
     vehicle: int | None = None
     success: bool = True
     message: str = ""
+    n_runs: int = 1
+    omega_spread: float = 0.0
+    xi_spread: float = 0.0
 
     @property
     def ramp_lag(self) -> float:
@@ -178,42 +185,34 @@ def _responses(
         Position response to a unit initial velocity with u = 0 (the same for every axis).
     """
     phi, g0, g1 = _foh_matrices(omega, xi, dt)
-    n = u.shape[0]
-    # With p_k = q_k − Γ1 u_k the recursion is p_{k+1} = Φ p_k + (Γ0 + Φ Γ1) u_k and
-    # x_k = C p_k + C Γ1 u_k: a proper second-order filter, run as an ARMA recursion (lfilter).
-    c = np.array([[1.0, 0.0]])
-    bp = (g0 + phi @ g1)[:, None]
-    num, den = signal.ss2tf(phi, bp, c, np.array([[g1[0]]]))
-    num = num[0]
-    forced = np.empty_like(u)
-    for k in range(u.shape[1]):
-        q0 = np.array([y0[k], 0.0])
-        forced[:, k] = _arma(num, den, phi, g0, g1, q0, u[:, k], n)
-    free_v = _arma(num, den, phi, g0, g1, np.array([0.0, 1.0]), np.zeros(n), n)
-    return forced, free_v
-
-
-def _arma(
-    num: np.ndarray,
-    den: np.ndarray,
-    phi: np.ndarray,
-    g0: np.ndarray,
-    g1: np.ndarray,
-    q0: np.ndarray,
-    u: np.ndarray,
-    n: int,
-) -> np.ndarray:
-    """x_k of the discretised model from state q0 (first two steps explicit, then lfilter)."""
-    out = np.empty(n)
+    n, n_axes = u.shape
+    # One more column: zero input from (0, 1), the response to a unit initial velocity.
+    uu = np.concatenate((u, np.zeros((n, 1))), axis=1)
+    q0 = np.zeros((2, n_axes + 1))
+    q0[0, :n_axes] = y0
+    q0[1, n_axes] = 1.0
+    out = np.empty_like(uu)
     out[0] = q0[0]
-    if n == 1:
-        return out
-    q1 = phi @ q0 + g0 * u[0] + g1 * u[1]
+    q1 = phi @ q0 + np.outer(g0, uu[0]) + np.outer(g1, uu[1])
     out[1] = q1[0]
+    # With p_k = q_k − Γ1 u_k: p_{k+1} = Φ p_k + β u_k, x_k = p_k[0] + Γ1[0] u_k, a proper
+    # second-order filter. By Cayley–Hamilton its output obeys, for k ≥ 2, the ARMA recursion
+    # x_k + a1 x_{k−1} + a2 x_{k−2} = b0 u_k + b1 u_{k−1} + b2 u_{k−2}, run by lfilter from
+    # the two explicit samples above.
+    beta = g0 + phi @ g1
+    d = g1[0]
+    a1, a2 = -np.trace(phi), float(np.linalg.det(phi))
+    b = np.array([d, beta[0] + d * a1, -phi[1, 1] * beta[0] + phi[0, 1] * beta[1] + d * a2])
+    a = np.array([1.0, a1, a2])
     if n > 2:
-        zi = signal.lfiltic(num, den, y=[out[1], out[0]], x=[u[1], u[0]])
-        out[2:], _ = signal.lfilter(num, den, u[2:], zi=zi)
-    return out
+        zi = np.stack(
+            (
+                b[1] * uu[1] + b[2] * uu[0] - a1 * out[1] - a2 * out[0],
+                b[2] * uu[1] - a2 * out[1],
+            )
+        )
+        out[2:], _ = signal.lfilter(b, a, uu[2:], axis=0, zi=zi)
+    return out[:, :n_axes], out[:, n_axes]
 
 
 def second_order_response(
@@ -504,9 +503,10 @@ def identify_scenario(
     ----------
     scenario : Scenario
     seeds : sequence of int
-        One run per seed. With several seeds the fits are averaged: ω, ξ and the quality
-        figures are the means over the runs (spread in :func:`_spread`); with ideal sensors
-        the runs are deterministic and one seed suffices.
+        One run per seed. With several seeds each run is fitted on its own and the fits are
+        averaged (ω, ξ and the quality figures are means over the runs, ``max_error`` the
+        largest, ``omega_spread``/``xi_spread`` the sample standard deviations); with ideal
+        sensors the runs are deterministic and one seed suffices.
     feedforward : {"plan", "none"}, optional
         Guidance law (default: the scenario's).
     ideal : bool
@@ -558,13 +558,16 @@ def _mean_fit(fits: Sequence[FitResult]) -> FitResult:
         r2=mean("r2"),
         r2_tracking=mean("r2_tracking"),
         velocity0=first.velocity0,
-        n_samples=sum(f.n_samples for f in fits),
+        n_samples=first.n_samples,
         n_axes=first.n_axes,
         t_start=first.t_start,
         t_end=first.t_end,
         vehicle=first.vehicle,
         success=all(f.success for f in fits),
         message=f"mean of {len(fits)} runs",
+        n_runs=len(fits),
+        omega_spread=float(np.std([f.omega for f in fits], ddof=1)),
+        xi_spread=float(np.std([f.xi for f in fits], ddof=1)),
     )
 
 

@@ -11,9 +11,7 @@ from formation_dfd.faults import Fault, build_fault_table
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation import simulate
 
-BASE = load_scenario("paper").override(
-    n_vehicles=3, duration=30.0, record_interval=0.01, faults=[]
-)
+BASE = load_scenario("paper").override(n_vehicles=3, duration=30.0, record_interval=0.01, faults=[])
 
 
 def _run(kind, **extra):
@@ -53,7 +51,9 @@ def test_user_function_equals_the_builtin_kind_it_mimics():
     np.testing.assert_array_equal(hard.traces.state, user.traces.state)
     wobble = simulate(scenario, seed=1, user_fault=lambda t, f, v, m: f * (1 + 0.5 * math.sin(t)))
     i = np.searchsorted(wobble.time, 10.0)
-    assert not np.array_equal(wobble.traces.forces[i + 5 :, 1, 2], hard.traces.forces[i + 5 :, 1, 2])
+    assert not np.array_equal(
+        wobble.traces.forces[i + 5 :, 1, 2], hard.traces.forces[i + 5 :, 1, 2]
+    )
 
 
 def test_user_kind_needs_a_function_and_a_compilable_one():

@@ -20,7 +20,9 @@ def _iterated_gain(dt, n, sigma, q, iterations=20000):
     return (p @ c.T / (c @ p @ c.T + sigma**2))[:, 0]
 
 
-@pytest.mark.parametrize(("n", "sigma", "q"), [(100, 1.0, 1e-6), (2, 0.0349, 0.25), (1, 0.02, 0.09)])
+@pytest.mark.parametrize(
+    ("n", "sigma", "q"), [(100, 1.0, 1e-6), (2, 0.0349, 0.25), (1, 0.02, 0.09)]
+)
 def test_gain_matches_riccati_iteration(n, sigma, q):
     np.testing.assert_allclose(
         steady_state_gain(0.01, n, sigma, q), _iterated_gain(0.01, n, sigma, q), rtol=1e-8

@@ -89,7 +89,9 @@ def test_nan_ends_the_run_with_a_status(paper, tmp_path):
 
 
 def test_scheduled_relink_changes_the_graph_mid_run(paper):
-    sc = paper.override(duration=40.0, faults=[], relinks=[{"time": 20.0, "vehicle": 3, "sense": [1]}])
+    sc = paper.override(
+        duration=40.0, faults=[], relinks=[{"time": 20.0, "vehicle": 3, "sense": [1]}]
+    )
     r = simulate(sc)
     links = r.traces.links[:, 2, 0]
     t = r.time

@@ -47,12 +47,14 @@ def test_fourth_order_on_full_model_with_attitude():
     forces = np.array([1.2, 0.5, 0.4, 0.9])
     t_end = 3.0
     ref = scipy.integrate.solve_ivp(
-        lambda t, x: derivative(x, forces, P), (0, t_end), x0, method="DOP853", rtol=1e-12,
+        lambda t, x: derivative(x, forces, P),
+        (0, t_end),
+        x0,
+        method="DOP853",
+        rtol=1e-12,
         atol=1e-12,
     ).y[:, -1]
-    errors = [
-        np.max(np.abs(_integrate(x0, forces, dt, t_end) - ref)) for dt in (0.2, 0.1, 0.05)
-    ]
+    errors = [np.max(np.abs(_integrate(x0, forces, dt, t_end) - ref)) for dt in (0.2, 0.1, 0.05)]
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all((orders > 3.7) & (orders < 4.3)), orders
 
