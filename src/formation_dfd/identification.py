@@ -74,8 +74,9 @@ GUIDANCE_LAWS: dict[str, str] = {
 # Coarse start grid of the local solver: ω in rad/s, ξ dimensionless.
 _GRID_OMEGA = np.geomspace(0.03, 5.0, 20)
 _GRID_XI = np.geomspace(0.05, 6.0, 20)
-_OMEGA_BOUNDS = (1e-4, 1e3)  # rad/s
-_XI_BOUNDS = (1e-4, 1e3)
+_OMEGA_MIN = 1e-3  # rad/s
+_OMEGA_MAX_NYQUIST = 0.5  # ω is capped at this fraction of the Nyquist frequency π/dt
+_XI_BOUNDS = (1e-3, 50.0)
 _UNIFORM_RTOL = 1e-6  # relative tolerance on the sample spacing
 
 
@@ -113,6 +114,10 @@ class FitResult:
         Whether the least-squares solver reported convergence.
     message : str
         The solver's message.
+    at_bound : bool
+        The solution lies on a bound of the search (ω ≤ π/(2 dt), 10⁻³ ≤ ξ ≤ 50): the data do
+        not determine (ω, ξ), typically because the vehicle tracks its input with no visible
+        dynamics (see ``ramp_lag``, which stays well determined).
     n_runs : int
         Number of runs averaged (:func:`identify_scenario` with several seeds), else 1.
     omega_spread, xi_spread : float
@@ -133,6 +138,7 @@ class FitResult:
     vehicle: int | None = None
     success: bool = True
     message: str = ""
+    at_bound: bool = False
     n_runs: int = 1
     omega_spread: float = 0.0
     xi_spread: float = 0.0
@@ -305,6 +311,8 @@ def fit_second_order(
         _check_parameters(*initial)
     dt = float(t_arr[1] - t_arr[0])
     y0 = y_arr[0]
+    lower = np.log([_OMEGA_MIN, _XI_BOUNDS[0]])
+    upper = np.log([_OMEGA_MAX_NYQUIST * math.pi / dt, _XI_BOUNDS[1]])
 
     def model(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         forced, free_v = _responses(float(theta[0]), float(theta[1]), dt, u_arr, y0)
@@ -321,7 +329,7 @@ def fit_second_order(
 
     if initial is None:
         best, start = math.inf, (POLYTOPE_NOMINAL[0], POLYTOPE_NOMINAL[1])
-        for w in _GRID_OMEGA:
+        for w in _GRID_OMEGA[np.log(_GRID_OMEGA) < upper[0]]:
             for z in _GRID_XI:
                 r = residual(np.log([w, z]))
                 cost = float(r @ r)
@@ -329,11 +337,12 @@ def fit_second_order(
                     best, start = cost, (float(w), float(z))
     else:
         start = (float(initial[0]), float(initial[1]))
+    x_start = np.clip(np.log(start), lower + 1e-9, upper - 1e-9)
 
     sol = optimize.least_squares(
         residual,
-        np.log(start),
-        bounds=(np.log([_OMEGA_BOUNDS[0], _XI_BOUNDS[0]]), np.log([_OMEGA_BOUNDS[1], _XI_BOUNDS[1]])),
+        x_start,
+        bounds=(lower, upper),
         method="trf",
         x_scale=1.0,
         ftol=1e-14,
@@ -362,13 +371,18 @@ def fit_second_order(
         vehicle=vehicle,
         success=bool(sol.success),
         message=str(sol.message),
+        at_bound=bool(
+            np.any(np.isclose(sol.x, lower, atol=1e-6) | np.isclose(sol.x, upper, atol=1e-6))
+        ),
     )
 
 
 # ---------------------------------------------------------------------------- validation
 def _check_parameters(omega: float, xi: float) -> None:
     for name, value in (("omega", omega), ("xi", xi)):
-        if not (isinstance(value, int | float | np.floating) and math.isfinite(value) and value > 0):
+        if not (
+            isinstance(value, int | float | np.floating) and math.isfinite(value) and value > 0
+        ):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
@@ -660,8 +674,10 @@ def run_identification(
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         fig = plot_identification(
-            {GUIDANCE_LAWS[ff] + (", ideal" if ideal else ", noisy"): fits_by_case[name]
-             for name, ff, ideal in CASES}
+            {
+                GUIDANCE_LAWS[ff] + (", ideal" if ideal else ", noisy"): fits_by_case[name]
+                for name, ff, ideal in CASES
+            }
         )
         fig.savefig(out / PNG_NAME, dpi=120)
         tmp = out / f".{JSON_NAME}.tmp"
@@ -673,9 +689,11 @@ def run_identification(
 def format_table(payload: dict[str, Any]) -> str:
     """The Markdown table of docs/identification.md from a :func:`run_identification` payload."""
     names = list(payload["cases"])
-    head = "| vehicle | paper ω | paper ξ | " + " | ".join(
-        f"{n} ω | {n} ξ | {n} R²_track" for n in names
-    ) + " |"
+    head = (
+        "| vehicle | paper ω | paper ξ | "
+        + " | ".join(f"{n} ω | {n} ξ | {n} R²_track" for n in names)
+        + " |"
+    )
     sep = "|" + "---|" * (3 + 3 * len(names))
     rows = [head, sep]
     n = len(payload["cases"][names[0]]["vehicles"])

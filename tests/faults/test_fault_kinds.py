@@ -65,7 +65,7 @@ def test_user_kind_needs_a_function_and_a_compilable_one():
 
 
 def test_fault_table_refuses_bad_faults():
-    with pytest.raises(ValueError, match="numbered 1..3"):
+    with pytest.raises(ValueError, match=r"numbered 1\.\.3"):
         build_fault_table([Fault(vehicle=4, time=1.0)], 3, 3.5, 10.0)
     with pytest.raises(ValueError, match="two faults"):
         build_fault_table([Fault(2, 1.0), Fault(2, 2.0)], 3, 3.5, 10.0)

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from formation_dfd.errors import ScenarioError
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_POLYNOMIAL, CODE_USER
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.schema import Scenario
@@ -851,7 +852,14 @@ def simulate_scenario_reference(
     -------
     SimulationResult
         As ``engine.simulate`` returns it (same traces, status, summary and plots).
+
+    Raises
+    ------
+    ScenarioError
+        As ``engine.simulate``: a fault of kind ``"user"`` without ``user_fault``.
     """
+    if any(f.kind == "user" for f in scenario.faults) and user_fault is None:
+        raise ScenarioError("a fault of kind 'user' needs the user_fault function argument")
     inputs = prepare(scenario)
     seed = scenario.seed if seed is None else seed
     start = time.perf_counter()

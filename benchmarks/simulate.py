@@ -1,0 +1,230 @@
+"""Benchmark of the fleet simulator: compile time, wall time, cost per vehicle-step.
+
+Run ``python benchmarks/simulate.py`` (``--quick`` for fewer repetitions, ``--json PATH`` to
+write the figures). It prints:
+
+* the kernel's compile time: first call in a fresh process minus a warm call, with an empty
+  Numba cache (``NUMBA_CACHE_DIR`` set to a new temporary folder: "cold") and again with the
+  cache that first process wrote ("cached");
+* the wall time of the paper scenario (9 vehicles, 300 s, Table 1 noise, its faults), best of
+  5 warm runs (``--quick``: 2), and ns per vehicle-step (vehicles × RK4 steps);
+* the same for 100 and 1000 vehicles (``record_interval = 1 s``; 1000 vehicles fly 30 s, so
+  without the paper's faults at 150 s), best of 3 runs (``--quick``: 1), to show the cost is
+  linear in the number of vehicles;
+* the plain-NumPy reference on the paper's 9 vehicles over 10 s, extrapolated per vehicle-step,
+  and the speed-up;
+* the ratio to the floor of issue #3 (a scalar flop count puts the 9-vehicle 300 s run near
+  0.05 s; the aim is ≤ 0.1 s).
+
+The times are the kernel's own (``SimulationResult.wall_time_s``, packing excluded) and, for
+the reference, its loop; both on one core. A benchmark, not a test: nothing here asserts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from formation_dfd.scenarios import load_scenario
+from formation_dfd.scenarios.schema import Scenario, n_steps
+from formation_dfd.simulation.engine import prepare, simulate
+from formation_dfd.simulation.numpy_reference import simulate_reference
+
+FLOOR_S = 0.05  # s: scalar flop-count floor of the 9-vehicle 300 s run (issue #3)
+TARGET_S = 0.1  # s: the issue's aim for that run
+SEED = 0
+
+# Run in a fresh interpreter: time the first call (compile or cache load) and a warm one.
+_COMPILE_PROBE = """
+import json, time
+t0 = time.perf_counter()
+from formation_dfd.scenarios import load_scenario
+from formation_dfd.simulation import kernel
+from formation_dfd.simulation.engine import simulate
+t1 = time.perf_counter()
+scenario = load_scenario("paper").override(duration=1.0, faults=[])
+t2 = time.perf_counter()
+simulate(scenario, seed=0)
+t3 = time.perf_counter()
+simulate(scenario, seed=0)
+t4 = time.perf_counter()
+stats = kernel.simulate_kernel.stats
+print(json.dumps({
+    "import_s": t1 - t0,
+    "first_call_s": t3 - t2,
+    "warm_call_s": t4 - t3,
+    "cache_hits": sum(stats.cache_hits.values()),
+    "cache_misses": sum(stats.cache_misses.values()),
+}))
+"""
+
+
+def probe_compile(cache_dir: str) -> dict[str, Any]:
+    """Run the compile probe in a fresh process with ``NUMBA_CACHE_DIR=cache_dir``."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    out = subprocess.run(
+        [sys.executable, "-c", _COMPILE_PROBE], env=env, capture_output=True, text=True, check=True
+    )
+    figures = json.loads(out.stdout.strip().splitlines()[-1])
+    figures["compile_s"] = figures["first_call_s"] - figures["warm_call_s"]
+    return figures
+
+
+def time_kernel(scenario: Scenario, repeats: int) -> dict[str, Any]:
+    """Best kernel wall time of ``repeats`` warm runs, and ns per vehicle-step."""
+    times = []
+    status = "complete"
+    for _ in range(repeats):
+        result = simulate(scenario, seed=SEED)
+        times.append(result.wall_time_s)
+        status = result.status
+    vehicle_steps = scenario.n_vehicles * n_steps(scenario)
+    best = min(times)
+    return {
+        "n_vehicles": scenario.n_vehicles,
+        "duration_s": scenario.duration,
+        "repeats": repeats,
+        "best_s": best,
+        "ns_per_vehicle_step": best / vehicle_steps * 1e9,
+        "status": status,
+    }
+
+
+def time_reference(scenario: Scenario, repeats: int) -> dict[str, Any]:
+    """Best wall time of the NumPy reference's loop, and ns per vehicle-step."""
+    inputs = prepare(scenario)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        simulate_reference(inputs, SEED)
+        times.append(time.perf_counter() - start)
+    best = min(times)
+    return {
+        "n_vehicles": scenario.n_vehicles,
+        "duration_s": scenario.duration,
+        "repeats": repeats,
+        "best_s": best,
+        "ns_per_vehicle_step": best / (scenario.n_vehicles * n_steps(scenario)) * 1e9,
+    }
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    """All the figures, as a dict (what ``--json`` writes)."""
+    repeats = 2 if quick else 5
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache_dir:
+        cold = probe_compile(cache_dir)
+        cached = probe_compile(cache_dir)
+
+    paper = load_scenario("paper")
+    simulate(paper.override(duration=1.0, faults=[]), seed=SEED)  # warm-up: compile or load
+    fleets = {
+        "paper_9": paper,
+        "fleet_100": paper.override(n_vehicles=100, record_interval=1.0),
+        "fleet_1000": paper.override(
+            n_vehicles=1000, record_interval=1.0, duration=30.0, faults=[]
+        ),
+    }
+    kernel = {
+        name: time_kernel(s, repeats if name == "paper_9" else max(1, repeats - 2))
+        for name, s in fleets.items()
+    }
+    ref_scenario = paper.override(duration=10.0, faults=[])
+    reference = time_reference(ref_scenario, 1 if quick else 3)
+    paper_best = kernel["paper_9"]["best_s"]
+    reference["extrapolated_paper_s"] = (
+        reference["ns_per_vehicle_step"] * 1e-9 * paper.n_vehicles * n_steps(paper)
+    )
+    reference["speedup"] = (
+        reference["ns_per_vehicle_step"] / kernel["paper_9"]["ns_per_vehicle_step"]
+    )
+    return {
+        "python": sys.version.split()[0],
+        "quick": quick,
+        "compile": {"cold": cold, "cached": cached},
+        "kernel": kernel,
+        "reference": reference,
+        "floor": {
+            "floor_s": FLOOR_S,
+            "target_s": TARGET_S,
+            "ratio_to_floor": paper_best / FLOOR_S,
+            "meets_target": paper_best <= TARGET_S,
+        },
+    }
+
+
+def report(fig: dict[str, Any]) -> str:
+    """The figures as a readable table."""
+    lines = []
+    cold, cached = fig["compile"]["cold"], fig["compile"]["cached"]
+    lines.append("Kernel compile (fresh process: first call - warm call)")
+    lines.append(f"  {'':28s} {'first call':>11s} {'warm call':>10s} {'compile':>9s}  cache")
+    for label, c in (("cold (empty NUMBA_CACHE_DIR)", cold), ("cached (second process)", cached)):
+        lines.append(
+            f"  {label:28s} {c['first_call_s']:10.2f}s {c['warm_call_s']:9.3f}s "
+            f"{c['compile_s']:8.2f}s  hits {c['cache_hits']}, misses {c['cache_misses']}"
+        )
+    lines.append(f"  (import of the package: {cold['import_s']:.2f} s, not included)")
+    lines.append("")
+    lines.append("Kernel wall time (best of warm runs, seed 0)")
+    lines.append(
+        f"  {'run':34s} {'vehicles':>8s} {'steps':>7s} {'runs':>4s} {'best':>9s} "
+        f"{'ns/veh-step':>11s}  status"
+    )
+    labels = {
+        "paper_9": "paper (Table 1 noise, faults)",
+        "fleet_100": "paper, 100 vehicles, rec 1 s",
+        "fleet_1000": "paper, 1000 veh, 30 s, no faults",
+    }
+    for name, k in fig["kernel"].items():
+        steps = round(k["duration_s"] / 0.01)
+        lines.append(
+            f"  {labels[name]:34s} {k['n_vehicles']:8d} {steps:7d} {k['repeats']:4d} "
+            f"{k['best_s']:8.3f}s {k['ns_per_vehicle_step']:11.1f}  {k['status']}"
+        )
+    base = fig["kernel"]["paper_9"]["ns_per_vehicle_step"]
+    ratios = ", ".join(
+        f"{k['n_vehicles']}: {k['ns_per_vehicle_step'] / base:.2f}" for k in fig["kernel"].values()
+    )
+    lines.append(f"  cost per vehicle-step relative to 9 vehicles (1.00 = linear): {ratios}")
+    lines.append("")
+    r = fig["reference"]
+    lines.append(
+        f"NumPy reference: {r['n_vehicles']} vehicles, {r['duration_s']:.0f} s (no faults: "
+        f"they fall at 150 s), best of {r['repeats']}"
+    )
+    lines.append(
+        f"  {r['best_s']:.2f} s = {r['ns_per_vehicle_step']:.0f} ns/vehicle-step; "
+        f"extrapolated to the 300 s paper run: {r['extrapolated_paper_s']:.0f} s; "
+        f"the kernel is {r['speedup']:.0f}x faster"
+    )
+    lines.append("")
+    f = fig["floor"]
+    lines.append(
+        f"Floor (issue #3): paper run {fig['kernel']['paper_9']['best_s']:.3f} s = "
+        f"{f['ratio_to_floor']:.1f}x the {f['floor_s']} s floor; aim <= {f['target_s']} s: "
+        f"{'met' if f['meets_target'] else 'not met'}"
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument("--json", type=Path, metavar="PATH", help="write the figures as JSON")
+    args = parser.parse_args(argv)
+    figures = run(quick=args.quick)
+    print(report(figures))
+    if args.json is not None:
+        args.json.write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
