@@ -72,8 +72,8 @@ GUIDANCE_LAWS: dict[str, str] = {
 }
 
 # Coarse start grid of the local solver: ω in rad/s, ξ dimensionless.
-_GRID_OMEGA = np.geomspace(0.03, 5.0, 20)
-_GRID_XI = np.geomspace(0.05, 6.0, 20)
+_GRID_OMEGA = np.geomspace(0.03, 5.0, 14)
+_GRID_XI = np.geomspace(0.05, 6.0, 14)
 _OMEGA_MIN = 1e-3  # rad/s
 _OMEGA_MAX_NYQUIST = 0.5  # ω is capped at this fraction of the Nyquist frequency π/dt
 _XI_BOUNDS = (1e-3, 50.0)
@@ -579,6 +579,7 @@ def _mean_fit(fits: Sequence[FitResult]) -> FitResult:
         vehicle=first.vehicle,
         success=all(f.success for f in fits),
         message=f"mean of {len(fits)} runs",
+        at_bound=any(f.at_bound for f in fits),
         n_runs=len(fits),
         omega_spread=float(np.std([f.omega for f in fits], ddof=1)),
         xi_spread=float(np.std([f.xi for f in fits], ddof=1)),
@@ -608,6 +609,7 @@ def run_identification(
     out_dir: str | Path | None = None,
     *,
     noisy_seeds: Sequence[int] = (0, 1, 2),
+    duration: float | None = None,
 ) -> dict[str, Any]:
     """Identify (ω, ξ) per vehicle in four fault-free settings and compare with Sec. IV.
 
@@ -624,6 +626,8 @@ def run_identification(
         folder is created if needed; the two files are replaced).
     noisy_seeds : sequence of int
         Seeds of the noisy runs.
+    duration : float, optional
+        Shorten (or lengthen) the runs, s (default: the scenario's duration).
 
     Returns
     -------
@@ -633,6 +637,8 @@ def run_identification(
     from formation_dfd.scenarios import load_scenario
 
     scenario = load_scenario(scenario_name)
+    if duration is not None:
+        scenario = scenario.override(duration=float(duration), faults=[], relinks=[])
     cases: dict[str, Any] = {}
     fits_by_case: dict[str, list[FitResult]] = {}
     for name, ff, ideal in CASES:
@@ -687,22 +693,47 @@ def run_identification(
 
 
 def format_table(payload: dict[str, Any]) -> str:
-    """The Markdown table of docs/identification.md from a :func:`run_identification` payload."""
+    """Markdown tables of docs/identification.md from a :func:`run_identification` payload.
+
+    The first table gives ω (rad/s) / ξ per vehicle and setting beside the paper's, a star
+    marking a value outside the polytope of Sec. IV and a dagger a fit on a search bound; the
+    second the fit quality, rmse (cm) / R²_track, and the ramp lag 2ξ/ω (s).
+    """
     names = list(payload["cases"])
-    head = (
-        "| vehicle | paper ω | paper ξ | "
-        + " | ".join(f"{n} ω | {n} ξ | {n} R²_track" for n in names)
-        + " |"
-    )
-    sep = "|" + "---|" * (3 + 3 * len(names))
-    rows = [head, sep]
-    n = len(payload["cases"][names[0]]["vehicles"])
-    for v in range(n):
+    cases = payload["cases"]
+    labels = [
+        f"{cases[n]['guidance']}, {'ideal' if cases[n]['ideal_sensors'] else 'noisy'}"
+        for n in names
+    ]
+    n_vehicles = len(payload["cases"][names[0]]["vehicles"])
+
+    def row(cells: list[str]) -> str:
+        return "| " + " | ".join(cells) + " |"
+
+    params = [row(["vehicle", "paper ω / ξ", *labels]), row(["---"] * (2 + len(names)))]
+    quality = [
+        row(
+            [
+                "vehicle",
+                "paper 2ξ/ω (s)",
+                *(f"{lab}: rmse cm / R²_track / 2ξ/ω s" for lab in labels),
+            ]
+        ),
+        row(["---"] * (2 + len(names))),
+    ]
+    for v in range(n_vehicles):
         first = payload["cases"][names[0]]["vehicles"][v]
-        cells = [str(first["vehicle"]), f"{first['paper_omega']}", f"{first['paper_xi']}"]
+        pw, pz = first["paper_omega"], first["paper_xi"]
+        p_cell = "–" if pw is None else f"{pw:.2f} / {pz:.2f}"
+        lag_cell = "–" if pw is None else f"{2 * pz / pw:.2f}"
+        p_cells, q_cells = [str(first["vehicle"]), p_cell], [str(first["vehicle"]), lag_cell]
         for name in names:
             f = payload["cases"][name]["vehicles"][v]
-            mark = "" if f["in_polytope"] else "*"
-            cells += [f"{f['omega']:.3f}{mark}", f"{f['xi']:.3f}{mark}", f"{f['r2_tracking']:.3f}"]
-        rows.append("| " + " | ".join(cells) + " |")
-    return "\n".join(rows)
+            mark = ("" if f["in_polytope"] else "*") + ("†" if f["at_bound"] else "")
+            p_cells.append(f"{f['omega']:.3f} / {f['xi']:.3f}{mark}")
+            q_cells.append(
+                f"{100 * f['rmse']:.1f} / {f['r2_tracking']:.4f} / {f['ramp_lag_s']:.2f}"
+            )
+        params.append(row(p_cells))
+        quality.append(row(q_cells))
+    return "\n".join(params) + "\n\n" + "\n".join(quality)

@@ -40,6 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=[0, 1, 2],
         help="seeds of the noisy (Table 1) runs, fits averaged (default: 0 1 2)",
     )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="length of each run, s (default: the scenario's)",
+    )
     parser.set_defaults(handler=run_from_args)
 
 
@@ -51,8 +57,13 @@ def run_from_args(args: argparse.Namespace) -> int:
     if any(s < 0 for s in args.seeds):
         print(f"{prog}: error: --seeds: seeds must be >= 0", file=sys.stderr)
         return 2
+    if args.duration is not None and not args.duration > 0:
+        print(f"{prog}: error: --duration: must be > 0 s", file=sys.stderr)
+        return 2
     try:
-        payload = run_identification(args.scenario, args.out, noisy_seeds=tuple(args.seeds))
+        payload = run_identification(
+            args.scenario, args.out, noisy_seeds=tuple(args.seeds), duration=args.duration
+        )
     except ScenarioError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

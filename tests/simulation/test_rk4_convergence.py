@@ -7,18 +7,18 @@ import scipy.integrate
 
 from formation_dfd.simulation.kernel import _rk4_step, _shifted_trig
 from formation_dfd.vehicle import VehicleParams
-from formation_dfd.vehicle.dynamics import derivative
+from formation_dfd.vehicle.dynamics import N_COEFFICIENTS, derivative, derivative_coefficients
 
 P = VehicleParams()
-P_ARR = P.as_array()
-SIN_CANT = math.sin(P.cant_angle)
+COEF = np.empty(N_COEFFICIENTS)
+derivative_coefficients(P.as_array(), COEF)
 
 
 def _integrate(x0, forces, dt, t_end):
     x = x0.copy()
     work = [np.empty(12) for _ in range(5)]
     for _ in range(round(t_end / dt)):
-        _rk4_step(x, forces, P_ARR, SIN_CANT, dt, *work)
+        _rk4_step(x, forces, COEF, dt, *work)
     return x
 
 

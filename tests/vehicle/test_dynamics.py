@@ -67,9 +67,11 @@ def test_pitch_pendulum_conserves_energy_without_drag():
     # E = ½ J γ̇² − F_B l_B cos γ is conserved. RK4 at 10 ms over 60 s keeps it to ~1e-10
     # (local error O(dt⁵) on a period of ~4 s); 1e-8 relative leaves margin.
     from formation_dfd.simulation.kernel import _rk4_step
+    from formation_dfd.vehicle.dynamics import N_COEFFICIENTS, derivative_coefficients
 
     params = VehicleParams(drag_pitch=0.0, drag_x=0.0, drag_z=0.0)
-    p = params.as_array()
+    coef = np.empty(N_COEFFICIENTS)
+    derivative_coefficients(params.as_array(), coef)
     x = np.zeros(12)
     x[4] = 0.6  # a large swing: the nonlinearity matters
     forces = np.full(4, params.net_weight / 4)
@@ -82,7 +84,7 @@ def test_pitch_pendulum_conserves_energy_without_drag():
 
     e0 = energy(x)
     for _ in range(6000):
-        _rk4_step(x, forces, p, math.sin(params.cant_angle), 0.01, *work)
+        _rk4_step(x, forces, coef, 0.01, *work)
     assert abs(energy(x) - e0) < 1e-8 * abs(e0)
 
 

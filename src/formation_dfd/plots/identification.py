@@ -118,7 +118,7 @@ def plot_identification(
     ax_z.set_title("damping ratio")
     ax_p.set_xlabel(r"$\omega$ (rad/s)")
     ax_p.set_ylabel(r"$\xi$")
-    ax_p.set_title(r"$(\omega, \xi)$ plane; box: 0.35·[0.8, 1.2], 0.85·[0.8, 1.2]")
+    ax_p.set_title(r"$(\omega, \xi)$ plane, polytope of Sec. IV shaded")
     ax_p.grid(alpha=0.3)
     fig.legend(*ax_w.get_legend_handles_labels(), loc="outside lower center", ncols=n_series + 1)
     return fig

@@ -27,27 +27,32 @@ import math
 import numpy as np
 
 from formation_dfd.autopilot.pid import mix_motors, saturate
-from formation_dfd.compiled import jit
+from formation_dfd.compiled import jit, jit_stage
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
 from formation_dfd.guidance.laws import drag_feedforward, formation_offset
 from formation_dfd.trajectories.path import project_onto_path, reference_point
 from formation_dfd.vehicle.dynamics import (
-    P_ARM,
-    P_ARM_B,
+    K_DRAG_X,
+    K_DRAG_Y,
+    K_DRAG_Z,
+    K_INV_MASS,
+    K_NET_GRAVITY,
+    K_PITCH_ARM,
+    K_PITCH_BUOY,
+    K_PITCH_DRAG,
+    K_ROLL_ARM,
+    K_ROLL_BUOY,
+    K_ROLL_DRAG,
+    K_YAW_ARM,
+    K_YAW_DRAG,
+    N_COEFFICIENTS,
     P_BUOYANCY,
-    P_CANT,
-    P_CPITCH,
-    P_CROLL,
     P_CX,
     P_CY,
-    P_CYAW,
-    P_CZ,
     P_GRAVITY,
-    P_J_PITCH,
-    P_J_ROLL,
-    P_J_YAW,
     P_MASS,
     P_MOTOR_MAX,
+    derivative_coefficients,
     derivative_with_trig,
 )
 
@@ -141,7 +146,13 @@ STATUS_NAN = 1
 
 @jit(inline="always")
 def wrap_angle(a):
-    """Angle wrapped to [−π, π), rad."""
+    """Angle wrapped to [−π, π), rad (a branch for the usual one-turn case, else a modulo)."""
+    if -math.pi <= a < math.pi:
+        return a
+    if math.pi <= a < 3.0 * math.pi:
+        return a - 2.0 * math.pi
+    if -3.0 * math.pi <= a < -math.pi:
+        return a + 2.0 * math.pi
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -230,30 +241,24 @@ def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
 
 
 @jit(inline="always")
-def _predict(v, est, rel, links, commanded, p, dt):
+def _predict(v, est, rel, links, commanded, c, dt):
     """Step 4 for vehicle v: propagate the estimates one step with the onboard model of (A1)."""
     f1 = commanded[v, 0]
     f2 = commanded[v, 1]
     f3 = commanded[v, 2]
     f4 = commanded[v, 3]
     total = f1 + f2 + f3 + f4
-    mass = p[P_MASS]
     sp = math.sin(est[v, 4])
     sr = math.sin(est[v, 5])
-    acc0 = (total * sp - p[P_CX] * est[v, 6]) / mass
-    acc1 = (total * sr - p[P_CY] * est[v, 7]) / mass
-    acc2 = (
-        -total * math.cos(est[v, 4]) * math.cos(est[v, 5])
-        - p[P_BUOYANCY]
-        + mass * p[P_GRAVITY]
-        - p[P_CZ] * est[v, 8]
-    ) / mass
-    acc3 = ((f1 - f2 + f3 - f4) * p[P_ARM] * math.sin(p[P_CANT]) - p[P_CYAW] * est[v, 9]) / p[
-        P_J_YAW
-    ]
-    bt = p[P_BUOYANCY] * p[P_ARM_B]
-    acc4 = ((f1 - f3) * p[P_ARM] - bt * sp - p[P_CPITCH] * est[v, 10]) / p[P_J_PITCH]
-    acc5 = ((f4 - f2) * p[P_ARM] - bt * sr - p[P_CROLL] * est[v, 11]) / p[P_J_ROLL]
+    cp = math.cos(est[v, 4])
+    cr = math.cos(est[v, 5])
+    inv_m = c[K_INV_MASS]
+    acc0 = total * sp * inv_m - c[K_DRAG_X] * est[v, 6]
+    acc1 = total * sr * inv_m - c[K_DRAG_Y] * est[v, 7]
+    acc2 = c[K_NET_GRAVITY] - total * cp * cr * inv_m - c[K_DRAG_Z] * est[v, 8]
+    acc3 = (f1 - f2 + f3 - f4) * c[K_YAW_ARM] - c[K_YAW_DRAG] * est[v, 9]
+    acc4 = (f1 - f3) * c[K_PITCH_ARM] - c[K_PITCH_BUOY] * sp - c[K_PITCH_DRAG] * est[v, 10]
+    acc5 = (f4 - f2) * c[K_ROLL_ARM] - c[K_ROLL_BUOY] * sr - c[K_ROLL_DRAG] * est[v, 11]
     half = 0.5 * dt * dt
     est[v, 0] += est[v, 6] * dt + acc0 * half
     est[v, 1] += est[v, 7] * dt + acc1 * half
@@ -396,31 +401,209 @@ def _shifted_trig(s0, c0, a0, a1):
 
 
 @jit(inline="always")
-def _rk4_step(x, forces, p, sin_cant, dt, k1, k2, k3, k4, tmp):
+def _rk4_step(x, forces, coef, dt, k1, k2, k3, k4, tmp):
     """One classical RK4 step of Eq. (A1), forces held; x updated in place."""
     sp0 = math.sin(x[4])
     cp0 = math.cos(x[4])
     sr0 = math.sin(x[5])
     cr0 = math.cos(x[5])
-    derivative_with_trig(x, forces, p, sin_cant, sp0, cp0, sr0, cr0, k1)
+    derivative_with_trig(x, forces, coef, sp0, cp0, sr0, cr0, k1)
     for c in range(12):
         tmp[c] = x[c] + 0.5 * dt * k1[c]
     sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
     sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
-    derivative_with_trig(tmp, forces, p, sin_cant, sp, cp, sr, cr, k2)
+    derivative_with_trig(tmp, forces, coef, sp, cp, sr, cr, k2)
     for c in range(12):
         tmp[c] = x[c] + 0.5 * dt * k2[c]
     sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
     sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
-    derivative_with_trig(tmp, forces, p, sin_cant, sp, cp, sr, cr, k3)
+    derivative_with_trig(tmp, forces, coef, sp, cp, sr, cr, k3)
     for c in range(12):
         tmp[c] = x[c] + dt * k3[c]
     sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
     sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
-    derivative_with_trig(tmp, forces, p, sin_cant, sp, cp, sr, cr, k4)
+    derivative_with_trig(tmp, forces, coef, sp, cp, sr, cr, k4)
     sixth = dt / 6.0
     for c in range(12):
         x[c] += sixth * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
+
+
+@jit_stage
+def _control_all(
+    t,
+    est,
+    rel,
+    rel_ok,
+    links,
+    link_gains,
+    kappa,
+    course,
+    gfilt,
+    gf_ok,
+    hint,
+    cfg,
+    p,
+    path_vertices,
+    path_cum,
+    path_closed,
+    path_speed,
+    ff_table,
+    cos_angle,
+    sin_angle,
+    lag_coef,
+    cmd,
+    integ,
+    mix,
+    commanded,
+    applied,
+    fault_code,
+    fault_time,
+    fault_coef,
+    locked,
+    lock_set,
+    user_fault_fn,
+):
+    """Step 3 for every vehicle: guidance, autopilot, saturation and faults (Eqs. A2–A4, 2)."""
+    dt = cfg[C_DT]
+    motor_max = p[P_MOTOR_MAX]
+    for v in range(est.shape[0]):
+        _guidance(
+            v,
+            t,
+            est,
+            rel,
+            rel_ok,
+            links,
+            link_gains,
+            kappa,
+            course,
+            gfilt,
+            gf_ok,
+            hint,
+            cfg,
+            p,
+            path_vertices,
+            path_cum,
+            path_closed,
+            path_speed,
+            ff_table,
+            cos_angle,
+            sin_angle,
+            lag_coef,
+            cmd,
+        )
+        _autopilot(v, est, integ, cmd, cfg, p, dt, mix)
+        for m in range(4):
+            nominal = mix[m]
+            commanded[v, m] = nominal
+            code = fault_code[v, m]
+            if code != CODE_NONE and t >= fault_time[v, m]:
+                if code == CODE_LOCK and not lock_set[v, m]:
+                    locked[v, m] = nominal
+                    lock_set[v, m] = True
+                if code == CODE_USER:
+                    value = user_fault_fn(t, nominal, v + 1, m + 1)
+                    applied[v, m] = saturate(value, 0.0, motor_max)
+                else:
+                    applied[v, m] = apply_fault(
+                        code, fault_coef[v, m], locked[v, m], nominal, motor_max
+                    )
+            else:
+                applied[v, m] = nominal
+
+
+@jit_stage
+def _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng):
+    """Step 2 for every vehicle."""
+    for v in range(state.shape[0]):
+        if ideal:
+            _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links)
+        else:
+            _sense_and_correct(
+                v, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng
+            )
+
+
+@jit_stage
+def _advance_all(ideal, est, rel, links, commanded, applied, state, coef, dt, work):
+    """Steps 4–5 for every vehicle; returns the first vehicle whose state is not finite, or −1."""
+    for v in range(state.shape[0]):
+        if not ideal:
+            _predict(v, est, rel, links, commanded, coef, dt)
+        x = state[v]
+        _rk4_step(x, applied[v], coef, dt, work[0], work[1], work[2], work[3], work[4])
+        for c in range(12):
+            if not math.isfinite(x[c]):
+                return v
+    return -1
+
+
+@jit_stage
+def _record(
+    r,
+    t,
+    state,
+    est,
+    meas,
+    relmeas,
+    applied,
+    cmd,
+    course,
+    links,
+    link_gains,
+    cfg,
+    cos_angle,
+    sin_angle,
+    path_vertices,
+    path_cum,
+    path_closed,
+    path_speed,
+    rec_state,
+    rec_est,
+    rec_meas,
+    rec_rel,
+    rec_forces,
+    rec_cmd,
+    rec_target,
+    rec_heading,
+    rec_links,
+):
+    """Write sample r of the traces."""
+    n = state.shape[0]
+    n_links = links.shape[1]
+    for v in range(n):
+        for c in range(12):
+            rec_state[r, v, c] = state[v, c]
+            rec_est[r, v, c] = est[v, c]
+        for c in range(6):
+            rec_meas[r, v, c] = meas[v, c]
+        rec_rel[r, v, 0] = relmeas[v, 0, 0]
+        rec_rel[r, v, 1] = relmeas[v, 0, 1]
+        for c in range(4):
+            rec_forces[r, v, c] = applied[v, c]
+        rec_cmd[r, v, 0] = cmd[v, 0]
+        rec_cmd[r, v, 1] = cmd[v, 1]
+        rec_heading[r, v] = math.atan2(course[v, 1], course[v, 0])
+        for m in range(n_links):
+            rec_links[r, v, m] = links[v, m]
+        # Where the vehicle's law puts it, from the true positions (spacing error).
+        if links[v, 0] < 0:
+            rx, ry, _, _ = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
+            rec_target[r, v, 0] = rx
+            rec_target[r, v, 1] = ry
+        else:
+            ox, oy = formation_offset(
+                cfg[C_SPACING], cos_angle, sin_angle, course[v, 0], course[v, 1]
+            )
+            tx = 0.0
+            ty = 0.0
+            for m in range(n_links):
+                j = links[v, m]
+                if j >= 0:
+                    tx += link_gains[v, m] * (state[j, 0] - ox)
+                    ty += link_gains[v, m] * (state[j, 1] - oy)
+            rec_target[r, v, 0] = tx
+            rec_target[r, v, 1] = ty
 
 
 @jit
@@ -473,8 +656,8 @@ def simulate_kernel(
     dt = cfg[C_DT]
     ideal = cfg[C_IDEAL] > 0.0
     lag_coef = math.exp(-dt / cfg[C_TAU_I])
-    motor_max = p[P_MOTOR_MAX]
-    sin_cant = math.sin(p[P_CANT])
+    coef = np.empty(N_COEFFICIENTS)
+    derivative_coefficients(p, coef)
     cos_angle = math.cos(cfg[C_ANGLE])
     sin_angle = math.sin(cfg[C_ANGLE])
     due = np.zeros(5, dtype=np.bool_)
@@ -498,11 +681,7 @@ def simulate_kernel(
     applied = np.zeros((n, 4))
     locked = np.zeros((n, 4))
     lock_set = np.zeros((n, 4), dtype=np.bool_)
-    k1 = np.empty(12)
-    k2 = np.empty(12)
-    k3 = np.empty(12)
-    k4 = np.empty(12)
-    tmp = np.empty(12)
+    work = np.empty((5, 12))
     mix = np.empty(4)
     # The filters start aligned: estimates at the true initial state, links seen at t = 0.
     for v in range(n):
@@ -529,107 +708,77 @@ def simulate_kernel(
 
         for i in range(5):
             due[i] = k % periods[i] == 0
-        for v in range(n):
-            if ideal:
-                _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links)
-            else:
-                _sense_and_correct(
-                    v, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng
-                )
-        for v in range(n):
-            _guidance(
-                v,
+        _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng)
+        _control_all(
+            t,
+            est,
+            rel,
+            rel_ok,
+            links,
+            link_gains,
+            kappa,
+            course,
+            gfilt,
+            gf_ok,
+            hint,
+            cfg,
+            p,
+            path_vertices,
+            path_cum,
+            path_closed,
+            path_speed,
+            ff_table,
+            cos_angle,
+            sin_angle,
+            lag_coef,
+            cmd,
+            integ,
+            mix,
+            commanded,
+            applied,
+            fault_code,
+            fault_time,
+            fault_coef,
+            locked,
+            lock_set,
+            user_fault_fn,
+        )
+        if k % rec_every == 0:
+            _record(
+                n_rec,
                 t,
+                state,
                 est,
-                rel,
-                rel_ok,
+                meas,
+                relmeas,
+                applied,
+                cmd,
+                course,
                 links,
                 link_gains,
-                kappa,
-                course,
-                gfilt,
-                gf_ok,
-                hint,
                 cfg,
-                p,
+                cos_angle,
+                sin_angle,
                 path_vertices,
                 path_cum,
                 path_closed,
                 path_speed,
-                ff_table,
-                cos_angle,
-                sin_angle,
-                lag_coef,
-                cmd,
+                rec_state,
+                rec_est,
+                rec_meas,
+                rec_rel,
+                rec_forces,
+                rec_cmd,
+                rec_target,
+                rec_heading,
+                rec_links,
             )
-            _autopilot(v, est, integ, cmd, cfg, p, dt, mix)
-            for m in range(4):
-                nominal = mix[m]
-                commanded[v, m] = nominal
-                code = fault_code[v, m]
-                if code != CODE_NONE and t >= fault_time[v, m]:
-                    if code == CODE_LOCK and not lock_set[v, m]:
-                        locked[v, m] = nominal
-                        lock_set[v, m] = True
-                    if code == CODE_USER:
-                        value = user_fault_fn(t, nominal, v + 1, m + 1)
-                        applied[v, m] = saturate(value, 0.0, motor_max)
-                    else:
-                        applied[v, m] = apply_fault(
-                            code, fault_coef[v, m], locked[v, m], nominal, motor_max
-                        )
-                else:
-                    applied[v, m] = nominal
-
-        if k % rec_every == 0:
-            r = n_rec
-            for v in range(n):
-                for c in range(12):
-                    rec_state[r, v, c] = state[v, c]
-                    rec_est[r, v, c] = est[v, c]
-                for c in range(6):
-                    rec_meas[r, v, c] = meas[v, c]
-                rec_rel[r, v, 0] = relmeas[v, 0, 0]
-                rec_rel[r, v, 1] = relmeas[v, 0, 1]
-                for c in range(4):
-                    rec_forces[r, v, c] = applied[v, c]
-                rec_cmd[r, v, 0] = cmd[v, 0]
-                rec_cmd[r, v, 1] = cmd[v, 1]
-                rec_heading[r, v] = math.atan2(course[v, 1], course[v, 0])
-                for m in range(n_links):
-                    rec_links[r, v, m] = links[v, m]
-                # Where the vehicle's law puts it, from the true positions (spacing error).
-                if links[v, 0] < 0:
-                    rx, ry, _, _ = reference_point(
-                        path_vertices, path_cum, path_closed, path_speed, t
-                    )
-                    rec_target[r, v, 0] = rx
-                    rec_target[r, v, 1] = ry
-                else:
-                    ox, oy = formation_offset(
-                        cfg[C_SPACING], cos_angle, sin_angle, course[v, 0], course[v, 1]
-                    )
-                    tx = 0.0
-                    ty = 0.0
-                    for m in range(n_links):
-                        j = links[v, m]
-                        if j >= 0:
-                            tx += link_gains[v, m] * (state[j, 0] - ox)
-                            ty += link_gains[v, m] * (state[j, 1] - oy)
-                    rec_target[r, v, 0] = tx
-                    rec_target[r, v, 1] = ty
             n_rec += 1
         if k == n_steps:
             break
-
-        for v in range(n):
-            if not ideal:
-                _predict(v, est, rel, links, commanded, p, dt)
-            x = state[v]
-            _rk4_step(x, applied[v], p, sin_cant, dt, k1, k2, k3, k4, tmp)
-            for c in range(12):
-                if not math.isfinite(x[c]):
-                    return STATUS_NAN, v, k + 1, n_rec
+        bad = _advance_all(ideal, est, rel, links, commanded, applied, state, coef, dt, work)
+        if bad >= 0:
+            return STATUS_NAN, bad, k + 1, n_rec
     for v in range(n):
         heading[v] = math.atan2(course[v, 1], course[v, 0])
     return STATUS_COMPLETE, -1, n_steps, n_rec

@@ -53,11 +53,50 @@ P_CROLL = VEHICLE_FIELDS.index("drag_roll")
 P_MOTOR_MAX = VEHICLE_FIELDS.index("motor_max")
 
 
-@jit(inline="always")
-def derivative_with_trig(state, forces, p, sin_cant, sp, cp, sr, cr, out):
-    """Eq. (A1) given the sines and cosines of pitch and roll (the RK4 step reuses them).
+# Rows of ``derivative_coefficients``: Eq. (A1) divided through by the masses and inertias.
+K_INV_MASS = 0
+K_DRAG_X = 1
+K_DRAG_Y = 2
+K_DRAG_Z = 3
+K_NET_GRAVITY = 4
+K_YAW_ARM = 5
+K_YAW_DRAG = 6
+K_PITCH_ARM = 7
+K_PITCH_BUOY = 8
+K_PITCH_DRAG = 9
+K_ROLL_ARM = 10
+K_ROLL_BUOY = 11
+K_ROLL_DRAG = 12
+N_COEFFICIENTS = 13
 
-    ``sp, cp, sr, cr`` are sin γ, cos γ, sin φ, cos φ of ``state``; ``sin_cant`` is sin ρ.
+
+@jit(inline="always")
+def derivative_coefficients(p, out):
+    """Eq. (A1)'s coefficients per unit mass or inertia, from ``VehicleParams.as_array()``.
+
+    The RK4 step multiplies by these instead of dividing by M and J four times per step.
+    """
+    inv_m = 1.0 / p[P_MASS]
+    out[K_INV_MASS] = inv_m
+    out[K_DRAG_X] = p[P_CX] * inv_m
+    out[K_DRAG_Y] = p[P_CY] * inv_m
+    out[K_DRAG_Z] = p[P_CZ] * inv_m
+    out[K_NET_GRAVITY] = (p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]) * inv_m
+    out[K_YAW_ARM] = p[P_ARM] * math.sin(p[P_CANT]) / p[P_J_YAW]
+    out[K_YAW_DRAG] = p[P_CYAW] / p[P_J_YAW]
+    out[K_PITCH_ARM] = p[P_ARM] / p[P_J_PITCH]
+    out[K_PITCH_BUOY] = p[P_BUOYANCY] * p[P_ARM_B] / p[P_J_PITCH]
+    out[K_PITCH_DRAG] = p[P_CPITCH] / p[P_J_PITCH]
+    out[K_ROLL_ARM] = p[P_ARM] / p[P_J_ROLL]
+    out[K_ROLL_BUOY] = p[P_BUOYANCY] * p[P_ARM_B] / p[P_J_ROLL]
+    out[K_ROLL_DRAG] = p[P_CROLL] / p[P_J_ROLL]
+
+
+@jit(inline="always")
+def derivative_with_trig(state, forces, c, sp, cp, sr, cr, out):
+    """Eq. (A1) given its coefficients ``c`` (:func:`derivative_coefficients`) and the sines and
+    cosines of pitch and roll (sin γ, cos γ, sin φ, cos φ), which the RK4 step reuses.
+
     See :func:`rigid_body_derivative` for the equations.
     """
     f1 = forces[0]
@@ -65,21 +104,18 @@ def derivative_with_trig(state, forces, p, sin_cant, sp, cp, sr, cr, out):
     f3 = forces[2]
     f4 = forces[3]
     total = f1 + f2 + f3 + f4
-    mass = p[P_MASS]
-    arm = p[P_ARM]
-    buoy_torque = p[P_BUOYANCY] * p[P_ARM_B]
     out[0] = state[6]
     out[1] = state[7]
     out[2] = state[8]
     out[3] = state[9]
     out[4] = state[10]
     out[5] = state[11]
-    out[6] = (total * sp - p[P_CX] * state[6]) / mass
-    out[7] = (total * sr - p[P_CY] * state[7]) / mass
-    out[8] = (-total * cp * cr - p[P_BUOYANCY] + mass * p[P_GRAVITY] - p[P_CZ] * state[8]) / mass
-    out[9] = ((f1 - f2 + f3 - f4) * arm * sin_cant - p[P_CYAW] * state[9]) / p[P_J_YAW]
-    out[10] = ((f1 - f3) * arm - buoy_torque * sp - p[P_CPITCH] * state[10]) / p[P_J_PITCH]
-    out[11] = ((f4 - f2) * arm - buoy_torque * sr - p[P_CROLL] * state[11]) / p[P_J_ROLL]
+    out[6] = total * sp * c[K_INV_MASS] - c[K_DRAG_X] * state[6]
+    out[7] = total * sr * c[K_INV_MASS] - c[K_DRAG_Y] * state[7]
+    out[8] = c[K_NET_GRAVITY] - total * cp * cr * c[K_INV_MASS] - c[K_DRAG_Z] * state[8]
+    out[9] = (f1 - f2 + f3 - f4) * c[K_YAW_ARM] - c[K_YAW_DRAG] * state[9]
+    out[10] = (f1 - f3) * c[K_PITCH_ARM] - c[K_PITCH_BUOY] * sp - c[K_PITCH_DRAG] * state[10]
+    out[11] = (f4 - f2) * c[K_ROLL_ARM] - c[K_ROLL_BUOY] * sr - c[K_ROLL_DRAG] * state[11]
 
 
 @jit(inline="always")
@@ -109,11 +145,12 @@ def rigid_body_derivative(state, forces, p, out):
 
     The paper's last line lacks its ``φ̇``; the drag term is restored by symmetry with pitch.
     """
+    c = np.empty(N_COEFFICIENTS)
+    derivative_coefficients(p, c)
     derivative_with_trig(
         state,
         forces,
-        p,
-        math.sin(p[P_CANT]),
+        c,
         math.sin(state[4]),
         math.cos(state[4]),
         math.sin(state[5]),
