@@ -28,6 +28,11 @@ def build_parser() -> argparse.ArgumentParser:
     first_order_cli.add_arguments(
         sub.add_parser("first-order", help="the first-order example of Sec. III.A (Fig. 3)")
     )
+    from formation_dfd import identification_cli
+
+    identification_cli.add_arguments(
+        sub.add_parser("identify", help="fit the simplified model (ω, ξ) of Eq. (1) per vehicle")
+    )
     return parser
 
 

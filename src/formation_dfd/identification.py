@@ -43,6 +43,8 @@ __all__ = [
     "POLYTOPE_SPREAD",
     "FitResult",
     "fit_second_order",
+    "format_table",
+    "identification_scenario",
     "identify_fleet",
     "identify_scenario",
     "in_polytope",

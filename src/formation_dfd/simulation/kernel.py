@@ -140,6 +140,8 @@ MEAS_NAMES: tuple[str, ...] = (
     "compass_yaw",
 )
 
+PLAN_LOOKUP_STEPS = 10  # the plan feed-forward looks up the vehicle's plan segment at 10 Hz
+
 STATUS_COMPLETE = 0
 STATUS_NAN = 1
 
@@ -299,6 +301,8 @@ def _guidance(
     path_closed,
     path_speed,
     ff_table,
+    ff_hold,
+    project_now,
     cos_angle,
     sin_angle,
     lag_coef,
@@ -341,14 +345,21 @@ def _guidance(
         gfilt[v, 0] = lag_coef * gfilt[v, 0] + (1.0 - lag_coef) * ex
         gfilt[v, 1] = lag_coef * gfilt[v, 1] + (1.0 - lag_coef) * ey
         if cfg[C_FEEDFORWARD] > 0.0:
-            seg, _, _, s = project_onto_path(
-                path_vertices, path_cum, path_closed, est[v, 0], est[v, 1], hint[v]
-            )
-            hint[v] = seg
-            # The drag-balancing attitude of each plan segment is tabulated (ff_table).
-            if path_closed or s < path_cum[path_cum.shape[0] - 1]:
-                ffx = ff_table[seg, 0]
-                ffy = ff_table[seg, 1]
+            if project_now:
+                # Where the vehicle is on the plan, looked up at PLAN_LOOKUP_STEPS intervals;
+                # the drag-balancing attitude of each plan segment is tabulated (ff_table).
+                seg, _, _, s = project_onto_path(
+                    path_vertices, path_cum, path_closed, est[v, 0], est[v, 1], hint[v]
+                )
+                hint[v] = seg
+                if path_closed or s < path_cum[path_cum.shape[0] - 1]:
+                    ff_hold[v, 0] = ff_table[seg, 0]
+                    ff_hold[v, 1] = ff_table[seg, 1]
+                else:
+                    ff_hold[v, 0] = 0.0
+                    ff_hold[v, 1] = 0.0
+            ffx = ff_hold[v, 0]
+            ffy = ff_hold[v, 1]
     limit = cfg[C_TILT_LIMIT]
     cmd[v, 0] = saturate(ux + ffx, -limit, limit)
     cmd[v, 1] = saturate(uy + ffy, -limit, limit)
@@ -431,6 +442,8 @@ def _rk4_step(x, forces, coef, dt, k1, k2, k3, k4, tmp):
 @jit_stage
 def _control_all(
     t,
+    project_now,
+    ff_hold,
     est,
     rel,
     rel_ok,
@@ -487,6 +500,8 @@ def _control_all(
             path_closed,
             path_speed,
             ff_table,
+            ff_hold,
+            project_now,
             cos_angle,
             sin_angle,
             lag_coef,
@@ -682,6 +697,7 @@ def simulate_kernel(
     locked = np.zeros((n, 4))
     lock_set = np.zeros((n, 4), dtype=np.bool_)
     work = np.empty((5, 12))
+    ff_hold = np.zeros((n, 2))
     mix = np.empty(4)
     # The filters start aligned: estimates at the true initial state, links seen at t = 0.
     for v in range(n):
@@ -711,6 +727,8 @@ def simulate_kernel(
         _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng)
         _control_all(
             t,
+            k % PLAN_LOOKUP_STEPS == 0,
+            ff_hold,
             est,
             rel,
             rel_ok,

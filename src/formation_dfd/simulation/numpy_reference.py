@@ -80,6 +80,7 @@ from formation_dfd.simulation.kernel import (
     C_YAW_ILIM,
     C_YAW_P,
     C_YAW_REF,
+    PLAN_LOOKUP_STEPS,
     S_COMPASS,
     S_GPS,
     S_RELATIVE,
@@ -332,6 +333,7 @@ class _Fleet:
     gfilt: np.ndarray  # (n, 2) state w of the lag 1/(1 + τ_I s) of h_i(s), m
     gf_ok: np.ndarray  # (n,) bool: the lag is initialised
     hint: np.ndarray  # (n,) int: last path segment found by the projection
+    ff_hold: np.ndarray  # (n, 2) plan feed-forward held between plan look-ups, rad
     course: np.ndarray  # (n, 2) the course ψ_i as (cos ψ_i, sin ψ_i)
     cmd: np.ndarray  # (n, 2) pitch and roll commands, rad
     commanded: np.ndarray  # (n, 4) motor forces commanded by the autopilot, N
@@ -363,6 +365,7 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         gfilt=np.zeros((n, 2)),
         gf_ok=np.zeros(n, dtype=bool),
         hint=np.zeros(n, dtype=np.int64),
+        ff_hold=np.zeros((n, 2)),
         course=np.column_stack((np.cos(heading), np.sin(heading))),
         cmd=np.zeros((n, 2)),
         commanded=np.zeros((n, 4)),
@@ -521,6 +524,7 @@ def _guidance(
     p: np.ndarray,
     path: tuple[np.ndarray, np.ndarray, bool, float],
     ff_table: np.ndarray,
+    project_now: bool,
 ) -> None:
     """Step 3a: pitch and roll commands of Eq. (A3) (leaders) or (A4) (followers), saturated.
 
@@ -569,15 +573,18 @@ def _guidance(
     uy[fol] = kap * (g.kp * w[:, 1] + g.kd * (ey - w[:, 1]) / g.tau_i)
     fleet.gfilt[fol] = g.lag_coef * w + (1.0 - g.lag_coef) * error
     if g.feedforward and fol.size:
-        vertices, cumulative, closed, _ = path
-        seg, s = project_onto_path_vec(
-            vertices, cumulative, closed, e[:, 0], e[:, 1], fleet.hint[fol]
-        )
-        fleet.hint[fol] = seg
-        # The plan's drag-balancing attitude on the nearest segment; none past an open end.
-        on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
-        ffx[fol] = np.where(on_plan, ff_table[seg, 0], 0.0)
-        ffy[fol] = np.where(on_plan, ff_table[seg, 1], 0.0)
+        if project_now:  # the plan is looked up every PLAN_LOOKUP_STEPS steps, then held
+            vertices, cumulative, closed, _ = path
+            seg, s = project_onto_path_vec(
+                vertices, cumulative, closed, e[:, 0], e[:, 1], fleet.hint[fol]
+            )
+            fleet.hint[fol] = seg
+            # The plan's drag-balancing attitude on the nearest segment; none past an open end.
+            on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
+            fleet.ff_hold[fol, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
+            fleet.ff_hold[fol, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
+        ffx[fol] = fleet.ff_hold[fol, 0]
+        ffy[fol] = fleet.ff_hold[fol, 1]
 
     fleet.cmd[:, 0] = np.clip(ux + ffx, -g.tilt_limit, g.tilt_limit)
     fleet.cmd[:, 1] = np.clip(uy + ffy, -g.tilt_limit, g.tilt_limit)
@@ -793,7 +800,16 @@ def simulate_reference(
                 noise = np.zeros(slots.shape)
                 noise[slots] = rng.standard_normal(int(slots.sum()))
                 _sense_and_correct(fleet, due, noise, cfg, inputs.gains)
-            _guidance(fleet, g, refs[k], inputs.kappa, p, inputs.path, inputs.ff_table)
+            _guidance(
+                fleet,
+                g,
+                refs[k],
+                inputs.kappa,
+                p,
+                inputs.path,
+                inputs.ff_table,
+                k % PLAN_LOOKUP_STEPS == 0,
+            )
             nominal = _autopilot(fleet, cfg, p)
             _apply_faults(fleet, nominal, t, inputs, motor_max, user_fault)
             if k % inputs.rec_every == 0:
