@@ -116,3 +116,21 @@ def test_results_folder_is_whole(paper, tmp_path, fault_free):
     summary = json.loads((out / "summary.json").read_text())
     for key in ("scenario", "seed", "duration_s", "dt_s", "status", "faults", "formation"):
         assert key in summary
+
+
+def test_relink_between_relative_samples_is_bumpless(paper):
+    # A re-link at an odd step (the relative sensor samples every 2 steps) must not kick the
+    # derivative term of h_i(s): no feedback until the new link's first sample, then a lag
+    # that starts at the current error.
+    sc = paper.override(
+        duration=22.0,
+        record_interval=0.01,
+        faults=[],
+        relinks=[{"time": 20.01, "vehicle": 3, "sense": [1]}],
+    )
+    r = simulate(sc)
+    i = np.searchsorted(r.time, 20.01)
+    pitch = r.traces.command[i - 5 : i + 20, 2, 0]
+    # The error jumps by ~1 m (the new target is 1 m ahead); a kick would be κ k_d/τ_I·Δe ≈ 4 rad.
+    assert np.max(np.abs(np.diff(pitch))) < 0.2
+    assert np.max(np.abs(pitch)) < 0.69

@@ -312,6 +312,11 @@ def _guidance(
     net_weight = p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]
     ffx = 0.0
     ffy = 0.0
+    speed = math.hypot(est[v, 6], est[v, 7])
+    if speed > cfg[C_HEADING_MIN_SPEED]:
+        # ψ_i is the vehicle's course, held while it is nearly at rest.
+        course[v, 0] = est[v, 6] / speed
+        course[v, 1] = est[v, 7] / speed
     if links[v, 0] < 0:
         # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ on the reference trajectory.
         rx, ry, rvx, rvy = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
@@ -321,29 +326,34 @@ def _guidance(
             ffx = drag_feedforward(p[P_CX], rvx, net_weight)
             ffy = drag_feedforward(p[P_CY], rvy, net_weight)
     else:
-        # Follower, Eq. (A4). ψ_i is the vehicle's course, held while it is nearly at rest.
-        speed = math.hypot(est[v, 6], est[v, 7])
-        if speed > cfg[C_HEADING_MIN_SPEED]:
-            course[v, 0] = est[v, 6] / speed
-            course[v, 1] = est[v, 7] / speed
+        # Follower, Eq. (A4), with the offsets p*_ij turned by the course ψ_i.
         ox, oy = formation_offset(cfg[C_SPACING], cos_angle, sin_angle, course[v, 0], course[v, 1])
         ex = 0.0
         ey = 0.0
+        seen = 0
         for m in range(links.shape[1]):
             if links[v, m] >= 0 and rel_ok[v, m]:
                 ex += link_gains[v, m] * (rel[v, m, 0] - ox)
                 ey += link_gains[v, m] * (rel[v, m, 1] - oy)
-        if not gf_ok[v]:
+                seen += 1
+        if seen == 0:
+            # Just re-linked, no sample of the new link yet: no feedback until one arrives.
+            ex = 0.0
+            ey = 0.0
+        elif not gf_ok[v]:
             # Bumpless start (and re-link): the lag starts at the current error.
             gfilt[v, 0] = ex
             gfilt[v, 1] = ey
             gf_ok[v] = True
         # h_i(s) = κ (k_p + k_d s)/(1 + τ_I s) = κ [k_p w + k_d (e − w)/τ_I], τ_I ẇ = e − w.
-        kap = kappa[v]
-        ux = kap * (cfg[C_KP] * gfilt[v, 0] + cfg[C_KD] * (ex - gfilt[v, 0]) / cfg[C_TAU_I])
-        uy = kap * (cfg[C_KP] * gfilt[v, 1] + cfg[C_KD] * (ey - gfilt[v, 1]) / cfg[C_TAU_I])
-        gfilt[v, 0] = lag_coef * gfilt[v, 0] + (1.0 - lag_coef) * ex
-        gfilt[v, 1] = lag_coef * gfilt[v, 1] + (1.0 - lag_coef) * ey
+        ux = 0.0
+        uy = 0.0
+        if seen > 0:
+            kap = kappa[v]
+            ux = kap * (cfg[C_KP] * gfilt[v, 0] + cfg[C_KD] * (ex - gfilt[v, 0]) / cfg[C_TAU_I])
+            uy = kap * (cfg[C_KP] * gfilt[v, 1] + cfg[C_KD] * (ey - gfilt[v, 1]) / cfg[C_TAU_I])
+            gfilt[v, 0] = lag_coef * gfilt[v, 0] + (1.0 - lag_coef) * ex
+            gfilt[v, 1] = lag_coef * gfilt[v, 1] + (1.0 - lag_coef) * ey
         if cfg[C_FEEDFORWARD] > 0.0:
             if project_now:
                 # Where the vehicle is on the plan, looked up at PLAN_LOOKUP_STEPS intervals;

@@ -547,31 +547,37 @@ def _guidance(
         ffx[lead] = np.arctan(p[P_CX] * rvx / g.net_weight)
         ffy[lead] = np.arctan(p[P_CY] * rvy / g.net_weight)
 
+    # Every vehicle's course ψ_i, held while it is nearly at rest.
+    speed = np.hypot(est[:, 6], est[:, 7])
+    moving = speed > g.heading_min_speed
+    fleet.course[:] = np.divide(
+        est[:, 6:8], speed[:, None], out=fleet.course, where=moving[:, None]
+    )
+
     # Followers, Eq. (A4): u_i = h_i(Σ_j k_ij [p_j − p_i − p*_ij]) from the relative estimates.
     fol = np.flatnonzero(~leader)
     e = est[fol]
-    speed = np.hypot(e[:, 6], e[:, 7])
-    moving = speed > g.heading_min_speed  # below this ψ_i is held
-    fleet.course[fol] = np.divide(
-        e[:, 6:8], speed[:, None], out=fleet.course[fol], where=moving[:, None]
-    )
     ox, oy = _formation_offset(g, fleet.course[fol])
     ex = np.zeros(fol.shape[0])
     ey = np.zeros(fol.shape[0])
+    seen = np.zeros(fol.shape[0], dtype=np.int64)
     for m in range(fleet.links.shape[1]):  # a few links: summed in link order, as Eq. (A4)
         use = (fleet.links[fol, m] >= 0) & fleet.rel_ok[fol, m]
         gain = fleet.link_gains[fol, m]
         ex = ex + np.where(use, gain * (fleet.rel[fol, m, 0] - ox), 0.0)
         ey = ey + np.where(use, gain * (fleet.rel[fol, m, 1] - oy), 0.0)
+        seen += use
+    # Just re-linked with no sample of the new link yet: no feedback until one arrives.
+    has = seen > 0
     error = np.column_stack((ex, ey))
     # Bumpless start (and re-link): the lag starts at the current error.
-    w = np.where(fleet.gf_ok[fol, None], fleet.gfilt[fol], error)
-    fleet.gf_ok[fol] = True
+    w = np.where((fleet.gf_ok[fol] | ~has)[:, None], fleet.gfilt[fol], error)
+    fleet.gf_ok[fol] = fleet.gf_ok[fol] | has
     # h_i(s) = κ (k_p + k_d s)/(1 + τ_I s) = κ [k_p w + k_d (e − w)/τ_I], τ_I ẇ = e − w.
     kap = kappa[fol]
-    ux[fol] = kap * (g.kp * w[:, 0] + g.kd * (ex - w[:, 0]) / g.tau_i)
-    uy[fol] = kap * (g.kp * w[:, 1] + g.kd * (ey - w[:, 1]) / g.tau_i)
-    fleet.gfilt[fol] = g.lag_coef * w + (1.0 - g.lag_coef) * error
+    ux[fol] = np.where(has, kap * (g.kp * w[:, 0] + g.kd * (ex - w[:, 0]) / g.tau_i), 0.0)
+    uy[fol] = np.where(has, kap * (g.kp * w[:, 1] + g.kd * (ey - w[:, 1]) / g.tau_i), 0.0)
+    fleet.gfilt[fol] = np.where(has[:, None], g.lag_coef * w + (1.0 - g.lag_coef) * error, w)
     if g.feedforward and fol.size:
         if project_now:  # the plan is looked up every PLAN_LOOKUP_STEPS steps, then held
             vertices, cumulative, closed, _ = path
