@@ -1,6 +1,7 @@
 """Integration: the paper's scenario flown by the compiled loop."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -134,3 +135,19 @@ def test_relink_between_relative_samples_is_bumpless(paper):
     # The error jumps by ~1 m (the new target is 1 m ahead); a kick would be κ k_d/τ_I·Δe ≈ 4 rad.
     assert np.max(np.abs(np.diff(pitch))) < 0.2
     assert np.max(np.abs(pitch)) < 0.69
+
+
+def test_printed_law_cruise_offset_closed_form(paper):
+    # Eq. (A4) without feed-forward: on a straight leg at speed v the follower must hold the
+    # drag-balancing attitude atan(C_x v/(F_g − F_B)) with κ_i k_p e, so it lags its slot by
+    # e = atan(C_x v/(F_g − F_B))/(κ_i k_p): 2.23 m for κ = 0.3, 3.35 m for κ = 0.2.
+    # Ideal sensors; second leg, 60 s after the corner; 1 % covers the small-angle attitude
+    # loop and the residual transient.
+    sc = paper.override(faults=[], guidance={"feedforward": "none"}, sensors={"ideal": True})
+    r = simulate(sc)
+    leg = (r.time > 170) & (r.time < 195)
+    p = sc.vehicle
+    kappa = np.array(sc.guidance.kappa[1:])
+    expected = math.atan(p.drag_x * 1.0 / p.net_weight) / (kappa * sc.guidance.kp)
+    measured = r.spacing_error()[leg, 1:].mean(axis=0)
+    np.testing.assert_allclose(measured, expected, rtol=0.01)
