@@ -207,7 +207,7 @@ def report(fig: dict[str, Any]) -> str:
     lines.append("")
     f = fig["floor"]
     lines.append(
-        f"Floor (issue #3): paper run {fig['kernel']['paper_9']['best_s']:.3f} s = "
+        f"Floor (issue #2): paper run {fig['kernel']['paper_9']['best_s']:.3f} s = "
         f"{f['ratio_to_floor']:.1f}x the {f['floor_s']} s floor; aim <= {f['target_s']} s: "
         f"{'met' if f['meets_target'] else 'not met'}"
     )

@@ -243,17 +243,17 @@ def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
 
 
 @jit(inline="always")
-def _predict(v, est, rel, links, commanded, c, dt):
+def _predict(v, est, rel, links, commanded, c, dt, att_trig):
     """Step 4 for vehicle v: propagate the estimates one step with the onboard model of (A1)."""
     f1 = commanded[v, 0]
     f2 = commanded[v, 1]
     f3 = commanded[v, 2]
     f4 = commanded[v, 3]
     total = f1 + f2 + f3 + f4
-    sp = math.sin(est[v, 4])
-    sr = math.sin(est[v, 5])
-    cp = math.cos(est[v, 4])
-    cr = math.cos(est[v, 5])
+    sp = att_trig[v, 0]
+    cp = att_trig[v, 1]
+    sr = att_trig[v, 2]
+    cr = att_trig[v, 3]
     inv_m = c[K_INV_MASS]
     acc0 = total * sp * inv_m - c[K_DRAG_X] * est[v, 6]
     acc1 = total * sr * inv_m - c[K_DRAG_Y] * est[v, 7]
@@ -376,8 +376,20 @@ def _guidance(
 
 
 @jit(inline="always")
-def _autopilot(v, est, integ, cmd, cfg, p, dt, out):
-    """Step 3b for vehicle v: the four PID loops and the motor mixing of Eq. (A2)."""
+def _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, out):
+    """Step 3b for vehicle v: the four PID loops and the motor mixing of Eq. (A2).
+
+    Also leaves sin γ̂, cos γ̂, sin φ̂, cos φ̂ of the estimate in ``att_trig[v]`` for the
+    navigation filter's prediction (step 4), which needs the same four numbers.
+    """
+    sp = math.sin(est[v, 4])
+    cp = math.cos(est[v, 4])
+    sr = math.sin(est[v, 5])
+    cr = math.cos(est[v, 5])
+    att_trig[v, 0] = sp
+    att_trig[v, 1] = cp
+    att_trig[v, 2] = sr
+    att_trig[v, 3] = cr
     e_pitch = cmd[v, 0] - est[v, 4]
     e_roll = cmd[v, 1] - est[v, 5]
     e_yaw = wrap_angle(cfg[C_YAW_REF] - est[v, 3])
@@ -387,7 +399,7 @@ def _autopilot(v, est, integ, cmd, cfg, p, dt, out):
     g = cfg[C_YAW_P] * e_yaw + integ[v, 2] - cfg[C_YAW_D] * est[v, 9]
     lam = cfg[C_ALT_P] * e_alt + integ[v, 3] + cfg[C_ALT_D] * est[v, 8]
     if cfg[C_HOVER_TRIM] > 0.0:
-        tilt = max(math.cos(est[v, 4]) * math.cos(est[v, 5]), 0.5)
+        tilt = max(cp * cr, 0.5)
         lam += 0.25 * (p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]) / tilt
     # Integrators hold their contribution (N), clamped: a plain anti-windup.
     lim = cfg[C_TILT_ILIM]
@@ -477,6 +489,7 @@ def _control_all(
     cmd,
     integ,
     mix,
+    att_trig,
     commanded,
     applied,
     fault_code,
@@ -517,7 +530,7 @@ def _control_all(
             lag_coef,
             cmd,
         )
-        _autopilot(v, est, integ, cmd, cfg, p, dt, mix)
+        _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, mix)
         for m in range(4):
             nominal = mix[m]
             commanded[v, m] = nominal
@@ -550,16 +563,18 @@ def _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, g
 
 
 @jit_stage
-def _advance_all(ideal, est, rel, links, commanded, applied, state, coef, dt, work):
+def _advance_all(ideal, est, rel, links, commanded, applied, state, coef, dt, att_trig, work):
     """Steps 4–5 for every vehicle; returns the first vehicle whose state is not finite, or −1."""
     for v in range(state.shape[0]):
         if not ideal:
-            _predict(v, est, rel, links, commanded, coef, dt)
+            _predict(v, est, rel, links, commanded, coef, dt, att_trig)
         x = state[v]
         _rk4_step(x, applied[v], coef, dt, work[0], work[1], work[2], work[3], work[4])
+        total = 0.0
         for c in range(12):
-            if not math.isfinite(x[c]):
-                return v
+            total += x[c]
+        if not math.isfinite(total):  # a NaN or an infinity anywhere makes the sum non-finite
+            return v
     return -1
 
 
@@ -708,6 +723,7 @@ def simulate_kernel(
     lock_set = np.zeros((n, 4), dtype=np.bool_)
     work = np.empty((5, 12))
     ff_hold = np.zeros((n, 2))
+    att_trig = np.zeros((n, 4))
     mix = np.empty(4)
     # The filters start aligned: estimates at the true initial state, links seen at t = 0.
     for v in range(n):
@@ -762,6 +778,7 @@ def simulate_kernel(
             cmd,
             integ,
             mix,
+            att_trig,
             commanded,
             applied,
             fault_code,
@@ -804,7 +821,9 @@ def simulate_kernel(
             n_rec += 1
         if k == n_steps:
             break
-        bad = _advance_all(ideal, est, rel, links, commanded, applied, state, coef, dt, work)
+        bad = _advance_all(
+            ideal, est, rel, links, commanded, applied, state, coef, dt, att_trig, work
+        )
         if bad >= 0:
             return STATUS_NAN, bad, k + 1, n_rec
     for v in range(n):
