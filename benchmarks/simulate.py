@@ -13,7 +13,7 @@ write the figures). It prints:
   linear in the number of vehicles;
 * the plain-NumPy reference on the paper's 9 vehicles over 10 s, extrapolated per vehicle-step,
   and the speed-up;
-* the ratio to the floor of issue #3 (a scalar flop count puts the 9-vehicle 300 s run near
+* the ratio to the floor of issue #2 (a scalar flop count puts the 9-vehicle 300 s run near
   0.05 s; the aim is ≤ 0.1 s).
 
 The times are the kernel's own (``SimulationResult.wall_time_s``, packing excluded) and, for
@@ -37,7 +37,7 @@ from formation_dfd.scenarios.schema import Scenario, n_steps
 from formation_dfd.simulation.engine import prepare, simulate
 from formation_dfd.simulation.numpy_reference import simulate_reference
 
-FLOOR_S = 0.05  # s: scalar flop-count floor of the 9-vehicle 300 s run (issue #3)
+FLOOR_S = 0.05  # s: scalar flop-count floor of the 9-vehicle 300 s run (issue #2)
 TARGET_S = 0.1  # s: the issue's aim for that run
 SEED = 0
 
