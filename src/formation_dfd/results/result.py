@@ -1,0 +1,307 @@
+"""Results as data: the traces of a run, its xarray Dataset, its summary and its folder."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from formation_dfd.vehicle.dynamics import STATE_NAMES, STATE_UNITS
+
+if TYPE_CHECKING:
+    import xarray as xr
+
+    from formation_dfd.scenarios.schema import Scenario
+
+MEASURED_NAMES = ("gps_x", "gps_y", "sonar_z", "tilt_pitch", "tilt_roll", "compass_yaw")
+MEASURED_UNITS = ("m", "m", "m", "rad", "rad", "rad")
+SETTLE_TIME_S = 60.0  # spacing statistics start after the start-up transient (issue #2)
+FLY_AWAY_M = 10.0  # a vehicle this far from where its law puts it is said to have left
+
+
+@dataclass(frozen=True)
+class Traces:
+    """Recorded signals, each shaped (n_samples, n_vehicles, ...)."""
+
+    state: np.ndarray  # (.., 12) true state
+    estimate: np.ndarray  # (.., 12) onboard navigation estimate
+    measured: np.ndarray  # (.., 6) held sensor outputs
+    relative: np.ndarray  # (.., 2) held range (m) and bearing (rad) to the first sensed vehicle
+    forces: np.ndarray  # (.., 4) motor forces produced, N
+    command: np.ndarray  # (.., 2) pitch and roll commands, rad
+    target: np.ndarray  # (.., 2) where the law puts the vehicle (leader: reference), m
+    heading: np.ndarray  # (..,) course ψ_i used in the offsets, rad
+    links: np.ndarray  # (.., n_links) 0-based sensed vehicles, −1 padding
+
+    @classmethod
+    def empty(cls, n_samples: int, n_vehicles: int, n_links: int) -> Traces:
+        """Preallocated (NaN-filled) traces for the kernel to write into."""
+        shape = (n_samples, n_vehicles)
+        return cls(
+            state=np.full((*shape, 12), np.nan),
+            estimate=np.full((*shape, 12), np.nan),
+            measured=np.full((*shape, 6), np.nan),
+            relative=np.full((*shape, 2), np.nan),
+            forces=np.full((*shape, 4), np.nan),
+            command=np.full((*shape, 2), np.nan),
+            target=np.full((*shape, 2), np.nan),
+            heading=np.full(shape, np.nan),
+            links=np.full((*shape, n_links), -1, dtype=np.int64),
+        )
+
+    def truncated(self, n_samples: int) -> Traces:
+        """The first ``n_samples`` samples (a run stopped by a NaN records fewer)."""
+        return Traces(**{f.name: getattr(self, f.name)[:n_samples] for f in fields(self)})
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One run: its scenario, seed, traces and how it ended.
+
+    ``status`` is ``"complete"`` or ``"nan_value"``; for the latter ``nan_vehicle`` (1-based)
+    and ``nan_time`` (s) say where the state stopped being finite, and the traces stop there.
+    """
+
+    scenario: Scenario
+    seed: int
+    time: np.ndarray  # (n_samples,) s
+    traces: Traces
+    status: str
+    nan_vehicle: int | None = None
+    nan_time: float | None = None
+    wall_time_s: float = math.nan
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ derived signals
+    @property
+    def vehicles(self) -> np.ndarray:
+        """Vehicle ids 1..n."""
+        return np.arange(1, self.scenario.n_vehicles + 1)
+
+    def spacing_error(self) -> np.ndarray:
+        """Distance between each vehicle and where its law puts it, m, shape (n_samples, n).
+
+        For a follower: |Σ_j k_ij (p_j − p*_ij) − p_i| with true positions and the course ψ_i
+        it flies on (Eq. A4 at equilibrium). For the leader: the distance to the reference.
+        """
+        return np.hypot(
+            self.traces.target[..., 0] - self.traces.state[..., 0],
+            self.traces.target[..., 1] - self.traces.state[..., 1],
+        )
+
+    def fault_onset(self) -> np.ndarray:
+        """Earliest fault time per vehicle, s, shape (n,); +inf for a healthy vehicle."""
+        onset = np.full(self.scenario.n_vehicles, np.inf)
+        for f in self.scenario.faults:
+            onset[f.vehicle - 1] = min(onset[f.vehicle - 1], f.time)
+        return onset
+
+    def healthy_mask(self) -> np.ndarray:
+        """(n_samples, n): after the settling time, the vehicle and all it senses not faulty."""
+        onset = self.fault_onset()
+        t = self.time[:, None]
+        healthy = t < onset[None, :]
+        links = self.traces.links
+        ok = healthy.copy()
+        for m in range(links.shape[2]):
+            j = links[:, :, m]
+            pred_ok = np.where(j >= 0, t < onset[np.clip(j, 0, None)], True)
+            ok &= pred_ok
+        return ok & (t >= SETTLE_TIME_S)
+
+    # ------------------------------------------------------------------ summary
+    def spacing_statistics(self) -> dict[str, dict[str, float | None]]:
+        """Per follower (keyed by id): mean and max spacing error over the healthy samples."""
+        err = self.spacing_error()
+        mask = self.healthy_mask()
+        out: dict[str, dict[str, float | None]] = {}
+        leaders = self.traces.links[0, :, 0] < 0
+        for v in range(self.scenario.n_vehicles):
+            if leaders[v]:
+                continue
+            values = err[mask[:, v], v]
+            if values.size == 0:
+                out[str(v + 1)] = {"mean": None, "max": None, "samples": 0}
+            else:
+                out[str(v + 1)] = {
+                    "mean": float(np.mean(values)),
+                    "max": float(np.max(values)),
+                    "samples": int(values.size),
+                }
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """The headline numbers written to ``summary.json``."""
+        sc = self.scenario
+        err = self.spacing_error()
+        final = self.traces.state[-1] if len(self.time) else np.full((sc.n_vehicles, 12), np.nan)
+        faulty = sorted({f.vehicle for f in sc.faults})
+        departures = {}
+        for v in faulty:
+            e_end = float(err[-1, v - 1]) if len(self.time) else math.nan
+            departures[str(v)] = {
+                "final_position_m": [float(x) for x in final[v - 1, :3]],
+                "distance_from_law_m": e_end,
+                "left_formation": bool(e_end > FLY_AWAY_M),
+            }
+        leader_err = err[self.time >= SETTLE_TIME_S, 0] if len(self.time) else np.array([])
+        return {
+            "scenario": sc.name,
+            "seed": self.seed,
+            "duration_s": sc.duration,
+            "dt_s": sc.dt,
+            "n_vehicles": sc.n_vehicles,
+            "status": self.status,
+            "nan": None
+            if self.status == "complete"
+            else {"vehicle": self.nan_vehicle, "time_s": self.nan_time},
+            "guidance_law": "printed (A4)"
+            if sc.guidance.feedforward == "none"
+            else "A4 + plan feed-forward",
+            "ideal_sensors": sc.sensors.ideal,
+            "faults": [f.as_dict() for f in sc.faults],
+            "formation": {
+                "spacing_error_m": self.spacing_statistics(),
+                "settle_time_s": SETTLE_TIME_S,
+                "leader_tracking_error_m": {
+                    "mean": float(np.mean(leader_err)) if leader_err.size else None,
+                    "max": float(np.max(leader_err)) if leader_err.size else None,
+                },
+            },
+            "faulty_vehicles": departures,
+            "wall_time_s": self.wall_time_s,
+        }
+
+    # ------------------------------------------------------------------ xarray
+    @property
+    def dataset(self) -> xr.Dataset:
+        """All traces as an xarray Dataset (time × vehicle × channel), units in attributes."""
+        if "dataset" not in self._cache:
+            self._cache["dataset"] = self._build_dataset()
+        return self._cache["dataset"]
+
+    def _build_dataset(self) -> xr.Dataset:
+        import xarray as xr
+
+        tr = self.traces
+        tv = ("time", "vehicle")
+
+        def var(data, dims, units, long_name):
+            return xr.Variable(dims, data, {"units": units, "long_name": long_name})
+
+        ds = xr.Dataset(
+            {
+                "state": var(tr.state, (*tv, "state_channel"), "see state_units", "true state"),
+                "estimate": var(
+                    tr.estimate, (*tv, "state_channel"), "see state_units", "onboard estimate"
+                ),
+                "measured": var(
+                    tr.measured, (*tv, "sensor_channel"), "see sensor_units", "held sensor output"
+                ),
+                "relative_range": var(
+                    tr.relative[..., 0], tv, "m", "measured range to first sensed vehicle"
+                ),
+                "relative_bearing": var(
+                    tr.relative[..., 1], tv, "rad", "measured body-frame bearing to it"
+                ),
+                "motor_force": var(tr.forces, (*tv, "motor"), "N", "motor force produced"),
+                "attitude_command": var(
+                    tr.command, (*tv, "axis_pr"), "rad", "pitch and roll commands (A3/A4)"
+                ),
+                "target": var(tr.target, (*tv, "axis_xy"), "m", "where the law puts the vehicle"),
+                "spacing_error": var(
+                    self.spacing_error(), tv, "m", "distance to where the law puts the vehicle"
+                ),
+                "heading": var(tr.heading, tv, "rad", "course psi_i used in the offsets"),
+                "links": var(
+                    tr.links + 1, (*tv, "link"), "1", "sensed vehicle ids (0: none)"
+                ),
+            },
+            coords={
+                "time": ("time", self.time, {"units": "s"}),
+                "vehicle": ("vehicle", self.vehicles),
+                "state_channel": ("state_channel", list(STATE_NAMES)),
+                "state_units": ("state_channel", list(STATE_UNITS)),
+                "sensor_channel": ("sensor_channel", list(MEASURED_NAMES)),
+                "sensor_units": ("sensor_channel", list(MEASURED_UNITS)),
+                "motor": ("motor", [1, 2, 3, 4]),
+                "axis_pr": ("axis_pr", ["pitch", "roll"]),
+                "axis_xy": ("axis_xy", ["x", "y"]),
+                "link": ("link", np.arange(tr.links.shape[2])),
+            },
+            attrs={
+                "title": f"formation-dfd run of scenario {self.scenario.name}",
+                "scenario": self.scenario.name,
+                "seed": self.seed,
+                "status": self.status,
+                "dt_s": self.scenario.dt,
+                "z_axis": "positive down",
+                "scenario_json": self.scenario.model_dump_json(),
+            },
+        )
+        return ds
+
+    # ------------------------------------------------------------------ figures
+    def plot(self, out_dir: str | Path | None = None) -> dict[str, Any]:
+        """Draw the standard figures.
+
+        Without ``out_dir``: returns the Matplotlib figures by name. With it: saves them as
+        ``out_dir/NAME.png``, closes them and returns the paths by name.
+        """
+        import matplotlib.pyplot as plt
+
+        from formation_dfd.plots import formation as fplots
+
+        figs = {
+            "paths": fplots.plot_paths(self),
+            "spacing_error": fplots.plot_spacing_error(self),
+            "altitude": fplots.plot_altitude(self),
+            "spacing_along_string": fplots.plot_spacing_along_string(self),
+        }
+        if out_dir is None:
+            return figs
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        paths = {}
+        for name, fig in figs.items():
+            paths[name] = Path(out_dir) / f"{name}.png"
+            fig.savefig(paths[name], dpi=110)
+            plt.close(fig)
+        return paths
+
+    # ------------------------------------------------------------------ folder
+    def save(self, out_dir: str | Path, figures: bool = True) -> Path:
+        """Write ``summary.json``, ``traces.nc``, ``scenario.json`` and the PNG figures.
+
+        The folder is written whole or not at all: everything goes to a temporary sibling that
+        replaces ``out_dir`` only once complete.
+        """
+        out = Path(out_dir).resolve()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+        tmp.chmod(0o755)  # mkdtemp makes it private; a results folder is for sharing
+        try:
+            (tmp / "summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
+            (tmp / "scenario.json").write_text(self.scenario.model_dump_json(indent=2) + "\n")
+            self.dataset.to_netcdf(tmp / "traces.nc", engine="netcdf4")
+            if figures:
+                self.plot(tmp)
+            if out.exists():
+                old = out.with_name(f".{out.name}.old")
+                if old.exists():
+                    shutil.rmtree(old)
+                os.replace(out, old)
+                os.replace(tmp, out)
+                shutil.rmtree(old)
+            else:
+                os.replace(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return out
