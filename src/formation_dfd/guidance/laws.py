@@ -10,7 +10,8 @@ u is the pair of pitch and roll commands (rad) handed to the autopilot of Eq. (A
 The printed law feeds back relative position only, so on a straight leg a follower needs a
 steady spacing error to hold the pitch that balances drag. ``feedforward="plan"`` adds, for
 every vehicle, the attitude that balances drag at the mission plan's velocity where the vehicle
-is (docs/model.md, "Cruise spacing"); ``feedforward="none"`` is the printed law.
+is about to be, ``feedforward_lookahead`` metres ahead along its course (docs/model.md,
+decision M6); ``feedforward="none"`` is the printed law.
 """
 
 from __future__ import annotations
@@ -43,10 +44,13 @@ class GuidanceParams:
     spacing: Real = 1.0  # m, ρ*_ij
     angle: Real = 0.0  # rad, λ*_ij
     feedforward: Feedforward = "plan"
+    feedforward_lookahead: Real = 3.0  # m: the plan is read this far ahead along the course
     heading_min_speed: Real = 0.2  # m/s: below this the course ψ_i is held, not recomputed
     altitude: Real = -10.0  # m, z_t (z positive down: −10 m is 10 m above the ground)
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.feedforward_lookahead) and self.feedforward_lookahead >= 0):
+            raise ValueError("guidance.feedforward_lookahead must be a finite number >= 0 (m)")
         for name in ("kp", "kd", "tau_i", "spacing", "heading_min_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):

@@ -220,9 +220,7 @@ class SimulationResult:
                     self.spacing_error(), tv, "m", "distance to where the law puts the vehicle"
                 ),
                 "heading": var(tr.heading, tv, "rad", "course psi_i used in the offsets"),
-                "links": var(
-                    tr.links + 1, (*tv, "link"), "1", "sensed vehicle ids (0: none)"
-                ),
+                "links": var(tr.links + 1, (*tv, "link"), "1", "sensed vehicle ids (0: none)"),
             },
             coords={
                 "time": ("time", self.time, {"units": "s"}),

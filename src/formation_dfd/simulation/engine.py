@@ -54,6 +54,7 @@ def pack_config(scenario: Scenario) -> np.ndarray:
         "angle": gd.angle,
         "feedforward": 1.0 if gd.feedforward == "plan" else 0.0,
         "heading_min_speed": gd.heading_min_speed,
+        "ff_lookahead": gd.feedforward_lookahead,
         "sigma_gps": sn.gps.sigma,
         "sigma_sonar": sn.sonar.sigma,
         "sigma_tilt": sn.tilt.sigma,

@@ -82,6 +82,7 @@ CFG_FIELDS: tuple[str, ...] = (
     "angle",
     "feedforward",
     "heading_min_speed",
+    "ff_lookahead",
     "sigma_gps",
     "sigma_sonar",
     "sigma_tilt",
@@ -114,13 +115,14 @@ C_SPACING = 20
 C_ANGLE = 21
 C_FEEDFORWARD = 22
 C_HEADING_MIN_SPEED = 23
-C_SIGMA_GPS = 24
-C_SIGMA_SONAR = 25
-C_SIGMA_TILT = 26
-C_SIGMA_COMPASS = 27
-C_SIGMA_RANGE = 28
-C_SIGMA_BEARING = 29
-C_IDEAL = 30
+C_FF_LOOKAHEAD = 24
+C_SIGMA_GPS = 25
+C_SIGMA_SONAR = 26
+C_SIGMA_TILT = 27
+C_SIGMA_COMPASS = 28
+C_SIGMA_RANGE = 29
+C_SIGMA_BEARING = 30
+C_IDEAL = 31
 assert CFG_FIELDS.index("ideal") == C_IDEAL
 
 # Sensor order in ``periods`` and ``gains``.
@@ -356,10 +358,16 @@ def _guidance(
             gfilt[v, 1] = lag_coef * gfilt[v, 1] + (1.0 - lag_coef) * ey
         if cfg[C_FEEDFORWARD] > 0.0:
             if project_now:
-                # Where the vehicle is on the plan, looked up at PLAN_LOOKUP_STEPS intervals;
-                # the drag-balancing attitude of each plan segment is tabulated (ff_table).
+                # Where the vehicle will be on the plan, a look-ahead distance along its course,
+                # looked up every PLAN_LOOKUP_STEPS steps; the drag-balancing attitude of each
+                # plan segment is tabulated (ff_table).
                 seg, _, _, s = project_onto_path(
-                    path_vertices, path_cum, path_closed, est[v, 0], est[v, 1], hint[v]
+                    path_vertices,
+                    path_cum,
+                    path_closed,
+                    est[v, 0] + cfg[C_FF_LOOKAHEAD] * course[v, 0],
+                    est[v, 1] + cfg[C_FF_LOOKAHEAD] * course[v, 1],
+                    hint[v],
                 )
                 hint[v] = seg
                 if path_closed or s < path_cum[path_cum.shape[0] - 1]:

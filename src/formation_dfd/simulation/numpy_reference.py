@@ -57,6 +57,7 @@ from formation_dfd.simulation.kernel import (
     C_ANGLE,
     C_DT,
     C_FEEDFORWARD,
+    C_FF_LOOKAHEAD,
     C_HEADING_MIN_SPEED,
     C_HOVER_TRIM,
     C_IDEAL,
@@ -502,6 +503,7 @@ class _Guidance:
     cos_angle: float  # cos λ*
     sin_angle: float  # sin λ*
     heading_min_speed: float  # m/s
+    ff_lookahead: float  # m
     feedforward: bool
     tilt_limit: float  # rad
     net_weight: float  # N, F_g − F_B
@@ -581,8 +583,14 @@ def _guidance(
     if g.feedforward and fol.size:
         if project_now:  # the plan is looked up every PLAN_LOOKUP_STEPS steps, then held
             vertices, cumulative, closed, _ = path
+            ahead = g.ff_lookahead * fleet.course[fol]  # the plan is read ahead on the course
             seg, s = project_onto_path_vec(
-                vertices, cumulative, closed, e[:, 0], e[:, 1], fleet.hint[fol]
+                vertices,
+                cumulative,
+                closed,
+                e[:, 0] + ahead[:, 0],
+                e[:, 1] + ahead[:, 1],
+                fleet.hint[fol],
             )
             fleet.hint[fol] = seg
             # The plan's drag-balancing attitude on the nearest segment; none past an open end.
@@ -778,6 +786,7 @@ def simulate_reference(
         cos_angle=math.cos(cfg[C_ANGLE]),
         sin_angle=math.sin(cfg[C_ANGLE]),
         heading_min_speed=float(cfg[C_HEADING_MIN_SPEED]),
+        ff_lookahead=float(cfg[C_FF_LOOKAHEAD]),
         feedforward=bool(cfg[C_FEEDFORWARD] > 0.0),
         tilt_limit=float(cfg[C_TILT_LIMIT]),
         net_weight=float(p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]),
