@@ -17,8 +17,10 @@ derivative_coefficients(P.as_array(), COEF)
 def _integrate(x0, forces, dt, t_end):
     x = x0.copy()
     work = [np.empty(12) for _ in range(5)]
-    for _ in range(round(t_end / dt)):
-        _rk4_step(x, forces, COEF, dt, *work)
+    trig = np.zeros(4)
+    # As in the fleet loop: sin/cos carried from step to step, recomputed every 100 steps.
+    for step in range(round(t_end / dt)):
+        _rk4_step(x, forces, COEF, dt, trig, step % 100 == 0, *work)
     return x
 
 
@@ -68,3 +70,23 @@ def test_shifted_trig_matches_libm():
             s, c = _shifted_trig(math.sin(a0), math.cos(a0), a0, a0 + d)
             assert abs(s - math.sin(a0 + d)) < 4e-16
             assert abs(c - math.cos(a0 + d)) < 4e-16
+
+
+def test_carried_trig_matches_recomputed_trig():
+    # 3000 steps with sin/cos carried by angle addition vs recomputed by libm at every step:
+    # the same trajectory to rounding (a few ulps per step; 1e-12 over 30 s of tumbling).
+    x0 = np.zeros(12)
+    x0[4], x0[5], x0[10], x0[11] = 0.3, -0.2, 0.9, -0.7
+    forces = np.array([1.2, 0.5, 0.4, 0.9])
+    work = [np.empty(12) for _ in range(5)]
+    carried, exact = x0.copy(), x0.copy()
+    trig_c, trig_e = np.zeros(4), np.zeros(4)
+    for step in range(3000):
+        _rk4_step(carried, forces, COEF, 0.01, trig_c, step == 0, *work)
+        _rk4_step(exact, forces, COEF, 0.01, trig_e, True, *work)
+    np.testing.assert_allclose(carried, exact, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        trig_c,
+        [math.sin(carried[4]), math.cos(carried[4]), math.sin(carried[5]), math.cos(carried[5])],
+        atol=1e-13,
+    )

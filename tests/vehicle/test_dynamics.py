@@ -84,7 +84,7 @@ def test_pitch_pendulum_conserves_energy_without_drag():
 
     e0 = energy(x)
     for _ in range(6000):
-        _rk4_step(x, forces, coef, 0.01, *work)
+        _rk4_step(x, forces, coef, 0.01, np.zeros(4), True, *work)
     assert abs(energy(x) - e0) < 1e-8 * abs(e0)
 
 

@@ -441,32 +441,50 @@ def _shifted_trig(s0, c0, a0, a1):
     return s0 * cd + c0 * sd, c0 * cd - s0 * sd
 
 
+TRIG_RESYNC_STEPS = 100  # every this many steps the carried sin/cos are recomputed by libm
+
+
 @jit(inline="always")
-def _rk4_step(x, forces, coef, dt, k1, k2, k3, k4, tmp):
-    """One classical RK4 step of Eq. (A1), forces held; x updated in place."""
-    sp0 = math.sin(x[4])
-    cp0 = math.cos(x[4])
-    sr0 = math.sin(x[5])
-    cr0 = math.cos(x[5])
+def _rk4_step(x, forces, coef, dt, trig, exact, k1, k2, k3, k4, tmp):
+    """One classical RK4 step of Eq. (A1), forces held; x updated in place.
+
+    ``trig`` carries (sin γ, cos γ, sin φ, cos φ) of ``x`` from step to step: on return it
+    holds those of the new state, advanced by :func:`_shifted_trig`, so a step calls no libm
+    sine at all; with ``exact`` they are first recomputed from the angles (every
+    TRIG_RESYNC_STEPS steps, so rounding cannot wander).
+    """
+    if exact:
+        trig[0] = math.sin(x[4])
+        trig[1] = math.cos(x[4])
+        trig[2] = math.sin(x[5])
+        trig[3] = math.cos(x[5])
+    sp0 = trig[0]
+    cp0 = trig[1]
+    sr0 = trig[2]
+    cr0 = trig[3]
+    pitch0 = x[4]
+    roll0 = x[5]
     derivative_with_trig(x, forces, coef, sp0, cp0, sr0, cr0, k1)
     for c in range(12):
         tmp[c] = x[c] + 0.5 * dt * k1[c]
-    sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
-    sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
+    sp, cp = _shifted_trig(sp0, cp0, pitch0, tmp[4])
+    sr, cr = _shifted_trig(sr0, cr0, roll0, tmp[5])
     derivative_with_trig(tmp, forces, coef, sp, cp, sr, cr, k2)
     for c in range(12):
         tmp[c] = x[c] + 0.5 * dt * k2[c]
-    sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
-    sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
+    sp, cp = _shifted_trig(sp0, cp0, pitch0, tmp[4])
+    sr, cr = _shifted_trig(sr0, cr0, roll0, tmp[5])
     derivative_with_trig(tmp, forces, coef, sp, cp, sr, cr, k3)
     for c in range(12):
         tmp[c] = x[c] + dt * k3[c]
-    sp, cp = _shifted_trig(sp0, cp0, x[4], tmp[4])
-    sr, cr = _shifted_trig(sr0, cr0, x[5], tmp[5])
+    sp, cp = _shifted_trig(sp0, cp0, pitch0, tmp[4])
+    sr, cr = _shifted_trig(sr0, cr0, roll0, tmp[5])
     derivative_with_trig(tmp, forces, coef, sp, cp, sr, cr, k4)
     sixth = dt / 6.0
     for c in range(12):
         x[c] += sixth * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
+    trig[0], trig[1] = _shifted_trig(sp0, cp0, pitch0, x[4])
+    trig[2], trig[3] = _shifted_trig(sr0, cr0, roll0, x[5])
 
 
 @jit_stage
@@ -571,13 +589,17 @@ def _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, g
 
 
 @jit_stage
-def _advance_all(ideal, est, rel, links, commanded, applied, state, coef, dt, att_trig, work):
+def _advance_all(
+    ideal, est, rel, links, commanded, applied, state, coef, dt, att_trig, xtrig, exact, work
+):
     """Steps 4–5 for every vehicle; returns the first vehicle whose state is not finite, or −1."""
     for v in range(state.shape[0]):
         if not ideal:
             _predict(v, est, rel, links, commanded, coef, dt, att_trig)
         x = state[v]
-        _rk4_step(x, applied[v], coef, dt, work[0], work[1], work[2], work[3], work[4])
+        _rk4_step(
+            x, applied[v], coef, dt, xtrig[v], exact, work[0], work[1], work[2], work[3], work[4]
+        )
         total = 0.0
         for c in range(12):
             total += x[c]
@@ -732,6 +754,7 @@ def simulate_kernel(
     work = np.empty((5, 12))
     ff_hold = np.zeros((n, 2))
     att_trig = np.zeros((n, 4))
+    xtrig = np.zeros((n, 4))  # sin/cos of the true pitch and roll, carried by the RK4 step
     mix = np.empty(4)
     # The filters start aligned: estimates at the true initial state, links seen at t = 0.
     for v in range(n):
@@ -830,7 +853,19 @@ def simulate_kernel(
         if k == n_steps:
             break
         bad = _advance_all(
-            ideal, est, rel, links, commanded, applied, state, coef, dt, att_trig, work
+            ideal,
+            est,
+            rel,
+            links,
+            commanded,
+            applied,
+            state,
+            coef,
+            dt,
+            att_trig,
+            xtrig,
+            k % TRIG_RESYNC_STEPS == 0,
+            work,
         )
         if bad >= 0:
             return STATUS_NAN, bad, k + 1, n_rec
