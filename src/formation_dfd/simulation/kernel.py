@@ -314,11 +314,12 @@ def _guidance(
     net_weight = p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]
     ffx = 0.0
     ffy = 0.0
-    speed = math.hypot(est[v, 6], est[v, 7])
+    speed = math.sqrt(est[v, 6] * est[v, 6] + est[v, 7] * est[v, 7])
     if speed > cfg[C_HEADING_MIN_SPEED]:
         # ψ_i is the vehicle's course, held while it is nearly at rest.
-        course[v, 0] = est[v, 6] / speed
-        course[v, 1] = est[v, 7] / speed
+        inv_speed = 1.0 / speed
+        course[v, 0] = est[v, 6] * inv_speed
+        course[v, 1] = est[v, 7] * inv_speed
     if links[v, 0] < 0:
         # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ on the reference trajectory.
         rx, ry, rvx, rvy = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
@@ -352,8 +353,9 @@ def _guidance(
         uy = 0.0
         if seen > 0:
             kap = kappa[v]
-            ux = kap * (cfg[C_KP] * gfilt[v, 0] + cfg[C_KD] * (ex - gfilt[v, 0]) / cfg[C_TAU_I])
-            uy = kap * (cfg[C_KP] * gfilt[v, 1] + cfg[C_KD] * (ey - gfilt[v, 1]) / cfg[C_TAU_I])
+            lead = cfg[C_KD] / cfg[C_TAU_I]
+            ux = kap * (cfg[C_KP] * gfilt[v, 0] + lead * (ex - gfilt[v, 0]))
+            uy = kap * (cfg[C_KP] * gfilt[v, 1] + lead * (ey - gfilt[v, 1]))
             gfilt[v, 0] = lag_coef * gfilt[v, 0] + (1.0 - lag_coef) * ex
             gfilt[v, 1] = lag_coef * gfilt[v, 1] + (1.0 - lag_coef) * ey
         if cfg[C_FEEDFORWARD] > 0.0:
@@ -384,20 +386,28 @@ def _guidance(
 
 
 @jit(inline="always")
-def _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, out):
+def _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, exact, out):
     """Step 3b for vehicle v: the four PID loops and the motor mixing of Eq. (A2).
 
-    Also leaves sin γ̂, cos γ̂, sin φ̂, cos φ̂ of the estimate in ``att_trig[v]`` for the
-    navigation filter's prediction (step 4), which needs the same four numbers.
+    Also leaves sin γ̂, cos γ̂, sin φ̂, cos φ̂ of the estimate in ``att_trig[v, :4]`` for the
+    navigation filter's prediction (step 4), which needs the same four numbers. They are carried
+    from the previous step's angles (``att_trig[v, 4:6]``) by angle addition, and recomputed by
+    libm when ``exact`` (every TRIG_RESYNC_STEPS steps).
     """
-    sp = math.sin(est[v, 4])
-    cp = math.cos(est[v, 4])
-    sr = math.sin(est[v, 5])
-    cr = math.cos(est[v, 5])
+    if exact:
+        sp = math.sin(est[v, 4])
+        cp = math.cos(est[v, 4])
+        sr = math.sin(est[v, 5])
+        cr = math.cos(est[v, 5])
+    else:
+        sp, cp = _shifted_trig(att_trig[v, 0], att_trig[v, 1], att_trig[v, 4], est[v, 4])
+        sr, cr = _shifted_trig(att_trig[v, 2], att_trig[v, 3], att_trig[v, 5], est[v, 5])
     att_trig[v, 0] = sp
     att_trig[v, 1] = cp
     att_trig[v, 2] = sr
     att_trig[v, 3] = cr
+    att_trig[v, 4] = est[v, 4]
+    att_trig[v, 5] = est[v, 5]
     e_pitch = cmd[v, 0] - est[v, 4]
     e_roll = cmd[v, 1] - est[v, 5]
     e_yaw = wrap_angle(cfg[C_YAW_REF] - est[v, 3])
@@ -420,6 +430,7 @@ def _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, out):
     mix_motors(f, g, h, lam, p[P_MOTOR_MAX], out)
 
 
+_R6, _R12, _R20, _R30, _R42, _R56, _R72 = (1.0 / k for k in (6, 12, 20, 30, 42, 56, 72))
 SMALL_ANGLE = 0.05  # rad: below this, sin/cos of a stage's angle come from the step's start
 
 
@@ -436,8 +447,9 @@ def _shifted_trig(s0, c0, a0, a1):
     if abs(d) > SMALL_ANGLE:
         return math.sin(a1), math.cos(a1)
     d2 = d * d
-    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
-    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    # Horner form with reciprocal constants: multiplications, not divisions, on the hot path.
+    sd = d * (1.0 - d2 * _R6 * (1.0 - d2 * _R20 * (1.0 - d2 * _R42 * (1.0 - d2 * _R72))))
+    cd = 1.0 - d2 * 0.5 * (1.0 - d2 * _R12 * (1.0 - d2 * _R30 * (1.0 - d2 * _R56)))
     return s0 * cd + c0 * sd, c0 * cd - s0 * sd
 
 
@@ -491,6 +503,7 @@ def _rk4_step(x, forces, coef, dt, trig, exact, k1, k2, k3, k4, tmp):
 def _control_all(
     t,
     project_now,
+    exact_trig,
     ff_hold,
     est,
     rel,
@@ -556,7 +569,7 @@ def _control_all(
             lag_coef,
             cmd,
         )
-        _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, mix)
+        _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, exact_trig, mix)
         for m in range(4):
             nominal = mix[m]
             commanded[v, m] = nominal
@@ -753,7 +766,7 @@ def simulate_kernel(
     lock_set = np.zeros((n, 4), dtype=np.bool_)
     work = np.empty((5, 12))
     ff_hold = np.zeros((n, 2))
-    att_trig = np.zeros((n, 4))
+    att_trig = np.zeros((n, 6))  # sin/cos of the estimated pitch and roll, and those angles
     xtrig = np.zeros((n, 4))  # sin/cos of the true pitch and roll, carried by the RK4 step
     mix = np.empty(4)
     # The filters start aligned: estimates at the true initial state, links seen at t = 0.
@@ -785,6 +798,7 @@ def simulate_kernel(
         _control_all(
             t,
             k % PLAN_LOOKUP_STEPS == 0,
+            k % TRIG_RESYNC_STEPS == 0,
             ff_hold,
             est,
             rel,

@@ -577,8 +577,8 @@ def _guidance(
     fleet.gf_ok[fol] = fleet.gf_ok[fol] | has
     # h_i(s) = κ (k_p + k_d s)/(1 + τ_I s) = κ [k_p w + k_d (e − w)/τ_I], τ_I ẇ = e − w.
     kap = kappa[fol]
-    ux[fol] = np.where(has, kap * (g.kp * w[:, 0] + g.kd * (ex - w[:, 0]) / g.tau_i), 0.0)
-    uy[fol] = np.where(has, kap * (g.kp * w[:, 1] + g.kd * (ey - w[:, 1]) / g.tau_i), 0.0)
+    ux[fol] = np.where(has, kap * (g.kp * w[:, 0] + g.kd / g.tau_i * (ex - w[:, 0])), 0.0)
+    uy[fol] = np.where(has, kap * (g.kp * w[:, 1] + g.kd / g.tau_i * (ey - w[:, 1])), 0.0)
     fleet.gfilt[fol] = np.where(has[:, None], g.lag_coef * w + (1.0 - g.lag_coef) * error, w)
     if g.feedforward and fol.size:
         if project_now:  # the plan is looked up every PLAN_LOOKUP_STEPS steps, then held
