@@ -67,22 +67,21 @@ def pack_config(scenario: Scenario) -> np.ndarray:
 
 
 def initial_state(scenario: Scenario) -> tuple[np.ndarray, float]:
-    """At rest at z_t: the leader at the path's start, each follower ρ* behind its first
-    predecessor along the first leg. Returns the (n, 12) state and the first leg's heading."""
+    """At rest at z_t, in a line along the path's first leg: the leader at the path's start and
+    the followers ρ* apart behind it, in topological order of the sensing graph (for the string,
+    each ρ* behind its predecessor; no two vehicles share a point for any graph).
+
+    Returns the (n, 12) state and the first leg's heading (rad).
+    """
     path = scenario.path()
     vertices = path.vertices
     heading = math.atan2(vertices[1, 1] - vertices[0, 1], vertices[1, 0] - vertices[0, 0])
     graph = scenario.formation_graph()
-    n = scenario.n_vehicles
-    state = np.zeros((n, 12))
+    state = np.zeros((scenario.n_vehicles, 12))
     state[:, 2] = scenario.guidance.altitude
     back = scenario.guidance.spacing * np.array([math.cos(heading), math.sin(heading)])
-    for vehicle in graph.topological_order():
-        preds = graph.predecessors[vehicle - 1]
-        if not preds:
-            state[vehicle - 1, :2] = vertices[0]
-        else:
-            state[vehicle - 1, :2] = state[preds[0] - 1, :2] - back
+    for rank, vehicle in enumerate(graph.topological_order()):
+        state[vehicle - 1, :2] = vertices[0] - rank * back
     return state, heading
 
 

@@ -196,15 +196,25 @@ def _sense_and_correct(v, due, state, est, meas, rel, rel_ok, relmeas, links, cf
                 continue
             dx = state[j, 0] - state[v, 0]
             dy = state[j, 1] - state[v, 1]
-            rng_m = math.hypot(dx, dy) + cfg[C_SIGMA_RANGE] * rng.standard_normal()
-            brg_m = wrap_angle(
-                math.atan2(dy, dx) - state[v, 3] + cfg[C_SIGMA_BEARING] * rng.standard_normal()
-            )
+            dist = math.sqrt(dx * dx + dy * dy)
+            rng_m = dist + cfg[C_SIGMA_RANGE] * rng.standard_normal()
+            # Body-frame bearing β = atan2(dy, dx) − θ + noise. Held as (range, β − atan2(dy, dx),
+            # dx, dy) so that β itself (an atan2) is only formed when recorded.
+            offset = cfg[C_SIGMA_BEARING] * rng.standard_normal() - state[v, 3]
             relmeas[v, m, 0] = rng_m
-            relmeas[v, m, 1] = brg_m
-            # The bearing is measured in the body frame: rotate by the vehicle's own yaw estimate.
-            mx = rng_m * math.cos(brg_m + est[v, 3])
-            my = rng_m * math.sin(brg_m + est[v, 3])
+            relmeas[v, m, 1] = offset
+            relmeas[v, m, 2] = dx
+            relmeas[v, m, 3] = dy
+            # Rotated back to the world by the vehicle's own yaw estimate: the measured direction
+            # is the true one turned by ε = noise + θ̂ − θ (small; sin/cos by series).
+            se, ce = _shifted_trig(0.0, 1.0, 0.0, offset + est[v, 3])
+            ux = 1.0  # two vehicles at one point: bearing 0, as atan2(0, 0)
+            uy = 0.0
+            if dist > 0.0:
+                ux = dx / dist
+                uy = dy / dist
+            mx = rng_m * (ce * ux - se * uy)
+            my = rng_m * (se * ux + ce * uy)
             if not rel_ok[v, m]:
                 rel[v, m, 0] = mx
                 rel[v, m, 1] = my
@@ -241,7 +251,9 @@ def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
         rel[v, m, 3] = state[j, 7] - state[v, 7]
         rel_ok[v, m] = True
         relmeas[v, m, 0] = math.hypot(rel[v, m, 0], rel[v, m, 1])
-        relmeas[v, m, 1] = wrap_angle(math.atan2(rel[v, m, 1], rel[v, m, 0]) - state[v, 3])
+        relmeas[v, m, 1] = -state[v, 3]
+        relmeas[v, m, 2] = rel[v, m, 0]
+        relmeas[v, m, 3] = rel[v, m, 1]
 
 
 @jit(inline="always")
@@ -661,7 +673,9 @@ def _record(
         for c in range(6):
             rec_meas[r, v, c] = meas[v, c]
         rec_rel[r, v, 0] = relmeas[v, 0, 0]
-        rec_rel[r, v, 1] = relmeas[v, 0, 1]
+        rec_rel[r, v, 1] = wrap_angle(
+            math.atan2(relmeas[v, 0, 3], relmeas[v, 0, 2]) + relmeas[v, 0, 1]
+        )
         for c in range(4):
             rec_forces[r, v, c] = applied[v, c]
         rec_cmd[r, v, 0] = cmd[v, 0]
@@ -754,7 +768,7 @@ def simulate_kernel(
     meas = np.zeros((n, 6))
     rel = np.zeros((n, n_links, 4))
     rel_ok = np.zeros((n, n_links), dtype=np.bool_)
-    relmeas = np.zeros((n, n_links, 2))
+    relmeas = np.zeros((n, n_links, 4))
     integ = np.zeros((n, 4))
     gfilt = np.zeros((n, 2))
     gf_ok = np.zeros(n, dtype=np.bool_)
