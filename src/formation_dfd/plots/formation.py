@@ -37,7 +37,7 @@ def plot_paths(result: SimulationResult) -> Figure:
         ax.plot(xy[-1, 0], xy[-1, 1], "o", color=cmap(v / max(n - 1, 1)), ms=3)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal")
     ax.set_title(f"Planar paths, scenario {result.scenario.name} (dashed: faulty)")
     if n <= 12:
         ax.legend(fontsize=7, ncol=2, title="vehicle")
