@@ -250,15 +250,17 @@ def simulate(
         state,
         heading,
         rng,
-        traces.state,
-        traces.estimate,
-        traces.measured,
-        traces.relative,
-        traces.forces,
-        traces.command,
-        traces.target,
-        traces.heading,
-        traces.links,
+        kernel.Recorder(
+            traces.state,
+            traces.estimate,
+            traces.measured,
+            traces.relative,
+            traces.forces,
+            traces.command,
+            traces.target,
+            traces.heading,
+            traces.links,
+        ),
     )
     wall = time.perf_counter() - start
     traces = traces.truncated(recorded)

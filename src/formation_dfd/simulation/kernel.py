@@ -23,6 +23,7 @@ the same inputs and seed give the same bits.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -146,6 +147,37 @@ PLAN_LOOKUP_STEPS = 10  # the plan feed-forward looks up the vehicle's plan segm
 
 STATUS_COMPLETE = 0
 STATUS_NAN = 1
+
+# The loop's state, grouped so that a stage takes a handful of arguments. Numba compiles
+# namedtuples of arrays as plain structs; every array is indexed by vehicle first.
+Onboard = namedtuple(
+    "Onboard",
+    (
+        "est",  # (n, 12) navigation estimate of the vehicle's own state
+        "meas",  # (n, 6) held sensor samples (MEAS_NAMES)
+        "rel",  # (n, L, 4) relative position and velocity estimate of each sensed vehicle
+        "rel_ok",  # (n, L) the link's estimate has had a sample
+        "relmeas",  # (n, L, 4) held range, bearing offset, true dx, dy at the sample
+        "integ",  # (n, 4) PID integrator contributions (pitch, roll, yaw, altitude), N
+        "gfilt",  # (n, 2) lag state w of h_i(s), m
+        "gf_ok",  # (n,) the lag is initialised
+        "hint",  # (n,) the plan segment last found
+        "course",  # (n, 2) ψ_i as (cos ψ_i, sin ψ_i)
+        "cmd",  # (n, 2) pitch and roll commands, rad
+        "commanded",  # (n, 4) motor forces commanded (what the vehicle believes), N
+        "applied",  # (n, 4) motor forces produced (after faults), N
+        "ff_hold",  # (n, 2) plan feed-forward held between plan look-ups, rad
+        "att_trig",  # (n, 6) sin/cos of the estimated pitch, roll, and those angles
+        "xtrig",  # (n, 4) sin/cos of the true pitch and roll (carried by RK4)
+        "links",  # (n, L) sensed vehicles, 0-based, −1 padding (rewritable mid-run)
+        "link_gains",  # (n, L) k_ij
+    ),
+)
+Plan = namedtuple("Plan", ("vertices", "cumulative", "closed", "speed", "ff_table"))
+FaultState = namedtuple("FaultState", ("code", "time", "coef", "locked", "lock_set"))
+Recorder = namedtuple(
+    "Recorder", ("state", "est", "meas", "rel", "forces", "cmd", "target", "heading", "links")
+)
 
 
 @jit(inline="always")
@@ -295,34 +327,18 @@ def _predict(v, est, rel, links, commanded, c, dt, att_trig):
 
 
 @jit(inline="always")
-def _guidance(
-    v,
-    t,
-    est,
-    rel,
-    rel_ok,
-    links,
-    link_gains,
-    kappa,
-    course,
-    gfilt,
-    gf_ok,
-    hint,
-    cfg,
-    p,
-    path_vertices,
-    path_cum,
-    path_closed,
-    path_speed,
-    ff_table,
-    ff_hold,
-    project_now,
-    cos_angle,
-    sin_angle,
-    lag_coef,
-    cmd,
-):
+def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef):
     """Step 3a for vehicle v: pitch and roll commands (rad) of Eq. (A3) or (A4), saturated."""
+    est, rel, rel_ok, links, link_gains = ob.est, ob.rel, ob.rel_ok, ob.links, ob.link_gains
+    course, gfilt, gf_ok, hint, ff_hold, cmd = (
+        ob.course,
+        ob.gfilt,
+        ob.gf_ok,
+        ob.hint,
+        ob.ff_hold,
+        ob.cmd,
+    )
+    path_vertices, path_cum, path_closed, path_speed, ff_table = plan
     net_weight = p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]
     ffx = 0.0
     ffy = 0.0
@@ -516,71 +532,26 @@ def _control_all(
     t,
     project_now,
     exact_trig,
-    ff_hold,
-    est,
-    rel,
-    rel_ok,
-    links,
-    link_gains,
+    ob,
+    plan,
+    faults,
     kappa,
-    course,
-    gfilt,
-    gf_ok,
-    hint,
     cfg,
     p,
-    path_vertices,
-    path_cum,
-    path_closed,
-    path_speed,
-    ff_table,
     cos_angle,
     sin_angle,
     lag_coef,
-    cmd,
-    integ,
     mix,
-    att_trig,
-    commanded,
-    applied,
-    fault_code,
-    fault_time,
-    fault_coef,
-    locked,
-    lock_set,
     user_fault_fn,
 ):
     """Step 3 for every vehicle: guidance, autopilot, saturation and faults (Eqs. A2–A4, 2)."""
+    est, integ, cmd, att_trig = ob.est, ob.integ, ob.cmd, ob.att_trig
+    commanded, applied = ob.commanded, ob.applied
+    fault_code, fault_time, fault_coef, locked, lock_set = faults
     dt = cfg[C_DT]
     motor_max = p[P_MOTOR_MAX]
     for v in range(est.shape[0]):
-        _guidance(
-            v,
-            t,
-            est,
-            rel,
-            rel_ok,
-            links,
-            link_gains,
-            kappa,
-            course,
-            gfilt,
-            gf_ok,
-            hint,
-            cfg,
-            p,
-            path_vertices,
-            path_cum,
-            path_closed,
-            path_speed,
-            ff_table,
-            ff_hold,
-            project_now,
-            cos_angle,
-            sin_angle,
-            lag_coef,
-            cmd,
-        )
+        _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef)
         _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, exact_trig, mix)
         for m in range(4):
             nominal = mix[m]
@@ -602,8 +573,16 @@ def _control_all(
 
 
 @jit_stage
-def _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng):
+def _sense_all(ideal, due, state, ob, cfg, gains, rng):
     """Step 2 for every vehicle."""
+    est, meas, rel, rel_ok, relmeas, links = (
+        ob.est,
+        ob.meas,
+        ob.rel,
+        ob.rel_ok,
+        ob.relmeas,
+        ob.links,
+    )
     for v in range(state.shape[0]):
         if ideal:
             _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links)
@@ -614,10 +593,10 @@ def _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, g
 
 
 @jit_stage
-def _advance_all(
-    ideal, est, rel, links, commanded, applied, state, coef, dt, att_trig, xtrig, exact, work
-):
+def _advance_all(ideal, state, ob, coef, dt, exact, work):
     """Steps 4–5 for every vehicle; returns the first vehicle whose state is not finite, or −1."""
+    est, rel, links, commanded, applied = ob.est, ob.rel, ob.links, ob.commanded, ob.applied
+    att_trig, xtrig = ob.att_trig, ob.xtrig
     for v in range(state.shape[0]):
         if not ideal:
             _predict(v, est, rel, links, commanded, coef, dt, att_trig)
@@ -634,36 +613,19 @@ def _advance_all(
 
 
 @jit_stage
-def _record(
-    r,
-    t,
-    state,
-    est,
-    meas,
-    relmeas,
-    applied,
-    cmd,
-    course,
-    links,
-    link_gains,
-    cfg,
-    cos_angle,
-    sin_angle,
-    path_vertices,
-    path_cum,
-    path_closed,
-    path_speed,
-    rec_state,
-    rec_est,
-    rec_meas,
-    rec_rel,
-    rec_forces,
-    rec_cmd,
-    rec_target,
-    rec_heading,
-    rec_links,
-):
+def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec):
     """Write sample r of the traces."""
+    est, meas, relmeas, applied, cmd = ob.est, ob.meas, ob.relmeas, ob.applied, ob.cmd
+    course, links, link_gains = ob.course, ob.links, ob.link_gains
+    path_vertices, path_cum, path_closed, path_speed, _ = plan
+    rec_state, rec_est, rec_meas, rec_rel, rec_forces = (
+        rec.state,
+        rec.est,
+        rec.meas,
+        rec.rel,
+        rec.forces,
+    )
+    rec_cmd, rec_target, rec_heading, rec_links = rec.cmd, rec.target, rec.heading, rec.links
     n = state.shape[0]
     n_links = links.shape[1]
     for v in range(n):
@@ -730,17 +692,11 @@ def simulate_kernel(
     state,
     heading,
     rng,
-    rec_state,
-    rec_est,
-    rec_meas,
-    rec_rel,
-    rec_forces,
-    rec_cmd,
-    rec_target,
-    rec_heading,
-    rec_links,
+    rec,
 ):
     """Simulate ``n_steps`` steps; ``state``, ``links`` and ``link_gains`` are updated in place.
+
+    ``rec`` is a :data:`Recorder` of preallocated trace arrays, (n_samples, n, ...) each.
 
     Returns
     -------
@@ -783,6 +739,28 @@ def simulate_kernel(
     att_trig = np.zeros((n, 6))  # sin/cos of the estimated pitch and roll, and those angles
     xtrig = np.zeros((n, 4))  # sin/cos of the true pitch and roll, carried by the RK4 step
     mix = np.empty(4)
+    ob = Onboard(
+        est,
+        meas,
+        rel,
+        rel_ok,
+        relmeas,
+        integ,
+        gfilt,
+        gf_ok,
+        hint,
+        course,
+        cmd,
+        commanded,
+        applied,
+        ff_hold,
+        att_trig,
+        xtrig,
+        links,
+        link_gains,
+    )
+    plan = Plan(path_vertices, path_cum, path_closed, path_speed, ff_table)
+    faults = FaultState(fault_code, fault_time, fault_coef, locked, lock_set)
     # The filters start aligned: estimates at the true initial state, links seen at t = 0.
     for v in range(n):
         for m in range(n_links):
@@ -808,93 +786,29 @@ def simulate_kernel(
 
         for i in range(5):
             due[i] = k % periods[i] == 0
-        _sense_all(ideal, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng)
+        _sense_all(ideal, due, state, ob, cfg, gains, rng)
         _control_all(
             t,
             k % PLAN_LOOKUP_STEPS == 0,
             k % TRIG_RESYNC_STEPS == 0,
-            ff_hold,
-            est,
-            rel,
-            rel_ok,
-            links,
-            link_gains,
+            ob,
+            plan,
+            faults,
             kappa,
-            course,
-            gfilt,
-            gf_ok,
-            hint,
             cfg,
             p,
-            path_vertices,
-            path_cum,
-            path_closed,
-            path_speed,
-            ff_table,
             cos_angle,
             sin_angle,
             lag_coef,
-            cmd,
-            integ,
             mix,
-            att_trig,
-            commanded,
-            applied,
-            fault_code,
-            fault_time,
-            fault_coef,
-            locked,
-            lock_set,
             user_fault_fn,
         )
         if k % rec_every == 0:
-            _record(
-                n_rec,
-                t,
-                state,
-                est,
-                meas,
-                relmeas,
-                applied,
-                cmd,
-                course,
-                links,
-                link_gains,
-                cfg,
-                cos_angle,
-                sin_angle,
-                path_vertices,
-                path_cum,
-                path_closed,
-                path_speed,
-                rec_state,
-                rec_est,
-                rec_meas,
-                rec_rel,
-                rec_forces,
-                rec_cmd,
-                rec_target,
-                rec_heading,
-                rec_links,
-            )
+            _record(n_rec, t, state, ob, plan, cfg, cos_angle, sin_angle, rec)
             n_rec += 1
         if k == n_steps:
             break
-        bad = _advance_all(
-            ideal,
-            est,
-            rel,
-            links,
-            commanded,
-            applied,
-            state,
-            coef,
-            dt,
-            att_trig,
-            xtrig,
-            k % TRIG_RESYNC_STEPS == 0,
-            work,
-        )
+        bad = _advance_all(ideal, state, ob, coef, dt, k % TRIG_RESYNC_STEPS == 0, work)
         if bad >= 0:
             return STATUS_NAN, bad, k + 1, n_rec
     for v in range(n):
