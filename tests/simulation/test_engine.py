@@ -152,3 +152,21 @@ def test_printed_law_cruise_offset_closed_form(paper):
     expected = math.atan(p.drag_x * 1.0 / p.net_weight) / (kappa * sc.guidance.kp)
     measured = r.spacing_error()[leg, 1:].mean(axis=0)
     np.testing.assert_allclose(measured, expected, rtol=0.01)
+
+
+def test_open_waypoint_path_ends_at_rest(paper):
+    # An open path: the leader's reference stops at the last waypoint, the plan feed-forward
+    # vanishes past the end, and the string comes to rest behind the leader.
+    sc = paper.override(
+        n_vehicles=4,
+        duration=120.0,
+        faults=[],
+        trajectory={"kind": "waypoints", "points": [[0.0, 0.0], [40.0, 0.0], [40.0, 30.0]]},
+    )
+    r = simulate(sc)
+    end = r.traces.state[-1]
+    # Hovering on a 1 m, 1 Hz GPS, the leader's estimate wanders by decimetres and the string
+    # drifts with it at a few cm/s: bounds of 0.5 m and 0.15 m/s leave room for that.
+    assert np.hypot(end[0, 0] - 40.0, end[0, 1] - 30.0) < 0.5
+    assert np.all(np.hypot(end[:, 6], end[:, 7]) < 0.15)
+    assert np.all(r.spacing_error()[-1, 1:] < 0.5)
