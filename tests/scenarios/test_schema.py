@@ -20,7 +20,7 @@ def _error(data):
 
 
 def test_builtins_load_and_paper_matches_sec_iv():
-    assert {"paper", "paper-printed"} <= set(builtin_scenarios())
+    assert {"paper", "paper-printed", "paper-relink"} <= set(builtin_scenarios())
     sc = load_scenario("paper")
     assert (sc.n_vehicles, sc.duration, sc.dt) == (9, 300.0, 0.01)
     assert [(f.vehicle, f.time, f.kind) for f in sc.faults] == [

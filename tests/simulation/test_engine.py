@@ -107,7 +107,7 @@ def test_scheduled_relink_changes_the_graph_mid_run(paper):
 def test_results_folder_is_whole(paper, tmp_path, fault_free):
     out = fault_free.save(tmp_path / "run")
     names = {p.name for p in out.iterdir()}
-    assert {"summary.json", "traces.nc", "scenario.json", "paths.png"} <= names
+    assert {"summary.json", "traces.nc", "scenario.json", "paths.png", "snapshots.png"} <= names
     assert not any(p.name.startswith(".") for p in tmp_path.iterdir())
     import xarray as xr
 

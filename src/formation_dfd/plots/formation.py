@@ -35,6 +35,25 @@ def plot_paths(result: SimulationResult) -> Figure:
         style = "--" if v + 1 in faulty else "-"
         ax.plot(xy[:, 0], xy[:, 1], style, color=cmap(v / max(n - 1, 1)), lw=1, label=f"{v + 1}")
         ax.plot(xy[-1, 0], xy[-1, 1], "o", color=cmap(v / max(n - 1, 1)), ms=3)
+    # Frame the reference and the healthy vehicles; a faulty vehicle that flies away is
+    # clipped, and where it went is written at the edge.
+    healthy = [v for v in range(n) if v + 1 not in faulty] or list(range(n))
+    pts = np.vstack([ref, *(result.traces.state[:, v, :2] for v in healthy)])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.08 * max(hi - lo) + 2.0
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    for v in sorted(faulty):
+        end = result.traces.state[-1, v - 1, :2]
+        if np.all(np.isfinite(end)) and (np.any(end < lo - pad) or np.any(end > hi + pad)):
+            ax.annotate(
+                f"{v} ends at ({end[0]:.0f}, {end[1]:.0f}) m",
+                xy=(0.02, 0.02 + 0.05 * sorted(faulty).index(v)),
+                xycoords="axes fraction",
+                fontsize=8,
+                color="r",
+            )
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal")
@@ -99,5 +118,48 @@ def plot_spacing_along_string(result: SimulationResult) -> Figure:
     ax.set_title("Spacing error along the string (after 60 s, healthy links)")
     ax.set_xticks(ids)
     ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+PAPER_SNAPSHOT_TIMES = (120.0, 160.0, 175.0, 260.0)  # s, the instants of the paper's Fig. 8
+
+
+def plot_snapshots(
+    result: SimulationResult, times: tuple[float, ...] = PAPER_SNAPSHOT_TIMES
+) -> Figure:
+    """Formation snapshots (the paper's Fig. 8): positions, sensing links and course arrows.
+
+    Times beyond the run are skipped; each panel is centred on the healthy vehicles.
+    """
+    times = tuple(t for t in times if t <= result.time[-1]) or (float(result.time[-1]),)
+    fig, axes = plt.subplots(1, len(times), figsize=(3.6 * len(times), 3.8), squeeze=False)
+    faulty = _faulty(result)
+    for ax, t in zip(axes[0], times, strict=True):
+        i = int(np.searchsorted(result.time, t))
+        i = min(i, len(result.time) - 1)
+        xy = result.traces.state[i, :, :2]
+        links = result.traces.links[i]
+        onset = result.fault_onset()
+        for v in range(xy.shape[0]):
+            if t >= onset[v]:
+                continue  # a faulty vehicle's own links say nothing about the formation
+            for j in links[v]:
+                if j >= 0:
+                    ax.plot(*zip(xy[v], xy[j], strict=True), color="0.7", lw=0.8, zorder=1)
+        for v in range(xy.shape[0]):
+            bad = t >= onset[v]
+            ax.plot(*xy[v], "x" if bad else "o", color="r" if bad else "C0", ms=5, zorder=2)
+            ax.annotate(str(v + 1), xy[v], textcoords="offset points", xytext=(3, 3), fontsize=7)
+        healthy = [v for v in range(xy.shape[0]) if v + 1 not in faulty] or list(range(len(xy)))
+        centre = xy[healthy].mean(axis=0)
+        span = max(np.ptp(xy[healthy], axis=0).max() / 2 + 1.5, 3.0)
+        ax.set_xlim(centre[0] - span, centre[0] + span)
+        ax.set_ylim(centre[1] - span, centre[1] + span)
+        ax.set_aspect("equal")
+        ax.set_title(f"t = {result.time[i]:.0f} s", fontsize=9)
+        ax.set_xlabel("x (m)")
+    axes[0, 0].set_ylabel("y (m)")
+    fig.suptitle("Formation snapshots (x: faulty vehicle after its fault; grey: sensing links)")
     fig.tight_layout()
     return fig

@@ -262,6 +262,7 @@ class SimulationResult:
             "spacing_error": fplots.plot_spacing_error(self),
             "altitude": fplots.plot_altitude(self),
             "spacing_along_string": fplots.plot_spacing_along_string(self),
+            "snapshots": fplots.plot_snapshots(self),
         }
         if out_dir is None:
             return figs
