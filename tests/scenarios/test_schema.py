@@ -147,3 +147,11 @@ def test_command_line_overrides():
         apply_overrides(load_scenario("paper"), vehicles=4)  # the fault on vehicle 6 is gone
     with pytest.raises(ScenarioError, match="contradict"):
         apply_overrides(load_scenario("paper"), faults=["2@10"], no_fault=True)
+
+
+def test_override_merges_nested_sections():
+    sc = load_scenario("paper").override(sensors={"gps": {"sigma": 0.5}}, guidance={"kp": 0.4})
+    assert sc.sensors.gps.sigma == 0.5 and sc.sensors.gps.period == 1.0
+    assert sc.guidance.kp == 0.4 and sc.guidance.kd == 0.7
+    with pytest.raises(ScenarioError, match="no key"):
+        load_scenario("paper").override(bogus=1)

@@ -168,17 +168,25 @@ class Scenario(_Section):
     def override(self, **changes: Any) -> Scenario:
         """A new validated scenario with top-level keys replaced (e.g. ``n_vehicles=20``).
 
-        Nested sections take dicts, merged into the current section: ``guidance={"spacing": 2}``.
+        Nested sections take dicts, merged into the current section at every depth:
+        ``guidance={"spacing": 2}``, ``sensors={"gps": {"sigma": 0.5}}``.
         """
         data = self.model_dump()
-        for key, value in changes.items():
+        for key in changes:
             if key not in data:
                 raise ScenarioError(f"scenario has no key {key!r}")
-            if isinstance(value, dict) and isinstance(data[key], dict):
-                data[key] = {**data[key], **value}
-            else:
-                data[key] = value
-        return scenario_from_dict(data, source=f"{self.name} (overridden)")
+        return scenario_from_dict(_merge(data, changes), source=f"{self.name} (overridden)")
+
+
+def _merge(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``changes`` applied, dicts merged at every depth (lists replaced)."""
+    out = dict(base)
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def _format_error(exc: pydantic.ValidationError, source: str) -> str:
