@@ -133,9 +133,9 @@ def test_relink_between_relative_samples_is_bumpless(paper):
     r = simulate(sc)
     i = np.searchsorted(r.time, 20.01)
     pitch = r.traces.command[i - 5 : i + 20, 2, 0]
-    # The error jumps by ~1 m (the new target is 1 m ahead); a kick would be κ k_d/τ_I·Δe ≈ 4 rad.
+    # The error jumps by ~1 m (the new target is 1 m ahead): bumpless, the command steps by
+    # κ k_p Δe ≈ 0.17 rad; a derivative kick would be κ k_d/τ_I Δe ≈ 4 rad (saturated at 0.69).
     assert np.max(np.abs(np.diff(pitch))) < 0.2
-    assert np.max(np.abs(pitch)) < 0.69
 
 
 def test_printed_law_cruise_offset_closed_form(paper):

@@ -22,15 +22,16 @@ class AutopilotGains:
     """Gains of Eq. (A2). Units: N per unit of the loop's error.
 
     The altitude and yaw gains are the paper's (p_z = 0.6, i_z = 0.2, d_z = 5; p_θ = 1, i_θ = 0,
-    d_θ = 3). The pitch/roll gains are printed garbled; docs/model.md says why P = 6, I = 1.5,
-    D = 3 is used (the buoyancy torque F_B l_B ≈ 2.1 N m/rad would eat most of a weaker loop).
+    d_θ = 3). The pitch/roll gains are printed garbled; docs/model.md says why P = 2, I = 0.5,
+    D = 1.25 is used (soft enough to give the closed-loop (ω, ξ) of Sec. IV, stiff enough to
+    hold the string; the buoyancy torque F_B l_B ≈ 2.1 N m/rad eats a weaker loop).
     """
 
     __pydantic_config__ = SECTION_CONFIG
 
-    tilt_p: Real = 6.0  # N/rad, p_φγ
-    tilt_i: Real = 1.5  # N/(rad s), i_φγ
-    tilt_d: Real = 3.0  # N s/rad, d_φγ
+    tilt_p: Real = 2.0  # N/rad, p_φγ
+    tilt_i: Real = 0.5  # N/(rad s), i_φγ
+    tilt_d: Real = 1.25  # N s/rad, d_φγ
     tilt_integral_limit: Real = 1.0  # N, clamp of i_φγ ∫e (anti-windup)
     yaw_p: Real = 1.0  # N/rad, p_θ
     yaw_i: Real = 0.0  # N/(rad s), i_θ

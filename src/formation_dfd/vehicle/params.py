@@ -34,8 +34,8 @@ class VehicleParams:
     arm: Real = 0.941  # m, l_1 = l_2 = l_3 = l_4
     buoyancy_arm: Real = 0.16  # m, l_B
     cant_angle: Real = 0.2  # rad, rho (missing in the paper: chosen)
-    drag_x: Real = 1.0  # N s/m, C_x (missing: chosen)
-    drag_y: Real = 1.0  # N s/m, C_y (missing: chosen)
+    drag_x: Real = 1.5  # N s/m, C_x (missing: chosen)
+    drag_y: Real = 1.5  # N s/m, C_y (missing: chosen)
     drag_z: Real = 2.0  # N s/m, C_z (missing: chosen)
     drag_yaw: Real = 0.5  # N m s/rad, C_theta (missing: chosen)
     drag_pitch: Real = 0.5  # N m s/rad, C_gamma (missing: chosen)
