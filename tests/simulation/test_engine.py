@@ -38,8 +38,8 @@ def test_fault_free_run_holds_spacing_on_straight_legs(fault_free):
 def test_fault_free_summary_meets_the_aim(fault_free):
     stats = fault_free.summary()["formation"]["spacing_error_m"]
     assert set(stats) == {str(i) for i in range(2, 10)}
-    # Issue #2 aims at a mean below 0.25 m (60–300 s, three corners). Over 8 seeds the worst
-    # follower's mean was 0.18 m (docs/model.md, section 9): 0.25 holds with that margin.
+    # Issue #2 aims at a mean below 0.25 m (60–300 s, three corners). Averaged over 8 seeds the
+    # followers' means are 0.13–0.21 m (docs/model.md, section 9); seed 0's worst is 0.16 m.
     means = [stats[k]["mean"] for k in stats]
     assert max(means) < 0.25, means
 
