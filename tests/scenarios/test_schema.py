@@ -155,3 +155,12 @@ def test_override_merges_nested_sections():
     assert sc.guidance.kp == 0.4 and sc.guidance.kd == 0.7
     with pytest.raises(ScenarioError, match="no key"):
         load_scenario("paper").override(bogus=1)
+
+
+@pytest.mark.parametrize("name", builtin_scenarios())
+def test_every_builtin_scenario_runs(name):
+    from formation_dfd.simulation import simulate
+
+    sc = load_scenario(name)
+    short = sc.override(duration=5.0, faults=[], relinks=[])
+    assert simulate(short).status == "complete"
