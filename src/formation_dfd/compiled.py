@@ -1,15 +1,90 @@
-"""The one Numba decorator of the package's compiled kernels.
+"""The one Numba decorator of the package's compiled kernels, and their cache's freshness.
 
 ``error_model="numpy"``: a division by zero gives inf/NaN (caught by the simulator's finite-state
 check and reported as a status) instead of raising, which lets LLVM drop a branch per division;
 on the RK4 step this is 2.4× faster. ``cache=True`` keeps the machine code between sessions.
+
+Numba decides whether a cached function is still fresh from its own source file alone. Our
+kernels inline functions from other modules (the guidance laws, the dynamics, the faults), so
+editing ``guidance/laws.py`` or upgrading the package over an old ``__pycache__`` would leave
+the compiled fleet loop running the old code, silently. For this package's functions only, the
+cache's source stamp is therefore a hash of every source file of the package (and of Numba's
+version): any change recompiles everything, and nothing else in the process is affected.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import warnings
+from pathlib import Path
 
 import numba
+from numba.core import caching
+
+PACKAGE_ROOT = Path(__file__).resolve().parent
+
+
+def source_fingerprint(root: Path) -> str:
+    """SHA-256 over the relative path and bytes of every ``*.py`` file under ``root``."""
+    digest = hashlib.sha256(numba.__version__.encode())
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(b"\0")
+        digest.update(path.read_bytes())
+        digest.update(b"\0")
+    return digest.hexdigest()
+
+
+@functools.cache
+def package_fingerprint() -> str:
+    """:func:`source_fingerprint` of this package, computed once per process."""
+    return source_fingerprint(PACKAGE_ROOT)
+
+
+class _PackageStamp:
+    """Locator mixin: serve only this package's files, stamped with the whole package's hash."""
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        try:
+            Path(py_file).resolve().relative_to(PACKAGE_ROOT)
+        except (ValueError, OSError):
+            return None
+        return super().from_function(py_func, py_file)
+
+    def get_source_stamp(self):
+        return package_fingerprint()
+
+
+def _install_locators() -> bool:
+    """Put package-stamped variants of Numba's file locators first; False if Numba has changed.
+
+    Same places as Numba's own (``NUMBA_CACHE_DIR`` if set, else ``__pycache__`` beside the
+    source, else the user-wide cache), only the stamp differs.
+    """
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    bases = []
+    for name in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator"):
+        base = getattr(caching, name, None) or getattr(caching, "_" + name, None)
+        if base is None or impl is None or not hasattr(impl, "_locator_classes"):
+            return False
+        bases.append(base)
+    ours = [type(f"Package{b.__name__.lstrip('_')}", (_PackageStamp, b), {}) for b in bases]
+    current = [c for c in impl._locator_classes if not issubclass(c, _PackageStamp)]
+    impl._locator_classes = ours + current
+    return True
+
+
+PACKAGE_STAMPED_CACHE = _install_locators()
+if not PACKAGE_STAMPED_CACHE:
+    warnings.warn(
+        f"formation_dfd: Numba {numba.__version__} has no cache locators this package knows; "
+        "its cached kernels are checked against their own files only. After changing the "
+        "package, delete the *.nbi and *.nbc files under its __pycache__ folders.",
+        RuntimeWarning,
+        stacklevel=1,
+    )
 
 jit = functools.partial(numba.njit, cache=True, error_model="numpy")
 

@@ -118,6 +118,20 @@ def test_circle_agrees(paper):
     assert_same_run(scenario)
 
 
+@pytest.mark.parametrize("window", [2.0, 0.0])
+def test_corner_and_open_end_agree(paper, window):
+    # A short open path: the followers' feed-forward ramps through a corner (the windowed plan
+    # attitude, or its plain segment steps) and vanishes past the end, all within 25 s.
+    scenario = paper.override(
+        n_vehicles=4,
+        faults=[],
+        duration=25.0,
+        trajectory={"kind": "waypoints", "points": [[0.0, 0.0], [8.0, 0.0], [8.0, 8.0]]},
+        guidance={"feedforward_window": window},
+    )
+    assert_same_run(scenario)
+
+
 def sagging_motor(t: float, nominal: float, vehicle: int, motor: int) -> float:
     """A user fault: the motor gives between 10 % and 90 % of its nominal force, N."""
     return nominal * (0.5 + 0.4 * math.cos(t))

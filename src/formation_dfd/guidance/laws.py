@@ -45,12 +45,15 @@ class GuidanceParams:
     angle: Real = 0.0  # rad, λ*_ij
     feedforward: Feedforward = "plan"
     feedforward_lookahead: Real = 3.0  # m: the plan is read this far ahead along the course
+    feedforward_window: Real = 2.0  # m: arc length over which the plan's attitude is averaged
     heading_min_speed: Real = 0.2  # m/s: below this the course ψ_i is held, not recomputed
     altitude: Real = -10.0  # m, z_t (z positive down: −10 m is 10 m above the ground)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.feedforward_lookahead) and self.feedforward_lookahead >= 0):
             raise ValueError("guidance.feedforward_lookahead must be a finite number >= 0 (m)")
+        if not (math.isfinite(self.feedforward_window) and self.feedforward_window >= 0):
+            raise ValueError("guidance.feedforward_window must be a finite number >= 0 (m)")
         for name in ("kp", "kd", "tau_i", "spacing", "heading_min_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -104,6 +107,102 @@ def feedforward_table(
             np.arctan(drag_y * path_speed * t[:, 1] / net_weight),
         )
     )
+
+
+@jit
+def plan_feedforward(ff_table, cumulative, closed, segment, s, window):
+    """The plan's drag-balancing attitude at arc length ``s``, averaged over ``window`` metres.
+
+    The plan's attitude is piecewise constant (one value per segment, :func:`feedforward_table`);
+    a vehicle that locates itself on the plan with an error of a few tenths of a metre (1 Hz GPS)
+    would switch it early or late at every corner. Averaging over the arc
+    ``[s − window/2, s + window/2]`` turns each switch into a ramp of ``window`` metres, so a
+    location error shifts the ramp instead of triggering the whole step (docs/model.md, M6).
+    On an open path: none once ``s`` reaches the end (the look-ahead point has left the plan:
+    time to stop), the first segment's value before the start (the vehicles start in a line on
+    the first leg), and within the window, nothing past the end. ``window = 0`` is the
+    segment's own value.
+
+    Parameters
+    ----------
+    ff_table : numpy.ndarray, shape (n_segments, 2)
+        Pitch and roll of each segment, rad.
+    cumulative : numpy.ndarray, shape (n_segments + 1,)
+        Arc length at each vertex and at the path end, m.
+    closed : bool
+        Whether the path loops.
+    segment : int
+        Segment holding ``s`` (from :func:`~formation_dfd.trajectories.path.project_onto_path`).
+    s : float
+        Arc length, m.
+    window : float
+        Averaging length, m (>= 0).
+
+    Returns
+    -------
+    (float, float)
+        Pitch and roll feed-forward, rad.
+    """
+    n = ff_table.shape[0]
+    length = cumulative[n]
+    if not closed and s >= length:
+        return 0.0, 0.0
+    if window <= 0.0:
+        return ff_table[segment, 0], ff_table[segment, 1]
+    half = 0.5 * window
+    acc0 = 0.0
+    acc1 = 0.0
+    # Divided by the sum of the pieces rather than by ``window``: where the attitude is
+    # constant the mean is then that value to rounding, however small the window is against s.
+    covered = 0.0
+    # Forward from s to s + half, segment by segment (wrapping round a closed path).
+    k = segment
+    shift = 0.0
+    lo = s
+    end_arc = s + half
+    while lo < end_arc:
+        hi = min(cumulative[k + 1] + shift, end_arc)
+        if hi > lo:
+            acc0 += (hi - lo) * ff_table[k, 0]
+            acc1 += (hi - lo) * ff_table[k, 1]
+            covered += hi - lo
+            lo = hi
+        if lo >= end_arc:
+            break
+        k += 1
+        if k == n:
+            if not closed:
+                covered += end_arc - lo  # past the end of an open plan: no feed-forward
+                break
+            k = 0
+            shift += length
+    # Backward from s to s − half.
+    k = segment
+    shift = 0.0
+    hi = s
+    start_arc = s - half
+    while hi > start_arc:
+        lo = max(cumulative[k] + shift, start_arc)
+        if hi > lo:
+            acc0 += (hi - lo) * ff_table[k, 0]
+            acc1 += (hi - lo) * ff_table[k, 1]
+            covered += hi - lo
+            hi = lo
+        if hi <= start_arc:
+            break
+        k -= 1
+        if k < 0:
+            if not closed:
+                # Before the start of an open plan: its first leg.
+                acc0 += (hi - start_arc) * ff_table[0, 0]
+                acc1 += (hi - start_arc) * ff_table[0, 1]
+                covered += hi - start_arc
+                break
+            k = n - 1
+            shift -= length
+    if covered <= 0.0:  # a window below the arc's resolution: the segment's own value
+        return ff_table[segment, 0], ff_table[segment, 1]
+    return acc0 / covered, acc1 / covered
 
 
 @jit(inline="always")

@@ -62,6 +62,7 @@ def pack_config(scenario: Scenario) -> np.ndarray:
         "sigma_range": sn.relative_range.sigma,
         "sigma_bearing": sn.relative_bearing.sigma,
         "ideal": float(sn.ideal),
+        "ff_window": gd.feedforward_window,
     }
     return np.array([values[name] for name in CFG_FIELDS], dtype=np.float64)
 

@@ -30,7 +30,7 @@ import numpy as np
 from formation_dfd.autopilot.pid import mix_motors, saturate
 from formation_dfd.compiled import jit, jit_stage
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
-from formation_dfd.guidance.laws import drag_feedforward, formation_offset
+from formation_dfd.guidance.laws import drag_feedforward, formation_offset, plan_feedforward
 from formation_dfd.trajectories.path import project_onto_path, reference_point
 from formation_dfd.vehicle.dynamics import (
     K_DRAG_X,
@@ -91,6 +91,7 @@ CFG_FIELDS: tuple[str, ...] = (
     "sigma_range",
     "sigma_bearing",
     "ideal",
+    "ff_window",
 )
 C_DT = 0
 C_TILT_LIMIT = 1
@@ -124,7 +125,9 @@ C_SIGMA_COMPASS = 28
 C_SIGMA_RANGE = 29
 C_SIGMA_BEARING = 30
 C_IDEAL = 31
+C_FF_WINDOW = 32
 assert CFG_FIELDS.index("ideal") == C_IDEAL
+assert CFG_FIELDS.index("ff_window") == C_FF_WINDOW
 
 # Sensor order in ``periods`` and ``gains``.
 S_GPS = 0
@@ -400,12 +403,9 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
                     hint[v],
                 )
                 hint[v] = seg
-                if path_closed or s < path_cum[path_cum.shape[0] - 1]:
-                    ff_hold[v, 0] = ff_table[seg, 0]
-                    ff_hold[v, 1] = ff_table[seg, 1]
-                else:
-                    ff_hold[v, 0] = 0.0
-                    ff_hold[v, 1] = 0.0
+                ff_hold[v, 0], ff_hold[v, 1] = plan_feedforward(
+                    ff_table, path_cum, path_closed, seg, s, cfg[C_FF_WINDOW]
+                )
             ffx = ff_hold[v, 0]
             ffy = ff_hold[v, 1]
     limit = cfg[C_TILT_LIMIT]

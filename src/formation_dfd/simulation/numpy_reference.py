@@ -58,6 +58,7 @@ from formation_dfd.simulation.kernel import (
     C_DT,
     C_FEEDFORWARD,
     C_FF_LOOKAHEAD,
+    C_FF_WINDOW,
     C_HEADING_MIN_SPEED,
     C_HOVER_TRIM,
     C_IDEAL,
@@ -504,9 +505,44 @@ class _Guidance:
     sin_angle: float  # sin λ*
     heading_min_speed: float  # m/s
     ff_lookahead: float  # m
+    ff_window: float  # m
     feedforward: bool
     tilt_limit: float  # rad
     net_weight: float  # N, F_g − F_B
+
+
+def _windowed_plan_attitude(
+    ff_table: np.ndarray, cumulative: np.ndarray, closed: bool, s: np.ndarray, window: float
+) -> np.ndarray:
+    """The plan's attitude averaged over ``[s − window/2, s + window/2]``, rad, shape (k, 2).
+
+    Written from the integral F(σ) = ∫_0^σ ff, piecewise linear through the vertices: the mean
+    is (F(s + w/2) − F(s − w/2))/w. F continues past the ends as the compiled
+    ``plan_feedforward`` does: periodic drift F(L)·(laps) on a closed path; the first leg's
+    slope before the start and flat after the end of an open one.
+    """
+    seg_len = np.diff(cumulative)
+    F = np.vstack((np.zeros(2), np.cumsum(seg_len[:, None] * ff_table, axis=0)))  # (m+1, 2)
+    length = cumulative[-1]
+
+    def integral(sigma: np.ndarray) -> np.ndarray:
+        if closed:
+            laps = np.floor(sigma / length)
+            r = sigma - laps * length
+            return np.column_stack(
+                [np.interp(r, cumulative, F[:, a]) + laps * F[-1, a] for a in range(2)]
+            )
+        below = np.minimum(sigma, 0.0)[:, None] * ff_table[0]
+        inside = np.column_stack(
+            [np.interp(np.clip(sigma, 0.0, length), cumulative, F[:, a]) for a in range(2)]
+        )
+        return inside + below
+
+    half = 0.5 * window
+    mean = (integral(s + half) - integral(s - half)) / window
+    if not closed:
+        mean[s >= length] = 0.0  # the look-ahead point has left the plan: time to stop
+    return mean
 
 
 def _formation_offset(g: _Guidance, course: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -593,10 +629,15 @@ def _guidance(
                 fleet.hint[fol],
             )
             fleet.hint[fol] = seg
-            # The plan's drag-balancing attitude on the nearest segment; none past an open end.
-            on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
-            fleet.ff_hold[fol, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
-            fleet.ff_hold[fol, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
+            if g.ff_window > 0.0:
+                fleet.ff_hold[fol] = _windowed_plan_attitude(
+                    ff_table, cumulative, closed, s, g.ff_window
+                )
+            else:
+                # The plan's attitude on the nearest segment; none past an open end.
+                on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
+                fleet.ff_hold[fol, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
+                fleet.ff_hold[fol, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
         ffx[fol] = fleet.ff_hold[fol, 0]
         ffy[fol] = fleet.ff_hold[fol, 1]
 
@@ -787,6 +828,7 @@ def simulate_reference(
         sin_angle=math.sin(cfg[C_ANGLE]),
         heading_min_speed=float(cfg[C_HEADING_MIN_SPEED]),
         ff_lookahead=float(cfg[C_FF_LOOKAHEAD]),
+        ff_window=float(cfg[C_FF_WINDOW]),
         feedforward=bool(cfg[C_FEEDFORWARD] > 0.0),
         tilt_limit=float(cfg[C_TILT_LIMIT]),
         net_weight=float(p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]),
