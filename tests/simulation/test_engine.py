@@ -39,9 +39,32 @@ def test_fault_free_summary_meets_the_aim(fault_free):
     stats = fault_free.summary()["formation"]["spacing_error_m"]
     assert set(stats) == {str(i) for i in range(2, 10)}
     # Issue #2 aims at a mean below 0.25 m (60–300 s, three corners). Averaged over 8 seeds the
-    # followers' means are 0.13–0.21 m (docs/model.md, section 9); seed 0's worst is 0.16 m.
+    # followers' means are 0.10–0.11 m (docs/model.md, section 9); seed 0's worst is 0.12 m.
     means = [stats[k]["mean"] for k in stats]
     assert max(means) < 0.25, means
+
+
+def string_growth(scenario, seeds=range(8)):
+    """Tail (vehicles 7–9) over head (vehicles 2–4): of the seed-averaged mean errors, and of
+    the largest errors over all seeds."""
+    stats = [simulate(scenario, seed=s).spacing_statistics() for s in seeds]
+    means = np.mean([[v["mean"] for v in st.values()] for st in stats], axis=0)
+    maxes = np.max([[v["max"] for v in st.values()] for st in stats], axis=0)
+    return means[5:].mean() / means[:3].mean(), maxes[5:].max() / maxes[:3].max()
+
+
+def test_fault_free_errors_do_not_grow_down_the_string(paper):
+    # Issue #2: no growth down the string, with Table 1's noise, over 8 seeds (1 s of compute).
+    # Measured: mean ratio 1.05, max ratio 0.62 (the corner errors fall down the string). The
+    # plan read at a point (feedforward_window = 0, the regression this guards) gives 1.45 and
+    # 1.23. Bounds of 1.2 and 1.0 sit between the two.
+    healthy = paper.override(faults=[])
+    mean_ratio, max_ratio = string_growth(healthy)
+    assert mean_ratio < 1.2, mean_ratio
+    assert max_ratio < 1.0, max_ratio
+    # ... and the bounds do see the growth of the point read-out (decision M6's mechanism).
+    point_mean, point_max = string_growth(healthy.override(guidance={"feedforward_window": 0.0}))
+    assert point_mean > 1.2 and point_max > 1.0, (point_mean, point_max)
 
 
 def test_leader_holds_altitude_and_speed(fault_free):

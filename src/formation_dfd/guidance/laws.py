@@ -10,8 +10,9 @@ u is the pair of pitch and roll commands (rad) handed to the autopilot of Eq. (A
 The printed law feeds back relative position only, so on a straight leg a follower needs a
 steady spacing error to hold the pitch that balances drag. ``feedforward="plan"`` adds, for
 every vehicle, the attitude that balances drag at the mission plan's velocity where the vehicle
-is about to be, ``feedforward_lookahead`` metres ahead along its course (docs/model.md,
-decision M6); ``feedforward="none"`` is the printed law.
+is about to be, ``feedforward_lookahead`` metres ahead along its course, averaged over
+``feedforward_window`` metres of the plan's arc (docs/model.md, decision M6);
+``feedforward="none"`` is the printed law.
 """
 
 from __future__ import annotations
