@@ -62,3 +62,16 @@ def test_nan_run_exits_3(tmp_path, capsys):
     assert main(["run", str(bad), "--out", str(tmp_path / "o"), "--no-figures"]) == 3
     assert "stopped being finite" in capsys.readouterr().err
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["status"] == "nan_value"
+
+
+def test_run_prints_a_readable_headline(capsys):
+    status = main(["run", "paper", "--vehicles", "3", "--duration", "70", "--fault", "2@65"])
+    assert status == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    err = captured.err
+    assert "faults: vehicle 2 motor 1 hardover at 65 s" in err
+    # One row per follower, with the figures of the JSON on stdout.
+    for vehicle, s in summary["formation"]["spacing_error_m"].items():
+        assert f"{vehicle:>7}  {s['mean']:6.3f}  {s['max']:6.2f}" in err
+    assert "faulty vehicle 2:" in err and "leader:" in err

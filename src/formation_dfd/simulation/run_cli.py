@@ -18,6 +18,60 @@ EXIT_USAGE = 2
 EXIT_NAN = 3
 
 
+def _fmt(value: float | None, spec: str) -> str:
+    """A number in ``spec``, or a dash of the same width where there is none (or NaN)."""
+    if value is None or value != value:
+        width = spec.split(".")[0]
+        return f"{'-':>{width}}" if width else "-"
+    return format(value, spec)
+
+
+def format_headline(summary: dict) -> str:
+    """The run's headline for a reader: faults, spacing per follower, where faulty vehicles went.
+
+    The same figures as ``summary.json`` (stdout gets them as JSON, for scripts).
+    """
+    form = summary["formation"]
+    lines = []
+    faults = summary.get("faults") or []
+    lines.append(
+        "faults: "
+        + (
+            ", ".join(
+                f"vehicle {f['vehicle']} motor {f['motor']} {f['kind']} at {f['time_s']:g} s"
+                for f in faults
+            )
+            if faults
+            else "none"
+        )
+    )
+    settle = form.get("settle_time_s", 0.0)
+    lines.append(
+        f"spacing error after {settle:g} s, while neither the follower nor what it senses is "
+        "faulty (m):"
+    )
+    lines.append("  vehicle    mean     max  samples")
+    for vehicle, s in form["spacing_error_m"].items():
+        lines.append(
+            f"  {vehicle:>7}  {_fmt(s['mean'], '6.3f')}  {_fmt(s['max'], '6.2f')}  "
+            f"{s['samples']:7d}"
+        )
+    lead = form.get("leader_tracking_error_m") or {}
+    if lead.get("mean") is not None:
+        lines.append(
+            f"leader: {_fmt(lead['mean'], '.2f')} m mean, {_fmt(lead['max'], '.2f')} m max from "
+            "its reference (Eq. A3 lags it by k_d v / k_p on a leg)"
+        )
+    for vehicle, f in (summary.get("faulty_vehicles") or {}).items():
+        where = "left the formation" if f.get("left_formation") else "stayed near its slot"
+        pos = ", ".join(_fmt(c, ".1f") for c in f.get("final_position_m") or [None] * 3)
+        lines.append(
+            f"faulty vehicle {vehicle}: {where}, ends at ({pos}) m, "
+            f"{_fmt(f.get('distance_from_law_m'), '.1f')} m from where its law puts it"
+        )
+    return "\n".join(lines)
+
+
 def parse_fault(text: str) -> dict[str, Any]:
     """Parse ``VEHICLE@TIME[:KIND[:MOTOR]]`` (e.g. ``2@150``, ``6@150:motor_off:3``).
 
@@ -162,6 +216,7 @@ def run_from_args(args: argparse.Namespace) -> int:
             f"t = {result.nan_time:g} s; traces end there (check the scenario's parameters)",
             file=sys.stderr,
         )
+    print(format_headline(summary), file=sys.stderr)
     print(json.dumps({"status": summary["status"], "formation": summary["formation"]}, indent=1))
     if args.out is not None:
         out = result.save(args.out, figures=not args.no_figures)
