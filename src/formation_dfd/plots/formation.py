@@ -130,36 +130,80 @@ def plot_snapshots(
 ) -> Figure:
     """Formation snapshots (the paper's Fig. 8): positions, sensing links and course arrows.
 
-    Times beyond the run are skipped; each panel is centred on the healthy vehicles.
+    Times beyond the run are skipped. Each panel frames every vehicle not yet faulty (square,
+    at least 6 m wide); a faulty vehicle outside the frame is drawn as an arrow on the frame's
+    edge pointing to it, labelled with its distance.
     """
     times = tuple(t for t in times if t <= result.time[-1]) or (float(result.time[-1]),)
-    fig, axes = plt.subplots(1, len(times), figsize=(3.6 * len(times), 3.8), squeeze=False)
-    faulty = _faulty(result)
+    fig, axes = plt.subplots(
+        1, len(times), figsize=(3.6 * len(times), 4.0), squeeze=False, layout="constrained"
+    )
+    onset = result.fault_onset()
     for ax, t in zip(axes[0], times, strict=True):
-        i = int(np.searchsorted(result.time, t))
-        i = min(i, len(result.time) - 1)
+        i = min(int(np.searchsorted(result.time, t)), len(result.time) - 1)
         xy = result.traces.state[i, :, :2]
         links = result.traces.links[i]
-        onset = result.fault_onset()
-        for v in range(xy.shape[0]):
-            if t >= onset[v]:
-                continue  # a faulty vehicle's own links say nothing about the formation
+        course = result.traces.heading[i]
+        bad = np.array([result.time[i] >= onset[v] for v in range(xy.shape[0])])
+        good = np.flatnonzero(~bad & np.all(np.isfinite(xy), axis=1))
+        if good.size == 0:
+            good = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
+        lo, hi = xy[good].min(axis=0), xy[good].max(axis=0)
+        centre = 0.5 * (lo + hi)
+        half = max(0.5 * float(np.max(hi - lo)) + 1.5, 3.0)
+        for v in good:
             for j in links[v]:
-                if j >= 0:
+                if j >= 0 and np.all(np.isfinite(xy[j])):
                     ax.plot(*zip(xy[v], xy[j], strict=True), color="0.7", lw=0.8, zorder=1)
+        arrow = 0.35 * half / 3.0
+        n_away = 0
         for v in range(xy.shape[0]):
-            bad = t >= onset[v]
-            ax.plot(*xy[v], "x" if bad else "o", color="r" if bad else "C0", ms=5, zorder=2)
+            if not np.all(np.isfinite(xy[v])):
+                continue
+            offset = xy[v] - centre
+            outside = np.max(np.abs(offset)) > half
+            if bad[v] and outside:
+                # Where the frame's edge meets the line from the centre to the vehicle.
+                edge = centre + offset * (0.95 * half / np.max(np.abs(offset)))
+                inward = -offset / np.hypot(*offset)
+                # Labels stacked one line apart, so that vehicles gone the same way stay legible.
+                ax.annotate(
+                    f"{v + 1}: {np.hypot(*offset):.0f} m away",
+                    xy=edge,
+                    xytext=(45 * inward[0], 25 * inward[1] - 11 * n_away),
+                    textcoords="offset points",
+                    ha="center",
+                    va="center",
+                    color="r",
+                    fontsize=7,
+                    arrowprops={"arrowstyle": "->", "color": "r", "lw": 0.8},
+                    bbox={"fc": "white", "ec": "none", "alpha": 0.8, "pad": 0.5},
+                    zorder=3,
+                )
+                n_away += 1
+                continue
+            ax.plot(*xy[v], "x" if bad[v] else "o", color="r" if bad[v] else "C0", ms=5, zorder=2)
+            if np.isfinite(course[v]) and not bad[v]:
+                ax.arrow(
+                    *xy[v],
+                    arrow * np.cos(course[v]),
+                    arrow * np.sin(course[v]),
+                    head_width=0.3 * arrow,
+                    length_includes_head=True,
+                    color="C0",
+                    lw=0.6,
+                    zorder=2,
+                )
             ax.annotate(str(v + 1), xy[v], textcoords="offset points", xytext=(3, 3), fontsize=7)
-        healthy = [v for v in range(xy.shape[0]) if v + 1 not in faulty] or list(range(len(xy)))
-        centre = xy[healthy].mean(axis=0)
-        span = max(np.ptp(xy[healthy], axis=0).max() / 2 + 1.5, 3.0)
-        ax.set_xlim(centre[0] - span, centre[0] + span)
-        ax.set_ylim(centre[1] - span, centre[1] + span)
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
         ax.set_aspect("equal")
         ax.set_title(f"t = {result.time[i]:.0f} s", fontsize=9)
         ax.set_xlabel("x (m)")
     axes[0, 0].set_ylabel("y (m)")
-    fig.suptitle("Formation snapshots (x: faulty vehicle after its fault; grey: sensing links)")
-    fig.tight_layout()
+    fig.suptitle(
+        "Formation snapshots (blue: vehicles and courses; red: faulty vehicles, x or arrow to "
+        "where they are; grey: sensing links)",
+        fontsize=10,
+    )
     return fig
