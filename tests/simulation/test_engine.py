@@ -67,6 +67,17 @@ def test_fault_free_errors_do_not_grow_down_the_string(paper):
     assert point_mean > 1.2 and point_max > 1.0, (point_mean, point_max)
 
 
+def test_string_starts_straight_along_the_first_leg(paper):
+    # The string starts in a line behind the plan's start, on the first leg's extension. Until
+    # a follower's look-ahead point is on the first leg, the plan feed-forward is that leg's
+    # (the lead-in): read from the closed square as it stands, the rear vehicles' look-ahead
+    # points fell nearest to its last leg (−y) and they swung up to 4.4 m off the line. With
+    # ideal sensors nothing else pushes them sideways: 5 cm is a margin on zero.
+    r = simulate(paper.override(faults=[], duration=90.0, sensors={"ideal": True}))
+    first_leg = r.time < 90.0
+    assert np.max(np.abs(r.traces.state[first_leg, :, 1])) < 0.05
+
+
 def test_leader_holds_altitude_and_speed(fault_free):
     t = fault_free.time
     leg = (t > 160) & (t < 195)

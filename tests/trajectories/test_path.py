@@ -15,6 +15,7 @@ from formation_dfd.trajectories import (
     PlanarPath,
     circle,
     circle_chord_error,
+    lead_in_arc,
     project_onto_path,
     reference,
     reference_point,
@@ -330,3 +331,15 @@ def test_plot_path_draws_the_closed_polyline() -> None:
     assert list(zip(x, y, strict=True)) == [(0, 0), (100, 0), (100, 100), (0, 100), (0, 0)]
     assert ax.lines[0].get_label() == "square"
     assert ax.get_xlabel() == "x (m)"
+
+
+def test_lead_in_arc_is_the_signed_distance_along_the_first_leg() -> None:
+    # The square's first leg runs from (0, 0) along +x; a circle's first chord is tangent-like.
+    vertices = PlanarPath.square(side=100.0).as_arrays()[0]
+    assert lead_in_arc(vertices, -5.0, 0.0) == -5.0
+    assert lead_in_arc(vertices, 3.0, 2.0) == 3.0
+    chord = PlanarPath.circle(radius=30.0).as_arrays()[0]
+    d = chord[1] - chord[0]
+    t = d / np.hypot(*d)
+    behind = chord[0] - 4.0 * t + 0.5 * np.array([-t[1], t[0]])
+    assert lead_in_arc(chord, *behind) == pytest.approx(-4.0, abs=1e-12)

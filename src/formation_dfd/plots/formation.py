@@ -24,7 +24,7 @@ def plot_paths(result: SimulationResult) -> Figure:
     """Planar paths of all vehicles (Fig. 4 / Fig. 7 of the paper), with the reference."""
     from formation_dfd.trajectories.path import reference
 
-    fig, ax = plt.subplots(figsize=(7, 7))
+    fig, ax = plt.subplots(figsize=(7, 7), layout="constrained")
     ref, _ = reference(result.scenario.path(), result.time)
     ax.plot(ref[:, 0], ref[:, 1], color="0.6", lw=3, alpha=0.5, label="reference")
     faulty = _faulty(result)
@@ -44,6 +44,9 @@ def plot_paths(result: SimulationResult) -> Figure:
     pad = 0.08 * max(hi - lo) + 2.0
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    # Equal axes: size the figure to the frame's shape rather than leaving blank bands.
+    width, height = hi - lo + 2 * pad
+    fig.set_size_inches(8.0, float(np.clip(8.0 * height / width + 0.8, 3.5, 9.0)))
     for v in sorted(faulty):
         end = result.traces.state[-1, v - 1, :2]
         if np.all(np.isfinite(end)) and (np.any(end < lo - pad) or np.any(end > hi + pad)):
@@ -60,7 +63,6 @@ def plot_paths(result: SimulationResult) -> Figure:
     ax.set_title(f"Planar paths, scenario {result.scenario.name} (dashed: faulty)")
     if n <= 12:
         ax.legend(fontsize=7, ncol=2, title="vehicle")
-    fig.tight_layout()
     return fig
 
 

@@ -31,7 +31,7 @@ from formation_dfd.autopilot.pid import mix_motors, saturate
 from formation_dfd.compiled import jit, jit_stage
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
 from formation_dfd.guidance.laws import drag_feedforward, formation_offset, plan_feedforward
-from formation_dfd.trajectories.path import project_onto_path, reference_point
+from formation_dfd.trajectories.path import lead_in_arc, project_onto_path, reference_point
 from formation_dfd.vehicle.dynamics import (
     K_DRAG_X,
     K_DRAG_Y,
@@ -394,18 +394,28 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
                 # Where the vehicle will be on the plan, a look-ahead distance along its course,
                 # looked up every PLAN_LOOKUP_STEPS steps; the drag-balancing attitude of each
                 # plan segment is tabulated (ff_table).
-                seg, _, _, s = project_onto_path(
-                    path_vertices,
-                    path_cum,
-                    path_closed,
-                    est[v, 0] + cfg[C_FF_LOOKAHEAD] * course[v, 0],
-                    est[v, 1] + cfg[C_FF_LOOKAHEAD] * course[v, 1],
-                    hint[v],
-                )
-                hint[v] = seg
-                ff_hold[v, 0], ff_hold[v, 1] = plan_feedforward(
-                    ff_table, path_cum, path_closed, seg, s, cfg[C_FF_WINDOW]
-                )
+                px = est[v, 0] + cfg[C_FF_LOOKAHEAD] * course[v, 0]
+                py = est[v, 1] + cfg[C_FF_LOOKAHEAD] * course[v, 1]
+                if hint[v] < 0:
+                    # Lead-in (hint −1): the string starts in a line behind the plan's start,
+                    # on its first leg's extension, where a closed plan's nearest point would be
+                    # its last leg. Until the look-ahead point is on the first leg (by half a
+                    # window, or the leg's length), the plan is its first leg extended back.
+                    s_in = lead_in_arc(path_vertices, px, py)
+                    if s_in >= min(0.5 * cfg[C_FF_WINDOW], path_cum[1]):
+                        hint[v] = 0
+                    else:
+                        ff_hold[v, 0], ff_hold[v, 1] = plan_feedforward(
+                            ff_table, path_cum, False, 0, s_in, cfg[C_FF_WINDOW]
+                        )
+                if hint[v] >= 0:
+                    seg, _, _, s = project_onto_path(
+                        path_vertices, path_cum, path_closed, px, py, hint[v]
+                    )
+                    hint[v] = seg
+                    ff_hold[v, 0], ff_hold[v, 1] = plan_feedforward(
+                        ff_table, path_cum, path_closed, seg, s, cfg[C_FF_WINDOW]
+                    )
             ffx = ff_hold[v, 0]
             ffy = ff_hold[v, 1]
     limit = cfg[C_TILT_LIMIT]
@@ -728,7 +738,7 @@ def simulate_kernel(
     integ = np.zeros((n, 4))
     gfilt = np.zeros((n, 2))
     gf_ok = np.zeros(n, dtype=np.bool_)
-    hint = np.zeros(n, dtype=np.int64)
+    hint = np.full(n, -1, dtype=np.int64)  # every vehicle starts in the plan's lead-in
     cmd = np.zeros((n, 2))
     commanded = np.zeros((n, 4))
     applied = np.zeros((n, 4))

@@ -366,7 +366,7 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         integ=np.zeros((n, 4)),
         gfilt=np.zeros((n, 2)),
         gf_ok=np.zeros(n, dtype=bool),
-        hint=np.zeros(n, dtype=np.int64),
+        hint=np.full(n, -1, dtype=np.int64),  # every vehicle starts in the plan's lead-in
         ff_hold=np.zeros((n, 2)),
         course=np.column_stack((np.cos(heading), np.sin(heading))),
         cmd=np.zeros((n, 2)),
@@ -620,24 +620,33 @@ def _guidance(
         if project_now:  # the plan is looked up every PLAN_LOOKUP_STEPS steps, then held
             vertices, cumulative, closed, _ = path
             ahead = g.ff_lookahead * fleet.course[fol]  # the plan is read ahead on the course
+            px, py = e[:, 0] + ahead[:, 0], e[:, 1] + ahead[:, 1]
+            # Lead-in (hint −1): arc along the first leg's line, negative behind the start; a
+            # vehicle joins the plan once its look-ahead point is half a window (or the first
+            # leg's length) onto it.
+            tangent = (vertices[1] - vertices[0]) / np.hypot(*(vertices[1] - vertices[0]))
+            s_in = (px - vertices[0, 0]) * tangent[0] + (py - vertices[0, 1]) * tangent[1]
+            lead_in = fleet.hint[fol] < 0
+            joins = lead_in & (s_in >= min(0.5 * g.ff_window, cumulative[1]))
+            fleet.hint[fol[joins]] = 0
+            lead_in &= ~joins
             seg, s = project_onto_path_vec(
-                vertices,
-                cumulative,
-                closed,
-                e[:, 0] + ahead[:, 0],
-                e[:, 1] + ahead[:, 1],
-                fleet.hint[fol],
+                vertices, cumulative, closed, px, py, np.maximum(fleet.hint[fol], 0)
             )
-            fleet.hint[fol] = seg
+            fleet.hint[fol] = np.where(lead_in, -1, seg)
+            hold = np.empty((fol.shape[0], 2))
             if g.ff_window > 0.0:
-                fleet.ff_hold[fol] = _windowed_plan_attitude(
-                    ff_table, cumulative, closed, s, g.ff_window
+                hold[:] = _windowed_plan_attitude(ff_table, cumulative, closed, s, g.ff_window)
+                hold[lead_in] = _windowed_plan_attitude(
+                    ff_table, cumulative, False, s_in[lead_in], g.ff_window
                 )
             else:
                 # The plan's attitude on the nearest segment; none past an open end.
                 on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
-                fleet.ff_hold[fol, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
-                fleet.ff_hold[fol, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
+                hold[:, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
+                hold[:, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
+                hold[lead_in] = ff_table[0]
+            fleet.ff_hold[fol] = hold
         ffx[fol] = fleet.ff_hold[fol, 0]
         ffy[fol] = fleet.ff_hold[fol, 1]
 

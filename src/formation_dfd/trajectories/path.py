@@ -460,6 +460,21 @@ def reference_point(
 
 
 @jit
+def lead_in_arc(vertices: np.ndarray, px: float, py: float) -> float:
+    """Arc length of ``(px, py)`` along the first leg's line, m: negative behind the start.
+
+    The formation starts in a line behind the plan's first vertex, on the extension of its first
+    leg (``simulation.engine.initial_state``); this places a point of that lead-in on the plan's
+    arc, which :func:`project_onto_path` cannot (it clips to the path, and a closed path's
+    nearest point to its lead-in is on its last leg).
+    """
+    dx = vertices[1, 0] - vertices[0, 0]
+    dy = vertices[1, 1] - vertices[0, 1]
+    inv = 1.0 / math.sqrt(dx * dx + dy * dy)
+    return ((px - vertices[0, 0]) * dx + (py - vertices[0, 1]) * dy) * inv
+
+
+@jit
 def project_onto_path(
     vertices: np.ndarray,
     cumulative: np.ndarray,
