@@ -58,7 +58,7 @@ def test_user_function_equals_the_builtin_kind_it_mimics():
 
 def test_user_kind_needs_a_function_and_a_compilable_one():
     scenario = BASE.override(faults=[{"vehicle": 2, "time": 10.0, "kind": "user"}])
-    with pytest.raises(ScenarioError, match="needs the user_fault"):
+    with pytest.raises(ScenarioError, match="needs a Python function"):
         simulate(scenario)
     with pytest.raises(ScenarioError, match="Numba can compile"):
         simulate(scenario, user_fault=lambda t, f, v, m: decimal.Decimal(f))

@@ -164,3 +164,36 @@ def test_every_builtin_scenario_runs(name):
     sc = load_scenario(name)
     short = sc.override(duration=5.0, faults=[], relinks=[])
     assert simulate(short).status == "complete"
+
+
+@given(vehicle=st.integers(max_value=0) | st.integers(min_value=10, max_value=10**6))
+def test_fault_on_a_vehicle_outside_1_to_n_is_named(vehicle):
+    message = _error({"faults": [{"vehicle": vehicle, "time": 10.0}]})
+    assert message.startswith("invalid scenario <dict>: faults[0]")
+    assert str(vehicle) in message
+
+
+@pytest.mark.parametrize(
+    ("points", "closed", "fragment"),
+    [
+        ([[0.0, 0.0], [0.0, 0.0], [5.0, 0.0]], False, "coincide"),
+        ([[0.0, 0.0], [5.0, 0.0], [5.0, 5.0], [0.0, 0.0]], True, "repeats the first"),
+    ],
+)
+def test_bad_waypoints_are_refused_when_read_naming_the_key(points, closed, fragment):
+    # Refused by the schema (load time), not later by the simulator.
+    data = {"trajectory": {"kind": "waypoints", "points": points, "closed": closed}}
+    message = _error(data)
+    assert "trajectory.points:" in message and fragment in message
+
+
+def test_key_paths_are_written_one_way_and_once():
+    # List items as [i], nested keys with dots, and no "graph: graph.links:" repetition.
+    assert "faults[0].time:" in _error({"faults": [{"vehicle": 2, "time": 400.0}]})
+    assert "faults[0].sevrity: unknown key" in _error(
+        {"faults": [{"vehicle": 2, "time": 4.0, "sevrity": 1}]}
+    )
+    message = _error({"graph": {"links": {"x": [1]}}})
+    assert "graph.links: key 'x'" in message and "graph: graph" not in message
+    message = _error({"guidance": {"feedforward_window": -1.0}})
+    assert "guidance.feedforward_window must" in message and "guidance: guidance" not in message

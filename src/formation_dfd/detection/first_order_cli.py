@@ -16,10 +16,7 @@ import argparse
 import dataclasses
 import json
 import math
-import shutil
 import sys
-import tempfile
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,6 +25,7 @@ import numpy as np
 
 from formation_dfd.detection import first_order, team
 from formation_dfd.detection.first_order import FirstOrderFigures, FirstOrderParams
+from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
 
 __all__ = [
     "FirstOrderReport",
@@ -54,8 +52,8 @@ _TAU_F_GRID = np.geomspace(0.2, 50.0, 25)  # s
 _LO_GRID = (0.0, 1.0, 2.0, 5.0, 10.0)  # 1/s
 
 
-class OutputDirError(ValueError):
-    """The output folder cannot be replaced (it holds files this command did not write)."""
+# The folder error of every command's output (kept under its first name for callers).
+OutputDirError = OutputFolderError
 
 
 @dataclass(frozen=True)
@@ -89,7 +87,7 @@ def run_first_order(
         If out_dir exists and holds something else.
     """
     out = Path(out_dir)
-    _check_replaceable(out)
+    check_replaceable(out, JSON_NAME, "formation-dfd first-order")
     figs = first_order.figures(params)
     fig3 = first_order.fig3_data(params)
     grid = first_order.tradeoff_grid(params, _TAU_F_GRID, _LO_GRID)
@@ -103,9 +101,7 @@ def run_first_order(
 
     from formation_dfd.plots import first_order as plots
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
+    with staged_folder(out, JSON_NAME, "formation-dfd first-order") as tmp:
         plots.plot_fig3(fig3, tmp / FIG3_NAME)
         plots.plot_tradeoff(grid, tmp / TRADEOFF_NAME, chosen=(params.tau_f, params.lo))
         names = [JSON_NAME, FIG3_NAME, TRADEOFF_NAME]
@@ -114,10 +110,6 @@ def run_first_order(
             names.append(TEAM_NAME)
         payload = _payload(figs, fig3.scenario, team_figs, string_figs)
         (tmp / JSON_NAME).write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
-        _swap_in(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return FirstOrderReport(
         figures=figs,
         out_dir=out,
@@ -125,28 +117,6 @@ def run_first_order(
         team=team_figs,
         string=string_figs,
     )
-
-
-def _check_replaceable(out: Path) -> None:
-    if out.exists() and (
-        not out.is_dir() or (any(out.iterdir()) and not (out / JSON_NAME).is_file())
-    ):
-        raise OutputDirError(f"{out} exists and is not an earlier first-order output folder")
-
-
-def _swap_in(tmp: Path, out: Path) -> None:
-    """Rename tmp to out; a previous out is moved aside first and removed after."""
-    if not out.exists():
-        tmp.rename(out)
-        return
-    old = out.with_name(f".{out.name}.old-{uuid.uuid4().hex[:8]}")
-    out.rename(old)
-    try:
-        tmp.rename(out)
-    except BaseException:
-        old.rename(out)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def _json_number(x: float) -> float | str:

@@ -77,6 +77,11 @@ class Fault:
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:
             raise ValueError(f"fault kind {self.kind!r} is unknown; use one of {FAULT_KINDS}")
+        if self.vehicle < 1:
+            raise ValueError(
+                f"fault vehicle must be >= 1 (vehicles are numbered from 1, the leader), "
+                f"got {self.vehicle!r}"
+            )
         if self.motor not in (1, 2, 3, 4):
             raise ValueError(f"fault motor must be 1, 2, 3 or 4, got {self.motor!r}")
         if not (math.isfinite(self.time) and self.time >= 0):

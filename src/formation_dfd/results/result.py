@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from formation_dfd.results.folder import staged_folder
 from formation_dfd.vehicle.dynamics import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
@@ -279,28 +277,19 @@ class SimulationResult:
         """Write ``summary.json``, ``traces.nc``, ``scenario.json`` and the PNG figures.
 
         The folder is written whole or not at all: everything goes to a temporary sibling that
-        replaces ``out_dir`` only once complete.
+        replaces ``out_dir`` only once complete. An existing ``out_dir`` is replaced only if it is
+        empty or an earlier results folder (it holds a ``summary.json``).
+
+        Raises
+        ------
+        OutputFolderError
+            If ``out_dir`` is a file, holds other files, or cannot be created.
         """
-        out = Path(out_dir).resolve()
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-        tmp.chmod(0o755)  # mkdtemp makes it private; a results folder is for sharing
-        try:
+        with staged_folder(out_dir, "summary.json", "formation-dfd run") as tmp:
             (tmp / "summary.json").write_text(json.dumps(self.summary(), indent=2) + "\n")
             (tmp / "scenario.json").write_text(self.scenario.model_dump_json(indent=2) + "\n")
             self.dataset.to_netcdf(tmp / "traces.nc", engine="netcdf4")
             if figures:
                 self.plot(tmp)
-            if out.exists():
-                old = out.with_name(f".{out.name}.old")
-                if old.exists():
-                    shutil.rmtree(old)
-                os.replace(out, old)
-                os.replace(tmp, out)
-                shutil.rmtree(old)
-            else:
-                os.replace(tmp, out)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+        out = Path(out_dir).expanduser().resolve()
         return out

@@ -9,6 +9,7 @@ and faults outside the run are refused with one line that names the key.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -53,6 +54,13 @@ class TrajectorySpec(_Section):
     def _points_for_waypoints(self) -> TrajectorySpec:
         if self.kind == "waypoints" and len(self.points) < 2:
             raise ValueError("trajectory.points: a waypoint path needs at least 2 points [x, y]")
+        # Build the path now, so that a bad one is refused when the scenario is read, not when
+        # it is flown, and the message names the key.
+        key = "trajectory.points" if self.kind == "waypoints" else "trajectory"
+        try:
+            self.build()
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{key}: {exc}") from None
         return self
 
     def build(self) -> PlanarPath:
@@ -117,7 +125,7 @@ class Scenario(_Section):
         except ValueError as exc:
             raise ValueError(str(exc)) from None
         for i, fault in enumerate(self.faults):
-            if fault.vehicle > self.n_vehicles:
+            if not 1 <= fault.vehicle <= self.n_vehicles:
                 raise ValueError(
                     f"faults[{i}].vehicle: vehicle {fault.vehicle} is unknown; vehicles are "
                     f"numbered 1..{self.n_vehicles}"
@@ -159,7 +167,8 @@ class Scenario(_Section):
                 mapping[int(key)] = value
             return FormationGraph.from_mapping(self.n_vehicles, mapping)
         except GraphError as exc:
-            raise ValueError(f"graph: {exc}") from None
+            msg = str(exc)
+            raise ValueError(msg if msg.startswith("graph.") else f"graph: {msg}") from None
 
     def path(self) -> PlanarPath:
         """The leader's reference path."""
@@ -189,16 +198,36 @@ def _merge(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+_KEY_PATH = re.compile(r"[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*")
+
+
+def _key_path(loc: tuple) -> str:
+    """Pydantic's location as the scenario's key path: ``faults[0].time``, ``sensors.gps``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out
+
+
 def _format_error(exc: pydantic.ValidationError, source: str) -> str:
     parts = []
     for err in exc.errors():
-        loc = ".".join(str(x) for x in err["loc"])
+        loc = _key_path(err["loc"])
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden" or err["type"] == "unexpected_keyword_argument":
             msg = "unknown key (check its spelling against the documented scenario keys)"
         elif "input" in err and err["type"] not in ("value_error", "assertion_error"):
             msg = f"{msg} (got {err['input']!r})"
-        parts.append(f"{loc}: {msg}" if loc else msg)
+        # A validator's message that already starts with the full key path keeps it alone
+        # ("graph.links: ..." rather than "graph: graph.links: ...").
+        lead = _KEY_PATH.match(msg)
+        if loc and lead and (lead.group(0) == loc or lead.group(0).startswith(loc + ".")):
+            parts.append(msg)
+        else:
+            parts.append(f"{loc}: {msg}" if loc else msg)
     return f"invalid scenario {source}: " + "; ".join(parts)
 
 

@@ -212,7 +212,12 @@ def simulate(
         Traces, status (``complete`` or ``nan_value`` with the vehicle and time) and summary.
     """
     if any(f.kind == "user" for f in scenario.faults) and user_fault is None:
-        raise ScenarioError("a fault of kind 'user' needs the user_fault function argument")
+        i = next(i for i, f in enumerate(scenario.faults) if f.kind == "user")
+        raise ScenarioError(
+            f"faults[{i}].kind = 'user' needs a Python function: call "
+            "simulate(scenario, user_fault=f) with f(t, force, vehicle, motor) -> force; a "
+            "scenario file or the command line cannot supply one"
+        )
     inputs = prepare(scenario)
     fn = _compiled_user_fault(user_fault) if user_fault is not None else no_user_fault
     seed = scenario.seed if seed is None else seed

@@ -941,7 +941,12 @@ def simulate_scenario_reference(
         As ``engine.simulate``: a fault of kind ``"user"`` without ``user_fault``.
     """
     if any(f.kind == "user" for f in scenario.faults) and user_fault is None:
-        raise ScenarioError("a fault of kind 'user' needs the user_fault function argument")
+        i = next(i for i, f in enumerate(scenario.faults) if f.kind == "user")
+        raise ScenarioError(
+            f"faults[{i}].kind = 'user' needs a Python function: call "
+            "simulate(scenario, user_fault=f) with f(t, force, vehicle, motor) -> force; a "
+            "scenario file or the command line cannot supply one"
+        )
     inputs = prepare(scenario)
     seed = scenario.seed if seed is None else seed
     start = time.perf_counter()

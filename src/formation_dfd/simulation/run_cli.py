@@ -11,9 +11,11 @@ from typing import Any
 
 from formation_dfd.errors import FormationDFDError, ScenarioError
 from formation_dfd.faults.kinds import FAULT_KINDS
+from formation_dfd.results.folder import OutputFolderError, check_replaceable
 from formation_dfd.scenarios.schema import Scenario, builtin_scenarios, load_scenario
 
 EXIT_OK = 0
+EXIT_WRITE = 1  # the run was fine, its folder could not be written
 EXIT_USAGE = 2
 EXIT_NAN = 3
 
@@ -193,6 +195,12 @@ def run_from_args(args: argparse.Namespace) -> int:
     except FormationDFDError as exc:
         print(f"formation-dfd: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.out is not None:
+        try:
+            check_replaceable(args.out, "summary.json", "formation-dfd run")
+        except OutputFolderError as exc:
+            print(f"formation-dfd: error: --out: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     print(
         f"simulating {scenario.name!r}: {scenario.n_vehicles} vehicles, {scenario.duration:g} s "
         f"at dt = {scenario.dt:g} s, seed {scenario.seed} (the first run compiles the loop)",
@@ -219,6 +227,17 @@ def run_from_args(args: argparse.Namespace) -> int:
     print(format_headline(summary), file=sys.stderr)
     print(json.dumps({"status": summary["status"], "formation": summary["formation"]}, indent=1))
     if args.out is not None:
-        out = result.save(args.out, figures=not args.no_figures)
+        try:
+            out = result.save(args.out, figures=not args.no_figures)
+        except OutputFolderError as exc:
+            print(f"formation-dfd: error: --out: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except OSError as exc:
+            print(
+                f"formation-dfd: error: could not write {args.out}: {exc.strerror or exc} "
+                "(nothing was written; the earlier folder, if any, is untouched)",
+                file=sys.stderr,
+            )
+            return EXIT_WRITE
         print(f"results written to {out}", file=sys.stderr)
     return EXIT_OK if result.status == "complete" else EXIT_NAN
