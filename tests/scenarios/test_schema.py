@@ -135,9 +135,17 @@ def test_files_and_names(tmp_path):
 def test_fault_option_parsing():
     assert parse_fault("2@150") == {"vehicle": 2, "time": 150.0, "kind": "hardover", "motor": 1}
     assert parse_fault("6@10.5:motor-off:3")["kind"] == "motor_off"
-    for bad in ("2", "x@1", "2@y", "2@1:bogus", "2@1:hardover:z", "2@1:a:b:c"):
+    loe = parse_fault("4@90:loss_of_effectiveness:2:0.3")
+    assert (loe["kind"], loe["motor"], loe["effectiveness"]) == ("loss_of_effectiveness", 2, 0.3)
+    bad_forms = ("2", "x@1", "2@y", "2@1:bogus", "2@1:hardover:z", "2@1:a:b:c:d")
+    for bad in (*bad_forms, "2@1:hardover:1:0.3", "2@1:loss_of_effectiveness:1:most"):
         with pytest.raises(ScenarioError, match="--fault"):
             parse_fault(bad)
+    # The fraction reaches the scenario, and its range is the schema's.
+    sc = apply_overrides(load_scenario("paper"), faults=["4@90:loss-of-effectiveness:2:0.3"])
+    assert sc.faults[0].effectiveness == 0.3
+    with pytest.raises(ScenarioError, match="effectiveness must lie in"):
+        apply_overrides(load_scenario("paper"), faults=["4@90:loss_of_effectiveness:2:1.5"])
 
 
 def test_command_line_overrides():

@@ -98,6 +98,18 @@ def test_hardover_vehicle_diverges_and_run_goes_on(paper):
     np.testing.assert_array_equal(r.traces.forces[t >= 150.0, 1, 0], 3.5)
     gone = r.summary()["faulty_vehicles"]
     assert gone["2"]["left_formation"] and gone["6"]["left_formation"]
+    # Without recovery, every vehicle behind 2 chases it; the summary says so per follower.
+    stats = r.summary()["formation"]["spacing_error_m"]
+    assert stats["2"]["upstream_faulty"] == []
+    assert stats["4"]["upstream_faulty"] == [2] and stats["9"]["upstream_faulty"] == [2, 6]
+
+
+def test_after_the_relinks_no_follower_is_behind_a_faulty_vehicle():
+    # Scenario paper-relink (Fig. 5): 3 senses 1 and 7 senses 5 once the faults are found.
+    r = simulate(load_scenario("paper-relink"), seed=0)
+    stats = r.summary()["formation"]["spacing_error_m"]
+    behind = {v: s["upstream_faulty"] for v, s in stats.items() if s["upstream_faulty"]}
+    assert behind == {}, behind
 
 
 def test_same_seed_same_bits_other_seed_other_bits(paper):
@@ -204,3 +216,18 @@ def test_open_waypoint_path_ends_at_rest(paper):
     assert np.hypot(end[0, 0] - 40.0, end[0, 1] - 30.0) < 0.5
     assert np.all(np.hypot(end[:, 6], end[:, 7]) < 0.15)
     assert np.all(r.spacing_error()[-1, 1:] < 0.5)
+
+
+def test_traces_that_would_not_fit_are_refused_before_allocating(paper, monkeypatch):
+    from formation_dfd.errors import ScenarioError
+    from formation_dfd.results.result import Traces
+    from formation_dfd.simulation import engine
+
+    sc = paper.override(duration=20.0, faults=[])
+    needed = Traces.nbytes_for(201, 9, 1)  # 20 s at 0.1 s: 201 samples
+    assert needed == sum(a.nbytes for a in Traces.empty(201, 9, 1).__dict__.values())
+    monkeypatch.setattr(engine, "free_memory_bytes", lambda: 2 * needed - 2)
+    with pytest.raises(ScenarioError, match="raise record_interval or shorten duration"):
+        simulate(sc)
+    monkeypatch.setattr(engine, "free_memory_bytes", lambda: 2 * needed)
+    assert simulate(sc).status == "complete"

@@ -54,6 +54,11 @@ class Traces:
             links=np.full((*shape, n_links), -1, dtype=np.int64),
         )
 
+    @staticmethod
+    def nbytes_for(n_samples: int, n_vehicles: int, n_links: int) -> int:
+        """Bytes that :meth:`empty` allocates: 41 float channels and the links, 8 B each."""
+        return 8 * n_samples * n_vehicles * (12 + 12 + 6 + 2 + 4 + 2 + 2 + 1 + n_links)
+
     def truncated(self, n_samples: int) -> Traces:
         """The first ``n_samples`` samples (a run stopped by a NaN records fewer)."""
         return Traces(**{f.name: getattr(self, f.name)[:n_samples] for f in fields(self)})
@@ -115,12 +120,38 @@ class SimulationResult:
         return ok & (t >= SETTLE_TIME_S)
 
     # ------------------------------------------------------------------ summary
-    def spacing_statistics(self) -> dict[str, dict[str, float | None]]:
-        """Per follower (keyed by id): mean and max spacing error over the healthy samples."""
+    def upstream_faulty(self) -> dict[int, list[int]]:
+        """Per vehicle (1-based): the faulty vehicles upstream of it in the final sensing graph.
+
+        A follower whose own predecessor is healthy but follows, further up, a faulty vehicle
+        (in the paper's run without recovery, vehicle 4 behind 3 behind the faulty 2) is counted
+        in the spacing statistics, yet it chases a runaway: this says so.
+        """
+        n = self.scenario.n_vehicles
+        faulty = {f.vehicle for f in self.scenario.faults if f.time <= self.time[-1]}
+        links = self.traces.links[-1] if len(self.time) else self.traces.links[0]
+        out: dict[int, list[int]] = {}
+        for v in range(n):
+            seen: set[int] = set()
+            stack = [int(j) for j in links[v] if j >= 0]
+            while stack:
+                j = stack.pop()
+                if j not in seen:
+                    seen.add(j)
+                    stack.extend(int(k) for k in links[j] if k >= 0)
+            out[v + 1] = sorted(j + 1 for j in seen if j + 1 in faulty)
+        return out
+
+    def spacing_statistics(self) -> dict[str, dict[str, Any]]:
+        """Per follower (keyed by id): mean and max spacing error over the healthy samples.
+
+        Also ``samples`` (how many) and ``upstream_faulty`` (:meth:`upstream_faulty`).
+        """
         err = self.spacing_error()
         mask = self.healthy_mask()
-        out: dict[str, dict[str, float | None]] = {}
+        out: dict[str, dict[str, Any]] = {}
         leaders = self.traces.links[0, :, 0] < 0
+        upstream = self.upstream_faulty()
         for v in range(self.scenario.n_vehicles):
             if leaders[v]:
                 continue
@@ -133,6 +164,7 @@ class SimulationResult:
                     "max": float(np.max(values)),
                     "samples": int(values.size),
                 }
+            out[str(v + 1)]["upstream_faulty"] = upstream[v + 1]
         return out
 
     def summary(self) -> dict[str, Any]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -188,6 +189,30 @@ def _compiled_user_fault(user_fault: UserFault | None):
         ) from None
 
 
+def free_memory_bytes() -> int | None:
+    """Physical memory not in use, bytes (Linux and most Unixes); None where unknown."""
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _check_trace_memory(scenario: Scenario, needed: int) -> None:
+    """Refuse, before allocating, traces that would not fit: a clear error, not a MemoryError.
+
+    The traces are held once by the run and about once more while the xarray Dataset and the
+    NetCDF file are built, so half the free memory is the limit.
+    """
+    free = free_memory_bytes()
+    if free is not None and needed > free // 2:
+        raise ScenarioError(
+            f"the traces of this run need {needed / 1e9:.1f} GB ({scenario.n_vehicles} vehicles "
+            f"over {scenario.duration:g} s, one sample every {scenario.record_interval:g} s), "
+            f"more than half the {free / 1e9:.1f} GB of free memory: raise record_interval or "
+            "shorten duration"
+        )
+
+
 def simulate(
     scenario: Scenario,
     seed: int | None = None,
@@ -225,6 +250,7 @@ def simulate(
     n = scenario.n_vehicles
     n_rec = inputs.n_steps // inputs.rec_every + 1
     n_links = inputs.links.shape[1]
+    _check_trace_memory(scenario, Traces.nbytes_for(n_rec, n, n_links))
     traces = Traces.empty(n_rec, n, n_links)
     state = inputs.state0.copy()
     links = inputs.links.copy()

@@ -54,9 +54,11 @@ def format_headline(summary: dict) -> str:
     )
     lines.append("  vehicle    mean     max  samples")
     for vehicle, s in form["spacing_error_m"].items():
+        upstream = s.get("upstream_faulty") or []
+        note = f"  behind faulty {', '.join(map(str, upstream))}" if upstream else ""
         lines.append(
             f"  {vehicle:>7}  {_fmt(s['mean'], '6.3f')}  {_fmt(s['max'], '6.2f')}  "
-            f"{s['samples']:7d}"
+            f"{s['samples']:7d}{note}"
         )
     lead = form.get("leader_tracking_error_m") or {}
     if lead.get("mean") is not None:
@@ -75,16 +77,20 @@ def format_headline(summary: dict) -> str:
 
 
 def parse_fault(text: str) -> dict[str, Any]:
-    """Parse ``VEHICLE@TIME[:KIND[:MOTOR]]`` (e.g. ``2@150``, ``6@150:motor_off:3``).
+    """Parse ``VEHICLE@TIME[:KIND[:MOTOR[:EFFECTIVENESS]]]``.
+
+    E.g. ``2@150``, ``6@150:motor_off:3``, ``4@90:loss_of_effectiveness:2:0.3`` (the motor keeps
+    30 % of its force; the effectiveness is only for that kind, default 0.5).
 
     Raises
     ------
     ScenarioError
         Naming the malformed part.
     """
+    form = "VEHICLE@TIME[:KIND[:MOTOR[:EFFECTIVENESS]]]"
     head, *rest = text.split(":")
-    if "@" not in head or len(rest) > 2:
-        raise ScenarioError(f"--fault {text!r}: expected VEHICLE@TIME[:KIND[:MOTOR]], e.g. 2@150")
+    if "@" not in head or len(rest) > 3:
+        raise ScenarioError(f"--fault {text!r}: expected {form}, e.g. 2@150")
     vehicle_text, time_text = head.split("@", 1)
     try:
         vehicle = int(vehicle_text)
@@ -103,11 +109,22 @@ def parse_fault(text: str) -> dict[str, Any]:
             usable = ", ".join(k for k in FAULT_KINDS if k not in ("user", "polynomial"))
             raise ScenarioError(f"--fault {text!r}: kind {rest[0]!r} is not one of {usable}")
         fault["kind"] = kind
-    if len(rest) == 2:
+    if len(rest) >= 2:
         try:
             fault["motor"] = int(rest[1])
         except ValueError:
             raise ScenarioError(f"--fault {text!r}: motor {rest[1]!r} is not 1..4") from None
+    if len(rest) == 3:
+        if fault["kind"] != "loss_of_effectiveness":
+            raise ScenarioError(
+                f"--fault {text!r}: an EFFECTIVENESS is only for loss_of_effectiveness"
+            )
+        try:
+            fault["effectiveness"] = float(rest[2])
+        except ValueError:
+            raise ScenarioError(
+                f"--fault {text!r}: effectiveness {rest[2]!r} is not a number in [0, 1]"
+            ) from None
     return fault
 
 
@@ -158,9 +175,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fault",
         action="append",
-        metavar="VEHICLE@TIME[:KIND[:MOTOR]]",
+        metavar="VEHICLE@TIME[:KIND[:MOTOR[:EFFECTIVENESS]]]",
         help="replace the scenario's faults (repeatable); KIND: hardover (default), motor_off, "
-        "lock_in_place, loss_of_effectiveness; MOTOR 1..4 (default 1)",
+        "lock_in_place, loss_of_effectiveness; MOTOR 1..4 (default 1); EFFECTIVENESS: the "
+        "fraction of force a loss_of_effectiveness leaves, 0..1 (default 0.5)",
     )
     parser.add_argument("--no-fault", action="store_true", help="remove all faults")
     parser.add_argument(
