@@ -23,6 +23,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     run_cli.add_arguments(sub.add_parser("run", help="simulate a scenario (file or built-in name)"))
 
+    from formation_dfd.scenarios import show_cli
+
+    show_cli.add_arguments(
+        sub.add_parser("show", help="print a scenario (with overrides) as complete, commented TOML")
+    )
+
     from formation_dfd.detection import first_order_cli
 
     first_order_cli.add_arguments(

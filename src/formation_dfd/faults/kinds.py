@@ -67,12 +67,12 @@ class Fault:
 
     __pydantic_config__ = SECTION_CONFIG
 
-    vehicle: Int
-    time: Real
-    kind: FaultKind = "hardover"
-    motor: Int = 1
-    effectiveness: Real = 0.5
-    coefficients: tuple[float, ...] = field(default=(0.0, 1.0))
+    vehicle: Int  # 1..n
+    time: Real  # s, t_f
+    kind: FaultKind = "hardover"  # one of FAULT_KINDS
+    motor: Int = 1  # 1..4
+    effectiveness: Real = 0.5  # loss_of_effectiveness: the fraction of the force kept
+    coefficients: tuple[float, ...] = field(default=(0.0, 1.0))  # polynomial: c_0..c_3 (N)
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:

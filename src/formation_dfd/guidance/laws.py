@@ -44,7 +44,7 @@ class GuidanceParams:
     kappa: tuple[float, ...] = PAPER_KAPPA  # κ_i for vehicles 1, 2, ...; the last one repeats
     spacing: Real = 1.0  # m, ρ*_ij
     angle: Real = 0.0  # rad, λ*_ij
-    feedforward: Feedforward = "plan"
+    feedforward: Feedforward = "plan"  # "plan": (A4) + plan feed-forward (M6); "none": as printed
     feedforward_lookahead: Real = 3.0  # m: the plan is read this far ahead along the course
     feedforward_window: Real = 2.0  # m: arc length over which the plan's attitude is averaged
     heading_min_speed: Real = 0.2  # m/s: below this the course ψ_i is held, not recomputed

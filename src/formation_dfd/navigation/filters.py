@@ -33,7 +33,7 @@ class NavigationParams:
     __pydantic_config__ = SECTION_CONFIG
 
     position_q: Real = 1e-6  # (m/s²)²/Hz, own x and y (σ_a = 1 mm/s²/√Hz)
-    altitude_q: Real = 0.2**2  # (m/s²)²/Hz, own z
+    altitude_q: Real = 0.04  # (m/s²)²/Hz, own z (σ_a = 0.2 m/s²/√Hz)
     attitude_q: Real = 0.5**2  # (rad/s²)²/Hz, own yaw, pitch and roll
     relative_q: Real = 0.3**2  # (m/s²)²/Hz, relative position of a sensed vehicle
 

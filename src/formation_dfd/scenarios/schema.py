@@ -42,7 +42,7 @@ class _Section(BaseModel):
 class TrajectorySpec(_Section):
     """The leader's reference path (Sec. IV: a 100 m square at 1 m/s)."""
 
-    kind: Literal["square", "circle", "waypoints"] = "square"
+    kind: Literal["square", "circle", "waypoints"] = "square"  # square | circle | waypoints
     speed: PositiveReal = 1.0  # m/s, constant along the path
     side: PositiveReal = 100.0  # m, square
     radius: PositiveReal = 50.0  # m, circle
@@ -76,16 +76,16 @@ class GraphSpec(_Section):
     """The sensing graph (Sec. II.A). ``string``: N_i = {i−1}. ``links`` overrides vehicles:
     ``links = { "4" = [2, 3] }`` makes vehicle 4 sense vehicles 2 and 3."""
 
-    kind: Literal["string"] = "string"
-    links: dict[str, list[VehicleId]] = Field(default_factory=dict)
+    kind: Literal["string"] = "string"  # string: N_i = {i−1}, before the links below
+    links: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [2, 3]}: 4 senses 2, 3
 
 
 class RelinkSpec(_Section):
     """A scheduled change of one vehicle's links during the run."""
 
     time: NonNegativeReal  # s
-    vehicle: VehicleId
-    sense: list[VehicleId]
+    vehicle: VehicleId  # the follower whose links change
+    sense: list[VehicleId]  # the vehicles it senses from then on
 
 
 class Scenario(_Section):

@@ -37,6 +37,9 @@ class SensorSpec:
             raise ValueError(f"sensor period must be finite and > 0 s, got {self.period!r}")
 
 
+_SONAR_SIGMA = math.sqrt(2.0) * 0.01  # m: Table 1's variance of 2 cm²
+
+
 @dataclass(frozen=True)
 class SensorSuite:
     """All sensors of one vehicle (every vehicle carries the same suite)."""
@@ -44,7 +47,7 @@ class SensorSuite:
     __pydantic_config__ = SECTION_CONFIG
 
     gps: SensorSpec = field(default_factory=lambda: SensorSpec(1.0, 1.0))  # m, s: x and y
-    sonar: SensorSpec = field(default_factory=lambda: SensorSpec(math.sqrt(2.0) * 0.01, 0.02))
+    sonar: SensorSpec = field(default_factory=lambda: SensorSpec(_SONAR_SIGMA, 0.02))  # m: z
     tilt: SensorSpec = field(default_factory=lambda: SensorSpec(0.0349, 0.01))  # rad: γ and φ
     compass: SensorSpec = field(default_factory=lambda: SensorSpec(0.0349, 0.02))  # rad: θ
     relative_range: SensorSpec = field(default_factory=lambda: SensorSpec(0.02, 0.02))  # m

@@ -162,8 +162,8 @@ def apply_overrides(
     return scenario.override(**changes) if changes else scenario
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``formation-dfd run``."""
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scenario and the options that override it (shared by ``run`` and ``show``)."""
     parser.add_argument(
         "scenario",
         help=f"a scenario TOML file or a built-in name ({', '.join(builtin_scenarios())})",
@@ -189,6 +189,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("plan", "printed"),
         help="plan: Eq. (A4) + plan feed-forward; printed: Eq. (A4) as printed",
     )
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The scenario named by ``args`` with its overrides applied (ScenarioError if invalid)."""
+    return apply_overrides(
+        load_scenario(args.scenario),
+        vehicles=args.vehicles,
+        duration=args.duration,
+        seed=args.seed,
+        trajectory=args.trajectory,
+        faults=args.fault,
+        no_fault=args.no_fault,
+        ideal_sensors=args.ideal_sensors,
+        guidance_law=args.guidance,
+    )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``formation-dfd run``."""
+    add_scenario_arguments(parser)
     parser.add_argument("--out", type=Path, metavar="DIR", help="write the results folder here")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.set_defaults(handler=run_from_args)
@@ -199,17 +219,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     from formation_dfd.simulation.engine import simulate
 
     try:
-        scenario = apply_overrides(
-            load_scenario(args.scenario),
-            vehicles=args.vehicles,
-            duration=args.duration,
-            seed=args.seed,
-            trajectory=args.trajectory,
-            faults=args.fault,
-            no_fault=args.no_fault,
-            ideal_sensors=args.ideal_sensors,
-            guidance_law=args.guidance,
-        )
+        scenario = scenario_from_args(args)
     except FormationDFDError as exc:
         print(f"formation-dfd: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
