@@ -220,7 +220,12 @@ def test_fault_ends_the_default_window() -> None:
 
 def test_run_identification_writes_its_files(tmp_path) -> None:
     pytest.importorskip("matplotlib")
-    payload = run_identification("paper", tmp_path, noisy_seeds=(0,), duration=20.0)
+    lines: list[str] = []
+    payload = run_identification(
+        "paper", tmp_path, noisy_seeds=(0,), duration=20.0, progress=lines.append
+    )
+    # Progress: a line as each of the four settings starts and ends.
+    assert len(lines) == 8 and lines[0].startswith("[1/4]") and "done in" in lines[-1]
     written = json.loads((tmp_path / "identification.json").read_text())
     assert written == json.loads(json.dumps(payload))
     assert set(written["cases"]) == {"printed_ideal", "printed_noisy", "plan_ideal", "plan_noisy"}

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -612,6 +613,7 @@ def run_identification(
     *,
     noisy_seeds: Sequence[int] = (0, 1, 2),
     duration: float | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Identify (ω, ξ) per vehicle in four fault-free settings and compare with Sec. IV.
 
@@ -630,6 +632,8 @@ def run_identification(
         Seeds of the noisy runs.
     duration : float, optional
         Shorten (or lengthen) the runs, s (default: the scenario's duration).
+    progress : callable, optional
+        Called with one line of text as each setting starts and ends (the CLI prints them).
 
     Returns
     -------
@@ -643,9 +647,14 @@ def run_identification(
         scenario = scenario.override(duration=float(duration), faults=[], relinks=[])
     cases: dict[str, Any] = {}
     fits_by_case: dict[str, list[FitResult]] = {}
-    for name, ff, ideal in CASES:
+    for k, (name, ff, ideal) in enumerate(CASES, start=1):
         seeds = (0,) if ideal else tuple(noisy_seeds)
+        started = time.perf_counter()
+        if progress is not None:
+            progress(f"[{k}/{len(CASES)}] {name}: {len(seeds)} run(s) and fits ...")
         fits = identify_scenario(scenario, seeds=seeds, feedforward=ff, ideal=ideal)
+        if progress is not None:
+            progress(f"[{k}/{len(CASES)}] {name}: done in {time.perf_counter() - started:.1f} s")
         fits_by_case[name] = fits
         cases[name] = {
             "guidance": GUIDANCE_LAWS[ff],

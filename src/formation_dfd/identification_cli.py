@@ -62,7 +62,11 @@ def run_from_args(args: argparse.Namespace) -> int:
         return 2
     try:
         payload = run_identification(
-            args.scenario, args.out, noisy_seeds=tuple(args.seeds), duration=args.duration
+            args.scenario,
+            args.out,
+            noisy_seeds=tuple(args.seeds),
+            duration=args.duration,
+            progress=lambda line: print(f"{prog}: {line}", file=sys.stderr, flush=True),
         )
     except ScenarioError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
