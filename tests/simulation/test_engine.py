@@ -231,3 +231,20 @@ def test_traces_that_would_not_fit_are_refused_before_allocating(paper, monkeypa
         simulate(sc)
     monkeypatch.setattr(engine, "free_memory_bytes", lambda: 2 * needed)
     assert simulate(sc).status == "complete"
+
+
+def test_a_sinking_vehicle_is_reported_when_it_reaches_the_ground(paper):
+    # Motor 2 of vehicle 3 off at 100 s: the vehicle sinks from z_t = −10 m through z = 0
+    # (Eq. A1 has no ground); the summary gives the first recorded time at z >= 0.
+    r = simulate(
+        paper.override(
+            duration=150.0, faults=[{"vehicle": 3, "time": 100.0, "kind": "motor_off", "motor": 2}]
+        )
+    )
+    summary = r.summary()
+    contact = summary["faulty_vehicles"]["3"]["ground_contact_s"]
+    assert contact is not None and 100.0 < contact < 150.0
+    z = r.traces.state[:, 2, 2]
+    first = int(np.argmax(z >= 0.0))
+    assert r.time[first] == contact and np.all(z[:first] < 0.0)
+    assert summary["ground_contact_s"] == {"3": contact}

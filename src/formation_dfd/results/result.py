@@ -120,6 +120,23 @@ class SimulationResult:
         return ok & (t >= SETTLE_TIME_S)
 
     # ------------------------------------------------------------------ summary
+    def ground_contact_times(self) -> dict[int, float]:
+        """First recorded time (s) at which each vehicle that did so reached the ground (z ≥ 0).
+
+        Eq. (A1) has no ground: a vehicle that sinks (a motor off, say) goes on through z = 0.
+        The traces after this time are not physical; the summary gives it so nobody reads them
+        as if they were.
+        """
+        if not len(self.time):
+            return {}
+        z = self.traces.state[:, :, 2]
+        below = z >= 0.0
+        return {
+            v + 1: float(self.time[np.argmax(below[:, v])])
+            for v in range(z.shape[1])
+            if below[:, v].any()
+        }
+
     def upstream_faulty(self) -> dict[int, list[int]]:
         """Per vehicle (1-based): the faulty vehicles upstream of it in the final sensing graph.
 
@@ -174,12 +191,14 @@ class SimulationResult:
         final = self.traces.state[-1] if len(self.time) else np.full((sc.n_vehicles, 12), np.nan)
         faulty = sorted({f.vehicle for f in sc.faults})
         departures = {}
+        ground = self.ground_contact_times()
         for v in faulty:
             e_end = float(err[-1, v - 1]) if len(self.time) else math.nan
             departures[str(v)] = {
                 "final_position_m": [float(x) for x in final[v - 1, :3]],
                 "distance_from_law_m": e_end,
                 "left_formation": bool(e_end > FLY_AWAY_M),
+                "ground_contact_s": ground.get(v),
             }
         leader_err = err[self.time >= SETTLE_TIME_S, 0] if len(self.time) else np.array([])
         return {
@@ -206,6 +225,7 @@ class SimulationResult:
                 },
             },
             "faulty_vehicles": departures,
+            "ground_contact_s": {str(v): s for v, s in ground.items()},
             "wall_time_s": self.wall_time_s,
         }
 

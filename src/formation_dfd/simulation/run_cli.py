@@ -69,9 +69,16 @@ def format_headline(summary: dict) -> str:
     for vehicle, f in (summary.get("faulty_vehicles") or {}).items():
         where = "left the formation" if f.get("left_formation") else "stayed near its slot"
         pos = ", ".join(_fmt(c, ".1f") for c in f.get("final_position_m") or [None] * 3)
+        ground = f.get("ground_contact_s")
+        landed = (
+            f"; reached the ground (z = 0) at {ground:g} s, Eq. (A1) has no ground: later "
+            "positions are not physical"
+            if ground is not None
+            else ""
+        )
         lines.append(
             f"faulty vehicle {vehicle}: {where}, ends at ({pos}) m, "
-            f"{_fmt(f.get('distance_from_law_m'), '.1f')} m from where its law puts it"
+            f"{_fmt(f.get('distance_from_law_m'), '.1f')} m from where its law puts it{landed}"
         )
     return "\n".join(lines)
 
