@@ -3,9 +3,17 @@
 from formation_dfd.guidance.laws import (
     PAPER_KAPPA,
     GuidanceParams,
-    drag_feedforward,
     formation_offset,
     kappa_for,
+    plan_tilt,
+    tilt_for_force,
 )
 
-__all__ = ["PAPER_KAPPA", "GuidanceParams", "drag_feedforward", "formation_offset", "kappa_for"]
+__all__ = [
+    "PAPER_KAPPA",
+    "GuidanceParams",
+    "formation_offset",
+    "kappa_for",
+    "plan_tilt",
+    "tilt_for_force",
+]

@@ -11,7 +11,8 @@ The printed law feeds back relative position only, so on a straight leg a follow
 steady spacing error to hold the pitch that balances drag. ``feedforward="plan"`` adds, for
 every vehicle, the attitude that balances drag at the mission plan's velocity where the vehicle
 is about to be, ``feedforward_lookahead`` metres ahead along its course, averaged over
-``feedforward_window`` metres of the plan's arc (docs/model.md, decision M6);
+``feedforward_window`` metres of the plan's arc, with the plan's acceleration there
+(``feedforward_acceleration``), inverted exactly through Eq. (A1) (docs/model.md, decision M6);
 ``feedforward="none"`` is the printed law.
 """
 
@@ -45,8 +46,9 @@ class GuidanceParams:
     spacing: Real = 1.0  # m, ρ*_ij
     angle: Real = 0.0  # rad, λ*_ij
     feedforward: Feedforward = "plan"  # "plan": (A4) + plan feed-forward (M6); "none": as printed
-    feedforward_lookahead: Real = 3.0  # m: the plan is read this far ahead along the course
-    feedforward_window: Real = 2.0  # m: arc length over which the plan's attitude is averaged
+    feedforward_lookahead: Real = 2.0  # m: the plan is read this far ahead along the course
+    feedforward_window: Real = 2.0  # m: arc length over which the plan's velocity is averaged
+    feedforward_acceleration: Flag = True  # with the plan's acceleration, not drag alone
     heading_min_speed: Real = 0.2  # m/s: below this the course ψ_i is held, not recomputed
     altitude: Real = -10.0  # m, z_t (z positive down: −10 m is 10 m above the ground)
 
@@ -85,49 +87,38 @@ def formation_offset(spacing, cos_angle, sin_angle, cos_heading, sin_heading):
     )
 
 
-def feedforward_table(
-    path_vertices: np.ndarray,
-    closed: bool,
-    path_speed: float,
-    drag_x: float,
-    drag_y: float,
-    net_weight: float,
-) -> np.ndarray:
-    """Drag-balancing pitch and roll of each plan segment, rad, shape (n_segments, 2).
+def plan_velocity_table(path_vertices: np.ndarray, closed: bool, path_speed: float) -> np.ndarray:
+    """The plan's velocity on each segment, m/s, shape (n_segments, 2).
 
     Segment k runs from vertex k to vertex k+1 (the last to vertex 0 on a closed path), flown at
-    ``path_speed`` (m/s): atan(C v_k / (F_g − F_B)) per axis, see :func:`drag_feedforward`.
+    ``path_speed`` along its direction.
     """
     v = np.asarray(path_vertices, dtype=np.float64)
     ends = np.roll(v, -1, axis=0) if closed else v[1:]
     d = ends - v[: len(ends)]
-    t = d / np.hypot(d[:, 0], d[:, 1])[:, None]
-    return np.column_stack(
-        (
-            np.arctan(drag_x * path_speed * t[:, 0] / net_weight),
-            np.arctan(drag_y * path_speed * t[:, 1] / net_weight),
-        )
-    )
+    return path_speed * d / np.hypot(d[:, 0], d[:, 1])[:, None]
 
 
 @jit
-def plan_feedforward(ff_table, cumulative, closed, segment, s, window):
-    """The plan's drag-balancing attitude at arc length ``s``, averaged over ``window`` metres.
+def plan_velocity(velocity_table, cumulative, closed, segment, s, window):
+    """The plan's velocity at arc ``s`` averaged over ``window`` metres, and its acceleration.
 
-    The plan's attitude is piecewise constant (one value per segment, :func:`feedforward_table`);
+    The plan's velocity is piecewise constant (one value per segment, :func:`plan_velocity_table`);
     a vehicle that locates itself on the plan with an error of a few tenths of a metre (1 Hz GPS)
-    would switch it early or late at every corner. Averaging over the arc
-    ``[s − window/2, s + window/2]`` turns each switch into a ramp of ``window`` metres, so a
-    location error shifts the ramp instead of triggering the whole step (docs/model.md, M6).
-    On an open path: none once ``s`` reaches the end (the look-ahead point has left the plan:
-    time to stop), the first segment's value before the start (the vehicles start in a line on
-    the first leg), and within the window, nothing past the end. ``window = 0`` is the
-    segment's own value.
+    would switch it early or late at every corner. Averaged over the arc
+    ``[s − window/2, s + window/2]``, each switch becomes a ramp of ``window`` metres, so a
+    location error shifts the ramp instead of triggering the whole step (docs/model.md, M6). The
+    acceleration is that of a point moving along the averaged plan at the plan's speed v:
+    d/dt of the mean = v (v(s + window/2) − v(s − window/2)) / window, the ramp's slope (on a
+    circle of radius R, v²/R inwards). On an open path: none once ``s`` reaches the end (the
+    look-ahead point has left the plan: time to stop), the first segment's velocity before the
+    start (the vehicles start in a line on the first leg), and, within the window, zero past the
+    end. ``window = 0`` is the segment's own velocity and no acceleration.
 
     Parameters
     ----------
-    ff_table : numpy.ndarray, shape (n_segments, 2)
-        Pitch and roll of each segment, rad.
+    velocity_table : numpy.ndarray, shape (n_segments, 2)
+        Velocity of each segment, m/s.
     cumulative : numpy.ndarray, shape (n_segments + 1,)
         Arc length at each vertex and at the path end, m.
     closed : bool
@@ -141,19 +132,19 @@ def plan_feedforward(ff_table, cumulative, closed, segment, s, window):
 
     Returns
     -------
-    (float, float)
-        Pitch and roll feed-forward, rad.
+    (float, float, float, float)
+        Mean velocity (m/s) and acceleration (m/s²), x then y.
     """
-    n = ff_table.shape[0]
+    n = velocity_table.shape[0]
     length = cumulative[n]
     if not closed and s >= length:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0
     if window <= 0.0:
-        return ff_table[segment, 0], ff_table[segment, 1]
+        return velocity_table[segment, 0], velocity_table[segment, 1], 0.0, 0.0
     half = 0.5 * window
     acc0 = 0.0
     acc1 = 0.0
-    # Divided by the sum of the pieces rather than by ``window``: where the attitude is
+    # Divided by the sum of the pieces rather than by ``window``: where the velocity is
     # constant the mean is then that value to rounding, however small the window is against s.
     covered = 0.0
     # Forward from s to s + half, segment by segment (wrapping round a closed path).
@@ -161,19 +152,25 @@ def plan_feedforward(ff_table, cumulative, closed, segment, s, window):
     shift = 0.0
     lo = s
     end_arc = s + half
+    ahead0 = velocity_table[segment, 0]
+    ahead1 = velocity_table[segment, 1]
     while lo < end_arc:
         hi = min(cumulative[k + 1] + shift, end_arc)
         if hi > lo:
-            acc0 += (hi - lo) * ff_table[k, 0]
-            acc1 += (hi - lo) * ff_table[k, 1]
+            acc0 += (hi - lo) * velocity_table[k, 0]
+            acc1 += (hi - lo) * velocity_table[k, 1]
             covered += hi - lo
+            ahead0 = velocity_table[k, 0]
+            ahead1 = velocity_table[k, 1]
             lo = hi
         if lo >= end_arc:
             break
         k += 1
         if k == n:
             if not closed:
-                covered += end_arc - lo  # past the end of an open plan: no feed-forward
+                covered += end_arc - lo  # past the end of an open plan: at rest
+                ahead0 = 0.0
+                ahead1 = 0.0
                 break
             k = 0
             shift += length
@@ -182,12 +179,16 @@ def plan_feedforward(ff_table, cumulative, closed, segment, s, window):
     shift = 0.0
     hi = s
     start_arc = s - half
+    behind0 = velocity_table[segment, 0]
+    behind1 = velocity_table[segment, 1]
     while hi > start_arc:
         lo = max(cumulative[k] + shift, start_arc)
         if hi > lo:
-            acc0 += (hi - lo) * ff_table[k, 0]
-            acc1 += (hi - lo) * ff_table[k, 1]
+            acc0 += (hi - lo) * velocity_table[k, 0]
+            acc1 += (hi - lo) * velocity_table[k, 1]
             covered += hi - lo
+            behind0 = velocity_table[k, 0]
+            behind1 = velocity_table[k, 1]
             hi = lo
         if hi <= start_arc:
             break
@@ -195,21 +196,47 @@ def plan_feedforward(ff_table, cumulative, closed, segment, s, window):
         if k < 0:
             if not closed:
                 # Before the start of an open plan: its first leg.
-                acc0 += (hi - start_arc) * ff_table[0, 0]
-                acc1 += (hi - start_arc) * ff_table[0, 1]
+                acc0 += (hi - start_arc) * velocity_table[0, 0]
+                acc1 += (hi - start_arc) * velocity_table[0, 1]
                 covered += hi - start_arc
+                behind0 = velocity_table[0, 0]
+                behind1 = velocity_table[0, 1]
                 break
             k = n - 1
             shift -= length
-    if covered <= 0.0:  # a window below the arc's resolution: the segment's own value
-        return ff_table[segment, 0], ff_table[segment, 1]
-    return acc0 / covered, acc1 / covered
+    if covered <= 0.0:  # a window below the arc's resolution: the segment's own velocity
+        return velocity_table[segment, 0], velocity_table[segment, 1], 0.0, 0.0
+    speed = math.sqrt(velocity_table[segment, 0] ** 2 + velocity_table[segment, 1] ** 2)
+    return (
+        acc0 / covered,
+        acc1 / covered,
+        speed * (ahead0 - behind0) / window,
+        speed * (ahead1 - behind1) / window,
+    )
 
 
 @jit(inline="always")
-def drag_feedforward(drag, velocity, net_weight):
-    """Attitude that balances linear drag at a level cruise velocity, rad: atan(C v/(F_g − F_B)).
+def tilt_for_force(fx, fy):
+    """Pitch and roll (rad) whose thrust, holding altitude, gives horizontal forces fx, fy.
 
-    From Eq. (A1) at constant velocity and altitude: ΣF cos γ = F_g − F_B and ΣF sin γ = C ẋ.
+    Eq. (A1): with total thrust ΣF, the forces are ΣF sin γ along x, ΣF sin φ along y and
+    ΣF cos γ cos φ up; holding altitude, ΣF cos γ cos φ = F_g − F_B = W. ``fx``, ``fy`` are the
+    wanted horizontal forces over W (dimensionless). With k = cos γ cos φ: sin γ = fx k,
+    sin φ = fy k and (1 − fx² k²)(1 − fy² k²) = k², a quadratic in k² whose root in (0, 1] is
+    taken. Along one axis this is atan(f); along a diagonal it is not: atan per axis gives too
+    much force, by 1/cos of the other angle (7 % at 45° and 1 m/s).
     """
-    return math.atan(drag * velocity / net_weight)
+    s = fx * fx + fy * fy
+    # k² = [(1 + s) − √((1 + s)² − 4 fx² fy²)] / (2 fx² fy²), rationalised so fx fy = 0 is fine.
+    k2 = 2.0 / ((1.0 + s) + math.sqrt((1.0 + s) * (1.0 + s) - 4.0 * fx * fx * fy * fy))
+    k = math.sqrt(k2)
+    return math.asin(fx * k), math.asin(fy * k)
+
+
+@jit(inline="always")
+def plan_tilt(vx, vy, ax, ay, drag_x, drag_y, mass, net_weight):
+    """The attitude that flies the plan: balances drag at velocity (vx, vy) and gives the
+    acceleration (ax, ay), at constant altitude (Eq. A1 with ż = z̈ = 0), rad."""
+    return tilt_for_force(
+        (drag_x * vx + mass * ax) / net_weight, (drag_y * vy + mass * ay) / net_weight
+    )

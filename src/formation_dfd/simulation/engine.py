@@ -18,7 +18,7 @@ from formation_dfd.faults.kinds import (
     build_fault_table,
     no_user_fault,
 )
-from formation_dfd.guidance.laws import feedforward_table, kappa_for
+from formation_dfd.guidance.laws import kappa_for, plan_velocity_table
 from formation_dfd.navigation.filters import kalman_gains
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.schema import Scenario, n_steps, record_every
@@ -64,6 +64,7 @@ def pack_config(scenario: Scenario) -> np.ndarray:
         "sigma_bearing": sn.relative_bearing.sigma,
         "ideal": float(sn.ideal),
         "ff_window": gd.feedforward_window,
+        "ff_acc": float(gd.feedforward_acceleration),
     }
     return np.array([values[name] for name in CFG_FIELDS], dtype=np.float64)
 
@@ -105,7 +106,7 @@ class KernelInputs:
     relink_links: np.ndarray
     relink_gains: np.ndarray
     path: tuple[np.ndarray, np.ndarray, bool, float]
-    ff_table: np.ndarray
+    ff_table: np.ndarray  # (n_segments, 2) m/s: the plan's velocity on each segment
     fault_code: np.ndarray
     fault_time: np.ndarray
     fault_coef: np.ndarray
@@ -153,14 +154,7 @@ def prepare(scenario: Scenario) -> KernelInputs:
         relink_links=relink_links,
         relink_gains=relink_gains,
         path=path.as_arrays(),
-        ff_table=feedforward_table(
-            path.vertices,
-            path.closed,
-            path.speed,
-            scenario.vehicle.drag_x,
-            scenario.vehicle.drag_y,
-            scenario.vehicle.net_weight,
-        ),
+        ff_table=plan_velocity_table(path.vertices, path.closed, path.speed),
         fault_code=faults.code,
         fault_time=faults.time,
         fault_coef=faults.coef,

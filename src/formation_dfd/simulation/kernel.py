@@ -30,7 +30,7 @@ import numpy as np
 from formation_dfd.autopilot.pid import mix_motors, saturate
 from formation_dfd.compiled import jit, jit_stage
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
-from formation_dfd.guidance.laws import drag_feedforward, formation_offset, plan_feedforward
+from formation_dfd.guidance.laws import formation_offset, plan_tilt, plan_velocity
 from formation_dfd.trajectories.path import lead_in_arc, project_onto_path, reference_point
 from formation_dfd.vehicle.dynamics import (
     K_DRAG_X,
@@ -92,6 +92,7 @@ CFG_FIELDS: tuple[str, ...] = (
     "sigma_bearing",
     "ideal",
     "ff_window",
+    "ff_acc",
 )
 C_DT = 0
 C_TILT_LIMIT = 1
@@ -126,6 +127,7 @@ C_SIGMA_RANGE = 29
 C_SIGMA_BEARING = 30
 C_IDEAL = 31
 C_FF_WINDOW = 32
+C_FF_ACC = 33
 assert CFG_FIELDS.index("ideal") == C_IDEAL
 assert CFG_FIELDS.index("ff_window") == C_FF_WINDOW
 
@@ -357,8 +359,7 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
         ux = cfg[C_KP] * (rx - est[v, 0]) - cfg[C_KD] * est[v, 6]
         uy = cfg[C_KP] * (ry - est[v, 1]) - cfg[C_KD] * est[v, 7]
         if cfg[C_FEEDFORWARD] > 0.0:
-            ffx = drag_feedforward(p[P_CX], rvx, net_weight)
-            ffy = drag_feedforward(p[P_CY], rvy, net_weight)
+            ffx, ffy = plan_tilt(rvx, rvy, 0.0, 0.0, p[P_CX], p[P_CY], p[P_MASS], net_weight)
     else:
         # Follower, Eq. (A4), with the offsets p*_ij turned by the course ψ_i.
         ox, oy = formation_offset(cfg[C_SPACING], cos_angle, sin_angle, course[v, 0], course[v, 1])
@@ -392,8 +393,9 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
         if cfg[C_FEEDFORWARD] > 0.0:
             if project_now:
                 # Where the vehicle will be on the plan, a look-ahead distance along its course,
-                # looked up every PLAN_LOOKUP_STEPS steps; the drag-balancing attitude of each
-                # plan segment is tabulated (ff_table).
+                # looked up every PLAN_LOOKUP_STEPS steps; the plan's velocity on each segment
+                # is tabulated (ff_table), the attitude that flies it is Eq. (A1) inverted.
+                pvx = pvy = pax = pay = 0.0
                 px = est[v, 0] + cfg[C_FF_LOOKAHEAD] * course[v, 0]
                 py = est[v, 1] + cfg[C_FF_LOOKAHEAD] * course[v, 1]
                 if hint[v] < 0:
@@ -405,7 +407,7 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
                     if s_in >= min(0.5 * cfg[C_FF_WINDOW], path_cum[1]):
                         hint[v] = 0
                     else:
-                        ff_hold[v, 0], ff_hold[v, 1] = plan_feedforward(
+                        pvx, pvy, pax, pay = plan_velocity(
                             ff_table, path_cum, False, 0, s_in, cfg[C_FF_WINDOW]
                         )
                 if hint[v] >= 0:
@@ -413,11 +415,20 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
                         path_vertices, path_cum, path_closed, px, py, hint[v]
                     )
                     hint[v] = seg
-                    ff_hold[v, 0], ff_hold[v, 1] = plan_feedforward(
+                    pvx, pvy, pax, pay = plan_velocity(
                         ff_table, path_cum, path_closed, seg, s, cfg[C_FF_WINDOW]
                     )
+                gain = cfg[C_FF_ACC]
+                ff_hold[v, 0], ff_hold[v, 1] = plan_tilt(
+                    pvx, pvy, gain * pax, gain * pay, p[P_CX], p[P_CY], p[P_MASS], net_weight
+                )
             ffx = ff_hold[v, 0]
             ffy = ff_hold[v, 1]
+            if not path_closed and path_speed * t >= path_cum[path_cum.shape[0] - 1]:
+                # The plan is flown: its leader has stopped at the open end, and so does the
+                # string, whatever lies ahead of each follower's look-ahead point.
+                ffx = 0.0
+                ffy = 0.0
     limit = cfg[C_TILT_LIMIT]
     cmd[v, 0] = saturate(ux + ffx, -limit, limit)
     cmd[v, 1] = saturate(uy + ffy, -limit, limit)

@@ -57,6 +57,7 @@ from formation_dfd.simulation.kernel import (
     C_ANGLE,
     C_DT,
     C_FEEDFORWARD,
+    C_FF_ACC,
     C_FF_LOOKAHEAD,
     C_FF_WINDOW,
     C_HEADING_MIN_SPEED,
@@ -506,23 +507,42 @@ class _Guidance:
     heading_min_speed: float  # m/s
     ff_lookahead: float  # m
     ff_window: float  # m
+    ff_acceleration: float  # 1.0: the plan's acceleration is fed forward, 0.0: drag only
     feedforward: bool
     tilt_limit: float  # rad
     net_weight: float  # N, F_g − F_B
 
 
-def _windowed_plan_attitude(
-    ff_table: np.ndarray, cumulative: np.ndarray, closed: bool, s: np.ndarray, window: float
+def _segment_velocity_at(
+    table: np.ndarray, cumulative: np.ndarray, closed: bool, sigma: np.ndarray
 ) -> np.ndarray:
-    """The plan's attitude averaged over ``[s − window/2, s + window/2]``, rad, shape (k, 2).
+    """The plan's velocity at arcs ``sigma`` (k, 2), with the compiled law's conventions past
+    the ends: periodic on a closed path; the first leg before the start and rest after the end
+    of an open one."""
+    length = cumulative[-1]
+    r = np.mod(sigma, length) if closed else sigma
+    k = np.clip(np.searchsorted(cumulative, r, side="right") - 1, 0, table.shape[0] - 1)
+    out = table[k].copy()
+    if not closed:
+        out[sigma >= length] = 0.0
+        out[sigma < 0.0] = table[0]
+    return out
 
-    Written from the integral F(σ) = ∫_0^σ ff, piecewise linear through the vertices: the mean
-    is (F(s + w/2) − F(s − w/2))/w. F continues past the ends as the compiled
-    ``plan_feedforward`` does: periodic drift F(L)·(laps) on a closed path; the first leg's
-    slope before the start and flat after the end of an open one.
+
+def _windowed_plan_velocity(
+    table: np.ndarray, cumulative: np.ndarray, closed: bool, s: np.ndarray, window: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The plan's velocity averaged over ``[s − window/2, s + window/2]`` and its acceleration,
+    m/s and m/s², each shaped (k, 2).
+
+    Written from the integral F(σ) = ∫_0^σ v, piecewise linear through the vertices: the mean
+    is (F(s + w/2) − F(s − w/2))/w and its rate along the plan, at the plan's speed, is
+    speed · (v(s + w/2) − v(s − w/2))/w. F continues past the ends as the compiled
+    ``plan_velocity`` does: periodic drift F(L)·(laps) on a closed path; the first leg's slope
+    before the start and flat after the end of an open one.
     """
     seg_len = np.diff(cumulative)
-    F = np.vstack((np.zeros(2), np.cumsum(seg_len[:, None] * ff_table, axis=0)))  # (m+1, 2)
+    F = np.vstack((np.zeros(2), np.cumsum(seg_len[:, None] * table, axis=0)))  # (m+1, 2)
     length = cumulative[-1]
 
     def integral(sigma: np.ndarray) -> np.ndarray:
@@ -532,7 +552,7 @@ def _windowed_plan_attitude(
             return np.column_stack(
                 [np.interp(r, cumulative, F[:, a]) + laps * F[-1, a] for a in range(2)]
             )
-        below = np.minimum(sigma, 0.0)[:, None] * ff_table[0]
+        below = np.minimum(sigma, 0.0)[:, None] * table[0]
         inside = np.column_stack(
             [np.interp(np.clip(sigma, 0.0, length), cumulative, F[:, a]) for a in range(2)]
         )
@@ -540,9 +560,26 @@ def _windowed_plan_attitude(
 
     half = 0.5 * window
     mean = (integral(s + half) - integral(s - half)) / window
+    speed = float(np.hypot(*table[0]))
+    ahead = _segment_velocity_at(table, cumulative, closed, s + half)
+    behind = _segment_velocity_at(table, cumulative, closed, s - half)
+    accel = speed * (ahead - behind) / window
     if not closed:
-        mean[s >= length] = 0.0  # the look-ahead point has left the plan: time to stop
-    return mean
+        gone = s >= length  # the look-ahead point has left the plan: time to stop
+        mean[gone] = 0.0
+        accel[gone] = 0.0
+    return mean, accel
+
+
+def _tilt_for_force(fx: np.ndarray, fy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (A1) inverted at constant altitude: sin γ = fx k, sin φ = fy k, k = cos γ cos φ.
+
+    k² is the root in (0, 1] of fx² fy² k⁴ − (1 + fx² + fy²) k² + 1 = 0, in the rationalised
+    form 2 / (b + √(b² − 4 fx² fy²)), b = 1 + fx² + fy², which has no cancellation.
+    """
+    b = 1.0 + fx**2 + fy**2
+    k = np.sqrt(2.0 / (b + np.sqrt(b * b - 4.0 * (fx * fy) ** 2)))
+    return np.arcsin(fx * k), np.arcsin(fy * k)
 
 
 def _formation_offset(g: _Guidance, course: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -563,10 +600,12 @@ def _guidance(
     path: tuple[np.ndarray, np.ndarray, bool, float],
     ff_table: np.ndarray,
     project_now: bool,
+    t: float,
 ) -> None:
     """Step 3a: pitch and roll commands of Eq. (A3) (leaders) or (A4) (followers), saturated.
 
-    ``ref`` is the leader's reference ``(x, y, vx, vy)`` at this step (m, m/s). Writes
+    ``ref`` is the leader's reference ``(x, y, vx, vy)`` at this step (m, m/s), ``t`` the time
+    (s). Writes
     ``fleet.cmd`` (rad); updates each follower's course, guidance lag and path hint.
     """
     est = fleet.est
@@ -582,8 +621,11 @@ def _guidance(
     ux[lead] = g.kp * (rx - est[lead, 0]) - g.kd * est[lead, 6]
     uy[lead] = g.kp * (ry - est[lead, 1]) - g.kd * est[lead, 7]
     if g.feedforward:
-        ffx[lead] = np.arctan(p[P_CX] * rvx / g.net_weight)
-        ffy[lead] = np.arctan(p[P_CY] * rvy / g.net_weight)
+        lx, ly = _tilt_for_force(
+            np.full(lead.size, p[P_CX] * rvx / g.net_weight),
+            np.full(lead.size, p[P_CY] * rvy / g.net_weight),
+        )
+        ffx[lead], ffy[lead] = lx, ly
 
     # Every vehicle's course ψ_i, held while it is nearly at rest.
     speed = np.hypot(est[:, 6], est[:, 7])
@@ -634,21 +676,32 @@ def _guidance(
                 vertices, cumulative, closed, px, py, np.maximum(fleet.hint[fol], 0)
             )
             fleet.hint[fol] = np.where(lead_in, -1, seg)
-            hold = np.empty((fol.shape[0], 2))
+            vel = np.empty((fol.shape[0], 2))
+            acc = np.zeros((fol.shape[0], 2))
             if g.ff_window > 0.0:
-                hold[:] = _windowed_plan_attitude(ff_table, cumulative, closed, s, g.ff_window)
-                hold[lead_in] = _windowed_plan_attitude(
+                vel[:], acc[:] = _windowed_plan_velocity(
+                    ff_table, cumulative, closed, s, g.ff_window
+                )
+                vel[lead_in], acc[lead_in] = _windowed_plan_velocity(
                     ff_table, cumulative, False, s_in[lead_in], g.ff_window
                 )
             else:
-                # The plan's attitude on the nearest segment; none past an open end.
+                # The plan's velocity on the nearest segment; none past an open end.
                 on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
-                hold[:, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
-                hold[:, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
-                hold[lead_in] = ff_table[0]
-            fleet.ff_hold[fol] = hold
+                vel[:, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
+                vel[:, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
+                vel[lead_in] = ff_table[0]
+            force = (
+                np.array([p[P_CX], p[P_CY]]) * vel + g.ff_acceleration * p[P_MASS] * acc
+            ) / g.net_weight
+            tilt_x, tilt_y = _tilt_for_force(force[:, 0], force[:, 1])
+            fleet.ff_hold[fol] = np.column_stack((tilt_x, tilt_y))
         ffx[fol] = fleet.ff_hold[fol, 0]
         ffy[fol] = fleet.ff_hold[fol, 1]
+        _, cumulative, closed, speed = path
+        if not closed and speed * t >= cumulative[-1]:  # the plan is flown: all stop
+            ffx[fol] = 0.0
+            ffy[fol] = 0.0
 
     fleet.cmd[:, 0] = np.clip(ux + ffx, -g.tilt_limit, g.tilt_limit)
     fleet.cmd[:, 1] = np.clip(uy + ffy, -g.tilt_limit, g.tilt_limit)
@@ -838,6 +891,7 @@ def simulate_reference(
         heading_min_speed=float(cfg[C_HEADING_MIN_SPEED]),
         ff_lookahead=float(cfg[C_FF_LOOKAHEAD]),
         ff_window=float(cfg[C_FF_WINDOW]),
+        ff_acceleration=float(cfg[C_FF_ACC]),
         feedforward=bool(cfg[C_FEEDFORWARD] > 0.0),
         tilt_limit=float(cfg[C_TILT_LIMIT]),
         net_weight=float(p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]),
@@ -875,6 +929,7 @@ def simulate_reference(
                 inputs.path,
                 inputs.ff_table,
                 k % PLAN_LOOKUP_STEPS == 0,
+                t,
             )
             nominal = _autopilot(fleet, cfg, p)
             _apply_faults(fleet, nominal, t, inputs, motor_max, user_fault)
