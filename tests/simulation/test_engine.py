@@ -55,9 +55,9 @@ def string_growth(scenario, seeds=range(8)):
 
 def test_fault_free_errors_do_not_grow_down_the_string(paper):
     # Issue #2: no growth down the string, with Table 1's noise, over 8 seeds (1 s of compute).
-    # Measured: mean ratio 1.05, max ratio 0.62 (the corner errors fall down the string). The
-    # plan read at a point (feedforward_window = 0, the regression this guards) gives 1.45 and
-    # 1.23. Bounds of 1.2 and 1.0 sit between the two.
+    # Measured: mean ratio 1.05, max ratio 0.66 (the corner errors fall down the string). The
+    # plan read at a point (feedforward_window = 0, the regression this guards) gives 1.67 and
+    # 1.69. Bounds of 1.2 and 1.0 sit between the two.
     healthy = paper.override(faults=[])
     mean_ratio, max_ratio = string_growth(healthy)
     assert mean_ratio < 1.2, mean_ratio
