@@ -132,6 +132,27 @@ def test_corner_and_open_end_agree(paper, window):
     assert_same_run(scenario)
 
 
+def test_closed_path_seam_with_many_segments_agrees(paper):
+    # A closed 20 m square of 40 segments (10 per side): the windowed path search can find the
+    # seam vertex on the last segment; the kernel once read the plan there as if at the end of
+    # that segment (0.5 rad off on seed 5 at t = 80.7 s). 100 s takes the string round the seam.
+    side, per = 20.0, 10
+    corners = [(0.0, 0.0), (side, 0.0), (side, side), (0.0, side)]
+    steps = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+    points = [
+        [cx + dx * side * i / per, cy + dy * side * i / per]
+        for (cx, cy), (dx, dy) in zip(corners, steps, strict=True)
+        for i in range(per)
+    ]
+    scenario = paper.override(
+        n_vehicles=5,
+        faults=[],
+        duration=100.0,
+        trajectory={"kind": "waypoints", "points": points, "closed": True},
+    )
+    assert_same_run(scenario, seed=5)
+
+
 def sagging_motor(t: float, nominal: float, vehicle: int, motor: int) -> float:
     """A user fault: the motor gives between 10 % and 90 % of its nominal force, N."""
     return nominal * (0.5 + 0.4 * math.cos(t))

@@ -343,3 +343,19 @@ def test_lead_in_arc_is_the_signed_distance_along_the_first_leg() -> None:
     t = d / np.hypot(*d)
     behind = chord[0] - 4.0 * t + 0.5 * np.array([-t[1], t[0]])
     assert lead_in_arc(chord, *behind) == pytest.approx(-4.0, abs=1e-12)
+
+
+def test_projection_at_the_seam_reports_the_first_segment() -> None:
+    # 40 segments (windowed search): a point in the wedge outside vertex 0, seen from the
+    # closing leg, is nearest to vertex 0 = arc 0, which the first segment holds.
+    side, per = 20.0, 10
+    corners = [(0.0, 0.0), (side, 0.0), (side, side), (0.0, side)]
+    steps = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+    points = [
+        (cx + dx * side * i / per, cy + dy * side * i / per)
+        for (cx, cy), (dx, dy) in zip(corners, steps, strict=True)
+        for i in range(per)
+    ]
+    vertices, cumulative, closed, _ = PlanarPath.waypoints(points, closed=True).as_arrays()
+    seg, tx, ty, s = project_onto_path(vertices, cumulative, closed, -0.05, -1.0, 39)
+    assert (seg, s) == (0, 0.0) and (tx, ty) == (1.0, 0.0)

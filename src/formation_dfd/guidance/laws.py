@@ -55,8 +55,12 @@ class GuidanceParams:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.feedforward_lookahead) and self.feedforward_lookahead >= 0):
             raise ValueError("guidance.feedforward_lookahead must be a finite number >= 0 (m)")
-        if not (math.isfinite(self.feedforward_window) and self.feedforward_window >= 0):
-            raise ValueError("guidance.feedforward_window must be a finite number >= 0 (m)")
+        w = self.feedforward_window
+        if not (math.isfinite(w) and (w == 0.0 or 0.01 <= w <= 10_000.0)):
+            raise ValueError(
+                "guidance.feedforward_window must be 0 (the plan read at a point) or between "
+                f"0.01 and 10000 m, got {w!r}"
+            )
         for name in ("kp", "kd", "tau_i", "spacing", "heading_min_speed"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -139,6 +143,11 @@ def plan_velocity(velocity_table, cumulative, closed, segment, s, window):
     length = cumulative[n]
     if not closed and s >= length:
         return 0.0, 0.0, 0.0, 0.0
+    # The segment that holds s, whatever the caller passed (a neighbour, at a vertex).
+    while segment > 0 and s < cumulative[segment]:
+        segment -= 1
+    while segment < n - 1 and s >= cumulative[segment + 1]:
+        segment += 1
     if window <= 0.0:
         return velocity_table[segment, 0], velocity_table[segment, 1], 0.0, 0.0
     half = 0.5 * window
@@ -230,7 +239,8 @@ def tilt_for_force(fx, fy):
     # k² = [(1 + s) − √((1 + s)² − 4 fx² fy²)] / (2 fx² fy²), rationalised so fx fy = 0 is fine.
     k2 = 2.0 / ((1.0 + s) + math.sqrt((1.0 + s) * (1.0 + s) - 4.0 * fx * fx * fy * fy))
     k = math.sqrt(k2)
-    return math.asin(fx * k), math.asin(fy * k)
+    # |fx k| <= 1 in exact arithmetic; rounding can put it a few ulp above for huge forces.
+    return math.asin(min(max(fx * k, -1.0), 1.0)), math.asin(min(max(fy * k, -1.0), 1.0))
 
 
 @jit(inline="always")

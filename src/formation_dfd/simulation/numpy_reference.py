@@ -314,7 +314,9 @@ def project_onto_path_vec(
     seg_len = cumulative[seg + 1] - cumulative[seg]
     s = cumulative[seg] + f[rows, best] * seg_len
     if closed:
-        s = np.where(s >= cumulative[n_segments], s - cumulative[n_segments], s)
+        wrapped = s >= cumulative[n_segments]  # the last segment's end is the first's start
+        s = np.where(wrapped, s - cumulative[n_segments], s)
+        seg = np.where(wrapped, 0, seg)
     finite = np.isfinite(px) & np.isfinite(py)
     return np.where(finite, seg, hint).astype(np.int64), np.where(finite, s, np.nan)
 
@@ -514,17 +516,23 @@ class _Guidance:
 
 
 def _segment_velocity_at(
-    table: np.ndarray, cumulative: np.ndarray, closed: bool, sigma: np.ndarray
+    table: np.ndarray, cumulative: np.ndarray, closed: bool, sigma: np.ndarray, edge: str
 ) -> np.ndarray:
     """The plan's velocity at arcs ``sigma`` (k, 2), with the compiled law's conventions past
     the ends: periodic on a closed path; the first leg before the start and rest after the end
-    of an open one."""
+    of an open one. On a vertex, the window's front edge (``edge="ahead"``) takes the segment
+    that ends there, its back edge (``"behind"``) the one that starts there."""
     length = cumulative[-1]
     r = np.mod(sigma, length) if closed else sigma
-    k = np.clip(np.searchsorted(cumulative, r, side="right") - 1, 0, table.shape[0] - 1)
-    out = table[k].copy()
+    if edge == "ahead":
+        if closed:
+            r = np.where(r == 0.0, length, r)  # a front edge on the seam ends the last segment
+        k = np.searchsorted(cumulative, r, side="left") - 1
+    else:
+        k = np.searchsorted(cumulative, r, side="right") - 1
+    out = table[np.clip(k, 0, table.shape[0] - 1)].copy()
     if not closed:
-        out[sigma >= length] = 0.0
+        out[(sigma > length) if edge == "ahead" else (sigma >= length)] = 0.0
         out[sigma < 0.0] = table[0]
     return out
 
@@ -561,8 +569,8 @@ def _windowed_plan_velocity(
     half = 0.5 * window
     mean = (integral(s + half) - integral(s - half)) / window
     speed = float(np.hypot(*table[0]))
-    ahead = _segment_velocity_at(table, cumulative, closed, s + half)
-    behind = _segment_velocity_at(table, cumulative, closed, s - half)
+    ahead = _segment_velocity_at(table, cumulative, closed, s + half, "ahead")
+    behind = _segment_velocity_at(table, cumulative, closed, s - half, "behind")
     accel = speed * (ahead - behind) / window
     if not closed:
         gone = s >= length  # the look-ahead point has left the plan: time to stop
@@ -579,7 +587,7 @@ def _tilt_for_force(fx: np.ndarray, fy: np.ndarray) -> tuple[np.ndarray, np.ndar
     """
     b = 1.0 + fx**2 + fy**2
     k = np.sqrt(2.0 / (b + np.sqrt(b * b - 4.0 * (fx * fy) ** 2)))
-    return np.arcsin(fx * k), np.arcsin(fy * k)
+    return np.arcsin(np.clip(fx * k, -1.0, 1.0)), np.arcsin(np.clip(fy * k, -1.0, 1.0))
 
 
 def _formation_offset(g: _Guidance, course: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -686,10 +694,14 @@ def _guidance(
                     ff_table, cumulative, False, s_in[lead_in], g.ff_window
                 )
             else:
-                # The plan's velocity on the nearest segment; none past an open end.
+                # The plan's velocity on the segment that holds s (at a vertex, the one that
+                # starts there); none past an open end.
                 on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
-                vel[:, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
-                vel[:, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
+                holder = np.clip(
+                    np.searchsorted(cumulative, s, side="right") - 1, 0, ff_table.shape[0] - 1
+                )
+                vel[:, 0] = np.where(on_plan, ff_table[holder, 0], 0.0)
+                vel[:, 1] = np.where(on_plan, ff_table[holder, 1], 0.0)
                 vel[lead_in] = ff_table[0]
             force = (
                 np.array([p[P_CX], p[P_CY]]) * vel + g.ff_acceleration * p[P_MASS] * acc

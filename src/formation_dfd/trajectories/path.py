@@ -553,5 +553,11 @@ def project_onto_path(
     ty = (vertices[k1, 1] - vertices[best_k, 1]) / seg_len
     s = cumulative[best_k] + best_f * seg_len
     if closed and s >= cumulative[n_segments]:
+        # The end of the last segment is the start of the first: report that one, so that the
+        # segment always holds s (the window of the windowed search can pick either).
         s -= cumulative[n_segments]
+        best_k = 0
+        seg_len = cumulative[1] - cumulative[0]
+        tx = (vertices[1, 0] - vertices[0, 0]) / seg_len
+        ty = (vertices[1, 1] - vertices[0, 1]) / seg_len
     return best_k, tx, ty, s
