@@ -11,6 +11,7 @@ import pytest
 
 from formation_dfd.detection import first_order_cli as cli
 from formation_dfd.detection.first_order import FirstOrderParams, figures
+from formation_dfd.results.folder import MARKER_NAME
 
 
 def _run(argv: list[str]) -> int:
@@ -24,7 +25,7 @@ def test_run_writes_the_whole_folder(tmp_path: Path) -> None:
     out = tmp_path / "fo"
     report = cli.run_first_order(FirstOrderParams(), out)
     names = {p.name for p in out.iterdir()}
-    assert names == {cli.JSON_NAME, cli.FIG3_NAME, cli.TRADEOFF_NAME, cli.TEAM_NAME}
+    assert names == {cli.JSON_NAME, cli.FIG3_NAME, cli.TRADEOFF_NAME, cli.TEAM_NAME, MARKER_NAME}
     assert all(p.stat().st_size > 0 for p in report.files)
     data = json.loads((out / cli.JSON_NAME).read_text())
     f = figures(FirstOrderParams())

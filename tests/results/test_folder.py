@@ -7,9 +7,21 @@ import os
 import pytest
 
 from formation_dfd.cli import main
-from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
+from formation_dfd.results.folder import (
+    MARKER_NAME,
+    OutputFolderError,
+    check_replaceable,
+    staged_folder,
+)
 
 MARKER = "summary.json"
+
+
+def earlier_output(out, what="test"):
+    """A folder as an earlier ``what`` left it: its files and the marker."""
+    with staged_folder(out, MARKER, what) as tmp:
+        (tmp / MARKER).write_text("old")
+        (tmp / "stale.png").write_text("old figure")
 
 
 def test_new_folder_is_written_whole(tmp_path):
@@ -25,19 +37,43 @@ def test_earlier_output_is_replaced_and_empty_folder_accepted(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     check_replaceable(out, MARKER, "test")  # empty: fine
-    (out / MARKER).write_text("old")
-    (out / "stale.png").write_text("old figure")
+    out.rmdir()
+    earlier_output(out)
     with staged_folder(out, MARKER, "test") as tmp:
         (tmp / MARKER).write_text("new")
-    assert sorted(p.name for p in out.iterdir()) == [MARKER]
+    assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, MARKER_NAME])
     assert (out / MARKER).read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
+def test_a_file_of_the_right_name_or_another_commands_output_is_not_enough(tmp_path):
+    # A project folder that happens to hold a summary.json is not ours to delete, nor is
+    # another command's output.
+    project = tmp_path / "project"
+    project.mkdir()
+    (project / MARKER).write_text("{}")
+    (project / "thesis.tex").write_text("precious")
+    with pytest.raises(OutputFolderError, match="not an earlier test output"):
+        check_replaceable(project, MARKER, "test")
+    other = tmp_path / "other"
+    earlier_output(other, what="formation-dfd first-order")
+    with pytest.raises(OutputFolderError):
+        check_replaceable(other, MARKER, "test")
+
+
+def test_the_working_folder_is_not_replaced(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    earlier_output(out)
+    (out / "inner").mkdir()
+    for cwd in (out, out / "inner"):
+        monkeypatch.chdir(cwd)
+        with pytest.raises(OutputFolderError, match="working in"):
+            check_replaceable(out, MARKER, "test")
+
+
 def test_a_failure_leaves_the_earlier_folder_untouched(tmp_path):
     out = tmp_path / "run"
-    out.mkdir()
-    (out / MARKER).write_text("old")
+    earlier_output(out)
     with pytest.raises(RuntimeError), staged_folder(out, MARKER, "test") as tmp:
         (tmp / MARKER).write_text("half")
         raise RuntimeError("interrupted")
@@ -91,4 +127,5 @@ def test_run_refuses_a_foreign_out_before_simulating(tmp_path, capsys):
         main(["run", "paper", "--duration", "20", "--no-fault", "--no-figures", "--out", str(out)])
         == 0
     )
-    assert sorted(p.name for p in out.iterdir()) == ["scenario.json", "summary.json", "traces.nc"]
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [MARKER_NAME, "scenario.json", "summary.json", "traces.nc"]

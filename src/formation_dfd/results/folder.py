@@ -3,11 +3,13 @@
 Every command that writes a folder (``run --out``, ``first-order --out``) stages it in a hidden
 sibling and swaps it in only once complete, so an interrupted or failed write leaves the earlier
 folder as it was. A folder that exists is replaced only if it is empty or holds an earlier output
-of the same command (its marker file): ``--out ~/data`` must never delete someone's data.
+of the same command (its hidden marker file says so): ``--out ~/data`` must never delete
+someone's data.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
@@ -23,30 +25,53 @@ class OutputFolderError(FormationDFDError, ValueError):
     """The output folder cannot be written or replaced; the message says why and what to do."""
 
 
+MARKER_NAME = ".formation-dfd.json"  # in every folder this package writes: who wrote it
+
+
+def _written_by(path: Path) -> str | None:
+    """The command recorded in ``path``'s marker file, or None if there is none."""
+    try:
+        return str(json.loads((path / MARKER_NAME).read_text(encoding="utf-8"))["written_by"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def check_replaceable(out: str | Path, marker: str, what: str) -> Path:
     """Check, before any work, that ``out`` may be (over)written; return it resolved.
+
+    A folder that exists is replaced only if it is empty or its marker file
+    (:data:`MARKER_NAME`) says ``what`` wrote it: a file of the right name alone (say a
+    ``summary.json`` of someone else's) is not enough.
 
     Parameters
     ----------
     out : path
         The folder to write.
     marker : str
-        A file every earlier output of this kind holds (e.g. ``summary.json``).
+        The main file of this kind of output (e.g. ``summary.json``), named in messages.
     what : str
-        What writes it, for the message (e.g. ``"formation-dfd run"``).
+        What writes it (e.g. ``"formation-dfd run"``), recorded in and checked against the
+        marker file.
 
     Raises
     ------
     OutputFolderError
-        If ``out`` is a file, a non-empty folder without ``marker``, or cannot be created.
+        If ``out`` is a file, a non-empty folder another hand wrote, the current working folder
+        (or holds it), or cannot be created.
     """
     path = Path(out).expanduser().resolve()
     if path.exists() and not path.is_dir():
         raise OutputFolderError(f"{out} is a file, not a folder; choose a folder name")
-    if path.is_dir() and any(path.iterdir()) and not (path / marker).is_file():
+    if path.is_dir() and any(path.iterdir()) and _written_by(path) != what:
         raise OutputFolderError(
-            f"{out} holds files that are not an earlier {what} output (no {marker}); "
-            "choose a new or empty folder"
+            f"{out} holds files that are not an earlier {what} output (it has no "
+            f"{MARKER_NAME} of {what}, beside {marker}); choose a new or empty folder"
+        )
+    cwd = Path.cwd().resolve()
+    if path == cwd or path in cwd.parents:
+        raise OutputFolderError(
+            f"{out} is the folder you are working in (or holds it); replacing it would leave "
+            "your shell in a deleted folder: choose another folder"
         )
     ancestor = path.parent
     while not ancestor.exists():
@@ -71,6 +96,7 @@ def staged_folder(out: str | Path, marker: str, what: str) -> Iterator[Path]:
         raise OutputFolderError(f"cannot create {out}: {exc.strerror or exc}") from None
     tmp.chmod(0o755)  # mkdtemp makes it private; a results folder is for sharing
     try:
+        (tmp / MARKER_NAME).write_text(json.dumps({"written_by": what}) + "\n", encoding="utf-8")
         yield tmp
         _swap_in(tmp, path)
     except BaseException:

@@ -184,7 +184,19 @@ def _compiled_user_fault(user_fault: UserFault | None):
 
 
 def free_memory_bytes() -> int | None:
-    """Physical memory not in use, bytes (Linux and most Unixes); None where unknown."""
+    """Memory available to a new allocation, bytes; None where unknown.
+
+    Linux's ``MemAvailable`` (free memory plus the page cache it can reclaim) where there is
+    one, else the free physical pages; the cache would otherwise make a machine that has read
+    many files look full.
+    """
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
     try:
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (AttributeError, ValueError, OSError):
