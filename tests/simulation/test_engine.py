@@ -56,15 +56,15 @@ def string_growth(scenario, seeds=range(8)):
 def test_fault_free_errors_do_not_grow_down_the_string(paper):
     # Issue #2: no growth down the string, with Table 1's noise, over 8 seeds (1 s of compute).
     # Measured: mean ratio 1.05, max ratio 0.66 (the corner errors fall down the string). The
-    # plan read at a point (feedforward_window = 0, the regression this guards) gives 1.67 and
-    # 1.69. Bounds of 1.2 and 1.0 sit between the two.
+    # plan read at a point 2 m ahead (feedforward_window = 0) grows: 1.23 and 1.03. Bounds of
+    # 1.15 and 0.9 sit between the two (the seeds are fixed: the runs are deterministic).
     healthy = paper.override(faults=[])
     mean_ratio, max_ratio = string_growth(healthy)
-    assert mean_ratio < 1.2, mean_ratio
-    assert max_ratio < 1.0, max_ratio
-    # ... and the bounds do see the growth of the point read-out (decision M6's mechanism).
+    assert mean_ratio < 1.15, mean_ratio
+    assert max_ratio < 0.9, max_ratio
+    # ... and the bounds do see the growth of the point read-out (decision M6).
     point_mean, point_max = string_growth(healthy.override(guidance={"feedforward_window": 0.0}))
-    assert point_mean > 1.2 and point_max > 1.0, (point_mean, point_max)
+    assert point_mean > 1.15 and point_max > 0.9, (point_mean, point_max)
 
 
 def test_string_starts_straight_along_the_first_leg(paper):
