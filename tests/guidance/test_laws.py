@@ -206,17 +206,6 @@ def test_negative_infinite_or_meaningless_window_is_refused():
             GuidanceParams(feedforward_window=bad)
 
 
-def test_a_neighbouring_segment_index_is_corrected():
-    # The law finds the segment that holds s itself: a caller's index off by one (as at a
-    # vertex, or at a closed path's seam) gives the same answer.
-    _, cumulative, closed, table = plan(SQUARE)
-    for s, right in ((0.0, 0), (0.4, 0), (150.0, 1), (399.9, 3)):
-        expected = plan_velocity(table, cumulative, closed, right, s, 2.0)
-        for wrong in (right - 1, right + 1):
-            if 0 <= wrong < 4:
-                assert plan_velocity(table, cumulative, closed, wrong, s, 2.0) == expected
-
-
 def test_tilt_stays_finite_for_huge_forces():
     # A few ulp of rounding must not push asin out of its domain.
     for fx, fy in ((-1.69e8, -6.76e7), (1e12, 3e11), (5e7, 0.0)):

@@ -296,9 +296,10 @@ def test_projection_hint_window_wraps_on_a_closed_path() -> None:
         k, _, _, s = project_onto_path(vertices, cumulative, closed, p[0], p[1], hint)
         assert k == target
         assert s == pytest.approx(cumulative[target] + 0.5 * (cumulative[1] - cumulative[0]))
-    # Beyond the window the search is local: the answer is the nearest segment in the window.
+    # Beyond the window the search is local: the answer is the nearest point in the window's
+    # segments 352..368, here the window's last vertex, which the next segment (369) holds.
     k, *_ = project_onto_path(vertices, cumulative, closed, p[0], p[1], 360)
-    assert 352 <= k <= 368
+    assert 352 <= k <= 369
 
 
 def test_projection_window_is_clipped_on_an_open_path() -> None:
@@ -359,3 +360,26 @@ def test_projection_at_the_seam_reports_the_first_segment() -> None:
     vertices, cumulative, closed, _ = PlanarPath.waypoints(points, closed=True).as_arrays()
     seg, tx, ty, s = project_onto_path(vertices, cumulative, closed, -0.05, -1.0, 39)
     assert (seg, s) == (0, 0.0) and (tx, ty) == (1.0, 0.0)
+
+
+@pytest.mark.parametrize("point", [(105.0, -5.0), (100.0, -0.5), (108.0, -3.0)])
+def test_a_corners_outer_wedge_projects_onto_the_outgoing_leg(point) -> None:
+    # Beyond the square's first corner (100, 0) both legs are nearest at the vertex; the
+    # segment that starts there holds it (the incoming one used to win the tie, and the plan
+    # feed-forward then flipped between legs with the GPS noise: docs/model.md, M6). The NumPy
+    # reference resolves the tie the same way.
+    from formation_dfd.simulation.numpy_reference import project_onto_path_vec
+
+    vertices, cumulative, closed, _ = PlanarPath.square(side=100.0).as_arrays()
+    for hint in (0, 1):
+        seg, tx, ty, s = project_onto_path(vertices, cumulative, closed, *point, hint)
+        assert (seg, s, tx, ty) == (1, 100.0, 0.0, 1.0)
+        vseg, vs = project_onto_path_vec(
+            vertices,
+            cumulative,
+            closed,
+            np.array([point[0]]),
+            np.array([point[1]]),
+            np.array([hint]),
+        )
+        assert (vseg[0], vs[0]) == (1, 100.0)

@@ -128,7 +128,8 @@ def plan_velocity(velocity_table, cumulative, closed, segment, s, window):
     closed : bool
         Whether the path loops.
     segment : int
-        Segment holding ``s`` (from :func:`~formation_dfd.trajectories.path.project_onto_path`).
+        Segment holding ``s`` (from :func:`~formation_dfd.trajectories.path.project_onto_path`;
+        at a vertex, the segment that starts there).
     s : float
         Arc length, m.
     window : float
@@ -143,11 +144,6 @@ def plan_velocity(velocity_table, cumulative, closed, segment, s, window):
     length = cumulative[n]
     if not closed and s >= length:
         return 0.0, 0.0, 0.0, 0.0
-    # The segment that holds s, whatever the caller passed (a neighbour, at a vertex).
-    while segment > 0 and s < cumulative[segment]:
-        segment -= 1
-    while segment < n - 1 and s >= cumulative[segment + 1]:
-        segment += 1
     if window <= 0.0:
         return velocity_table[segment, 0], velocity_table[segment, 1], 0.0, 0.0
     half = 0.5 * window
@@ -213,7 +209,7 @@ def plan_velocity(velocity_table, cumulative, closed, segment, s, window):
                 break
             k = n - 1
             shift -= length
-    if covered <= 0.0:  # a window below the arc's resolution: the segment's own velocity
+    if covered <= 0.0:  # s not finite: no piece was walked
         return velocity_table[segment, 0], velocity_table[segment, 1], 0.0, 0.0
     speed = math.sqrt(velocity_table[segment, 0] ** 2 + velocity_table[segment, 1] ** 2)
     return (

@@ -183,6 +183,17 @@ def _compiled_user_fault(user_fault: UserFault | None):
         ) from None
 
 
+def require_user_fault(scenario: Scenario, user_fault: UserFault | None) -> None:
+    """Refuse a scenario with a fault of kind ``"user"`` but no function to give it."""
+    for i, fault in enumerate(scenario.faults):
+        if fault.kind == "user" and user_fault is None:
+            raise ScenarioError(
+                f"faults[{i}].kind = 'user' needs a Python function: call "
+                "simulate(scenario, user_fault=f) with f(t, force, vehicle, motor) -> force; a "
+                "scenario file or the command line cannot supply one"
+            )
+
+
 def free_memory_bytes() -> int | None:
     """Memory available to a new allocation, bytes; None where unknown.
 
@@ -242,13 +253,7 @@ def simulate(
     SimulationResult
         Traces, status (``complete`` or ``nan_value`` with the vehicle and time) and summary.
     """
-    if any(f.kind == "user" for f in scenario.faults) and user_fault is None:
-        i = next(i for i, f in enumerate(scenario.faults) if f.kind == "user")
-        raise ScenarioError(
-            f"faults[{i}].kind = 'user' needs a Python function: call "
-            "simulate(scenario, user_fault=f) with f(t, force, vehicle, motor) -> force; a "
-            "scenario file or the command line cannot supply one"
-        )
+    require_user_fault(scenario, user_fault)
     inputs = prepare(scenario)
     fn = _compiled_user_fault(user_fault) if user_fault is not None else no_user_fault
     seed = scenario.seed if seed is None else seed

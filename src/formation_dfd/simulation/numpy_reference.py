@@ -43,11 +43,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formation_dfd.errors import ScenarioError
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_POLYNOMIAL, CODE_USER
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.schema import Scenario
-from formation_dfd.simulation.engine import KernelInputs, prepare
+from formation_dfd.simulation.engine import KernelInputs, prepare, require_user_fault
 from formation_dfd.simulation.kernel import (
     C_ALT_D,
     C_ALT_I,
@@ -311,12 +310,12 @@ def project_onto_path_vec(
     best = np.argmin(d2, axis=1)
     rows = np.arange(px.shape[0])
     seg = window[rows, best]
-    seg_len = cumulative[seg + 1] - cumulative[seg]
-    s = cumulative[seg] + f[rows, best] * seg_len
-    if closed:
-        wrapped = s >= cumulative[n_segments]  # the last segment's end is the first's start
-        s = np.where(wrapped, s - cumulative[n_segments], s)
-        seg = np.where(wrapped, 0, seg)
+    f_best = f[rows, best]
+    # On a vertex, the segment that starts there (the first one after the last, if closed).
+    on_vertex = (f_best >= 1.0) & (closed | (seg < n_segments - 1))
+    seg = np.where(on_vertex, np.mod(seg + 1, n_segments), seg)
+    f_best = np.where(on_vertex, 0.0, f_best)
+    s = cumulative[seg] + f_best * (cumulative[seg + 1] - cumulative[seg])
     finite = np.isfinite(px) & np.isfinite(py)
     return np.where(finite, seg, hint).astype(np.int64), np.where(finite, s, np.nan)
 
@@ -694,14 +693,10 @@ def _guidance(
                     ff_table, cumulative, False, s_in[lead_in], g.ff_window
                 )
             else:
-                # The plan's velocity on the segment that holds s (at a vertex, the one that
-                # starts there); none past an open end.
+                # The plan's velocity on the nearest segment; none past an open end.
                 on_plan = np.full(fol.shape[0], True) if closed else s < cumulative[-1]
-                holder = np.clip(
-                    np.searchsorted(cumulative, s, side="right") - 1, 0, ff_table.shape[0] - 1
-                )
-                vel[:, 0] = np.where(on_plan, ff_table[holder, 0], 0.0)
-                vel[:, 1] = np.where(on_plan, ff_table[holder, 1], 0.0)
+                vel[:, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
+                vel[:, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
                 vel[lead_in] = ff_table[0]
             force = (
                 np.array([p[P_CX], p[P_CY]]) * vel + g.ff_acceleration * p[P_MASS] * acc
@@ -1007,13 +1002,7 @@ def simulate_scenario_reference(
     ScenarioError
         As ``engine.simulate``: a fault of kind ``"user"`` without ``user_fault``.
     """
-    if any(f.kind == "user" for f in scenario.faults) and user_fault is None:
-        i = next(i for i, f in enumerate(scenario.faults) if f.kind == "user")
-        raise ScenarioError(
-            f"faults[{i}].kind = 'user' needs a Python function: call "
-            "simulate(scenario, user_fault=f) with f(t, force, vehicle, motor) -> force; a "
-            "scenario file or the command line cannot supply one"
-        )
+    require_user_fault(scenario, user_fault)
     inputs = prepare(scenario)
     seed = scenario.seed if seed is None else seed
     start = time.perf_counter()

@@ -547,17 +547,14 @@ def project_onto_path(
         d2 = (px - qx) ** 2 + (py - qy) ** 2
         if d2 < best_d2:
             best_k, best_f, best_d2 = k, f, d2
+    if best_f >= 1.0 and (closed or best_k < n_segments - 1):
+        # A nearest point on a vertex (every point of a corner's outer wedge) is held by the
+        # segment that starts there, whichever of the two the search met first; on a closed
+        # path the end of the last segment is the start of the first.
+        best_k = (best_k + 1) % n_segments
+        best_f = 0.0
     k1 = best_k + 1 if best_k + 1 < m else 0
     seg_len = cumulative[best_k + 1] - cumulative[best_k]
     tx = (vertices[k1, 0] - vertices[best_k, 0]) / seg_len
     ty = (vertices[k1, 1] - vertices[best_k, 1]) / seg_len
-    s = cumulative[best_k] + best_f * seg_len
-    if closed and s >= cumulative[n_segments]:
-        # The end of the last segment is the start of the first: report that one, so that the
-        # segment always holds s (the window of the windowed search can pick either).
-        s -= cumulative[n_segments]
-        best_k = 0
-        seg_len = cumulative[1] - cumulative[0]
-        tx = (vertices[1, 0] - vertices[0, 0]) / seg_len
-        ty = (vertices[1, 1] - vertices[0, 1]) / seg_len
-    return best_k, tx, ty, s
+    return best_k, tx, ty, cumulative[best_k] + best_f * seg_len
