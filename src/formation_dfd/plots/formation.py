@@ -146,7 +146,7 @@ def plot_snapshots(
         xy = result.traces.state[i, :, :2]
         links = result.traces.links[i]
         course = result.traces.heading[i]
-        bad = np.array([result.time[i] >= onset[v] for v in range(xy.shape[0])])
+        bad = result.time[i] >= onset
         good = np.flatnonzero(~bad & np.all(np.isfinite(xy), axis=1))
         if good.size == 0:
             good = np.flatnonzero(np.all(np.isfinite(xy), axis=1))

@@ -54,10 +54,11 @@ class Traces:
             links=np.full((*shape, n_links), -1, dtype=np.int64),
         )
 
-    @staticmethod
-    def nbytes_for(n_samples: int, n_vehicles: int, n_links: int) -> int:
-        """Bytes that :meth:`empty` allocates: 41 float channels and the links, 8 B each."""
-        return 8 * n_samples * n_vehicles * (12 + 12 + 6 + 2 + 4 + 2 + 2 + 1 + n_links)
+    @classmethod
+    def nbytes_for(cls, n_samples: int, n_vehicles: int, n_links: int) -> int:
+        """Bytes that :meth:`empty` allocates, from one sample of it (without allocating all)."""
+        one = cls.empty(1, n_vehicles, n_links)
+        return n_samples * sum(getattr(one, f.name).nbytes for f in fields(one))
 
     def truncated(self, n_samples: int) -> Traces:
         """The first ``n_samples`` samples (a run stopped by a NaN records fewer)."""
@@ -330,7 +331,7 @@ class SimulationResult:
 
         The folder is written whole or not at all: everything goes to a temporary sibling that
         replaces ``out_dir`` only once complete. An existing ``out_dir`` is replaced only if it is
-        empty or an earlier results folder (it holds a ``summary.json``).
+        empty or an earlier results folder (``results.folder.check_replaceable``).
 
         Raises
         ------

@@ -113,16 +113,13 @@ def scenario_to_toml(scenario: Scenario) -> str:
     doc.add(tomlkit.comment("show). Units are SI and radians; docs/model.md says where each"))
     doc.add(tomlkit.comment("value comes from. Remove what you keep at its default."))
     notes = {**_notes_of(scenario), **_TOP_NOTES}
-    sections = []
+    sections = []  # tables and arrays of tables: after every plain key, as TOML requires
     for name in type(scenario).model_fields:
         value = getattr(scenario, name)
-        if isinstance(value, BaseModel) or dataclasses.is_dataclass(value):
+        if isinstance(value, BaseModel | list) or dataclasses.is_dataclass(value):
             sections.append(name)
-            continue
-        if isinstance(value, list):
-            sections.append(name)
-            continue
-        doc.add(name, _item(value, notes.get(name)))
+        else:
+            doc.add(name, _item(value, notes.get(name)))
     for name in sections:
         value = getattr(scenario, name)
         doc.add(tomlkit.nl())

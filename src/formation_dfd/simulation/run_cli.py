@@ -34,19 +34,11 @@ def format_headline(summary: dict) -> str:
     The same figures as ``summary.json`` (stdout gets them as JSON, for scripts).
     """
     form = summary["formation"]
-    lines = []
-    faults = summary.get("faults") or []
-    lines.append(
-        "faults: "
-        + (
-            ", ".join(
-                f"vehicle {f['vehicle']} motor {f['motor']} {f['kind']} at {f['time_s']:g} s"
-                for f in faults
-            )
-            if faults
-            else "none"
-        )
-    )
+    faults = [
+        f"vehicle {f['vehicle']} motor {f['motor']} {f['kind']} at {f['time_s']:g} s"
+        for f in summary.get("faults") or []
+    ]
+    lines = ["faults: " + (", ".join(faults) or "none")]
     settle = form.get("settle_time_s", 0.0)
     lines.append(
         f"spacing error after {settle:g} s, while neither the follower nor what it senses is "
