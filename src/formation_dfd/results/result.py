@@ -19,6 +19,7 @@ from formation_dfd.vehicle.dynamics import STATE_NAMES, STATE_UNITS
 if TYPE_CHECKING:
     import xarray as xr
 
+    from formation_dfd.results.detection import DetectionEvents
     from formation_dfd.scenarios.schema import Scenario
 
 MEASURED_NAMES = ("gps_x", "gps_y", "sonar_z", "tilt_pitch", "tilt_roll", "compass_yaw")
@@ -113,13 +114,26 @@ class Traces:
     command: np.ndarray  # (.., 2) pitch and roll commands, rad
     target: np.ndarray  # (.., 2) where the law puts the vehicle (leader: reference), m
     heading: np.ndarray  # (..,) course ψ_i used in the offsets, rad
-    links: np.ndarray  # (.., n_links) 0-based sensed vehicles, −1 padding
+    links: np.ndarray  # (.., n_links) 0-based followed vehicles, −1 padding
+    # Detectors, per slot of the sensing row (Ld slots with detection, 0 without):
+    residue: np.ndarray  # (.., Ld, 2) m, r_x and r_y of Eq. (13); NaN if the slot watches none
+    rms: np.ndarray  # (.., Ld, 2) m, windowed rms of r_x and r_y
+    threshold: np.ndarray  # (.., Ld) m, J_th of the slot
+    watched: np.ndarray  # (.., Ld) 0-based watched vehicle, −1 for none
+    alarmed: np.ndarray  # (.., Ld) bool, the slot has raised its alarm
+    role: np.ndarray  # (..,) 0 leader, 1 follower, 2 hovering (simulation/detectors.py)
 
     @classmethod
-    def empty(cls, n_samples: int, n_vehicles: int, n_links: int) -> Traces:
+    def empty(cls, n_samples: int, n_vehicles: int, n_links: int, n_slots: int = 0) -> Traces:
         """Preallocated (NaN-filled) traces for the kernel to write into."""
         shape = (n_samples, n_vehicles)
         return cls(
+            residue=np.full((*shape, n_slots, 2), np.nan),
+            rms=np.full((*shape, n_slots, 2), np.nan),
+            threshold=np.full((*shape, n_slots), np.nan),
+            watched=np.full((*shape, n_slots), -1, dtype=np.int64),
+            alarmed=np.zeros((*shape, n_slots), dtype=np.bool_),
+            role=np.zeros(shape, dtype=np.int64),
             state=np.full((*shape, 12), np.nan),
             estimate=np.full((*shape, 12), np.nan),
             measured=np.full((*shape, 6), np.nan),
@@ -132,9 +146,9 @@ class Traces:
         )
 
     @classmethod
-    def nbytes_for(cls, n_samples: int, n_vehicles: int, n_links: int) -> int:
+    def nbytes_for(cls, n_samples: int, n_vehicles: int, n_links: int, n_slots: int = 0) -> int:
         """Bytes that :meth:`empty` allocates, from one sample of it (without allocating all)."""
-        one = cls.empty(1, n_vehicles, n_links)
+        one = cls.empty(1, n_vehicles, n_links, n_slots)
         return n_samples * sum(getattr(one, f.name).nbytes for f in fields(one))
 
     def truncated(self, n_samples: int) -> Traces:
@@ -158,6 +172,7 @@ class SimulationResult:
     nan_vehicle: int | None = None
     nan_time: float | None = None
     wall_time_s: float = math.nan
+    detection: DetectionEvents | None = None  # the detectors' alarms and recoveries
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # ------------------------------------------------------------------ derived signals
@@ -335,6 +350,16 @@ class SimulationResult:
                 "ground_contact_s": ground.get(v),
             }
         leader_err = err[self.time >= SETTLE_TIME_S, 0] if len(self.time) else np.array([])
+        from formation_dfd.results.detection import (
+            attitude_excursions,
+            detection_summary,
+            min_distance,
+        )
+
+        closest = min_distance(self.traces.state[:, :, :3], self.time)
+        safety = sc.detection.safety_distance
+        closest["safety_distance_m"] = safety
+        closest["below_safety"] = closest["min_m"] is not None and closest["min_m"] < safety
         return {
             "scenario": sc.name,
             "seed": self.seed,
@@ -365,8 +390,11 @@ class SimulationResult:
                     "max": float(np.max(leader_err)) if leader_err.size else None,
                 },
             },
+            "detection": detection_summary(self),
             "faulty_vehicles": departures,
             "ground_contact_s": {str(v): s for v, s in ground.items()},
+            "closest_approach": closest,
+            "attitude_beyond_90deg": attitude_excursions(self),
             "wall_time_s": self.wall_time_s,
         }
 
@@ -411,7 +439,21 @@ class SimulationResult:
                     self.spacing_error(), tv, "m", "distance to where the law puts the vehicle"
                 ),
                 "heading": var(tr.heading, tv, "rad", "course psi_i used in the offsets"),
-                "links": var(tr.links + 1, (*tv, "link"), "1", "sensed vehicle ids (0: none)"),
+                "links": var(tr.links + 1, (*tv, "link"), "1", "followed vehicle ids (0: none)"),
+                "role": var(tr.role, tv, "1", "0 leader, 1 follower, 2 hovering (safe action)"),
+                "residue": var(
+                    tr.residue, (*tv, "slot", "axis_xy"), "m", "residue r of Eq. (13) per slot"
+                ),
+                "residue_rms": var(
+                    tr.rms, (*tv, "slot", "axis_xy"), "m", "rms of the residue over the window"
+                ),
+                "threshold": var(tr.threshold, (*tv, "slot"), "m", "J_th of the slot"),
+                "watched": var(
+                    tr.watched + 1, (*tv, "slot"), "1", "vehicle the slot watches (0: none)"
+                ),
+                "alarm": var(
+                    tr.alarmed.astype(np.int8), (*tv, "slot"), "1", "the slot has alarmed"
+                ),
             },
             coords={
                 "time": ("time", self.time, {"units": "s"}),
@@ -424,6 +466,7 @@ class SimulationResult:
                 "axis_pr": ("axis_pr", ["pitch", "roll"]),
                 "axis_xy": ("axis_xy", ["x", "y"]),
                 "link": ("link", np.arange(tr.links.shape[2])),
+                "slot": ("slot", np.arange(tr.residue.shape[2])),
             },
             attrs={
                 "title": f"formation-dfd run of scenario {self.scenario.name}",

@@ -127,6 +127,41 @@ class RelinkSpec(_Section):
     sense: list[VehicleId]  # the vehicles it senses from then on
 
 
+class DetectionSpec(_Section):
+    """The onboard detectors and the recovery (Secs. III.B-C, IV; docs/detection.md).
+
+    Each follower watches the vehicles it follows unless ``watch`` says otherwise
+    (``watch = { "4" = [3, 2] }``: vehicle 4 also watches 2, which it does not follow, so it
+    is ready to take it over). Thresholds: ``"paper"`` (Sec. IV's 0.12 / 0.125 / 0.13 m for
+    watchers 3-9 of a follower; the analytic value where the paper gives none), ``"analytic"``
+    (Eqs. (24)-(27) for the design, per design class), or the path of a file written by
+    ``formation-dfd thresholds`` (calibrated; pairs it does not list take the analytic value).
+    ``threshold = { "3" = 0.2 }`` sets one watcher's J_th for every vehicle it watches.
+    """
+
+    enabled: bool = False  # detectors on every follower (the built-in "paper" turns them on)
+    design: str = "packaged"  # "packaged" (the paper's polytopes) or a design.json / its folder
+    followers_design: Literal["followers", "followers_type2"] = "followers"
+    thresholds: str = "paper"  # "paper" | "analytic" | path of a thresholds file
+    threshold_scale: PositiveReal = 1.0  # every J_th multiplied by this
+    threshold: dict[str, PositiveReal] = Field(default_factory=dict)  # {"3" = 0.2}: m
+    window: PositiveReal = 1.0  # s, tau of the rms (Sec. IV: 1 s)
+    tau_d: PositiveReal = 0.05  # s, derivative filter of Eq. (15) (Sec. IV)
+    warmup: NonNegativeReal = 2.0  # s a detector runs, after it starts, before it may alarm
+    watch: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [3, 2]}
+    recovery: bool = True  # on an alarm about a followed vehicle, re-link past it (Fig. 5)
+    orphan: Literal["hover", "lead"] = "hover"  # a follower with nobody left to follow
+    sensing_range: PositiveReal | None = None  # m; None: unlimited (the paper's assumption)
+    safety_distance: PositiveReal = 0.3  # m: closer than this, two vehicles are flagged
+
+    @model_validator(mode="after")
+    def _window_is_steps(self) -> DetectionSpec:
+        for key, value in (("window", self.window), ("tau_d", self.tau_d)):
+            if not math.isfinite(value):
+                raise ValueError(f"detection.{key}: {value} is not a finite number of s")
+        return self
+
+
 class Scenario(_Section):
     """A complete, validated scenario. Build one with :func:`load_scenario` or
     :func:`scenario_from_dict`; change one with :meth:`override`."""
@@ -147,6 +182,7 @@ class Scenario(_Section):
     navigation: NavigationParams = Field(default_factory=NavigationParams)
     faults: list[Fault] = Field(default_factory=list)
     relinks: list[RelinkSpec] = Field(default_factory=list)
+    detection: DetectionSpec = Field(default_factory=DetectionSpec)
 
     @model_validator(mode="before")
     @classmethod
@@ -211,6 +247,7 @@ class Scenario(_Section):
                 )
             seen.add((fault.vehicle, fault.motor))
         graph = self.formation_graph()
+        self._check_detection()
         for i, relink in enumerate(sorted(self.relinks, key=lambda r: r.time)):
             if relink.time > self.duration:
                 raise ValueError(
@@ -222,6 +259,46 @@ class Scenario(_Section):
             except GraphError as exc:
                 raise ValueError(f"relinks[{i}]: {exc}") from None
         return self
+
+    def _check_detection(self) -> None:
+        """The [detection] keys that depend on the rest: ids, window in steps, files."""
+        d = self.detection
+        window = _step_count("detection.window", d.window, self.dt)
+        if abs(d.window / self.dt - window) > 1e-9 * window:
+            raise ValueError(
+                f"detection.window: {d.window} s must be a whole multiple of dt ({self.dt} s)"
+            )
+        for table in ("watch", "threshold"):
+            for key, value in getattr(d, table).items():
+                if not _VEHICLE_KEY.fullmatch(key) or not 1 <= int(key) <= self.n_vehicles:
+                    raise ValueError(
+                        f"detection.{table}: key {key!r} is not a vehicle of this scenario; "
+                        f"write a vehicle id 1..{self.n_vehicles} in decimal"
+                    )
+                if table == "watch":
+                    v = int(key)
+                    for j in value:
+                        if not 1 <= j <= self.n_vehicles or j == v:
+                            raise ValueError(
+                                f"detection.watch.{key}: vehicle {v} cannot watch {j}; give "
+                                f"other vehicles' ids 1..{self.n_vehicles}"
+                            )
+                    if len(set(value)) != len(value):
+                        raise ValueError(
+                            f"detection.watch.{key}: a vehicle is listed twice; list each once"
+                        )
+        if d.thresholds not in ("paper", "analytic") and not Path(d.thresholds).is_file():
+            raise ValueError(
+                f"detection.thresholds: {d.thresholds!r} is neither 'paper', 'analytic' nor a "
+                "thresholds file; write one with formation-dfd thresholds SCENARIO --out DIR"
+            )
+        if d.design != "packaged":
+            p = Path(d.design)
+            if not (p.is_file() or (p / "design.json").is_file()):
+                raise ValueError(
+                    f"detection.design: no design.json at {d.design!r}; give 'packaged' or the "
+                    "folder written by formation-dfd design --out DIR"
+                )
 
     def _check_hover(self) -> None:
         """Refuse motors that cannot hold a level hover with room for the attitude loops."""

@@ -11,6 +11,7 @@ import numba
 import numpy as np
 
 from formation_dfd.compiled import compile_for
+from formation_dfd.detection.onboard import DetectorTables, build_detectors
 from formation_dfd.errors import ScenarioError
 from formation_dfd.faults.kinds import (
     CODE_USER,
@@ -20,11 +21,27 @@ from formation_dfd.faults.kinds import (
 )
 from formation_dfd.guidance.laws import kappa_for, plan_velocity_table
 from formation_dfd.navigation.filters import kalman_gains
+from formation_dfd.results.detection import (
+    RECOVERY_OUTCOMES,
+    Alarm,
+    DetectionEvents,
+    Recovery,
+)
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.resources import check_memory, free_memory_bytes
 from formation_dfd.scenarios.schema import Scenario, n_steps, record_every
 from formation_dfd.sensors.suite import sample_periods
 from formation_dfd.simulation import kernel
+from formation_dfd.simulation.detectors import (
+    ORPHAN_HOVER,
+    ORPHAN_LEAD,
+    ROLE_FOLLOWER,
+    ROLE_LEADER,
+    AlarmLog,
+    Detector,
+    Mission,
+    RecoveryLog,
+)
 from formation_dfd.simulation.kernel import CFG_FIELDS
 
 
@@ -66,6 +83,9 @@ def pack_config(scenario: Scenario) -> np.ndarray:
         "ideal": float(sn.ideal),
         "ff_window": gd.feedforward_window,
         "ff_acc": float(gd.feedforward_acceleration),
+        "sensing_range": math.inf
+        if scenario.detection.sensing_range is None
+        else scenario.detection.sensing_range,
     }
     return np.array([values[name] for name in CFG_FIELDS], dtype=np.float64)
 
@@ -113,6 +133,27 @@ class KernelInputs:
     fault_coef: np.ndarray
     state0: np.ndarray
     heading0: float
+    role0: np.ndarray  # (n,) detectors.ROLE_* at t = 0
+    recovery: bool
+    orphan: str
+    mission_ptr: np.ndarray  # (n + 1,) CSR of the mission graph's predecessors
+    mission_idx: np.ndarray
+    detection: DetectorTables | None  # None: no detectors
+
+
+def _sensed_arrays(tables: DetectorTables, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """links (sensed, followed first), link_gains (1/|followed|, 0 for watched only), watch."""
+    n = len(tables.sensed)
+    links = np.full((n, width), -1, dtype=np.int64)
+    gains = np.zeros((n, width))
+    watch = np.zeros((n, width), dtype=np.bool_)
+    for v in range(n):
+        for m, j in enumerate(tables.sensed[v]):
+            links[v, m] = j - 1
+            if j in tables.followed[v]:
+                gains[v, m] = 1.0 / len(tables.followed[v])
+            watch[v, m] = j in tables.watched[v]
+    return links, gains, watch
 
 
 def prepare(scenario: Scenario) -> KernelInputs:
@@ -120,10 +161,21 @@ def prepare(scenario: Scenario) -> KernelInputs:
     dt = scenario.dt
     periods = sample_periods(scenario.sensors, dt)
     graph = scenario.formation_graph()
+    tables = build_detectors(scenario, graph) if scenario.detection.enabled else None
     widest = max(
-        [len(p) for p in graph.predecessors] + [len(r.sense) for r in scenario.relinks] + [1]
+        [len(p) for p in graph.predecessors]
+        + [len(r.sense) for r in scenario.relinks]
+        + [1, tables.width if tables else 1]
     )
-    links, link_gains = graph.to_arrays(widest)
+    if tables is not None:
+        links, link_gains, _ = _sensed_arrays(tables, widest)
+    else:
+        links, link_gains = graph.to_arrays(widest)
+    ptr = np.zeros(scenario.n_vehicles + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum([len(p) for p in graph.predecessors])
+    idx = np.array([j - 1 for p in graph.predecessors for j in p], dtype=np.int64)
+    role0 = np.full(scenario.n_vehicles, ROLE_FOLLOWER, dtype=np.int64)
+    role0[graph.leader - 1] = ROLE_LEADER
     relinks = sorted(scenario.relinks, key=lambda r: r.time)
     relink_links = np.full((len(relinks), widest), -1, dtype=np.int64)
     relink_gains = np.zeros((len(relinks), widest))
@@ -161,6 +213,169 @@ def prepare(scenario: Scenario) -> KernelInputs:
         fault_coef=faults.coef,
         state0=state0,
         heading0=heading0,
+        role0=role0,
+        recovery=scenario.detection.recovery,
+        orphan=scenario.detection.orphan,
+        mission_ptr=ptr,
+        mission_idx=idx,
+        detection=tables,
+    )
+
+
+ALARM_CAPACITY_PER_SLOT = 4  # alarms logged per detector slot before the log overflows
+
+
+def detector_state(inputs: KernelInputs, links: np.ndarray, link_gains: np.ndarray):
+    """Fresh mutable arrays of the detectors for one run: (Detector, Mission, AlarmLog,
+    RecoveryLog, dcfg, on). Without detection, arrays of the right types and tiny sizes (the
+    compiled loop is one signature either way)."""
+    n, width = links.shape
+    tables = inputs.detection
+    on = tables is not None
+    n_classes = 2
+    n_state = max((ch.phi.shape[0] for ch in tables.chains), default=1) if on else 1
+    n_window = tables.window_steps if on else 1
+    slots = width if on else 0
+    phi = np.zeros((n_classes, n_state, n_state))
+    gam = np.zeros((n_classes, n_state))
+    cout = np.zeros((n_classes, n_state))
+    dout = np.zeros(n_classes)
+    m0 = np.zeros((n_classes, n_state))
+    m1 = np.zeros((n_classes, n_state))
+    watch = np.zeros((n, width), dtype=np.bool_)
+    dclass = np.zeros((n, width), dtype=np.int64)
+    thr = np.full((n, width), np.inf)
+    vclass = np.zeros(n, dtype=np.int64)
+    thr_class = np.full((n, n_classes), np.inf)
+    pair_ptr = np.zeros(n + 1, dtype=np.int64)
+    pair_j = np.zeros(0, dtype=np.int64)
+    pair_thr = np.zeros(0)
+    if on:
+        for c, ch in enumerate(tables.chains):
+            s = ch.phi.shape[0]
+            phi[c, :s, :s], gam[c, :s], cout[c, :s], m0[c, :s], m1[c, :s] = (
+                ch.phi,
+                ch.gamma,
+                ch.c,
+                ch.m0,
+                ch.m1,
+            )
+            dout[c] = ch.d
+        _, _, watch = _sensed_arrays(tables, width)
+        vclass = tables.vclass.copy()
+        thr_class = tables.thr_class.copy()
+        by_watcher: dict[int, list[tuple[int, float]]] = {}
+        for (w, j), value in sorted(tables.pairs.items()):
+            by_watcher.setdefault(w - 1, []).append((j - 1, value))
+        pair_ptr[1:] = np.cumsum([len(by_watcher.get(v, [])) for v in range(n)])
+        pair_j = np.array([j for v in range(n) for j, _ in by_watcher.get(v, [])], np.int64)
+        pair_thr = np.array([x for v in range(n) for _, x in by_watcher.get(v, [])], float)
+        for v in range(n):
+            for m in range(width):
+                j = links[v, m]
+                if j >= 0:
+                    dclass[v, m] = vclass[j]
+                    thr[v, m] = tables.threshold(v + 1, int(j) + 1)
+    det = Detector(
+        watch=watch,
+        dclass=dclass,
+        thr=thr,
+        ok=np.zeros((n, width), dtype=np.bool_),
+        ready=np.zeros((n, width), dtype=np.int64),
+        alarmed=np.zeros((n, width), dtype=np.bool_),
+        s=np.zeros((n, width if on else 0, 2, n_state)),
+        ring=np.zeros((n, width if on else 0, 2, n_window)),
+        rsum=np.zeros((n, width, 2)),
+        r=np.zeros((n, width, 2)),
+        rms=np.zeros((n, width, 2)),
+        phi=phi,
+        gam=gam,
+        cout=cout,
+        dout=dout,
+        m0=m0,
+        m1=m1,
+        thr_class=thr_class,
+        pair_ptr=pair_ptr,
+        pair_j=pair_j,
+        pair_thr=pair_thr,
+        vclass=vclass,
+        suspects=np.full((n, max(width, 4)), -1, dtype=np.int64),
+        work=np.zeros(n_state),
+    )
+    mission = Mission(
+        ptr=inputs.mission_ptr,
+        idx=inputs.mission_idx,
+        role=inputs.role0.copy(),
+        visit=np.zeros(n, dtype=np.int64),
+        stack=np.zeros(n, dtype=np.int64),
+        cand=np.zeros(n, dtype=np.int64),
+        pending=np.zeros(width, dtype=np.int64),
+    )
+    capacity = ALARM_CAPACITY_PER_SLOT * n * slots + 16 if on else 0
+    alarms = AlarmLog(
+        count=np.zeros(1, dtype=np.int64),
+        watcher=np.zeros(capacity, dtype=np.int64),
+        watched=np.zeros(capacity, dtype=np.int64),
+        step=np.zeros(capacity, dtype=np.int64),
+        axis=np.zeros(capacity, dtype=np.int64),
+        rms=np.zeros(capacity),
+        threshold=np.zeros(capacity),
+    )
+    recoveries = RecoveryLog(
+        count=np.zeros(1, dtype=np.int64),
+        vehicle=np.zeros(capacity, dtype=np.int64),
+        step=np.zeros(capacity, dtype=np.int64),
+        dropped=np.zeros(capacity, dtype=np.int64),
+        outcome=np.zeros(capacity, dtype=np.int64),
+        links=np.zeros((capacity, width), dtype=np.int64),
+    )
+    sc_orphan = inputs.orphan
+    dcfg = np.array(
+        [
+            float(tables.warmup_steps if on else 0),
+            1.0 if inputs.recovery else 0.0,
+            float(ORPHAN_LEAD if sc_orphan == "lead" else ORPHAN_HOVER),
+            inputs.cfg[kernel.C_SENSING_RANGE],
+        ]
+    )
+    return det, mission, alarms, recoveries, dcfg, on
+
+
+def detection_events(
+    inputs: KernelInputs, alarms: AlarmLog, recoveries: RecoveryLog, dt: float
+) -> DetectionEvents:
+    """The kernel's alarm and recovery logs as 1-based, timed records."""
+    n_alarms = int(alarms.count[0])
+    kept = min(n_alarms, alarms.watcher.shape[0])
+    alarm_list = [
+        Alarm(
+            watcher=int(alarms.watcher[i]) + 1,
+            watched=int(alarms.watched[i]) + 1,
+            time_s=float(alarms.step[i] * dt),
+            axis="xy"[int(alarms.axis[i])],
+            rms_m=float(alarms.rms[i]),
+            threshold_m=float(alarms.threshold[i]),
+        )
+        for i in range(kept)
+    ]
+    n_rec = int(recoveries.count[0])
+    kept_rec = min(n_rec, recoveries.vehicle.shape[0])
+    recovery_list = [
+        Recovery(
+            vehicle=int(recoveries.vehicle[i]) + 1,
+            time_s=float(recoveries.step[i] * dt),
+            dropped=int(recoveries.dropped[i]) + 1,
+            outcome=RECOVERY_OUTCOMES[int(recoveries.outcome[i])],
+            follows=tuple(int(j) + 1 for j in recoveries.links[i] if j >= 0),
+        )
+        for i in range(kept_rec)
+    ]
+    assert inputs.detection is not None
+    return DetectionEvents(
+        alarms=tuple(alarm_list),
+        recoveries=tuple(recovery_list),
+        alarms_lost=n_alarms - kept,
+        tables=inputs.detection,
     )
 
 
@@ -240,14 +455,16 @@ def simulate(
     n = scenario.n_vehicles
     n_rec = inputs.n_steps // inputs.rec_every + 1
     n_links = inputs.links.shape[1]
-    _check_trace_memory(scenario, Traces.nbytes_for(n_rec, n, n_links))
-    traces = Traces.empty(n_rec, n, n_links)
+    n_slots = n_links if inputs.detection is not None else 0
+    _check_trace_memory(scenario, Traces.nbytes_for(n_rec, n, n_links, n_slots))
+    traces = Traces.empty(n_rec, n, n_links, n_slots)
     state = inputs.state0.copy()
     links = inputs.links.copy()
     link_gains = inputs.link_gains.copy()
     heading = np.full(n, inputs.heading0)
     if not np.any(inputs.fault_code == CODE_USER):
         fn = no_user_fault
+    det, mission, alarms, recoveries, dcfg, on = detector_state(inputs, links, link_gains)
     args = (
         inputs.n_steps,
         inputs.rec_every,
@@ -281,7 +498,19 @@ def simulate(
             traces.target,
             traces.heading,
             traces.links,
+            traces.residue,
+            traces.rms,
+            traces.threshold,
+            traces.watched,
+            traces.alarmed,
+            traces.role,
         ),
+        det,
+        mission,
+        alarms,
+        recoveries,
+        dcfg,
+        on,
     )
     compile_for(kernel.simulate_kernel, args)  # the clock is the loop's: compilation excluded
     start = time.perf_counter()
@@ -289,6 +518,7 @@ def simulate(
     wall = time.perf_counter() - start
     traces = traces.truncated(recorded)
     times = np.arange(recorded) * inputs.rec_every * scenario.dt
+    events = detection_events(inputs, alarms, recoveries, scenario.dt) if on else None
     return SimulationResult(
         scenario=scenario,
         seed=seed,
@@ -298,4 +528,5 @@ def simulate(
         nan_vehicle=None if bad_vehicle < 0 else int(bad_vehicle) + 1,
         nan_time=None if bad_vehicle < 0 else float(bad_step * scenario.dt),
         wall_time_s=wall,
+        detection=events,
     )

@@ -31,6 +31,11 @@ from formation_dfd.autopilot.pid import mix_motors, saturate
 from formation_dfd.compiled import jit, jit_stage
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
 from formation_dfd.guidance.laws import formation_offset, plan_tilt, plan_velocity
+from formation_dfd.simulation.detectors import (
+    ROLE_HOVER,
+    ROLE_LEADER,
+    detect_all,
+)
 from formation_dfd.trajectories.path import lead_in_arc, project_onto_path, reference_point
 from formation_dfd.vehicle.dynamics import (
     K_DRAG_X,
@@ -93,6 +98,7 @@ CFG_FIELDS: tuple[str, ...] = (
     "ideal",
     "ff_window",
     "ff_acc",
+    "sensing_range",
 )
 C_DT = 0
 C_TILT_LIMIT = 1
@@ -128,6 +134,7 @@ C_SIGMA_BEARING = 30
 C_IDEAL = 31
 C_FF_WINDOW = 32
 C_FF_ACC = 33
+C_SENSING_RANGE = 34
 assert CFG_FIELDS.index("ideal") == C_IDEAL
 assert CFG_FIELDS.index("ff_window") == C_FF_WINDOW
 
@@ -181,7 +188,24 @@ Onboard = namedtuple(
 Plan = namedtuple("Plan", ("vertices", "cumulative", "closed", "speed", "ff_table"))
 FaultState = namedtuple("FaultState", ("code", "time", "coef", "locked", "lock_set"))
 Recorder = namedtuple(
-    "Recorder", ("state", "est", "meas", "rel", "forces", "cmd", "target", "heading", "links")
+    "Recorder",
+    (
+        "state",
+        "est",
+        "meas",
+        "rel",
+        "forces",
+        "cmd",
+        "target",
+        "heading",
+        "links",
+        "residue",  # (n_samples, n, Ld, 2): Ld = L with detection, 0 without
+        "rms",  # (n_samples, n, Ld, 2)
+        "threshold",  # (n_samples, n, Ld)
+        "watched",  # (n_samples, n, Ld): 0-based watched vehicle, −1 for none
+        "alarmed",  # (n_samples, n, Ld) bool
+        "role",  # (n_samples, n) ROLE_* of detectors.py
+    ),
 )
 
 
@@ -234,6 +258,8 @@ def _sense_and_correct(v, due, state, est, meas, rel, rel_ok, relmeas, links, cf
             dx = state[j, 0] - state[v, 0]
             dy = state[j, 1] - state[v, 1]
             dist = math.sqrt(dx * dx + dy * dy)
+            if dist > cfg[C_SENSING_RANGE]:
+                continue  # no return: the link's estimate coasts on its velocity
             rng_m = dist + cfg[C_SIGMA_RANGE] * rng.standard_normal()
             # Body-frame bearing β = atan2(dy, dx) − θ + noise. Held as (range, β − atan2(dy, dx),
             # dx, dy) so that β itself (an atan2) is only formed when recorded.
@@ -332,7 +358,7 @@ def _predict(v, est, rel, links, commanded, c, dt, att_trig):
 
 
 @jit(inline="always")
-def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef):
+def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef, role):
     """Step 3a for vehicle v: pitch and roll commands (rad) of Eq. (A3) or (A4), saturated."""
     est, rel, rel_ok, links, link_gains = ob.est, ob.rel, ob.rel_ok, ob.links, ob.link_gains
     course, gfilt, gf_ok, hint, ff_hold, cmd = (
@@ -353,7 +379,12 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
         inv_speed = 1.0 / speed
         course[v, 0] = est[v, 6] * inv_speed
         course[v, 1] = est[v, 7] * inv_speed
-    if links[v, 0] < 0:
+    if role[v] == ROLE_HOVER:
+        # Safe action of a follower left with nobody to follow (simulation/detectors.py):
+        # brake to rest, altitude held by its own loop.
+        ux = -cfg[C_KD] * est[v, 6]
+        uy = -cfg[C_KD] * est[v, 7]
+    elif role[v] == ROLE_LEADER:
         # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ on the reference trajectory.
         rx, ry, rvx, rvy = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
         ux = cfg[C_KP] * (rx - est[v, 0]) - cfg[C_KD] * est[v, 6]
@@ -367,7 +398,7 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
         ey = 0.0
         seen = 0
         for m in range(links.shape[1]):
-            if links[v, m] >= 0 and rel_ok[v, m]:
+            if links[v, m] >= 0 and rel_ok[v, m] and link_gains[v, m] > 0.0:
                 ex += link_gains[v, m] * (rel[v, m, 0] - ox)
                 ey += link_gains[v, m] * (rel[v, m, 1] - oy)
                 seen += 1
@@ -564,6 +595,7 @@ def _control_all(
     lag_coef,
     mix,
     user_fault_fn,
+    role,
 ):
     """Step 3 for every vehicle: guidance, autopilot, saturation and faults (Eqs. A2–A4, 2)."""
     est, integ, cmd, att_trig = ob.est, ob.integ, ob.cmd, ob.att_trig
@@ -572,7 +604,7 @@ def _control_all(
     dt = cfg[C_DT]
     motor_max = p[P_MOTOR_MAX]
     for v in range(est.shape[0]):
-        _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef)
+        _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef, role)
         _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, exact_trig, mix)
         for m in range(4):
             nominal = mix[m]
@@ -634,7 +666,7 @@ def _advance_all(ideal, state, ob, coef, dt, exact, work):
 
 
 @jit_stage
-def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec):
+def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role):
     """Write sample r of the traces."""
     est, meas, relmeas, applied, cmd = ob.est, ob.meas, ob.relmeas, ob.applied, ob.cmd
     course, links, link_gains = ob.course, ob.links, ob.link_gains
@@ -665,9 +697,23 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec):
         rec_cmd[r, v, 1] = cmd[v, 1]
         rec_heading[r, v] = math.atan2(course[v, 1], course[v, 0])
         for m in range(n_links):
-            rec_links[r, v, m] = links[v, m]
+            # The followed graph: a watched-only slot (gain 0) is sensing, not following.
+            rec_links[r, v, m] = links[v, m] if link_gains[v, m] > 0.0 else -1
+        rec.role[r, v] = role[v]
+        for m in range(rec.rms.shape[2]):
+            watched = det.watch[v, m] and links[v, m] >= 0
+            rec.watched[r, v, m] = links[v, m] if watched else -1
+            rec.threshold[r, v, m] = det.thr[v, m] if watched else math.nan
+            rec.alarmed[r, v, m] = det.alarmed[v, m] and watched
+            for a in range(2):
+                live = watched and det.ok[v, m]
+                rec.residue[r, v, m, a] = det.r[v, m, a] if live else math.nan
+                rec.rms[r, v, m, a] = det.rms[v, m, a] if live else math.nan
         # Where the vehicle's law puts it, from the true positions (spacing error).
-        if links[v, 0] < 0:
+        if role[v] == ROLE_HOVER:
+            rec_target[r, v, 0] = state[v, 0]  # holding where it is: no formation target
+            rec_target[r, v, 1] = state[v, 1]
+        elif role[v] == ROLE_LEADER:
             rx, ry, _, _ = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
             rec_target[r, v, 0] = rx
             rec_target[r, v, 1] = ry
@@ -679,7 +725,7 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec):
             ty = 0.0
             for m in range(n_links):
                 j = links[v, m]
-                if j >= 0:
+                if j >= 0 and link_gains[v, m] > 0.0:
                     tx += link_gains[v, m] * (state[j, 0] - ox)
                     ty += link_gains[v, m] * (state[j, 1] - oy)
             rec_target[r, v, 0] = tx
@@ -714,10 +760,20 @@ def simulate_kernel(
     heading,
     rng,
     rec,
+    det,
+    mission,
+    alarm_log,
+    recovery_log,
+    dcfg,
+    detection_on,
 ):
     """Simulate ``n_steps`` steps; ``state``, ``links`` and ``link_gains`` are updated in place.
 
     ``rec`` is a :data:`Recorder` of preallocated trace arrays, (n_samples, n, ...) each.
+    ``det``, ``mission``, ``alarm_log``, ``recovery_log`` and ``dcfg`` are the detectors'
+    (``simulation/detectors.py``); with ``detection_on`` false they are not touched, and
+    ``mission.role`` alone (leader or follower) is read. ``links`` holds every sensed vehicle;
+    a slot with gain 0 is watched, not followed.
 
     Returns
     -------
@@ -793,6 +849,7 @@ def simulate_kernel(
 
     next_relink = 0
     n_rec = 0
+    stamp = 0
     for k in range(n_steps + 1):
         t = k * dt
         while next_relink < relink_step.shape[0] and relink_step[next_relink] <= k:
@@ -800,14 +857,20 @@ def simulate_kernel(
             for m in range(n_links):
                 if links[v, m] != relink_links[next_relink, m]:
                     rel_ok[v, m] = False
+                    det.ok[v, m] = False
                 links[v, m] = relink_links[next_relink, m]
                 link_gains[v, m] = relink_gains[next_relink, m]
+                det.watch[v, m] = detection_on and links[v, m] >= 0
+                if links[v, m] >= 0:
+                    det.dclass[v, m] = det.vclass[links[v, m]]
             gf_ok[v] = False
             next_relink += 1
 
         for i in range(5):
             due[i] = k % periods[i] == 0
         _sense_all(ideal, due, state, ob, cfg, gains, rng)
+        if detection_on:
+            stamp = detect_all(k, ob, det, mission, state, alarm_log, recovery_log, dcfg, stamp)
         _control_all(
             t,
             k % PLAN_LOOKUP_STEPS == 0,
@@ -823,9 +886,10 @@ def simulate_kernel(
             lag_coef,
             mix,
             user_fault_fn,
+            mission.role,
         )
         if k % rec_every == 0:
-            _record(n_rec, t, state, ob, plan, cfg, cos_angle, sin_angle, rec)
+            _record(n_rec, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, mission.role)
             n_rec += 1
         if k == n_steps:
             break

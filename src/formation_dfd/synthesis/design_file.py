@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,10 @@ class LoadedDesign:
     tau_f: float
     observers: dict[str, Any]  # "followers", "leader" -> detection.team.ObserverDesign
     document: dict[str, Any]
+    # class -> (ω* rad/s, ξ*), the model the watcher inverts
+    nominals: dict[str, tuple[float, float]] = field(default_factory=dict)
+    # class -> J_th (m) of Eqs. (24)-(27): corner rms + noise quantile (docs/detection.md)
+    analytic_thresholds: dict[str, float] = field(default_factory=dict)
 
 
 def _matrix(rows: Any, shape: tuple[int, int], where: str) -> np.ndarray:
@@ -83,7 +87,15 @@ def load_design(path: str | Path) -> LoadedDesign:
         raise DesignError(f"{p} is not a formation-dfd design file (no format 1 marker)")
     tau_f = float(doc.get("tau_f_s", 5.0))
     observers = {}
+    nominals: dict[str, tuple[float, float]] = {}
+    analytic: dict[str, float] = {}
     for label, d in (doc.get("designs") or {}).items():
+        omega_xi = (d.get("polytope") or {}).get("nominal_omega_xi")
+        if not (isinstance(omega_xi, list) and len(omega_xi) == 2):
+            raise DesignError(f"{p}: designs.{label}.polytope.nominal_omega_xi is missing")
+        nominals[label] = (float(omega_xi[0]), float(omega_xi[1]))
+        required = (d.get("residue") or {}).get("required_threshold")
+        analytic[label] = math.inf if required is None else float(required)
         chosen = d.get(d.get("chosen", "conditioned")) or d.get("optimal")
         f = chosen["filter"]
         where = f"{p}: designs.{label}.filter"
@@ -98,8 +110,19 @@ def load_design(path: str | Path) -> LoadedDesign:
     if "followers" not in observers:
         raise DesignError(f"{p} has no followers' design")
     return LoadedDesign(
-        path=p, gamma=float(doc["gamma"]), tau_f=tau_f, observers=observers, document=doc
+        path=p,
+        gamma=float(doc["gamma"]),
+        tau_f=tau_f,
+        observers=observers,
+        document=doc,
+        nominals=nominals,
+        analytic_thresholds=analytic,
     )
+
+
+PACKAGED_DESIGN = Path(__file__).resolve().parents[1] / "data" / "design_paper.json"
+"""``formation-dfd design`` on the paper's polytopes, shipped so that a run need not design
+(regenerate: ``python3 scripts/packaged_design.py``)."""
 
 
 def export_mat(document: dict[str, Any], path: str | Path) -> None:
