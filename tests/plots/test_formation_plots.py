@@ -28,7 +28,8 @@ def relinked():
 
 @pytest.fixture(scope="module")
 def unrecovered():
-    return simulate(load_scenario("paper"), seed=0)
+    # The paper's faults without its detectors: nobody re-links, the string chases.
+    return simulate(load_scenario("paper").override(detection={"enabled": False}), seed=0)
 
 
 def panels(fig):

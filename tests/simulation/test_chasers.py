@@ -53,7 +53,9 @@ def test_a_long_reversed_string_is_linear():
 
 @pytest.fixture(scope="module")
 def paper_runs():
-    sc = load_scenario("paper").override(duration=200.0)
+    # The paper's faults without its detectors (nobody re-links), and with the paper's re-links
+    # scheduled.
+    sc = load_scenario("paper").override(duration=200.0, detection={"enabled": False})
     relink = load_scenario("paper-relink").override(duration=200.0)
     return simulate(sc, seed=0), simulate(relink, seed=0)
 

@@ -93,7 +93,8 @@ def test_leader_holds_altitude_and_speed(fault_free):
 
 
 def test_hardover_vehicle_diverges_and_run_goes_on(paper):
-    r = simulate(paper.override(duration=200.0), seed=0)
+    # Without the detectors: nobody re-links and the faulty vehicles fly off.
+    r = simulate(paper.override(duration=200.0, detection={"enabled": False}), seed=0)
     assert r.status == "complete"
     err = r.spacing_error()
     t = r.time
@@ -231,8 +232,9 @@ def test_traces_that_would_not_fit_are_refused_before_allocating(paper, monkeypa
     from formation_dfd.simulation import engine
 
     sc = paper.override(duration=20.0, faults=[])
-    needed = Traces.nbytes_for(201, 9, 1)  # 20 s at 0.1 s: 201 samples
-    assert needed == sum(a.nbytes for a in Traces.empty(201, 9, 1).__dict__.values())
+    # 20 s at 0.1 s: 201 samples; one link and one detector slot per vehicle.
+    needed = Traces.nbytes_for(201, 9, 1, 1)
+    assert needed == sum(a.nbytes for a in Traces.empty(201, 9, 1, 1).__dict__.values())
     monkeypatch.setattr(engine, "free_memory_bytes", lambda: 2 * needed - 2)
     with pytest.raises(ScenarioError, match="raise record_interval or shorten duration"):
         simulate(sc)

@@ -1,45 +1,45 @@
 """Fault detection: the simplified neighbour model, the first-order example and the
 detectability figures of Sec. III (Eqs. (1), (4)-(12), (17)-(19), (25)-(27)).
 
-The public names are re-exported here; the modules are ``model``, ``first_order``,
-``detectability`` and ``team``.
+The public names are re-exported here, imported on first use (so that a run's detectors,
+which need only ``observer`` and ``onboard``, do not load python-control); the modules are
+``model``, ``first_order``, ``detectability``, ``team``, ``observer``, ``onboard``,
+``residue``.
 """
 
-from formation_dfd.detection.detectability import (
-    hinf_norm,
-    hinf_norm_first_order,
-    lambda_h_first_order,
-    min_detectable_fault,
-    min_singular_value,
-    sliding_rms,
-    step_rms,
-    step_rms_matrix,
-    threshold,
-    window_rms,
-)
-from formation_dfd.detection.first_order import (
-    FirstOrderFigures,
-    FirstOrderParams,
-    ParameterError,
-    error_transfer,
-    figures,
-    simulate,
-)
-from formation_dfd.detection.model import (
-    SEC_IV_VEHICLES,
-    AxisModel,
-    ParameterBox,
-    check_minimum_phase,
-)
-from formation_dfd.detection.team import (
-    ObserverDesign,
-    TeamFigures,
-    detectable_fault_bound,
-    luenberger_design,
-    paper_printed_design,
-    string_figures,
-    team_figures,
-)
+from formation_dfd.lazy_exports import lazy_exports
+
+_ORIGINS = {
+    "hinf_norm": "formation_dfd.detection.detectability",
+    "hinf_norm_first_order": "formation_dfd.detection.detectability",
+    "lambda_h_first_order": "formation_dfd.detection.detectability",
+    "min_detectable_fault": "formation_dfd.detection.detectability",
+    "min_singular_value": "formation_dfd.detection.detectability",
+    "sliding_rms": "formation_dfd.detection.detectability",
+    "step_rms": "formation_dfd.detection.detectability",
+    "step_rms_matrix": "formation_dfd.detection.detectability",
+    "threshold": "formation_dfd.detection.detectability",
+    "window_rms": "formation_dfd.detection.detectability",
+    "FirstOrderFigures": "formation_dfd.detection.first_order",
+    "FirstOrderParams": "formation_dfd.detection.first_order",
+    "ParameterError": "formation_dfd.detection.first_order",
+    "error_transfer": "formation_dfd.detection.first_order",
+    "figures": "formation_dfd.detection.first_order",
+    "simulate": "formation_dfd.detection.first_order",
+    "SEC_IV_VEHICLES": "formation_dfd.detection.model",
+    "AxisModel": "formation_dfd.detection.model",
+    "ParameterBox": "formation_dfd.detection.model",
+    "check_minimum_phase": "formation_dfd.detection.model",
+    "ObserverDesign": "formation_dfd.detection.observer",
+    "TeamFigures": "formation_dfd.detection.team",
+    "detectable_fault_bound": "formation_dfd.detection.team",
+    "luenberger_design": "formation_dfd.detection.team",
+    "paper_printed_design": "formation_dfd.detection.team",
+    "string_figures": "formation_dfd.detection.team",
+    "team_figures": "formation_dfd.detection.team",
+}
+
+__getattr__, __dir__ = lazy_exports(globals(), _ORIGINS)
 
 __all__ = [
     "SEC_IV_VEHICLES",

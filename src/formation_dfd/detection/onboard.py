@@ -29,16 +29,18 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from formation_dfd.detection.observer import chain_matrices
 from formation_dfd.errors import ScenarioError
 
 if TYPE_CHECKING:
-    from formation_dfd.detection.team import ObserverDesign
+    from formation_dfd.detection.observer import ObserverDesign
     from formation_dfd.formation.graph import FormationGraph
     from formation_dfd.scenarios.schema import Scenario
     from formation_dfd.synthesis.design_file import LoadedDesign
 
 __all__ = [
     "CLASS_NAMES",
+    "PAPER_THRESHOLDS",
     "THRESHOLDS_FORMAT",
     "DetectorTables",
     "DiscreteChain",
@@ -56,6 +58,17 @@ CLASS_NAMES = ("leader", "followers")
 the mission graph is watched with the leader's design, every other with the followers'."""
 
 THRESHOLDS_FORMAT = "formation-dfd thresholds 1"
+
+PAPER_THRESHOLDS: dict[int, float] = {
+    3: 0.12,
+    4: 0.12,
+    5: 0.12,
+    6: 0.125,
+    7: 0.125,
+    8: 0.13,
+    9: 0.13,
+}
+"""J_th of Sec. IV, m, keyed by the watching vehicle (notes, section 1, 'decision')."""
 
 
 @dataclass(frozen=True)
@@ -85,11 +98,9 @@ def discrete_chain(
     dt : float
         s, the loop's step.
     """
-    from formation_dfd.detection.model import AxisModel
-    from formation_dfd.detection.residue import measurement_chain
-
-    sys = measurement_chain(design, AxisModel(*nominal), tau_d)
-    a, b = np.asarray(sys.A), np.asarray(sys.B)
+    omega, xi = nominal
+    a_star = np.array([[0.0, 1.0], [-(omega**2), -2.0 * xi * omega]])  # Eq. (1), Sec. IV
+    a, b, c, d = chain_matrices(design, a_star, tau_d)
     n = a.shape[0]
     block = np.zeros((n + 1, n + 1))
     block[:n, :n], block[:n, n:] = a, b
@@ -99,8 +110,8 @@ def discrete_chain(
     return DiscreteChain(
         phi=phi,
         gamma=gamma,
-        c=np.asarray(sys.C)[0].copy(),
-        d=float(np.asarray(sys.D)[0, 0]),
+        c=c[0].copy(),
+        d=float(d[0, 0]),
         m0=m0,
         m1=m1,
     )
@@ -213,7 +224,6 @@ def _design_for(scenario: Scenario) -> LoadedDesign:
 
 def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables:
     """Everything the kernel's detectors need for ``scenario`` (detection enabled)."""
-    from formation_dfd.detection.team import PAPER_THRESHOLDS
     from formation_dfd.synthesis.lmi import DesignError
 
     det = scenario.detection
@@ -241,7 +251,8 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
     # A recovery replaces a followed vehicle by its own predecessors: room for the widest.
     width = 1
     for v in range(n):
-        extra = max((len(followed[j - 1]) for j in followed[v]), default=0)
+        # The alarmed vehicle's slot is freed first: its predecessors need one fewer.
+        extra = max((len(followed[j - 1]) - 1 for j in followed[v]), default=0)
         width = max(width, len(sensed[v]) + extra)
     scale = det.threshold_scale
     thr_class = np.empty((n, 2))

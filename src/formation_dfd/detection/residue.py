@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from formation_dfd.detection import detectability, team
 from formation_dfd.detection.model import AxisModel, ParameterBox
+from formation_dfd.detection.observer import chain_matrices
 from formation_dfd.errors import ModelError
 
 if TYPE_CHECKING:
@@ -148,27 +149,8 @@ def measurement_chain(
     tau_d : float
         s, > 0.
     """
-    if not tau_d > 0.0:
-        raise ModelError(f"tau_d must be positive (got {tau_d!r})")
     a_star = (AxisModel() if nominal is None else nominal).a
-    a_z, b_z, c_z = (
-        np.kron(m, np.eye(2))
-        for m in team.input_filter_realization(design.input_filter, design.tau_f)
-    )
-    nz = a_z.shape[0]
-    # qbar = qbar_d d + qbar_m m, with d' = (m - d)/tau_d the low-passed position.
-    qbar_d = np.array([[0.0], [-1.0 / tau_d]])
-    qbar_m = np.array([[1.0], [1.0 / tau_d]])
-    state = np.block(
-        [
-            [np.array([[-1.0 / tau_d]]), np.zeros((1, nz)), np.zeros((1, 2))],
-            [b_z @ qbar_d, a_z, np.zeros((nz, 2))],
-            [c_z @ b_z @ qbar_d, c_z @ a_z - a_star @ c_z, design.a_f],
-        ]
-    )
-    inputs = np.vstack([[[1.0 / tau_d]], b_z @ qbar_m, c_z @ b_z @ qbar_m + design.b_f])
-    output = np.hstack([np.zeros((1, 1 + nz)), -design.c_f])
-    return control.ss(state, inputs, output, np.ones((1, 1)))
+    return control.ss(*chain_matrices(design, a_star, tau_d))
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal, get_args
 
 import control
 import numpy as np
@@ -39,7 +38,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from formation_dfd.detection import detectability
 from formation_dfd.detection.model import AXIS_OUTPUT, SEC_IV_VEHICLES, AxisModel, ParameterBox
-from formation_dfd.errors import ModelError
+from formation_dfd.detection.observer import InputFilter, ObserverDesign, input_filter_realization
+from formation_dfd.detection.onboard import PAPER_THRESHOLDS
 
 __all__ = [
     "ACCELERATION_FAULT",
@@ -66,86 +66,6 @@ __all__ = [
 
 ACCELERATION_FAULT: NDArray[np.float64] = np.array([[0.0], [1.0]])
 """E: the fault enters as an acceleration, m/s^2 (a hardover is a force), shape (2, 1)."""
-
-PAPER_THRESHOLDS: dict[int, float] = {
-    3: 0.12,
-    4: 0.12,
-    5: 0.12,
-    6: 0.125,
-    7: 0.125,
-    8: 0.13,
-    9: 0.13,
-}
-"""J_th of Sec. IV, m, keyed by the watching vehicle (notes, section 1, 'decision')."""
-
-
-def _frozen(value: ArrayLike, shape: tuple[int, int], name: str) -> NDArray[np.float64]:
-    arr = np.array(value, dtype=float)
-    if arr.size != shape[0] * shape[1]:
-        raise ModelError(f"{name} must have shape {shape} (got {arr.shape})")
-    arr = arr.reshape(shape)
-    arr.setflags(write=False)
-    return arr
-
-
-InputFilter = Literal["type-1", "type-2"]
-"""The low-pass F(s) of the filtered inversion, Eq. (14).
-
-"type-1": F = 1/(tau_f s + 1), as printed; 1 - F has one zero at s = 0, so the input estimate
-lags a ramp by tau_f times its slope (the cruise bias of notes item 11).
-"type-2": F = (2 tau_f s + 1)/(tau_f s + 1)^2; 1 - F = tau_f^2 s^2/(tau_f s + 1)^2 has a double
-zero at s = 0, so a ramp is tracked with zero steady error (docs/detectability.md, R5).
-"""
-
-
-@dataclass(frozen=True, eq=False)
-class ObserverDesign:
-    """One axis of the observer of Eq. (13): A_F (2, 2), B_F (2, 1), C_F (1, 2), tau_f in s,
-    and the input filter of Eq. (14) (see `InputFilter`)."""
-
-    name: str
-    a_f: NDArray[np.float64]
-    b_f: NDArray[np.float64]
-    c_f: NDArray[np.float64]
-    tau_f: float = 5.0  # s, time constant of the input-estimate filter (Sec. IV)
-    input_filter: InputFilter = "type-1"
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "a_f", _frozen(self.a_f, (2, 2), "a_f"))
-        object.__setattr__(self, "b_f", _frozen(self.b_f, (2, 1), "b_f"))
-        object.__setattr__(self, "c_f", _frozen(self.c_f, (1, 2), "c_f"))
-        if not self.tau_f > 0.0:
-            raise ModelError(f"tau_f must be positive (got {self.tau_f!r})")
-        if self.input_filter not in get_args(InputFilter):
-            raise ModelError(
-                f"input_filter must be one of {', '.join(get_args(InputFilter))} "
-                f"(got {self.input_filter!r})"
-            )
-        if np.any(np.linalg.eigvals(self.a_f).real >= 0.0):
-            raise ModelError(f"design {self.name!r}: A_F is not Hurwitz")
-
-
-def input_filter_realization(
-    kind: InputFilter, tau_f: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """(A_z, B_z, C_z) of the scalar input filter F(s) = C_z (sI - A_z)^-1 B_z of Eq. (14).
-
-    Both filters are strictly proper with F(0) = 1, so s F(s) = C_z A_z (sI - A_z)^-1 B_z +
-    C_z B_z is proper: the derivative in Eq. (14) is never formed.
-
-    Parameters
-    ----------
-    kind : {"type-1", "type-2"}
-    tau_f : float
-        s, > 0.
-    """
-    if kind == "type-1":
-        return np.array([[-1.0 / tau_f]]), np.array([[1.0 / tau_f]]), np.array([[1.0]])
-    if kind == "type-2":
-        # Controllable form of 1/(tau_f s + 1)^2, read out through (2 tau_f s + 1).
-        a_z = np.array([[0.0, 1.0], [-1.0 / tau_f**2, -2.0 / tau_f]])
-        return a_z, np.array([[0.0], [1.0 / tau_f**2]]), np.array([[1.0, 2.0 * tau_f]])
-    raise ModelError(f"input_filter must be one of {', '.join(get_args(InputFilter))}")
 
 
 def paper_printed_design(tau_f: float = 5.0, c_f_sign: float = 1.0) -> ObserverDesign:

@@ -127,6 +127,33 @@ class RelinkSpec(_Section):
     sense: list[VehicleId]  # the vehicles it senses from then on
 
 
+ModelFraction = Annotated[float, Strict(), Field(gt=-1.0, lt=10.0, allow_inf_nan=False)]
+
+
+class ModelErrorSpec(_Section):
+    """Relative errors of a vehicle's onboard model of itself (fractions: 0.1 = 10 % high)."""
+
+    mass_error: ModelFraction = 0.0  # believed mass = (1 + e) × true mass
+    drag_error: ModelFraction = 0.0  # believed drag_x, drag_y, drag_z = (1 + e) × true
+    motor_gain_error: ModelFraction = 0.0  # believed force = (1 + e) × force commanded
+
+
+class OnboardModelSpec(ModelErrorSpec):
+    """What each vehicle believes of itself, where it differs from the plant (issue 7, item 7).
+
+    By default every vehicle knows its plant exactly (the paper's assumption): its navigation
+    filter predicts with Eq. (A1)'s true coefficients and its feed-forward and hover trim use
+    the true mass and drag. The errors above apply to every vehicle; ``vehicles`` overrides
+    them per vehicle: ``vehicles = { "3" = { mass_error = -0.1 } }``.
+    """
+
+    vehicles: dict[str, ModelErrorSpec] = Field(default_factory=dict)  # {"3" = {mass_error=0.1}}
+
+    def for_vehicle(self, vehicle: int) -> ModelErrorSpec:
+        """The errors of one vehicle (1-based)."""
+        return self.vehicles.get(str(vehicle), self)
+
+
 class DetectionSpec(_Section):
     """The onboard detectors and the recovery (Secs. III.B-C, IV; docs/detection.md).
 
@@ -141,7 +168,7 @@ class DetectionSpec(_Section):
 
     enabled: bool = False  # detectors on every follower (the built-in "paper" turns them on)
     design: str = "packaged"  # "packaged" (the paper's polytopes) or a design.json / its folder
-    followers_design: Literal["followers", "followers_type2"] = "followers"
+    followers_design: Literal["followers", "followers_type2"] = "followers"  # or type-2 filter
     thresholds: str = "paper"  # "paper" | "analytic" | path of a thresholds file
     threshold_scale: PositiveReal = 1.0  # every J_th multiplied by this
     threshold: dict[str, PositiveReal] = Field(default_factory=dict)  # {"3" = 0.2}: m
@@ -151,7 +178,7 @@ class DetectionSpec(_Section):
     watch: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [3, 2]}
     recovery: bool = True  # on an alarm about a followed vehicle, re-link past it (Fig. 5)
     orphan: Literal["hover", "lead"] = "hover"  # a follower with nobody left to follow
-    sensing_range: PositiveReal | None = None  # m; None: unlimited (the paper's assumption)
+    sensing_range: Annotated[float, Strict(), Field(gt=0)] = math.inf  # m; inf: unlimited
     safety_distance: PositiveReal = 0.3  # m: closer than this, two vehicles are flagged
 
     @model_validator(mode="after")
@@ -183,6 +210,7 @@ class Scenario(_Section):
     faults: list[Fault] = Field(default_factory=list)
     relinks: list[RelinkSpec] = Field(default_factory=list)
     detection: DetectionSpec = Field(default_factory=DetectionSpec)
+    onboard_model: OnboardModelSpec = Field(default_factory=OnboardModelSpec)
 
     @model_validator(mode="before")
     @classmethod
@@ -268,6 +296,12 @@ class Scenario(_Section):
             raise ValueError(
                 f"detection.window: {d.window} s must be a whole multiple of dt ({self.dt} s)"
             )
+        for key in self.onboard_model.vehicles:
+            if not _VEHICLE_KEY.fullmatch(key) or not 1 <= int(key) <= self.n_vehicles:
+                raise ValueError(
+                    f"onboard_model.vehicles: key {key!r} is not a vehicle of this scenario; "
+                    f"write a vehicle id 1..{self.n_vehicles} in decimal"
+                )
         for table in ("watch", "threshold"):
             for key, value in getattr(d, table).items():
                 if not _VEHICLE_KEY.fullmatch(key) or not 1 <= int(key) <= self.n_vehicles:

@@ -43,6 +43,18 @@ from formation_dfd.simulation.detectors import (
     RecoveryLog,
 )
 from formation_dfd.simulation.kernel import CFG_FIELDS
+from formation_dfd.vehicle.dynamics import (
+    K_INV_MASS,
+    K_PITCH_ARM,
+    K_ROLL_ARM,
+    K_YAW_ARM,
+    N_COEFFICIENTS,
+    P_CX,
+    P_CY,
+    P_CZ,
+    P_MASS,
+    derivative_coefficients,
+)
 
 
 def pack_config(scenario: Scenario) -> np.ndarray:
@@ -83,9 +95,7 @@ def pack_config(scenario: Scenario) -> np.ndarray:
         "ideal": float(sn.ideal),
         "ff_window": gd.feedforward_window,
         "ff_acc": float(gd.feedforward_acceleration),
-        "sensing_range": math.inf
-        if scenario.detection.sensing_range is None
-        else scenario.detection.sensing_range,
+        "sensing_range": scenario.detection.sensing_range,
     }
     return np.array([values[name] for name in CFG_FIELDS], dtype=np.float64)
 
@@ -133,12 +143,44 @@ class KernelInputs:
     fault_coef: np.ndarray
     state0: np.ndarray
     heading0: float
+    p_onboard: np.ndarray  # (n, fields) each vehicle's model of itself
+    coef_onboard: np.ndarray  # (n, coefficients) its Eq. (A1) coefficients
     role0: np.ndarray  # (n,) detectors.ROLE_* at t = 0
     recovery: bool
     orphan: str
     mission_ptr: np.ndarray  # (n + 1,) CSR of the mission graph's predecessors
     mission_idx: np.ndarray
     detection: DetectorTables | None  # None: no detectors
+
+
+def onboard_model(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Each vehicle's model of itself: parameters (n, fields) and Eq. (A1) coefficients.
+
+    Identical to the plant's without ``[onboard_model]`` errors (bit for bit: the same
+    arithmetic). The motor-gain error scales the coefficients that multiply the forces in the
+    navigation prediction (1/M and the three arms).
+    """
+    plant = scenario.vehicle.as_array()
+    n = scenario.n_vehicles
+    params = np.tile(plant, (n, 1))
+    coef = np.empty((n, N_COEFFICIENTS))
+    spec = scenario.onboard_model
+    uniform = not spec.vehicles
+    for v in range(n):
+        e = spec.for_vehicle(v + 1)
+        if e.mass_error:
+            params[v, P_MASS] = plant[P_MASS] * (1.0 + e.mass_error)
+        if e.drag_error:
+            for k in (P_CX, P_CY, P_CZ):
+                params[v, k] = plant[k] * (1.0 + e.drag_error)
+        if uniform and v > 0:
+            coef[v] = coef[0]
+            continue
+        derivative_coefficients(params[v], coef[v])
+        if e.motor_gain_error:
+            for k in (K_INV_MASS, K_YAW_ARM, K_PITCH_ARM, K_ROLL_ARM):
+                coef[v, k] *= 1.0 + e.motor_gain_error
+    return params, coef
 
 
 def _sensed_arrays(tables: DetectorTables, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -190,6 +232,7 @@ def prepare(scenario: Scenario) -> KernelInputs:
     )
     state0, heading0 = initial_state(scenario)
     path = scenario.path()
+    p_on, coef_on = onboard_model(scenario)
     return KernelInputs(
         n_steps=n_steps(scenario),
         rec_every=record_every(scenario),
@@ -213,6 +256,8 @@ def prepare(scenario: Scenario) -> KernelInputs:
         fault_coef=faults.coef,
         state0=state0,
         heading0=heading0,
+        p_onboard=p_on,
+        coef_onboard=coef_on,
         role0=role0,
         recovery=scenario.detection.recovery,
         orphan=scenario.detection.orphan,
@@ -511,6 +556,8 @@ def simulate(
         recoveries,
         dcfg,
         on,
+        inputs.p_onboard,
+        inputs.coef_onboard,
     )
     compile_for(kernel.simulate_kernel, args)  # the clock is the loop's: compilation excluded
     start = time.perf_counter()

@@ -596,8 +596,13 @@ def _control_all(
     mix,
     user_fault_fn,
     role,
+    p_onboard,
 ):
-    """Step 3 for every vehicle: guidance, autopilot, saturation and faults (Eqs. A2–A4, 2)."""
+    """Step 3 for every vehicle: guidance, autopilot, saturation and faults (Eqs. A2–A4, 2).
+
+    Guidance and autopilot use what the vehicle believes of itself, ``p_onboard[v]`` (its mass
+    and drag in the feed-forward and the hover trim); the faults saturate at the plant's S_F.
+    """
     est, integ, cmd, att_trig = ob.est, ob.integ, ob.cmd, ob.att_trig
     commanded, applied = ob.commanded, ob.applied
     fault_code, fault_time, fault_coef, locked, lock_set = faults
@@ -646,13 +651,13 @@ def _sense_all(ideal, due, state, ob, cfg, gains, rng):
 
 
 @jit_stage
-def _advance_all(ideal, state, ob, coef, dt, exact, work):
+def _advance_all(ideal, state, ob, coef, coef_onboard, dt, exact, work):
     """Steps 4–5 for every vehicle; returns the first vehicle whose state is not finite, or −1."""
     est, rel, links, commanded, applied = ob.est, ob.rel, ob.links, ob.commanded, ob.applied
     att_trig, xtrig = ob.att_trig, ob.xtrig
     for v in range(state.shape[0]):
         if not ideal:
-            _predict(v, est, rel, links, commanded, coef, dt, att_trig)
+            _predict(v, est, rel, links, commanded, coef_onboard[v], dt, att_trig)
         x = state[v]
         _rk4_step(
             x, applied[v], coef, dt, xtrig[v], exact, work[0], work[1], work[2], work[3], work[4]
@@ -766,6 +771,8 @@ def simulate_kernel(
     recovery_log,
     dcfg,
     detection_on,
+    p_onboard,
+    coef_onboard,
 ):
     """Simulate ``n_steps`` steps; ``state``, ``links`` and ``link_gains`` are updated in place.
 
@@ -773,7 +780,9 @@ def simulate_kernel(
     ``det``, ``mission``, ``alarm_log``, ``recovery_log`` and ``dcfg`` are the detectors'
     (``simulation/detectors.py``); with ``detection_on`` false they are not touched, and
     ``mission.role`` alone (leader or follower) is read. ``links`` holds every sensed vehicle;
-    a slot with gain 0 is watched, not followed.
+    a slot with gain 0 is watched, not followed. ``p_onboard`` (n, params) and
+    ``coef_onboard`` (n, coefficients) are each vehicle's onboard model of itself (its
+    guidance, hover trim and navigation prediction); the plant is ``p``.
 
     Returns
     -------
@@ -887,13 +896,16 @@ def simulate_kernel(
             mix,
             user_fault_fn,
             mission.role,
+            p_onboard,
         )
         if k % rec_every == 0:
             _record(n_rec, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, mission.role)
             n_rec += 1
         if k == n_steps:
             break
-        bad = _advance_all(ideal, state, ob, coef, dt, k % TRIG_RESYNC_STEPS == 0, work)
+        bad = _advance_all(
+            ideal, state, ob, coef, coef_onboard, dt, k % TRIG_RESYNC_STEPS == 0, work
+        )
         if bad >= 0:
             return STATUS_NAN, bad, k + 1, n_rec
     for v in range(n):

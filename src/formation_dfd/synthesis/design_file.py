@@ -72,7 +72,7 @@ def _matrix(rows: Any, shape: tuple[int, int], where: str) -> np.ndarray:
 
 def load_design(path: str | Path) -> LoadedDesign:
     """Read a ``design.json`` (or the folder holding one); the matrices are exactly as saved."""
-    from formation_dfd.detection.team import ObserverDesign
+    from formation_dfd.detection.observer import ObserverDesign
 
     p = Path(path)
     if p.is_dir():
