@@ -233,14 +233,15 @@ def _print(out: dict[str, Any]) -> None:
     print("paper experiment (seed 0)")
     for v, d in sorted(p["detections"].items()):
         print(f"  vehicle {v}: detected by {d['detected_by']} after {d['delay_s']:.2f} s")
-    print(
-        f"  false alarms: {[(a['watcher'], a['watched'], a['time_s'], a['cause']) for a in p['false_alarms']]}"
-    )
+    false = [(a["watcher"], a["watched"], a["time_s"], a["cause"]) for a in p["false_alarms"]]
+    print(f"  false alarms: {false}")
     print(f"  alarms raised by 4, 5, 8, 9: {len(p['alarms_in_4589'])} over the whole run")
     print(f"  false alarms in [t_f, t_f + tau): {len(p['false_in_paper_window'])}")
-    print(
-        f"  recoveries: {[(r['vehicle'], r['time_s'], r['dropped'], r['follows'], r['outcome']) for r in p['recoveries']]}"
-    )
+    rec = [
+        (r["vehicle"], r["time_s"], r["dropped"], r["follows"], r["outcome"])
+        for r in p["recoveries"]
+    ]
+    print(f"  recoveries: {rec}")
     print(f"  spacing error (m): {p['spacing_error_m']}")
     print(f"  closest approach: {p['closest_approach']}")
     s = out["speed"]
