@@ -86,6 +86,7 @@ Mission = namedtuple(
         "ptr",  # (n + 1,) CSR of the mission graph's predecessors (followed links at t = 0)
         "idx",  # (n_edges,) 0-based
         "role",  # (n,) ROLE_* of each vehicle, rewritten by a recovery
+        "lag",  # (n,) s: a vehicle flying the plan as leader follows its reference this late
         "visit",  # (n,) int work array: DFS stamps
         "stack",  # (n,) int work array
         "cand",  # (n,) int work array: accepted candidates

@@ -146,6 +146,7 @@ class KernelInputs:
     p_onboard: np.ndarray  # (n, fields) each vehicle's model of itself
     coef_onboard: np.ndarray  # (n, coefficients) its Eq. (A1) coefficients
     role0: np.ndarray  # (n,) detectors.ROLE_* at t = 0
+    ref_lag: np.ndarray  # (n,) s, its slot along the plan: depth × ρ* / speed
     recovery: bool
     orphan: str
     mission_ptr: np.ndarray  # (n + 1,) CSR of the mission graph's predecessors
@@ -218,6 +219,13 @@ def prepare(scenario: Scenario) -> KernelInputs:
     idx = np.array([j - 1 for p in graph.predecessors for j in p], dtype=np.int64)
     role0 = np.full(scenario.n_vehicles, ROLE_FOLLOWER, dtype=np.int64)
     role0[graph.leader - 1] = ROLE_LEADER
+    speed = scenario.trajectory.speed
+    ref_lag = np.array(
+        [
+            graph.depth(v) * scenario.guidance.spacing / speed
+            for v in range(1, scenario.n_vehicles + 1)
+        ]
+    )
     relinks = sorted(scenario.relinks, key=lambda r: r.time)
     relink_links = np.full((len(relinks), widest), -1, dtype=np.int64)
     relink_gains = np.zeros((len(relinks), widest))
@@ -259,6 +267,7 @@ def prepare(scenario: Scenario) -> KernelInputs:
         p_onboard=p_on,
         coef_onboard=coef_on,
         role0=role0,
+        ref_lag=ref_lag,
         recovery=scenario.detection.recovery,
         orphan=scenario.detection.orphan,
         mission_ptr=ptr,
@@ -351,6 +360,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray, link_gains: np.ndarr
         ptr=inputs.mission_ptr,
         idx=inputs.mission_idx,
         role=inputs.role0.copy(),
+        lag=inputs.ref_lag,
         visit=np.zeros(n, dtype=np.int64),
         stack=np.zeros(n, dtype=np.int64),
         cand=np.zeros(n, dtype=np.int64),

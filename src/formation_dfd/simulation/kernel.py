@@ -358,7 +358,9 @@ def _predict(v, est, rel, links, commanded, c, dt, att_trig):
 
 
 @jit(inline="always")
-def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef, role):
+def _guidance(
+    v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef, role, ref_lag
+):
     """Step 3a for vehicle v: pitch and roll commands (rad) of Eq. (A3) or (A4), saturated."""
     est, rel, rel_ok, links, link_gains = ob.est, ob.rel, ob.rel_ok, ob.links, ob.link_gains
     course, gfilt, gf_ok, hint, ff_hold, cmd = (
@@ -386,7 +388,10 @@ def _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, 
         uy = -cfg[C_KD] * est[v, 7]
     elif role[v] == ROLE_LEADER:
         # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ on the reference trajectory.
-        rx, ry, rvx, rvy = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
+        # A follower that took the lead (detectors.ORPHAN_LEAD) flies the plan ref_lag[v] behind
+        # the leader's reference, at its own slot along the path; the leader's lag is 0.
+        t_ref = max(t - ref_lag[v], 0.0)
+        rx, ry, rvx, rvy = reference_point(path_vertices, path_cum, path_closed, path_speed, t_ref)
         ux = cfg[C_KP] * (rx - est[v, 0]) - cfg[C_KD] * est[v, 6]
         uy = cfg[C_KP] * (ry - est[v, 1]) - cfg[C_KD] * est[v, 7]
         if cfg[C_FEEDFORWARD] > 0.0:
@@ -596,6 +601,7 @@ def _control_all(
     mix,
     user_fault_fn,
     role,
+    ref_lag,
     p_onboard,
 ):
     """Step 3 for every vehicle: guidance, autopilot, saturation and faults (Eqs. A2–A4, 2).
@@ -609,8 +615,23 @@ def _control_all(
     dt = cfg[C_DT]
     motor_max = p[P_MOTOR_MAX]
     for v in range(est.shape[0]):
-        _guidance(v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef, role)
-        _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, exact_trig, mix)
+        pv = p_onboard[v]
+        _guidance(
+            v,
+            t,
+            ob,
+            plan,
+            kappa,
+            cfg,
+            pv,
+            project_now,
+            cos_angle,
+            sin_angle,
+            lag_coef,
+            role,
+            ref_lag,
+        )
+        _autopilot(v, est, integ, cmd, cfg, pv, dt, att_trig, exact_trig, mix)
         for m in range(4):
             nominal = mix[m]
             commanded[v, m] = nominal
@@ -671,7 +692,7 @@ def _advance_all(ideal, state, ob, coef, coef_onboard, dt, exact, work):
 
 
 @jit_stage
-def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role):
+def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role, ref_lag):
     """Write sample r of the traces."""
     est, meas, relmeas, applied, cmd = ob.est, ob.meas, ob.relmeas, ob.applied, ob.cmd
     course, links, link_gains = ob.course, ob.links, ob.link_gains
@@ -719,7 +740,8 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role):
             rec_target[r, v, 0] = state[v, 0]  # holding where it is: no formation target
             rec_target[r, v, 1] = state[v, 1]
         elif role[v] == ROLE_LEADER:
-            rx, ry, _, _ = reference_point(path_vertices, path_cum, path_closed, path_speed, t)
+            t_ref = max(t - ref_lag[v], 0.0)
+            rx, ry, _, _ = reference_point(path_vertices, path_cum, path_closed, path_speed, t_ref)
             rec_target[r, v, 0] = rx
             rec_target[r, v, 1] = ry
         else:
@@ -896,10 +918,24 @@ def simulate_kernel(
             mix,
             user_fault_fn,
             mission.role,
+            mission.lag,
             p_onboard,
         )
         if k % rec_every == 0:
-            _record(n_rec, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, mission.role)
+            _record(
+                n_rec,
+                t,
+                state,
+                ob,
+                plan,
+                cfg,
+                cos_angle,
+                sin_angle,
+                rec,
+                det,
+                mission.role,
+                mission.lag,
+            )
             n_rec += 1
         if k == n_steps:
             break
