@@ -6,7 +6,9 @@ An alarm by watcher w about vehicle j at time t is one of (docs/detection.md, D6
 * else ``faulty_watcher``: w itself was faulty at t (its own navigation, predicted from the
   forces it commanded rather than those produced, has gone wrong);
 * else ``secondary``: j was healthy but chased a faulty vehicle upstream of it, hovered, or had
-  re-linked within ``RELINK_SETTLE_S`` before t (its motion answers a fault, not a fault);
+  re-linked within ``RELINK_SETTLE_S`` before t (its motion answers a fault, not a fault), or
+  the watcher itself had re-linked within that time (it is closing a gap: its own navigation
+  estimate, which y is built on, is at its worst while it manoeuvres);
 * else ``fault_free``: a false alarm in fault-free flight.
 
 Every alarm that is not a detection is a false alarm (``false_alarms``), with its cause.
@@ -111,14 +113,21 @@ def classify_alarms(result: SimulationResult) -> list[tuple[Alarm, str]]:
             kind = "detection"
         elif onset[w - 1] <= t:
             kind = "faulty_watcher"
-        elif (sample is not None and (chasing[sample, j - 1] or roles[sample, j - 1] == 2)) or any(
-            0.0 <= t - s <= RELINK_SETTLE_S for s in relinked.get(j, [])
-        ):
+        elif _answers_a_fault(sample, j, w, t, chasing, roles, relinked):
             kind = "secondary"
         else:
             kind = "fault_free"
         out.append((alarm, kind))
     return out
+
+
+def _answers_a_fault(sample, j, w, t, chasing, roles, relinked) -> bool:
+    """Whether j's motion at t answers a fault: it chases one, hovers, or j or the watcher w
+    re-linked within RELINK_SETTLE_S."""
+    if sample is not None and (chasing[sample, j - 1] or roles[sample, j - 1] == 2):
+        return True
+    times = relinked.get(j, []) + relinked.get(w, [])
+    return any(0.0 <= t - s <= RELINK_SETTLE_S for s in times)
 
 
 def _sample_at(times: np.ndarray, t: float) -> int | None:
