@@ -35,6 +35,7 @@ from formation_dfd.simulation.detectors import (
     ROLE_HOVER,
     ROLE_LEADER,
     detect_all,
+    pair_threshold,
 )
 from formation_dfd.trajectories.path import lead_in_arc, project_onto_path, reference_point
 from formation_dfd.vehicle.dynamics import (
@@ -863,6 +864,8 @@ def simulate_kernel(
                 det.watch[v, m] = detection_on and links[v, m] >= 0
                 if links[v, m] >= 0:
                     det.dclass[v, m] = det.vclass[links[v, m]]
+                    # The new pair's J_th, not the one the slot held for its old vehicle.
+                    det.thr[v, m] = pair_threshold(v, links[v, m], det)
             gf_ok[v] = False
             next_relink += 1
 

@@ -11,8 +11,13 @@ Per step ``k`` (time ``t = k dt``):
 1. scheduled re-links take effect;
 2. the sensors due at step ``k`` sample the true state with white Gaussian noise (Table 1) and
    the navigation filters correct (or, with ideal sensors, the estimates are the true state);
-3. guidance, Eq. (A3) for the leader and Eq. (A4) for followers, gives the pitch and roll
-   commands; the autopilot, Eq. (A2), the four motor forces; faults, Eq. (2), alter them;
+   a vehicle beyond the sensing range gives no relative sample (and costs no random number);
+2b. with detection on, every watcher's detectors (Eqs. (13)-(15), exact at dt with the input
+   held, on its estimate ``p̂_v + p̂_vj`` of each watched vehicle), the rms windows, the alarms
+   and the recoveries they trigger (``simulation/detectors.py``);
+3. guidance, Eq. (A3) for the leader and Eq. (A4) for followers (hovering vehicles brake),
+   gives the pitch and roll commands; the autopilot, Eq. (A2), the four motor forces; faults,
+   Eq. (2), alter them;
 4. every ``rec_every`` steps the signals are recorded;
 5. the navigation filters predict with the onboard model of Eq. (A1);
 6. the true state advances by one classical RK4 step of Eq. (A1), forces held;
@@ -28,7 +33,13 @@ Where the two implementations differ on purpose:
 * the random numbers are drawn as one vector per step, ``rng.standard_normal(count)``, and
   scattered to the sensors; NumPy's ``Generator`` gives the same sequence as ``count`` scalar
   draws, which is what the kernel makes, in the order vehicle, then sensor (GPS x, GPS y,
-  sonar, tilt pitch, tilt roll, compass, then range and bearing of each link).
+  sonar, tilt pitch, tilt roll, compass, then range and bearing of each link in range);
+* the detectors run as matrix products over the stack of running (watcher, slot, axis)
+  chains (``einsum``), where the kernel loops over scalars; the window is re-summed by
+  ``numpy.sum`` (pairwise) where the kernel adds in ring order; both differ by rounding only;
+* a recovery's breadth-first search and cycle check are plain Python over sets and lists; each
+  vehicle's suspects are an unbounded list (the kernel keeps ``max(L, 4)`` per vehicle, enough
+  for the runs the tests compare).
 
 Like the kernel (compiled with ``error_model="numpy"``), a division by zero or an overflow gives
 inf/NaN silently; the finite-state check reports it as a status.
@@ -40,12 +51,15 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_POLYNOMIAL, CODE_USER
+from formation_dfd.results.detection import Alarm, DetectionEvents, Recovery
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.schema import Scenario
+from formation_dfd.simulation.detectors import ROLE_FOLLOWER, ROLE_HOVER, ROLE_LEADER
 from formation_dfd.simulation.engine import KernelInputs, prepare, require_user_fault
 from formation_dfd.simulation.kernel import (
     C_ALT_D,
@@ -64,6 +78,7 @@ from formation_dfd.simulation.kernel import (
     C_IDEAL,
     C_KD,
     C_KP,
+    C_SENSING_RANGE,
     C_SIGMA_BEARING,
     C_SIGMA_COMPASS,
     C_SIGMA_GPS,
@@ -116,9 +131,13 @@ from formation_dfd.vehicle.dynamics import (
     P_MOTOR_MAX,
 )
 
+if TYPE_CHECKING:
+    from formation_dfd.detection.onboard import DetectorTables
+
 __all__ = [
     "ReferenceRun",
     "UserFault",
+    "links_in_range",
     "noise_slots",
     "project_onto_path_vec",
     "rigid_body_derivative_vec",
@@ -158,7 +177,14 @@ class ReferenceRun:
         Course ψ_i at the end of a complete run, rad (the initial heading after a NaN stop,
         like the kernel, which leaves it untouched then).
     links, link_gains : numpy.ndarray, shape (n_vehicles, n_links)
-        The sensing graph at the end of the run (after the re-links).
+        The sensing graph at the end of the run (after the re-links and recoveries; a slot
+        with gain 0 is watched, not followed).
+    role : numpy.ndarray of int, shape (n_vehicles,)
+        ``detectors.ROLE_*`` of each vehicle at the end of the run.
+    alarms, recoveries : tuple
+        The detectors' :class:`~formation_dfd.results.detection.Alarm` and
+        :class:`~formation_dfd.results.detection.Recovery` records, in the order they
+        happened (empty without detection).
     """
 
     traces: Traces
@@ -170,6 +196,9 @@ class ReferenceRun:
     heading: np.ndarray
     links: np.ndarray
     link_gains: np.ndarray
+    role: np.ndarray
+    alarms: tuple[Alarm, ...] = ()
+    recoveries: tuple[Recovery, ...] = ()
 
 
 # --------------------------------------------------------------------------- small pieces
@@ -229,24 +258,49 @@ def rk4_step_vec(x: np.ndarray, forces: np.ndarray, p: np.ndarray, dt: float) ->
     return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def noise_slots(due: np.ndarray, links: np.ndarray) -> np.ndarray:
+def noise_slots(
+    due: np.ndarray, links: np.ndarray, in_range: np.ndarray | None = None
+) -> np.ndarray:
     """Which noise samples are drawn at a step, shape (n, 6 + 2 n_links), bool.
 
     Row ``v`` holds vehicle ``v``'s draws in the kernel's order: GPS x, GPS y, sonar, tilt
     pitch, tilt roll, compass (when that sensor is ``due``), then range and bearing of each
-    link ``m`` with ``links[v, m] >= 0`` (when the relative sensor is due). Read row by row, the
-    ``True`` slots are the order of the kernel's scalar ``standard_normal()`` calls, so
+    link ``m`` with ``links[v, m] >= 0`` and ``in_range[v, m]`` (when the relative sensor is
+    due; a vehicle beyond the sensing range returns nothing and costs no draw). Read row by row,
+    the ``True`` slots are the order of the kernel's scalar ``standard_normal()`` calls, so
     ``noise[slots] = rng.standard_normal(slots.sum())`` puts each number where the kernel uses
     it.
+
+    Parameters
+    ----------
+    due : numpy.ndarray of bool, shape (5,)
+        Sensors sampled at this step (``kernel.S_*`` order).
+    links : numpy.ndarray of int, shape (n, n_links)
+        Sensed vehicles, 0-based, −1 padding.
+    in_range : numpy.ndarray of bool, shape (n, n_links), optional
+        The sensed vehicle is within the sensing range; default all.
     """
     n, n_links = links.shape
     slots = np.zeros((n, N_OWN_SLOTS + 2 * n_links), dtype=bool)
     slots[:, :N_OWN_SLOTS] = due[list(_OWN_SLOT_SENSOR)]
     if due[S_RELATIVE]:
         valid = links >= 0
+        if in_range is not None:
+            valid = valid & in_range
         slots[:, N_OWN_SLOTS::2] = valid
         slots[:, N_OWN_SLOTS + 1 :: 2] = valid
     return slots
+
+
+def links_in_range(state: np.ndarray, links: np.ndarray, sensing_range: float) -> np.ndarray:
+    """(n, n_links) bool: each sensed vehicle is within ``sensing_range`` (m) of its sensor.
+
+    Planar distance between the true positions (the sensor either gets a return or not); a
+    distance exactly at the range is in range, as in the kernel.
+    """
+    j = np.where(links >= 0, links, 0)
+    dist = np.hypot(state[j, 0] - state[:, None, 0], state[j, 1] - state[:, None, 1])
+    return (links >= 0) & ~(dist > sensing_range)
 
 
 def project_onto_path_vec(
@@ -345,7 +399,8 @@ class _Fleet:
     locked: np.ndarray  # (n, 4) lock-in-place values, N
     lock_set: np.ndarray  # (n, 4) bool
     links: np.ndarray  # (n, L) int: 0-based sensed vehicles, −1 padding
-    link_gains: np.ndarray  # (n, L) k_ij
+    link_gains: np.ndarray  # (n, L) k_ij; 0 for a vehicle watched, not followed
+    role: np.ndarray  # (n,) int: ROLE_LEADER, ROLE_FOLLOWER or ROLE_HOVER (safe action)
 
 
 def _initial_fleet(inputs: KernelInputs) -> _Fleet:
@@ -378,25 +433,134 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         lock_set=np.zeros((n, 4), dtype=bool),
         links=links,
         link_gains=inputs.link_gains.copy(),
+        # The leader is the one vehicle that follows nobody (formation.graph); it may still
+        # watch some (detection.watch), with gain 0.
+        role=np.where((inputs.link_gains > 0.0).any(axis=1), ROLE_FOLLOWER, ROLE_LEADER).astype(
+            np.int64
+        ),
+    )
+
+
+@dataclass
+class _Detectors:
+    """The onboard detectors' state (simulation/detectors.py), per (watcher, slot) of ``links``.
+
+    The slot ``m`` of vehicle ``v`` watches ``links[v, m]`` when ``watch[v, m]``. Per planar
+    axis ``a`` its chain (Eqs. (13)-(15), ZOH at dt) has state ``s[v, m, a]``; the squares of
+    its last ``N`` residues sit in ``ring[v, m, a]`` at ``k mod N``.
+    """
+
+    tables: DetectorTables
+    watch: np.ndarray  # (n, L) bool
+    dclass: np.ndarray  # (n, L) int: design class of the watched vehicle
+    thr: np.ndarray  # (n, L) m, J_th of the slot
+    ok: np.ndarray  # (n, L) bool: the slot's chain has started
+    ready: np.ndarray  # (n, L) int: first step at which it may raise an alarm
+    alarmed: np.ndarray  # (n, L) bool, latched
+    s: np.ndarray  # (n, L, 2, S)
+    ring: np.ndarray  # (n, L, 2, N) m², r² of the last N steps
+    rsum: np.ndarray  # (n, L, 2) m², running sum of the ring
+    r: np.ndarray  # (n, L, 2) m, residue at this step
+    rms: np.ndarray  # (n, L, 2) m, windowed rms
+    phi: np.ndarray  # (D, S, S) per design class, zero-padded to the largest chain
+    gam: np.ndarray  # (D, S)
+    cout: np.ndarray  # (D, S)
+    dout: np.ndarray  # (D,)
+    m0: np.ndarray  # (D, S)
+    m1: np.ndarray  # (D, S)
+    mission: tuple[tuple[int, ...], ...]  # per vehicle, 0-based predecessors at t = 0
+    suspects: list[list[int]]  # per vehicle, 0-based, in the order they were suspected
+    warmup: int  # steps
+    recovery: bool
+    orphan_role: int  # ROLE_HOVER or ROLE_LEADER
+    sensing_range: float  # m
+    alarms: list[Alarm]
+    recoveries: list[Recovery]
+
+
+def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None:
+    """The detectors at t = 0 from the scenario's tables (None without detection)."""
+    tables = inputs.detection
+    if tables is None:
+        return None
+    links = fleet.links
+    n, n_links = links.shape
+    n_classes = len(tables.chains)
+    size = max(ch.phi.shape[0] for ch in tables.chains)
+    phi = np.zeros((n_classes, size, size))
+    gam, cout, m0, m1 = (np.zeros((n_classes, size)) for _ in range(4))
+    dout = np.zeros(n_classes)
+    for c, ch in enumerate(tables.chains):
+        k = ch.phi.shape[0]
+        phi[c, :k, :k] = ch.phi
+        gam[c, :k], cout[c, :k], m0[c, :k], m1[c, :k] = ch.gamma, ch.c, ch.m0, ch.m1
+        dout[c] = ch.d
+    valid = links >= 0
+    watch = np.zeros((n, n_links), bool)
+    thr = np.full((n, n_links), np.inf)
+    for v, m in np.argwhere(valid):
+        j = int(links[v, m]) + 1  # 1-based, as the tables
+        watch[v, m] = j in tables.watched[v]
+        thr[v, m] = tables.threshold(int(v) + 1, j)
+    window = tables.window_steps
+    return _Detectors(
+        tables=tables,
+        watch=watch,
+        dclass=np.where(valid, tables.vclass[np.where(valid, links, 0)], 0),
+        thr=thr,
+        ok=np.zeros((n, n_links), bool),
+        ready=np.zeros((n, n_links), np.int64),
+        alarmed=np.zeros((n, n_links), bool),
+        s=np.zeros((n, n_links, 2, size)),
+        ring=np.zeros((n, n_links, 2, window)),
+        rsum=np.zeros((n, n_links, 2)),
+        r=np.zeros((n, n_links, 2)),
+        rms=np.zeros((n, n_links, 2)),
+        phi=phi,
+        gam=gam,
+        cout=cout,
+        dout=dout,
+        m0=m0,
+        m1=m1,
+        mission=tuple(tuple(i - 1 for i in row) for row in tables.followed),
+        suspects=[[] for _ in range(n)],
+        warmup=tables.warmup_steps,
+        recovery=bool(inputs.recovery),
+        orphan_role=ROLE_LEADER if inputs.orphan == "lead" else ROLE_HOVER,
+        sensing_range=float(inputs.cfg[C_SENSING_RANGE]),
+        alarms=[],
+        recoveries=[],
     )
 
 
 # --------------------------------------------------------------------------- step 1
 
 
-def _apply_relinks(fleet: _Fleet, inputs: KernelInputs, k: int, next_relink: int) -> int:
+def _apply_relinks(
+    fleet: _Fleet, det: _Detectors | None, inputs: KernelInputs, k: int, next_relink: int
+) -> int:
     """Step 1: the re-links scheduled at or before step ``k``; returns the next one's index.
 
-    A link whose sensed vehicle changes loses its relative estimate; the vehicle's guidance
-    lag restarts (bumpless) at its next guidance call.
+    A link whose sensed vehicle changes loses its relative estimate (and its detector, which
+    restarts on the new vehicle's first sample); the vehicle's guidance lag restarts
+    (bumpless) at its next guidance call. The new row is the vehicle's whole sensing row: it
+    watches what it follows, each slot with the J_th of its new pair.
     """
     while next_relink < inputs.relink_step.shape[0] and inputs.relink_step[next_relink] <= k:
         v = inputs.relink_vehicle[next_relink]
         new_links = inputs.relink_links[next_relink]
-        fleet.rel_ok[v, fleet.links[v] != new_links] = False
+        changed = fleet.links[v] != new_links
+        fleet.rel_ok[v, changed] = False
         fleet.links[v] = new_links
         fleet.link_gains[v] = inputs.relink_gains[next_relink]
         fleet.gf_ok[v] = False
+        if det is not None:
+            det.ok[v, changed] = False
+            det.watch[v] = new_links >= 0
+            for m in np.flatnonzero(new_links >= 0):
+                j = int(new_links[m])
+                det.dclass[v, m] = det.tables.vclass[j]
+                det.thr[v, m] = det.tables.threshold(int(v) + 1, j + 1)
         next_relink += 1
     return next_relink
 
@@ -413,14 +577,20 @@ def _correct(
 
 
 def _sense_and_correct(
-    fleet: _Fleet, due: np.ndarray, noise: np.ndarray, cfg: np.ndarray, gains: np.ndarray
+    fleet: _Fleet,
+    due: np.ndarray,
+    noise: np.ndarray,
+    cfg: np.ndarray,
+    gains: np.ndarray,
+    in_range: np.ndarray,
 ) -> None:
     """Step 2, noisy sensors (Table 1): sample the sensors due now, correct the estimates.
 
     ``noise`` is the (n, 6 + 2 L) matrix of standard normal draws laid out by
     :func:`noise_slots` (zero where nothing was drawn). Between samples a sensor's output is
-    held. The relative sensor gives range and body-frame bearing to each sensed vehicle; the
-    bearing is turned into the world frame with the vehicle's own yaw estimate.
+    held. The relative sensor gives range and body-frame bearing to each sensed vehicle
+    within the sensing range (``in_range``; the others' estimates coast on their velocity);
+    the bearing is turned into the world frame with the vehicle's own yaw estimate.
     """
     state, est, meas = fleet.state, fleet.est, fleet.meas
     if due[S_GPS]:
@@ -441,7 +611,7 @@ def _sense_and_correct(
         _correct(est, 3, 9, wrap_angle(meas[:, 5] - est[:, 3]), gains[S_COMPASS])
         est[:, 3] = wrap_angle(est[:, 3])
     if due[S_RELATIVE]:
-        valid = fleet.links >= 0
+        valid = (fleet.links >= 0) & in_range
         j = np.where(valid, fleet.links, 0)
         dx = state[j, 0] - state[:, None, 0]  # (n, L)
         dy = state[j, 1] - state[:, None, 1]
@@ -489,6 +659,195 @@ def _ideal_estimates(fleet: _Fleet) -> None:
     rx, ry = fleet.rel[..., 0], fleet.rel[..., 1]
     seen = np.stack((np.hypot(rx, ry), wrap_angle(np.arctan2(ry, rx) - state[:, None, 3])), -1)
     fleet.relmeas[valid] = seen[valid]
+
+
+# --------------------------------------------------------------------------- step 2b
+
+
+def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
+    """Step 2b: every watcher's detectors at step ``k``, alarms, and the recoveries.
+
+    A slot runs when it watches a vehicle whose relative estimate has had a sample. Its
+    chain input per axis is the watcher's *estimate* of the watched vehicle's position,
+    ``y = p̂_v + p̂_vj`` (own navigation estimate plus relative estimate: no true state). A
+    chain that starts now is put where a ramp through (y, its estimated velocity) would have
+    brought it, ``s = M0 y + M1 ẏ``. Then, for all running slots at once,
+    ``r = C s + D y`` and ``s ← Φ s + Γ y`` as matrix products over the (slot, axis) stack,
+    the window's sum of r² updated (and re-summed from the ring when it wraps), and an alarm
+    the first time either axis's rms reaches J_th after the warm-up. Alarms about followed
+    vehicles trigger a recovery (:func:`_recover`), per watcher in vehicle order.
+    """
+    links, est, rel = fleet.links, fleet.est, fleet.rel
+    run = (links >= 0) & det.watch & fleet.rel_ok  # (n, L)
+    y = est[:, None, 0:2] + rel[..., 0:2]  # (n, L, 2) m
+    start = run & ~det.ok
+    if start.any():
+        ydot = est[:, None, 6:8] + rel[..., 2:4]  # m/s
+        c = det.dclass[start]
+        det.s[start] = (
+            det.m0[c][:, None, :] * y[start][..., None]
+            + det.m1[c][:, None, :] * ydot[start][..., None]
+        )
+        det.ring[start] = 0.0
+        det.rsum[start] = 0.0
+        det.r[start] = 0.0
+        det.rms[start] = 0.0
+        det.ready[start] = k + det.warmup
+        det.alarmed[start] = False
+        det.ok[start] = True
+    if not run.any():
+        return
+    c = det.dclass[run]  # (R,)
+    s = det.s[run]  # (R, 2, S)
+    yr = y[run]  # (R, 2)
+    r = np.einsum("rj,raj->ra", det.cout[c], s) + det.dout[c][:, None] * yr
+    det.s[run] = np.einsum("rij,raj->rai", det.phi[c], s) + det.gam[c][:, None, :] * yr[..., None]
+    det.r[run] = r
+    window = det.ring.shape[-1]
+    pos = k % window
+    ring = det.ring[run]  # (R, 2, N), a copy
+    rsum = det.rsum[run] + (r * r - ring[..., pos])
+    ring[..., pos] = r * r
+    if pos == window - 1:  # the ring has wrapped: re-sum it, so that rounding cannot drift
+        rsum = ring.sum(axis=-1)
+    det.ring[run] = ring
+    det.rsum[run] = rsum
+    ms = rsum / window
+    det.rms[run] = np.sqrt(np.where(ms > 0.0, ms, 0.0))
+
+    rms = det.rms
+    crossed = (rms[..., 0] >= det.thr) | (rms[..., 1] >= det.thr)
+    fired = run & ~det.alarmed & (k >= det.ready) & crossed
+    pending: dict[int, list[int]] = {}
+    for v, m in np.argwhere(fired):  # row-major: the order in which the watchers run
+        v, m, j = int(v), int(m), int(links[v, m])
+        det.alarmed[v, m] = True
+        rx, ry = float(rms[v, m, 0]), float(rms[v, m, 1])
+        det.alarms.append(
+            Alarm(
+                watcher=v + 1,
+                watched=j + 1,
+                time_s=k * dt,
+                axis="x" if rx >= ry else "y",
+                rms_m=max(rx, ry),
+                threshold_m=float(det.thr[v, m]),
+            )
+        )
+        if fleet.link_gains[v, m] > 0.0:
+            pending.setdefault(v, []).append(j)
+        elif j not in det.suspects[v]:
+            det.suspects[v].append(j)  # watched only: nothing to drop, but not a candidate
+    if not det.recovery:
+        return
+    for v, dropped in pending.items():
+        if fleet.role[v] != ROLE_FOLLOWER:
+            continue
+        for j in dropped:
+            _recover(fleet, det, v, j, k, dt)
+
+
+def _follows(fleet: _Fleet, c: int, v: int) -> bool:
+    """Whether vehicle c follows v through followed links of the current graph (so that v
+    following c would close a cycle): the set of vehicles c depends on, grown to a fixpoint."""
+    followed = (fleet.links >= 0) & (fleet.link_gains > 0.0)
+    reached = {c}
+    frontier = [c]
+    while frontier:
+        nxt = {int(w) for u in frontier for w in fleet.links[u][followed[u]]} - reached
+        if v in nxt:
+            return True
+        reached |= nxt
+        frontier = list(nxt)
+    return c == v
+
+
+def _recover(fleet: _Fleet, det: _Detectors, v: int, j: int, k: int, dt: float) -> None:
+    """Vehicle v stops following j and follows j's predecessors in the mission graph (Fig. 5).
+
+    Candidates are found breadth-first from j's mission predecessors: v itself is skipped, a
+    vehicle v suspects is replaced by its own predecessors, one beyond the sensing range (true
+    positions: a return or none) is counted out; a candidate whose link would close a cycle in
+    the current followed graph is refused. Each accepted candidate takes the slot where v
+    already senses it, else the first free slot (none left: ``slots_full``), and is followed
+    and watched with its pair's J_th. The followed links share k_ij = 1/|N_v|. With none left,
+    v flies the safe action (hover or lead). The guidance lag restarts (bumpless).
+    """
+    if j not in det.suspects[v]:
+        det.suspects[v].append(j)
+    queue = list(det.mission[j])
+    queued = set(queue)
+    candidates: list[int] = []
+    out_of_range = 0
+    head = 0
+    while head < len(queue):
+        c = queue[head]
+        head += 1
+        if c == v:
+            continue
+        if c in det.suspects[v]:
+            for u in det.mission[c]:
+                if u not in queued:
+                    queued.add(u)
+                    queue.append(u)
+            continue
+        d = math.hypot(*(fleet.state[c, 0:2] - fleet.state[v, 0:2]))
+        if d > det.sensing_range:
+            out_of_range += 1
+            continue
+        candidates.append(c)
+    gone = fleet.links[v] == j
+    fleet.links[v, gone] = -1
+    fleet.link_gains[v, gone] = 0.0
+    det.watch[v, gone] = False
+    det.ok[v, gone] = False
+    fleet.rel_ok[v, gone] = False
+    cycles = 0
+    full = False
+    for c in candidates:
+        if _follows(fleet, c, v):
+            cycles += 1
+            continue
+        here = np.flatnonzero(fleet.links[v] == c)
+        if here.size:
+            m = int(here[0])
+        else:
+            free = np.flatnonzero(fleet.links[v] < 0)
+            if not free.size:
+                full = True
+                continue
+            m = int(free[0])
+            fleet.links[v, m] = c
+            fleet.rel_ok[v, m] = False  # a new link: its estimate waits for a first sample
+            det.ok[v, m] = False
+        fleet.link_gains[v, m] = 1.0
+        if not det.watch[v, m]:
+            det.watch[v, m] = True
+            det.ok[v, m] = False
+        det.dclass[v, m] = det.tables.vclass[c]
+        det.thr[v, m] = det.tables.threshold(v + 1, c + 1)
+    followed = (fleet.links[v] >= 0) & (fleet.link_gains[v] > 0.0)
+    n_followed = int(followed.sum())
+    if n_followed == 0:
+        if cycles:
+            outcome = "orphan_cycle"
+        elif out_of_range:
+            outcome = "orphan_out_of_range"
+        else:
+            outcome = "orphan_none_left"
+        fleet.role[v] = det.orphan_role
+    else:
+        fleet.link_gains[v, followed] = 1.0 / n_followed
+        outcome = "slots_full" if full else "recovered"
+    fleet.gf_ok[v] = False
+    det.recoveries.append(
+        Recovery(
+            vehicle=v + 1,
+            time_s=k * dt,
+            dropped=j + 1,
+            outcome=outcome,
+            follows=tuple(int(i) + 1 for i in fleet.links[v][followed]),
+        )
+    )
 
 
 # --------------------------------------------------------------------------- step 3
@@ -609,14 +968,15 @@ def _guidance(
     project_now: bool,
     t: float,
 ) -> None:
-    """Step 3a: pitch and roll commands of Eq. (A3) (leaders) or (A4) (followers), saturated.
+    """Step 3a: pitch and roll commands of Eq. (A3) (leaders) or (A4) (followers), saturated;
+    a hovering vehicle brakes to rest.
 
     ``ref`` is the leader's reference ``(x, y, vx, vy)`` at this step (m, m/s), ``t`` the time
-    (s). Writes
-    ``fleet.cmd`` (rad); updates each follower's course, guidance lag and path hint.
+    (s). Writes ``fleet.cmd`` (rad); updates every vehicle's course and each follower's
+    guidance lag and path hint. Roles are ``fleet.role``'s (a recovery can change them).
     """
     est = fleet.est
-    leader = fleet.links[:, 0] < 0
+    leader = fleet.role == ROLE_LEADER
     ux = np.zeros(est.shape[0])
     uy = np.zeros(est.shape[0])
     ffx = np.zeros(est.shape[0])
@@ -641,16 +1001,23 @@ def _guidance(
         est[:, 6:8], speed[:, None], out=fleet.course, where=moving[:, None]
     )
 
-    # Followers, Eq. (A4): u_i = h_i(Σ_j k_ij [p_j − p_i − p*_ij]) from the relative estimates.
-    fol = np.flatnonzero(~leader)
+    # Hovering (the safe action of a follower left with nobody to follow): brake to rest,
+    # no plan feed-forward; the altitude is the autopilot's.
+    hover = np.flatnonzero(fleet.role == ROLE_HOVER)
+    ux[hover] = -g.kd * est[hover, 6]
+    uy[hover] = -g.kd * est[hover, 7]
+
+    # Followers, Eq. (A4): u_i = h_i(Σ_j k_ij [p_j − p_i − p*_ij]) from the relative estimates
+    # of the vehicles they follow (a slot with k_ij = 0 is watched, not followed).
+    fol = np.flatnonzero(fleet.role == ROLE_FOLLOWER)
     e = est[fol]
     ox, oy = _formation_offset(g, fleet.course[fol])
     ex = np.zeros(fol.shape[0])
     ey = np.zeros(fol.shape[0])
     seen = np.zeros(fol.shape[0], dtype=np.int64)
     for m in range(fleet.links.shape[1]):  # a few links: summed in link order, as Eq. (A4)
-        use = (fleet.links[fol, m] >= 0) & fleet.rel_ok[fol, m]
         gain = fleet.link_gains[fol, m]
+        use = (fleet.links[fol, m] >= 0) & fleet.rel_ok[fol, m] & (gain > 0.0)
         ex = ex + np.where(use, gain * (fleet.rel[fol, m, 0] - ox), 0.0)
         ey = ey + np.where(use, gain * (fleet.rel[fol, m, 1] - oy), 0.0)
         seen += use
@@ -778,13 +1145,25 @@ def _apply_faults(
 # --------------------------------------------------------------------------- step 4
 
 
-def _record(traces: Traces, r: int, fleet: _Fleet, g: _Guidance, ref: np.ndarray) -> None:
+def _record(
+    traces: Traces,
+    r: int,
+    fleet: _Fleet,
+    det: _Detectors | None,
+    g: _Guidance,
+    ref: np.ndarray,
+) -> None:
     """Step 4: write sample ``r`` of the traces.
 
     The target is where the vehicle's law puts it, from the true positions: the reference for
-    a leader, Σ_j k_ij (p_j − p*_ij) for a follower (with its current course).
+    a leader, Σ_j k_ij (p_j − p*_ij) over the vehicles a follower follows (with its current
+    course), its own position for a hovering vehicle. ``links`` records the followed graph
+    (a watched-only slot reads −1); the detector traces hold, per slot, the watched vehicle,
+    its J_th and alarm flag, and the residue and rms of a chain that has started (NaN
+    otherwise).
     """
     state, links = fleet.state, fleet.links
+    followed = (links >= 0) & (fleet.link_gains > 0.0)
     traces.state[r] = state
     traces.estimate[r] = fleet.est
     traces.measured[r] = fleet.meas
@@ -792,18 +1171,28 @@ def _record(traces: Traces, r: int, fleet: _Fleet, g: _Guidance, ref: np.ndarray
     traces.forces[r] = fleet.applied
     traces.command[r] = fleet.cmd
     traces.heading[r] = np.arctan2(fleet.course[:, 1], fleet.course[:, 0])
-    traces.links[r] = links
+    traces.links[r] = np.where(followed, links, -1)
+    traces.role[r] = fleet.role
     ox, oy = _formation_offset(g, fleet.course)
     tx = np.zeros(state.shape[0])
     ty = np.zeros(state.shape[0])
     for m in range(links.shape[1]):
-        valid = links[:, m] >= 0
-        j = np.where(valid, links[:, m], 0)
-        tx = tx + np.where(valid, fleet.link_gains[:, m] * (state[j, 0] - ox), 0.0)
-        ty = ty + np.where(valid, fleet.link_gains[:, m] * (state[j, 1] - oy), 0.0)
-    leader = links[:, 0] < 0
-    traces.target[r, :, 0] = np.where(leader, ref[0], tx)
-    traces.target[r, :, 1] = np.where(leader, ref[1], ty)
+        use = followed[:, m]
+        j = np.where(use, links[:, m], 0)
+        tx = tx + np.where(use, fleet.link_gains[:, m] * (state[j, 0] - ox), 0.0)
+        ty = ty + np.where(use, fleet.link_gains[:, m] * (state[j, 1] - oy), 0.0)
+    role = fleet.role[:, None]
+    target = np.column_stack((tx, ty))
+    target = np.where(role == ROLE_LEADER, ref[None, 0:2], target)
+    traces.target[r] = np.where(role == ROLE_HOVER, state[:, 0:2], target)
+    if det is not None:
+        watched = det.watch & (links >= 0)
+        live = (watched & det.ok)[..., None]
+        traces.watched[r] = np.where(watched, links, -1)
+        traces.threshold[r] = np.where(watched, det.thr, np.nan)
+        traces.alarmed[r] = det.alarmed & watched
+        traces.residue[r] = np.where(live, det.r, np.nan)
+        traces.rms[r] = np.where(live, det.rms, np.nan)
 
 
 # --------------------------------------------------------------------------- step 5
@@ -909,24 +1298,31 @@ def simulate_reference(
     refs = np.concatenate((ref_pos, ref_vel), axis=1)  # (n_steps + 1, 4): x, y, vx, vy
 
     fleet = _initial_fleet(inputs)
+    det = _initial_detectors(inputs, fleet)
     n, n_links = fleet.links.shape
-    traces = Traces.empty(n_steps // inputs.rec_every + 1, n, n_links)
+    traces = Traces.empty(
+        n_steps // inputs.rec_every + 1, n, n_links, 0 if det is None else n_links
+    )
     heading = np.full(n, inputs.heading0)
+    sensing_range = float(cfg[C_SENSING_RANGE])
     n_rec = 0
     next_relink = 0
     # As the kernel's error_model="numpy": inf/NaN propagate silently to the finite check.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for k in range(n_steps + 1):
             t = k * dt
-            next_relink = _apply_relinks(fleet, inputs, k, next_relink)
+            next_relink = _apply_relinks(fleet, det, inputs, k, next_relink)
             if ideal:
                 _ideal_estimates(fleet)
             else:
                 due = k % inputs.periods == 0
-                slots = noise_slots(due, fleet.links)
+                in_range = links_in_range(fleet.state, fleet.links, sensing_range)
+                slots = noise_slots(due, fleet.links, in_range)
                 noise = np.zeros(slots.shape)
                 noise[slots] = rng.standard_normal(int(slots.sum()))
-                _sense_and_correct(fleet, due, noise, cfg, inputs.gains)
+                _sense_and_correct(fleet, due, noise, cfg, inputs.gains, in_range)
+            if det is not None:
+                _detect(fleet, det, k, dt)
             _guidance(
                 fleet,
                 g,
@@ -941,7 +1337,7 @@ def simulate_reference(
             nominal = _autopilot(fleet, cfg, p)
             _apply_faults(fleet, nominal, t, inputs, motor_max, user_fault)
             if k % inputs.rec_every == 0:
-                _record(traces, n_rec, fleet, g, refs[k])
+                _record(traces, n_rec, fleet, det, g, refs[k])
                 n_rec += 1
             if k == n_steps:
                 break
@@ -950,28 +1346,34 @@ def simulate_reference(
             fleet.state = rk4_step_vec(fleet.state, fleet.applied, p, dt)
             bad = np.flatnonzero(~np.isfinite(fleet.state).all(axis=1))
             if bad.size:
-                return ReferenceRun(
-                    traces.truncated(n_rec),
-                    STATUS_NAN,
-                    int(bad[0]),
-                    k + 1,
-                    n_rec,
-                    fleet.state,
-                    heading,
-                    fleet.links,
-                    fleet.link_gains,
-                )
+                return _finish(traces, STATUS_NAN, int(bad[0]), k + 1, n_rec, fleet, det, heading)
     heading = np.arctan2(fleet.course[:, 1], fleet.course[:, 0])
+    return _finish(traces, STATUS_COMPLETE, -1, n_steps, n_rec, fleet, det, heading)
+
+
+def _finish(
+    traces: Traces,
+    status: int,
+    bad: int,
+    step: int,
+    n_rec: int,
+    fleet: _Fleet,
+    det: _Detectors | None,
+    heading: np.ndarray,
+) -> ReferenceRun:
     return ReferenceRun(
-        traces.truncated(n_rec),
-        STATUS_COMPLETE,
-        -1,
-        n_steps,
-        n_rec,
-        fleet.state,
-        heading,
-        fleet.links,
-        fleet.link_gains,
+        traces=traces.truncated(n_rec),
+        status=status,
+        nan_vehicle=bad,
+        nan_step=step,
+        n_recorded=n_rec,
+        state=fleet.state,
+        heading=heading,
+        links=fleet.links,
+        link_gains=fleet.link_gains,
+        role=fleet.role,
+        alarms=() if det is None else tuple(det.alarms),
+        recoveries=() if det is None else tuple(det.recoveries),
     )
 
 
@@ -1009,6 +1411,11 @@ def simulate_scenario_reference(
     run = simulate_reference(inputs, seed, user_fault=user_fault)
     wall = time.perf_counter() - start
     nan = run.status == STATUS_NAN
+    events = None
+    if inputs.detection is not None:
+        events = DetectionEvents(
+            alarms=run.alarms, recoveries=run.recoveries, alarms_lost=0, tables=inputs.detection
+        )
     return SimulationResult(
         scenario=scenario,
         seed=seed,
@@ -1018,4 +1425,5 @@ def simulate_scenario_reference(
         nan_vehicle=run.nan_vehicle + 1 if nan else None,
         nan_time=run.nan_step * scenario.dt if nan else None,
         wall_time_s=wall,
+        detection=events,
     )
