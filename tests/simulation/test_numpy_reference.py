@@ -23,8 +23,10 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
+from formation_dfd.results.result import SimulationResult
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.scenarios.schema import Scenario
+from formation_dfd.simulation.detectors import ROLE_HOVER, ROLE_LEADER
 from formation_dfd.simulation.engine import prepare, simulate
 from formation_dfd.simulation.kernel import STATUS_NAN
 from formation_dfd.simulation.numpy_reference import (
@@ -43,6 +45,20 @@ def paper() -> Scenario:
     return load_scenario("paper")
 
 
+def assert_same_traces(fast: SimulationResult, ref: SimulationResult, stop: int | None = None):
+    """Every recorded array (its first ``stop`` samples) equal: integers and flags exactly,
+    the rest to ATOL (NaN where the other has NaN)."""
+    for f in fields(fast.traces):
+        a, b = getattr(fast.traces, f.name)[:stop], getattr(ref.traces, f.name)[:stop]
+        assert a.shape == b.shape, f.name
+        if a.dtype.kind in "biu":  # links, watched, alarmed, role
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        elif f.name == "heading":  # an angle: compare across the ±π cut
+            np.testing.assert_allclose(wrap_angle(a - b), 0.0, rtol=0, atol=ATOL)
+        else:
+            np.testing.assert_allclose(a, b, rtol=0, atol=ATOL, err_msg=f.name)
+
+
 def assert_same_run(scenario: Scenario, seed: int = SEED, user_fault=None) -> None:
     """Kernel and reference agree on the status and on every recorded array, to ATOL."""
     fast = simulate(scenario, seed=seed, user_fault=user_fault)
@@ -53,15 +69,7 @@ def assert_same_run(scenario: Scenario, seed: int = SEED, user_fault=None) -> No
         ref.nan_time,
     )
     np.testing.assert_array_equal(fast.time, ref.time)
-    for f in fields(fast.traces):
-        a, b = getattr(fast.traces, f.name), getattr(ref.traces, f.name)
-        assert a.shape == b.shape, f.name
-        if f.name == "links":
-            np.testing.assert_array_equal(a, b)
-        elif f.name == "heading":  # an angle: compare across the ±π cut
-            np.testing.assert_allclose(wrap_angle(a - b), 0.0, rtol=0, atol=ATOL)
-        else:
-            np.testing.assert_allclose(a, b, rtol=0, atol=ATOL, err_msg=f.name)
+    assert_same_traces(fast, ref)
 
 
 def test_vector_draw_is_the_scalar_sequence():
@@ -191,3 +199,128 @@ def test_a_different_draw_is_seen(paper):
     fast = simulate(scenario, seed=SEED)
     ref = simulate_reference(prepare(scenario), SEED + 1)
     assert np.max(np.abs(fast.traces.estimate - ref.traces.estimate)) > 1e6 * ATOL
+
+
+# --------------------------------------------------------------------------- detectors
+#
+# With detection on, the runs also take discrete decisions: an alarm is the first step at
+# which an rms reaches J_th, and its recovery rewrites the graph. Rounding (at most 1.1e-13 m
+# in the rms and 1.9e-13 m in the residues of these runs, well inside ATOL) can only move a
+# crossing by a step if the rms passes within that of J_th, so
+# each test checks, besides the events, that every alarm's rms exceeds its J_th by
+# CROSSING_MARGIN: the exact comparison of the events (and of the traces after them) is then
+# sound, and a scenario that would make it fragile is named as such instead of flaking.
+
+CROSSING_MARGIN = 1e3 * ATOL  # m; the smallest excess in these runs is 1.6e-4 m (seed 11)
+DETECTING = {"enabled": True, "thresholds": "analytic"}
+
+
+def assert_same_detection(scenario: Scenario, seed: int = SEED):
+    """Kernel and reference agree on every trace up to the first alarm, on the alarms (ids,
+    step, axis exactly; rms and J_th to ATOL) and recoveries (exactly), and then on the whole
+    run. Returns both results."""
+    fast = simulate(scenario, seed=seed)
+    ref = simulate_scenario_reference(scenario, seed=seed)
+    assert (fast.status, ref.status) == ("complete", "complete")
+    assert fast.detection is not None and ref.detection is not None
+    fa, ra = fast.detection.alarms, ref.detection.alarms
+    first = min((a.time_s for a in fa + ra), default=math.inf)
+    # Up to the first alarm the runs are the same arithmetic: residues, rms, everything.
+    stop = int(np.searchsorted(fast.time, first - 1e-9))
+    assert_same_traces(fast, ref, stop=stop)
+    for a in fa:
+        assert a.rms_m - a.threshold_m > CROSSING_MARGIN, (
+            f"alarm {a} passes J_th by less than {CROSSING_MARGIN:g} m: choose another seed"
+        )
+    key = [(a.watcher, a.watched, a.time_s, a.axis) for a in fa]
+    assert key == [(a.watcher, a.watched, a.time_s, a.axis) for a in ra]
+    for a, b in zip(fa, ra, strict=True):
+        assert abs(a.rms_m - b.rms_m) <= ATOL and a.threshold_m == b.threshold_m
+    assert fast.detection.recoveries == ref.detection.recoveries
+    assert fast.detection.alarms_lost == 0
+    # The same decisions at the same steps: the rest of the run is the same arithmetic again.
+    assert_same_traces(fast, ref)
+    return fast, ref
+
+
+def test_paper_detection_agrees(paper):
+    # The paper's experiment to 10 s after t_f = 150 s: the watchers of the faulty vehicles 2
+    # and 6 raise their alarms and re-link past them (3 follows 1, 7 follows 5), and the faulty
+    # vehicles' own detectors, on their wrong navigation, raise theirs about healthy ones.
+    fast, _ = assert_same_detection(paper.override(duration=160.0, detection=DETECTING))
+    pairs = {(a.watcher, a.watched) for a in fast.detection.alarms}
+    assert {(3, 2), (7, 6)} <= pairs
+    follows = {(r.vehicle, r.dropped): r.follows for r in fast.detection.recoveries}
+    assert follows[(3, 2)] == (1,) and follows[(7, 6)] == (5,)
+
+
+def string_with_fault(paper: Scenario, vehicle: int, **detection) -> Scenario:
+    """Five vehicles for 30 s, a hardover of motor 1 on ``vehicle`` at 20 s."""
+    return paper.override(
+        n_vehicles=5,
+        duration=30.0,
+        faults=[{"vehicle": vehicle, "time": 20.0, "kind": "hardover", "motor": 1}],
+        detection={**DETECTING, **detection},
+    )
+
+
+@pytest.mark.parametrize("faulty", [2, 3])
+def test_watched_only_slot_agrees(paper, faulty):
+    # Vehicle 4 follows 3 and also watches 2 (gain 0: sensed, watched, not followed). A fault
+    # on 2: 4's alarm about it re-links nothing (2 becomes a suspect). A fault on 3: 4 drops 3
+    # and follows 2 in the slot that already watched it, its detector running on.
+    fast, _ = assert_same_detection(string_with_fault(paper, faulty, watch={"4": [3, 2]}))
+    tr = fast.traces
+    # 0-based, one free slot for a recovery: 4 watches 3 and 2, and follows only 3.
+    assert tr.watched[0, 3].tolist() == [2, 1, -1]
+    assert tr.links[0, 3].tolist() == [2, -1, -1]
+    by_4 = [a.watched for a in fast.detection.alarms if a.watcher == 4]
+    recoveries_4 = [r for r in fast.detection.recoveries if r.vehicle == 4]
+    if faulty == 2:
+        assert 2 in by_4 and not recoveries_4
+    else:
+        assert by_4[0] == 3 and recoveries_4[0].follows == (2,)
+        after = fast.time >= recoveries_4[0].time_s
+        assert (tr.links[after, 3, 1] == 1).all()  # now followed, in the same slot
+        assert np.isfinite(tr.residue[after, 3, 1]).all()  # no restart: no NaN gap
+
+
+@pytest.mark.parametrize("orphan", ["hover", "lead"])
+def test_sensing_range_and_safe_action_agree(paper, orphan):
+    # A sensing range of 1.8 m (the string flies 1 m apart, 1.55 m at most in the start-up):
+    # when 3 drops the faulty 2, its candidate 1 is 2 m away, out of range, and 3 flies the
+    # safe action. The runaway 2 also leaves its sensors' range: out of range, no relative
+    # sample and no random number drawn, in both implementations.
+    sensing = 1.8
+    fast, _ = assert_same_detection(
+        string_with_fault(paper, 2, sensing_range=sensing, orphan=orphan)
+    )
+    by_3 = next(r for r in fast.detection.recoveries if r.vehicle == 3)
+    assert (by_3.dropped, by_3.outcome, by_3.follows) == (2, "orphan_out_of_range", ())
+    role = fast.traces.role[fast.time > by_3.time_s, 2]
+    assert (role == (ROLE_HOVER if orphan == "hover" else ROLE_LEADER)).all()
+    # Some sensed vehicle was beyond the range at a recorded sample (the draws were skipped).
+    tr = fast.traces
+    j = np.where(tr.links >= 0, tr.links, 0)
+    rows = np.arange(len(fast.time))[:, None, None]
+    gap = tr.state[rows, j, :2] - tr.state[:, :, None, :2]
+    assert ((tr.links >= 0) & (np.hypot(gap[..., 0], gap[..., 1]) > sensing)).any()
+
+
+def test_scheduled_relink_with_detection_agrees(paper):
+    # A scheduled re-link (recovery off) moves 3's slot from 2 (a follower) to 1 (the leader):
+    # the slot's detector restarts with the leader class's J_th. The kernel once kept the old
+    # pair's J_th in the slot (0.1697 m instead of 0.1847 m).
+    scenario = paper.override(
+        n_vehicles=4,
+        duration=30.0,
+        faults=[{"vehicle": 2, "time": 20.0, "kind": "hardover", "motor": 1}],
+        relinks=[{"time": 20.5, "vehicle": 3, "sense": [1]}],
+        detection={**DETECTING, "recovery": False},
+    )
+    fast, _ = assert_same_detection(scenario)
+    tables = fast.detection.tables
+    after = fast.time >= 20.5
+    assert (fast.traces.watched[after, 2, 0] == 0).all()
+    assert (fast.traces.threshold[after, 2, 0] == tables.threshold(3, 1)).all()
+    assert tables.threshold(3, 1) != tables.threshold(3, 2)
