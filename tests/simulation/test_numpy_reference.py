@@ -324,3 +324,28 @@ def test_scheduled_relink_with_detection_agrees(paper):
     assert (fast.traces.watched[after, 2, 0] == 0).all()
     assert (fast.traces.threshold[after, 2, 0] == tables.threshold(3, 1)).all()
     assert tables.threshold(3, 1) != tables.threshold(3, 2)
+
+
+def test_recovery_in_a_dag_agrees(paper):
+    # Vehicle 4 follows 2 and 3 (k = 1/2 each); a fault on 2: 4 drops it and takes 2's own
+    # predecessor 1 in the freed slot, following 1 and 3 with k = 1/2.
+    scenario = string_with_fault(paper, 2).override(graph={"links": {"4": [2, 3]}})
+    fast, _ = assert_same_detection(scenario)
+    by_4 = next(r for r in fast.detection.recoveries if r.vehicle == 4)
+    assert (by_4.dropped, by_4.outcome, by_4.follows) == (2, "recovered", (1, 3))
+
+
+def test_recovery_refusing_a_cycle_agrees(paper):
+    # Scheduled re-links make 4 follow 1 and then 2 follow 4 (3 still follows 2). When 4
+    # fails, 2's only candidate is 4's mission predecessor 3, which follows 2: the link would
+    # close a cycle, is refused in the loop, and 2 hovers ("orphan_cycle").
+    scenario = string_with_fault(paper, 4).override(
+        relinks=[
+            {"time": 5.0, "vehicle": 4, "sense": [1]},
+            {"time": 6.0, "vehicle": 2, "sense": [4]},
+        ]
+    )
+    fast, _ = assert_same_detection(scenario)
+    by_2 = next(r for r in fast.detection.recoveries if r.vehicle == 2)
+    assert (by_2.dropped, by_2.outcome, by_2.follows) == (4, "orphan_cycle", ())
+    assert fast.traces.role[-1, 1] == ROLE_HOVER
