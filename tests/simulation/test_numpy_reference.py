@@ -30,6 +30,7 @@ from formation_dfd.simulation.detectors import ROLE_HOVER, ROLE_LEADER
 from formation_dfd.simulation.engine import prepare, simulate
 from formation_dfd.simulation.kernel import STATUS_NAN
 from formation_dfd.simulation.numpy_reference import (
+    links_in_range,
     noise_slots,
     simulate_reference,
     simulate_scenario_reference,
@@ -88,6 +89,22 @@ def test_noise_slots_follow_the_kernel_order():
         [*own, False, False, False, False],
         [*own, True, True, False, False],
         [*own, True, True, True, True],
+    ]
+
+
+def test_noise_slots_skip_links_out_of_range():
+    # A sensed vehicle beyond the sensing range returns nothing: no range or bearing drawn.
+    due = np.array([False, False, False, False, True])
+    links = np.array([[-1, -1], [0, -1], [0, 1]])
+    state = np.zeros((3, 12))
+    state[:, 0] = [0.0, 1.0, 3.0]  # vehicle 2 is 3 m from 0 and 2 m from 1
+    in_range = links_in_range(state, links, 2.0)  # exactly at the range: in range
+    assert in_range.tolist() == [[False, False], [True, False], [False, True]]
+    slots = noise_slots(due, links, in_range)
+    assert slots[:, 6:].tolist() == [
+        [False, False, False, False],
+        [True, True, False, False],
+        [False, False, True, True],
     ]
 
 
