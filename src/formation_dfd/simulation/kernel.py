@@ -895,6 +895,7 @@ def simulate_kernel(
                 det.watch[v, m] = detection_on and links[v, m] >= 0
                 if links[v, m] >= 0:
                     det.dclass[v, m] = det.vclass[links[v, m]]
+                    # The new pair's J_th, not the one the slot held for its old vehicle.
                     det.thr[v, m] = pair_threshold(v, links[v, m], det)
             gf_ok[v] = False
             next_relink += 1
