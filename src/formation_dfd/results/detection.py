@@ -89,6 +89,7 @@ class DetectionEvents:
     alarms: tuple[Alarm, ...]
     recoveries: tuple[Recovery, ...]
     alarms_lost: int  # alarms beyond the log's capacity (never in practice; reported if so)
+    recoveries_lost: int  # recoveries beyond the log's capacity (likewise)
     tables: DetectorTables
 
 
@@ -127,7 +128,8 @@ def _answers_a_fault(sample, j, w, t, chasing, roles, relinked) -> bool:
     if sample is not None and (chasing[sample, j - 1] or roles[sample, j - 1] == 2):
         return True
     times = relinked.get(j, []) + relinked.get(w, [])
-    return any(0.0 <= t - s <= RELINK_SETTLE_S for s in times)
+    # Strictly before: the alarm's own recovery happens at its time.
+    return any(0.0 < t - s <= RELINK_SETTLE_S for s in times)
 
 
 def _sample_at(times: np.ndarray, t: float) -> int | None:
@@ -239,4 +241,5 @@ def detection_summary(result: SimulationResult) -> dict[str, Any]:
     if events is not None:
         out["thresholds"] = events.tables.to_dict()
         out["alarms_lost"] = events.alarms_lost
+        out["recoveries_lost"] = events.recoveries_lost
     return out

@@ -353,7 +353,9 @@ def detector_state(inputs: KernelInputs, links: np.ndarray, link_gains: np.ndarr
         pair_j=pair_j,
         pair_thr=pair_thr,
         vclass=vclass,
-        suspects=np.full((n, max(width, 4)), -1, dtype=np.int64),
+        # A vehicle suspects each one it alarms about: room for a cascade through the string
+        # (the faulty 6 of the paper alarms about all five ahead of it).
+        suspects=np.full((n, max(4 * width, 16)), -1, dtype=np.int64),
         work=np.zeros(n_state),
     )
     mission = Mission(
@@ -430,6 +432,7 @@ def detection_events(
         alarms=tuple(alarm_list),
         recoveries=tuple(recovery_list),
         alarms_lost=n_alarms - kept,
+        recoveries_lost=n_rec - kept_rec,
         tables=inputs.detection,
     )
 
