@@ -51,6 +51,7 @@ def test_the_discrete_chain_is_scipys_zero_order_hold(design, label):
     ours = discrete_chain(obs, nominal, 0.05, DT)
     sys = measurement_chain(obs, AxisModel(*nominal), 0.05)
     phi, gam, c, d, _ = scipy.signal.cont2discrete((sys.A, sys.B, sys.C, sys.D), DT, "zoh")
+    assert float(np.squeeze(d)) == 1.0
     # Both are expm of the same block matrix up to the scaling-and-squaring path: 1e-12 is
     # ~1e4 ulp of entries of order 1.
     np.testing.assert_allclose(ours.phi, phi, rtol=0, atol=1e-12)
@@ -208,5 +209,5 @@ def test_onboard_model_errors_scale_what_the_vehicle_believes(paper):
     assert coef[0, K_DRAG_X] == pytest.approx(plant.drag_x / (1.1 * plant.mass))
     assert coef[2, K_INV_MASS] == pytest.approx(1.05 / plant.mass)
     assert coef[2, K_PITCH_ARM] == pytest.approx(1.05 * plant.arm / plant.inertia_pitch)
-    with pytest.raises(ScenarioError, match="onboard_model.vehicles: key '10'"):
+    with pytest.raises(ScenarioError, match=r"onboard_model\.vehicles: key '10'"):
         paper.override(onboard_model={"vehicles": {"10": {}}})
