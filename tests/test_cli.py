@@ -86,6 +86,120 @@ def test_run_prints_a_readable_headline(capsys):
     for vehicle, s in summary["formation"]["spacing_error_m"].items():
         assert f"{vehicle:>7}  {s['mean']:6.3f}  {s['max']:6.2f}" in err
     assert "faulty vehicle 2:" in err and "leader:" in err
+    # Without detectors the closest approach and the flipped vehicles close the headline.
+    close = summary["closest_approach"]
+    a, b = close["vehicles"]
+    assert f"closest approach: {close['min_m']:.2f} m, vehicles {a} and {b}" in err
+    assert err.index("faulty vehicle 2:") < err.index("closest approach:")
+    assert "pitch or roll beyond 90 deg (Eq. (A1) no longer valid): " in err
+    assert "detection (" not in err and summary["detection"]["enabled"] is False
+
+
+def test_run_headline_shows_the_detectors_first(tmp_path, capsys):
+    # Every key defaults to the paper's value; the faults are the paper's, from the options.
+    scenario = tmp_path / "detect.toml"
+    scenario.write_text('duration = 170.0\n[detection]\nenabled = true\nthresholds = "analytic"\n')
+    assert main(["run", str(scenario), "--fault", "2@150", "--fault", "6@150"]) == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    # stdout: the JSON of before, plus the summary's new keys.
+    assert set(out) == {
+        "status",
+        "formation",
+        "detection",
+        "closest_approach",
+        "attitude_beyond_90deg",
+    }
+    det = out["detection"]
+    lines = captured.err.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("detection ("))
+    assert first < next(i for i, line in enumerate(lines) if line.startswith("faults: "))
+    headline = "\n".join(lines[first:])
+    assert lines[first].startswith("detection (thresholds: analytic): 2 of 2 faulty vehicles")
+    # Measured: 3 detects 2 and 7 detects 6 about 1.4 s after t_f (the paper: 4 s and 9 s).
+    assert set(det["detections"]) == {"2", "6"}
+    for vehicle, d in det["detections"].items():
+        assert f"vehicle {vehicle} by {d['detected_by']} after {d['delay_s']:.2f} s" in headline
+    assert "  missed: none" in headline
+    false = det["false_alarms"]
+    causes = {c: sum(a["cause"] == c for a in false) for c in ("faulty_watcher", "secondary")}
+    assert (
+        f"false alarms: {len(false)} ({causes['faulty_watcher']} by a faulty watcher, "
+        f"{causes['secondary']} secondary" in headline
+    )
+    for a in false:
+        assert f"{a['watcher']} about {a['watched']} at {a['time_s']:.2f} s" in headline
+    assert f"  recoveries: {len(det['recoveries'])}" in headline
+    for r in det["recoveries"]:
+        assert f"{r['vehicle']} at {r['time_s']:.2f} s drops {r['dropped']}, " in headline
+    links = det["links_at_end"]
+    assert f"3 <- {'+'.join(map(str, links['3']))}" in headline
+    hovering = [v for v, role in det["roles_at_end"].items() if role == "hovering"]
+    assert hovering and all(f" {v} hovering from " in headline for v in hovering)
+    close = out["closest_approach"]
+    assert f"closest approach: {close['min_m']:.2f} m" in headline
+    for v, f in out["attitude_beyond_90deg"].items():
+        assert f"{v} from {f['first_s']:g} s" in headline
+
+
+def test_headline_flags_an_unsafe_approach_and_counts_long_lists():
+    from formation_dfd.simulation.run_cli import HEADLINE_LISTED, format_headline
+
+    n_false = HEADLINE_LISTED + 3
+    summary = {
+        "faults": [{"vehicle": 9, "motor": 2, "kind": "motor_off", "time_s": 40.0}],
+        "formation": {"spacing_error_m": {}, "settle_time_s": 60.0},
+        "detection": {
+            "enabled": True,
+            "thresholds": {"source": {"rule": "paper", "scale": "1.2"}},
+            "detections": {},
+            "missed": [{"vehicle": 9, "fault_time_s": 40.0, "watched": False}],
+            "false_alarms": [
+                {
+                    "watcher": 3,
+                    "watched": 2,
+                    "time_s": 10.0 + k,
+                    "axis": "x",
+                    "rms": 0.2,
+                    "threshold": 0.12,
+                    "cause": "fault_free",
+                }
+                for k in range(n_false)
+            ],
+            "recoveries": [
+                {
+                    "vehicle": 3,
+                    "time_s": 10.0,
+                    "dropped": 2,
+                    "outcome": "orphan_out_of_range",
+                    "follows": [],
+                }
+            ],
+            "links_at_end": {str(v): [v - 1] if v > 1 else [] for v in range(1, 21)},
+            "roles_at_end": {"3": "hovering"},
+        },
+        "closest_approach": {
+            "min_m": 0.12,
+            "time_s": 55.0,
+            "vehicles": [4, 5],
+            "safety_distance_m": 0.3,
+            "below_safety": True,
+        },
+        "attitude_beyond_90deg": {},
+    }
+    text = format_headline(summary)
+    assert text.startswith("detection (thresholds: paper x 1.2): 0 of 1 faulty vehicles")
+    assert "missed: 9 (fault at 40 s, watched by nobody)" in text
+    assert f"false alarms: {n_false} (0 by a faulty watcher, 0 secondary, {n_false} in" in text
+    assert "... and 3 more (summary.json)" in text
+    assert "3 at 10.00 s drops 2, every candidate out of sensing range" in text
+    # Twenty vehicles: only those re-linked are listed.
+    assert "links at the end (vehicle <- what it follows): 3 <- 2 (those re-linked" in text
+    assert "safe mode: 3 hovering from 10.00 s (every candidate out of sensing range)" in text
+    assert "closest approach: 0.12 m, vehicles 4 and 5 at 55 s (BELOW the safety distance" in text
+    assert "pitch or roll beyond 90 deg (Eq. (A1) no longer valid): none" in text
+    # The detectors' part wraps at HEADLINE_WIDTH (96) characters.
+    assert all(len(line) <= 96 for line in text.split("\nfaults: ")[0].splitlines())
 
 
 def test_an_error_in_an_overridden_file_names_the_file(tmp_path, capsys):

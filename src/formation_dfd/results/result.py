@@ -486,6 +486,10 @@ class SimulationResult:
 
         Without ``out_dir``: returns the Matplotlib figures by name. With it: saves them as
         ``out_dir/NAME.png``, closes them and returns the paths by name.
+
+        With detectors, also ``residue_rms`` (every watcher's residue rms, thresholds, faults
+        and alarms), ``fig6`` (the paper's Fig. 6, when vehicles 3 and 7 both watch someone)
+        and ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
         """
         import matplotlib.pyplot as plt
 
@@ -498,6 +502,18 @@ class SimulationResult:
             "spacing_along_string": fplots.plot_spacing_along_string(self),
             "snapshots": fplots.plot_snapshots(self),
         }
+        if self.detection is not None and len(self.time):
+            from formation_dfd.plots import detection as dplots
+
+            watchers = set(np.flatnonzero(np.any(self.traces.watched >= 0, axis=(0, 2))) + 1)
+            if watchers:
+                figs["residue_rms"] = dplots.plot_residue_rms(self)
+            if {3, 7} <= watchers:
+                figs["fig6"] = dplots.plot_fig6(self)
+            if self.detection.recoveries or any(
+                f.time <= self.time[-1] for f in self.scenario.faults
+            ):
+                figs["recovery_paths"] = dplots.plot_recovery_paths(self)
         if out_dir is None:
             return figs
         Path(out_dir).mkdir(parents=True, exist_ok=True)

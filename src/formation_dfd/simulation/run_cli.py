@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -30,20 +31,178 @@ def _covering(s: dict) -> str:
     return f"{s['from_s']:g}-{s['to_s']:g} s"
 
 
+HEADLINE_WIDTH = 96  # characters a headline line of the detectors' part wraps at
+HEADLINE_LISTED = 10  # alarms, recoveries, ... listed one a line, at most; the rest counted
+CAUSES = (
+    ("faulty_watcher", "by a faulty watcher"),
+    ("secondary", "secondary"),
+    ("fault_free", "in fault-free flight"),
+)
+OUTCOMES = {
+    "orphan_none_left": "nobody left to follow",
+    "orphan_out_of_range": "every candidate out of sensing range",
+    "orphan_cycle": "every candidate would close a cycle",
+    "slots_full": "no free slot for a candidate",
+}
+
+
+def _wrapped(line: str) -> list[str]:
+    """``line`` broken at HEADLINE_WIDTH, the continuation indented two more spaces."""
+    indent = " " * (len(line) - len(line.lstrip()) + 2)
+    return textwrap.wrap(line, HEADLINE_WIDTH, subsequent_indent=indent, break_on_hyphens=False)
+
+
+def _listed(items: list[str], indent: str = "    ") -> list[str]:
+    """``items`` one a line, at most HEADLINE_LISTED, then how many more there are."""
+    lines = [indent + item for item in items[:HEADLINE_LISTED]]
+    if len(items) > HEADLINE_LISTED:
+        lines.append(f"{indent}... and {len(items) - HEADLINE_LISTED} more (summary.json)")
+    return lines
+
+
+def _detection_lines(summary: dict) -> list[str]:
+    """The detectors' part of the headline (issue 7, item 6): what was detected, by whom and
+    how fast, false alarms by cause, misses, recoveries, the links at the end and the vehicles
+    in a safe mode. Empty without detectors."""
+    det = summary.get("detection") or {}
+    if not det.get("enabled"):
+        return []
+    source = (det.get("thresholds") or {}).get("source") or {}
+    rule = source.get("rule", "?")
+    scale = source.get("scale")
+    rule += f" x {scale}" if scale not in (None, "1", 1, 1.0) else ""
+    faulty = {str(f["vehicle"]) for f in summary.get("faults") or []}
+    detections = det.get("detections") or {}
+    missed = det.get("missed") or []
+    false = det.get("false_alarms") or []
+    lines = [
+        f"detection (thresholds: {rule}): {len(detections)} of {len(detections) + len(missed)} "
+        f"faulty vehicles detected, {len(false)} false alarms"
+    ]
+    if detections:
+        lines.append("  detected:")
+        lines += _listed(
+            [
+                f"vehicle {v} by {d['detected_by']} after {_fmt(d['delay_s'], '.2f')} s "
+                f"(t = {_fmt(d['time_s'], '.2f')} s)"
+                for v, d in sorted(detections.items(), key=lambda kv: int(kv[0]))
+            ]
+        )
+    if faulty or missed:
+        gone = [
+            f"{m['vehicle']} (fault at {m['fault_time_s']:g} s"
+            + ("" if m.get("watched") else ", watched by nobody")
+            + ")"
+            for m in missed
+        ]
+        lines.append("  missed: " + (", ".join(gone) or "none"))
+    counts = {c: sum(1 for a in false if a.get("cause") == c) for c, _ in CAUSES}
+    lines.append(
+        f"  false alarms: {len(false)}"
+        + (" (" + ", ".join(f"{counts[c]} {text}" for c, text in CAUSES) + ")" if false else "")
+    )
+    lines += _listed(
+        [
+            f"{a['watcher']} about {a['watched']} at {_fmt(a['time_s'], '.2f')} s, "
+            f"{dict(CAUSES).get(a.get('cause'), a.get('cause'))} (on r_{a['axis']}: "
+            f"rms {_fmt(a['rms'], '.3f')} m, J_th {_fmt(a['threshold'], '.3f')} m)"
+            for a in false
+        ]
+    )
+    recoveries = det.get("recoveries") or []
+    lines.append(f"  recoveries: {len(recoveries) or 'none'}")
+    lines += _listed(
+        [
+            f"{r['vehicle']} at {_fmt(r['time_s'], '.2f')} s drops {r['dropped']}, "
+            + (
+                f"follows {', '.join(map(str, r['follows']))}"
+                if r["outcome"] == "recovered"
+                else OUTCOMES.get(r["outcome"], r["outcome"])
+                + (f", follows {', '.join(map(str, r['follows']))}" if r["follows"] else "")
+            )
+            for r in recoveries
+        ]
+    )
+    links = det.get("links_at_end") or {}
+    roles = det.get("roles_at_end") or {}
+    if links:
+        moved = {str(r["vehicle"]) for r in recoveries}
+        shown = links if len(links) <= 12 else {v: links[v] for v in links if v in moved}
+        text = ", ".join(
+            f"{v} <- {'+'.join(map(str, row)) if row else '-'}" for v, row in shown.items()
+        )
+        tail = "" if len(shown) == len(links) else " (those re-linked; the others as at t = 0)"
+        lines += _wrapped(
+            f"  links at the end (vehicle <- what it follows): {text or 'none'}{tail}"
+        )
+    safe = {}
+    for r in recoveries:
+        if r["outcome"] != "recovered" and str(r["vehicle"]) not in safe:
+            safe[str(r["vehicle"])] = r
+    lines += _wrapped(
+        "  safe mode: "
+        + (
+            ", ".join(
+                f"{v} {roles.get(v, '?')} from {_fmt(r['time_s'], '.2f')} s "
+                f"({OUTCOMES.get(r['outcome'], r['outcome'])})"
+                for v, r in safe.items()
+            )
+            or "none"
+        )
+    )
+    return lines
+
+
+def _safety_lines(summary: dict, indent: str = "") -> list[str]:
+    """Closest approach of two vehicles (flagged below the safety distance) and the vehicles
+    whose pitch or roll passed 90 deg (Eq. (A1) means nothing there)."""
+    lines = []
+    close = summary.get("closest_approach")
+    if close is not None:
+        if close.get("min_m") is None:
+            lines.append(f"{indent}closest approach: -")
+        else:
+            a, b = close["vehicles"]
+            flag = (
+                f"BELOW the safety distance of {close['safety_distance_m']:g} m"
+                if close.get("below_safety")
+                else f"safety distance {close['safety_distance_m']:g} m"
+            )
+            lines.append(
+                f"{indent}closest approach: {close['min_m']:.2f} m, vehicles {a} and {b} at "
+                f"{close['time_s']:g} s ({flag})"
+            )
+    flipped = summary.get("attitude_beyond_90deg")
+    if flipped is not None:
+        text = ", ".join(
+            f"{v} from {f['first_s']:g} s ({100 * f['fraction_after']:.0f} % of the time after)"
+            for v, f in flipped.items()
+        )
+        lines += _wrapped(
+            f"{indent}pitch or roll beyond 90 deg (Eq. (A1) no longer valid): {text or 'none'}"
+        )
+    return lines
+
+
 def format_headline(summary: dict) -> str:
     """The run's headline for a reader: faults, spacing per follower, where faulty vehicles went.
 
-    The same figures as ``summary.json`` (stdout gets them as JSON, for scripts). Spacing is in
-    two tables: followers in formation, and followers while they chase a faulty vehicle
-    upstream (whose error measures the runaway, not the formation); each row says which
-    samples it covers.
+    The same figures as ``summary.json`` (stdout gets them as JSON, for scripts). With
+    detectors, what they did comes first (detections with their delays, false alarms by cause,
+    misses, recoveries, links at the end, vehicles in a safe mode), then the closest approach
+    of two vehicles and the vehicles flipped past 90 deg; without, those two close the
+    headline. Spacing is in two tables: followers in formation, and followers while they
+    chase a faulty vehicle upstream (whose error measures the runaway, not the formation);
+    each row says which samples it covers.
     """
     form = summary["formation"]
+    detection = _detection_lines(summary)
+    lines = [*detection, *_safety_lines(summary, "  ")] if detection else []
     faults = [
         f"vehicle {f['vehicle']} motor {f['motor']} {f['kind']} at {f['time_s']:g} s"
         for f in summary.get("faults") or []
     ]
-    lines = ["faults: " + (", ".join(faults) or "none")]
+    lines.append("faults: " + (", ".join(faults) or "none"))
     settle = form.get("settle_time_s", 0.0)
     lines.append(
         f"spacing error in formation (m): after {settle:g} s, while the follower and every "
@@ -85,6 +244,8 @@ def format_headline(summary: dict) -> str:
             f"faulty vehicle {vehicle}: {where}, ends at ({pos}) m, "
             f"{_fmt(f.get('distance_from_law_m'), '.1f')} m from where its law puts it{landed}"
         )
+    if not detection:
+        lines += _safety_lines(summary)
     return "\n".join(lines)
 
 
@@ -296,9 +457,8 @@ def run_from_args(args: argparse.Namespace) -> int:
         )
     print(format_headline(summary), file=sys.stderr)
     if args.json or not sys.stdout.isatty():
-        print(
-            json.dumps({"status": summary["status"], "formation": summary["formation"]}, indent=1)
-        )
+        keys = ("status", "formation", "detection", "closest_approach", "attitude_beyond_90deg")
+        print(json.dumps({k: summary[k] for k in keys if k in summary}, indent=1))
     if args.out is not None:
         try:
             out = result.save(args.out, figures=not args.no_figures)
