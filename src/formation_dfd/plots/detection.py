@@ -126,7 +126,8 @@ def _fault_times(result: SimulationResult) -> dict[float, list[int]]:
 
 
 def _zoom_window(result: SimulationResult, events: list[float]) -> tuple[float, float] | None:
-    """The span around the first fault or alarm and the events within ZOOM_SPAN_S of it."""
+    """The span around the first fault or alarm and the events within ZOOM_SPAN_S of it
+    (None if there is no event, or if the span would cover half the run or more)."""
     if not events or not len(result.time):
         return None
     first = min(events)
@@ -134,7 +135,8 @@ def _zoom_window(result: SimulationResult, events: list[float]) -> tuple[float, 
     t_min, t_max = float(result.time[0]), float(result.time[-1])
     lo = max(first - ZOOM_BEFORE_S, t_min)
     hi = min(max(last + ZOOM_AFTER_S, lo + ZOOM_MIN_S), t_max)
-    return (lo, hi) if hi > lo else None
+    # Half the run or more: the whole run shows it as well.
+    return (lo, hi) if 0.0 < hi - lo < 0.5 * (t_max - t_min) else None
 
 
 def _spread_labels(
@@ -526,39 +528,23 @@ def plot_residue_rms(
         fontsize=7.5,
         frameon=False,
     )
-    if window is not None:
-        # Labels are placed on the laid-out figure, measured by the renderer.
-        fig.canvas.draw()
-        renderer = fig.canvas.get_renderer()
-        up = [
-            (0, 16),
-            (-18, 16),
-            (18, 16),
-            (0, 30),
-            (-30, 30),
-            (30, 30),
-            (0, 44),
-            (-36, 44),
-            (36, 44),
-            (0, 58),
-            (-40, 58),
-            (40, 58),
-            (-45, -16),
-            (45, -16),
+    # Labels (in the enlarged span, else over the run) are placed on the laid-out figure,
+    # measured by the renderer.
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    up = [(dx, dy) for dy in (16, 30, 44, 58) for dx in (0, -0.6 * dy - 8, 0.6 * dy + 8)]
+    up += [(-45, -16), (45, -16)]
+    for _, w, axs in cell_axes:
+        lo, hi = axs[-1].get_xlim()
+        top = axs[-1].get_ylim()[1]
+        items = [
+            ((a.time_s, min(a.rms_m, top)), _alarm_text(result, a, k), vehicle_colour(a.watched))
+            for a, k in kinds
+            if a.watcher == w and lo <= a.time_s <= hi
         ]
-        for _, w, axs in cell_axes:
-            lo, hi = window
-            top = axs[1].get_ylim()[1]
-            items = [
-                (
-                    (a.time_s, min(a.rms_m, top)),
-                    _alarm_text(result, a, k),
-                    vehicle_colour(a.watched),
-                )
-                for a, k in kinds
-                if a.watcher == w and lo <= a.time_s <= hi
-            ]
-            _spread_labels(axs[1], renderer, items, up)
+        legend = axs[-1].get_legend()
+        avoid = [legend.get_window_extent(renderer)] if legend is not None else []
+        _spread_labels(axs[-1], renderer, items, up, avoid)
     return fig
 
 
@@ -760,6 +746,8 @@ def plot_recovery_paths(
         pts = xy[inside & (result.time <= until), v - 1]
         framed.append(pts[np.all(np.isfinite(pts), axis=1)])
     pts = np.vstack(framed)
+    if not len(pts):  # a run that went non-finite at once: frame the reference's start
+        pts = np.zeros((1, 2))
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = 0.06 * float(np.max(hi - lo)) + 0.6
     lo, hi = lo - pad, hi + pad
