@@ -201,9 +201,16 @@ def test_a_large_fleet_draws_at_most_max_panels():
     sc = load_scenario("paper").override(
         n_vehicles=MAX_PANELS + 6, duration=6.0, faults=[], detection=DETECTION
     )
-    fig = plot_residue_rms(simulate(sc, seed=2))
+    result = simulate(sc, seed=2)
+    fig = plot_residue_rms(result)
     assert len([ax for ax in fig.axes if ax.get_visible()]) == MAX_PANELS
-    assert f"({MAX_PANELS} of {MAX_PANELS + 5} watchers)" in fig.get_suptitle()
+    assert f"({MAX_PANELS} of {MAX_PANELS + 5} watchers: " in fig.get_suptitle()
+    # A watcher involved in a fault is drawn whatever its id: the tail watches a faulty 21.
+    faulty = result.scenario.override(faults=[{"vehicle": MAX_PANELS + 5, "time": 3.0}])
+    fig = plot_residue_rms(simulate(faulty, seed=2))
+    titles = [sub.get_suptitle() for sub in fig.subfigs if sub.get_visible()]
+    assert len(titles) == MAX_PANELS
+    assert any(t.startswith(f"vehicle {MAX_PANELS + 6}") for t in titles)
 
 
 def test_without_detectors_the_figures_refuse():

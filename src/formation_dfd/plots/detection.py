@@ -394,8 +394,9 @@ def _chosen_watchers(
     for w in every:
         if {s.watched for s in watch_segments(result, w)} & faulty:
             involved.add(w)
-    rest = [w for w in every if w not in involved]
-    return sorted(sorted(involved)[:MAX_PANELS] + rest)[:MAX_PANELS], len(every)
+    first = sorted(involved)[:MAX_PANELS]
+    rest = [w for w in every if w not in involved][: MAX_PANELS - len(first)]
+    return sorted(first + rest), len(every)
 
 
 def plot_residue_rms(
@@ -516,7 +517,11 @@ def plot_residue_rms(
                 )
         cell.suptitle(_watcher_title(result, w, kinds), fontsize=8.5, x=0.01, ha="left")
         cell_axes.append((cell, w, axs))
-    shown = "" if len(chosen) == total else f" ({len(chosen)} of {total} watchers)"
+    shown = (
+        ""
+        if len(chosen) == total
+        else f" ({len(chosen)} of {total} watchers: those in an alarm or a fault first)"
+    )
     fig.suptitle(
         "Residue rms of every watcher about the vehicles it watches (Fig. 6, both axes)" + shown,
         fontsize=10,
