@@ -341,12 +341,23 @@ class SimulationResult:
         faulty = sorted({f.vehicle for f in sc.faults})
         departures = {}
         ground = self.ground_contact_times()
+        roles = self.traces.role[-1] if len(self.time) else self.traces.role[0]
         for v in faulty:
             e_end = float(err[-1, v - 1]) if len(self.time) else math.nan
+            others = np.delete(final[:, :3], v - 1, axis=0)
+            nearest = (
+                float(np.min(np.linalg.norm(others - final[v - 1, :3], axis=1)))
+                if len(others)
+                else math.nan
+            )
+            hovering = bool(roles[v - 1] == 2)
             departures[str(v)] = {
                 "final_position_m": [float(x) for x in final[v - 1, :3]],
-                "distance_from_law_m": e_end,
-                "left_formation": bool(e_end > FLY_AWAY_M),
+                # A vehicle in the safe hover has no formation law: its target is where it is.
+                "distance_from_law_m": None if hovering else e_end,
+                "nearest_vehicle_m": nearest,
+                "hovering": hovering,
+                "left_formation": bool(e_end > FLY_AWAY_M or (hovering and nearest > FLY_AWAY_M)),
                 "ground_contact_s": ground.get(v),
             }
         leader_err = err[self.time >= SETTLE_TIME_S, 0] if len(self.time) else np.array([])

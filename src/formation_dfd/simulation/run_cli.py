@@ -240,10 +240,12 @@ def format_headline(summary: dict) -> str:
             if ground is not None
             else ""
         )
-        lines.append(
-            f"faulty vehicle {vehicle}: {where}, ends at ({pos}) m, "
-            f"{_fmt(f.get('distance_from_law_m'), '.1f')} m from where its law puts it{landed}"
-        )
+        if f.get("hovering"):
+            # In the safe hover a vehicle has no formation law: say how far it is from the rest.
+            away = f"hovering, {_fmt(f.get('nearest_vehicle_m'), '.1f')} m from the nearest vehicle"
+        else:
+            away = f"{_fmt(f.get('distance_from_law_m'), '.1f')} m from where its law puts it"
+        lines.append(f"faulty vehicle {vehicle}: {where}, ends at ({pos}) m, {away}{landed}")
     if not detection:
         lines += _safety_lines(summary)
     return "\n".join(lines)
