@@ -32,10 +32,13 @@ from formation_dfd.simulation.kernel import STATUS_NAN
 from formation_dfd.simulation.numpy_reference import (
     links_in_range,
     noise_slots,
+    onboard_beliefs,
     simulate_reference,
     simulate_scenario_reference,
     wrap_angle,
 )
+from formation_dfd.trajectories.path import reference
+from formation_dfd.vehicle.dynamics import P_CX, P_CY, P_CZ, P_MASS
 
 ATOL = 1e-9  # m, rad, N, m/s: floating-point differences only (module docstring)
 SEED = 11
@@ -288,9 +291,10 @@ def test_watched_only_slot_agrees(paper, faulty):
     # and follows 2 in the slot that already watched it, its detector running on.
     fast, _ = assert_same_detection(string_with_fault(paper, faulty, watch={"4": [3, 2]}))
     tr = fast.traces
-    # 0-based, one free slot for a recovery: 4 watches 3 and 2, and follows only 3.
-    assert tr.watched[0, 3].tolist() == [2, 1, -1]
-    assert tr.links[0, 3].tolist() == [2, -1, -1]
+    # 0-based: 4 watches 3 and 2, and follows only 3. No spare slot: a recovery frees the
+    # alarmed vehicle's slot first, and in a string its predecessors are one vehicle.
+    assert tr.watched[0, 3].tolist() == [2, 1]
+    assert tr.links[0, 3].tolist() == [2, -1]
     by_4 = [a.watched for a in fast.detection.alarms if a.watcher == 4]
     recoveries_4 = [r for r in fast.detection.recoveries if r.vehicle == 4]
     if faulty == 2:
@@ -314,14 +318,73 @@ def test_sensing_range_and_safe_action_agree(paper, orphan):
     )
     by_3 = next(r for r in fast.detection.recoveries if r.vehicle == 3)
     assert (by_3.dropped, by_3.outcome, by_3.follows) == (2, "orphan_out_of_range", ())
-    role = fast.traces.role[fast.time > by_3.time_s, 2]
+    after = fast.time > by_3.time_s
+    role = fast.traces.role[after, 2]
     assert (role == (ROLE_HOVER if orphan == "hover" else ROLE_LEADER)).all()
+    if orphan == "lead":
+        # 3 takes the lead at its own slot of the plan: the reference 2 s late (depth 2 × ρ*
+        # 1 m at 1 m/s), which is also its recorded target.
+        lag = prepare(string_with_fault(paper, 2)).ref_lag
+        assert lag.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+        late, _ = reference(paper.path(), fast.time[after] - lag[2])
+        np.testing.assert_allclose(fast.traces.target[after, 2], late, rtol=0, atol=ATOL)
+    # With "hover", the healthy 4 and 5 fly on through the hovering 3 (0.034 m at 23.3 s,
+    # 0.019 m at 24.5 s) and 5 through 4 (0.013 m at 26.6 s): their plan feed-forward
+    # (0.48 rad of pitch at 1 m/s) outweighs κ_i h_i until the spacing error is ≈ 4 m. The
+    # summary flags it (below_safety); the two implementations agree on it.
     # Some sensed vehicle was beyond the range at a recorded sample (the draws were skipped).
     tr = fast.traces
     j = np.where(tr.links >= 0, tr.links, 0)
     rows = np.arange(len(fast.time))[:, None, None]
     gap = tr.state[rows, j, :2] - tr.state[:, :, None, :2]
     assert ((tr.links >= 0) & (np.hypot(gap[..., 0], gap[..., 1]) > sensing)).any()
+
+
+ONBOARD_ERRORS = {
+    "mass_error": 0.1,
+    "drag_error": -0.2,
+    "motor_gain_error": 0.05,
+    "vehicles": {"3": {"mass_error": -0.1}},
+}
+
+
+def test_onboard_beliefs_follow_the_scenario(paper):
+    # What the reference reads back from the packed inputs, against [onboard_model] itself:
+    # the uniform errors on every vehicle but 3, whose override replaces all three (its drag
+    # and motor gain are exact). Without errors, exactly the plant and a gain of exactly 1.
+    plant = paper.vehicle.as_array()
+    params, gain = onboard_beliefs(prepare(paper.override(onboard_model=ONBOARD_ERRORS)))
+    expected = np.tile(plant, (paper.n_vehicles, 1))
+    expected[:, P_MASS] *= 1.0 + 0.1
+    expected[:, [P_CX, P_CY, P_CZ]] *= 1.0 - 0.2
+    expected[2] = plant
+    expected[2, P_MASS] *= 1.0 - 0.1
+    # rtol: a few ulp (the gain is read back as a ratio of two rounded coefficients).
+    np.testing.assert_allclose(params, expected, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(gain, np.where(np.arange(9) == 2, 1.0, 1.05), rtol=1e-15, atol=0)
+    params, gain = onboard_beliefs(prepare(paper))
+    np.testing.assert_array_equal(params, np.tile(plant, (paper.n_vehicles, 1)))
+    np.testing.assert_array_equal(gain, 1.0)
+
+
+def test_onboard_model_errors_agree(paper):
+    # The paper's experiment (9 vehicles, hardovers on 2 and 6) with onboard models that differ
+    # from the plant: believed mass, drag and motor gain reach guidance (plan feed-forward),
+    # autopilot (hover trim) and the navigation prediction. Faults at 30 s, not 150 s, to keep
+    # the reference short (40 s of flight). The errors are large for this buoyant vehicle
+    # (F_B = 82 % of M g): ±10 % of mass is ±55 % of the net weight the feed-forward and the
+    # trim divide by, so vehicle 3 flies about 1 m low and overtakes 2; both still agree.
+    hardovers = [{"vehicle": v, "time": 30.0, "kind": "hardover", "motor": 1} for v in (2, 6)]
+    exact_model = paper.override(duration=40.0, faults=hardovers)
+    fast, _ = assert_same_detection(exact_model.override(onboard_model=ONBOARD_ERRORS))
+    follows = {(r.vehicle, r.dropped): r.follows for r in fast.detection.recoveries}
+    assert follows[(3, 2)] == (1,) and follows[(7, 6)] == (5,)
+    # The agreement means something: the errors move the flight far beyond ATOL (measured:
+    # 8.5 m in the estimates before the faults), so a reference that ignored them would fail.
+    exact = simulate(exact_model, seed=SEED)
+    before = fast.time < 30.0
+    gap = np.max(np.abs(fast.traces.estimate[before] - exact.traces.estimate[before]))
+    assert gap > 1e6 * ATOL
 
 
 def test_scheduled_relink_with_detection_agrees(paper):

@@ -17,9 +17,13 @@ Per step ``k`` (time ``t = k dt``):
    and the recoveries they trigger (``simulation/detectors.py``);
 3. guidance, Eq. (A3) for the leader and Eq. (A4) for followers (hovering vehicles brake),
    gives the pitch and roll commands; the autopilot, Eq. (A2), the four motor forces; faults,
-   Eq. (2), alter them;
+   Eq. (2), alter them. Guidance (the plan feed-forward) and autopilot (the hover trim) use
+   each vehicle's onboard model of itself (``[onboard_model]``: believed mass and drag); the
+   faults saturate at the plant's S_F. A follower that took the lead flies the plan
+   ``ref_lag`` behind the leader's reference, at its own slot;
 4. every ``rec_every`` steps the signals are recorded;
-5. the navigation filters predict with the onboard model of Eq. (A1);
+5. the navigation filters predict with the onboard model of Eq. (A1): believed mass, drag
+   and motor gain;
 6. the true state advances by one classical RK4 step of Eq. (A1), forces held;
 7. a vehicle whose state is no longer finite ends the run (``STATUS_NAN``).
 
@@ -27,9 +31,14 @@ Where the two implementations differ on purpose:
 
 * the RK4 stages call ``np.sin``/``np.cos`` at every stage, where the kernel shifts the
   step's first sines and cosines by an angle-addition series (``kernel._shifted_trig``);
-* the leader's reference comes from the vectorised :func:`formation_dfd.trajectories.reference`
-  (evaluated once for all steps), the followers' path projection from a vectorised search
-  written here, not from the compiled ``reference_point`` / ``project_onto_path``;
+* the leaders' references come from the vectorised :func:`formation_dfd.trajectories.reference`
+  (evaluated once for all steps and every distinct lag), the followers' path projection from
+  a vectorised search written here, not from the compiled ``reference_point`` /
+  ``project_onto_path``;
+* the onboard model enters Eq. (A1) in its physical form, each vehicle's believed parameters
+  and its commanded forces times its believed motor gain (:func:`onboard_beliefs`), where the
+  kernel multiplies by the engine's coefficients ``coef_onboard`` (gain folded into 1/M and
+  the arms);
 * the random numbers are drawn as one vector per step, ``rng.standard_normal(count)``, and
   scattered to the sensors; NumPy's ``Generator`` gives the same sequence as ``count`` scalar
   draws, which is what the kernel makes, in the order vehicle, then sensor (GPS x, GPS y,
@@ -113,6 +122,7 @@ from formation_dfd.trajectories.path import (
     reference,
 )
 from formation_dfd.vehicle.dynamics import (
+    K_INV_MASS,
     P_ARM,
     P_ARM_B,
     P_BUOYANCY,
@@ -139,6 +149,7 @@ __all__ = [
     "UserFault",
     "links_in_range",
     "noise_slots",
+    "onboard_beliefs",
     "project_onto_path_vec",
     "rigid_body_derivative_vec",
     "rk4_step_vec",
@@ -870,7 +881,6 @@ class _Guidance:
     ff_acceleration: float  # 1.0: the plan's acceleration is fed forward, 0.0: drag only
     feedforward: bool
     tilt_limit: float  # rad
-    net_weight: float  # N, F_g − F_B
 
 
 def _segment_velocity_at(
@@ -962,7 +972,7 @@ def _guidance(
     g: _Guidance,
     ref: np.ndarray,
     kappa: np.ndarray,
-    p: np.ndarray,
+    p_on: np.ndarray,
     path: tuple[np.ndarray, np.ndarray, bool, float],
     ff_table: np.ndarray,
     project_now: bool,
@@ -971,9 +981,12 @@ def _guidance(
     """Step 3a: pitch and roll commands of Eq. (A3) (leaders) or (A4) (followers), saturated;
     a hovering vehicle brakes to rest.
 
-    ``ref`` is the leader's reference ``(x, y, vx, vy)`` at this step (m, m/s), ``t`` the time
-    (s). Writes ``fleet.cmd`` (rad); updates every vehicle's course and each follower's
-    guidance lag and path hint. Roles are ``fleet.role``'s (a recovery can change them).
+    ``ref`` (n, 4) is each vehicle's plan reference ``(x, y, vx, vy)`` at this step (m, m/s),
+    read ``ref_lag`` behind the true leader's (:func:`_lagged_references`): the row a vehicle
+    flies when it is a leader. ``p_on`` (n, params) is what each vehicle believes of itself
+    (its drag and mass in the plan feed-forward). ``t`` is the time (s). Writes ``fleet.cmd``
+    (rad); updates every vehicle's course and each follower's guidance lag and path hint.
+    Roles are ``fleet.role``'s (a recovery can change them).
     """
     est = fleet.est
     leader = fleet.role == ROLE_LEADER
@@ -981,16 +994,19 @@ def _guidance(
     uy = np.zeros(est.shape[0])
     ffx = np.zeros(est.shape[0])
     ffy = np.zeros(est.shape[0])
+    # F_g − F_B as the vehicle believes it, N: what the feed-forward's attitude has to tilt.
+    net_weight = p_on[:, P_MASS] * p_on[:, P_GRAVITY] - p_on[:, P_BUOYANCY]
 
-    # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ, plus the drag-balancing attitude at ṗ*.
+    # Leader, Eq. (A3): u = k_p (p* − p) − k_d ṗ, plus the drag-balancing attitude at ṗ*. A
+    # follower that took the lead flies its own slot of the plan (its row of ``ref``).
     lead = np.flatnonzero(leader)
-    rx, ry, rvx, rvy = ref
+    rx, ry, rvx, rvy = ref[lead].T
     ux[lead] = g.kp * (rx - est[lead, 0]) - g.kd * est[lead, 6]
     uy[lead] = g.kp * (ry - est[lead, 1]) - g.kd * est[lead, 7]
     if g.feedforward:
         lx, ly = _tilt_for_force(
-            np.full(lead.size, p[P_CX] * rvx / g.net_weight),
-            np.full(lead.size, p[P_CY] * rvy / g.net_weight),
+            p_on[lead, P_CX] * rvx / net_weight[lead],
+            p_on[lead, P_CY] * rvy / net_weight[lead],
         )
         ffx[lead], ffy[lead] = lx, ly
 
@@ -1065,9 +1081,10 @@ def _guidance(
                 vel[:, 0] = np.where(on_plan, ff_table[seg, 0], 0.0)
                 vel[:, 1] = np.where(on_plan, ff_table[seg, 1], 0.0)
                 vel[lead_in] = ff_table[0]
+            pf = p_on[fol]
             force = (
-                np.array([p[P_CX], p[P_CY]]) * vel + g.ff_acceleration * p[P_MASS] * acc
-            ) / g.net_weight
+                pf[:, [P_CX, P_CY]] * vel + g.ff_acceleration * pf[:, P_MASS, None] * acc
+            ) / net_weight[fol, None]
             tilt_x, tilt_y = _tilt_for_force(force[:, 0], force[:, 1])
             fleet.ff_hold[fol] = np.column_stack((tilt_x, tilt_y))
         ffx[fol] = fleet.ff_hold[fol, 0]
@@ -1081,12 +1098,14 @@ def _guidance(
     fleet.cmd[:, 1] = np.clip(uy + ffy, -g.tilt_limit, g.tilt_limit)
 
 
-def _autopilot(fleet: _Fleet, cfg: np.ndarray, p: np.ndarray) -> np.ndarray:
+def _autopilot(fleet: _Fleet, cfg: np.ndarray, p_on: np.ndarray) -> np.ndarray:
     """Step 3b: the PID loops and the motor mixing of Eq. (A2); returns the (n, 4) forces, N.
 
     f tracks the pitch command, h the roll command, g the yaw reference, λ the altitude; then
     F1 = f+g+λ, F2 = −h−g+λ, F3 = −f+g+λ, F4 = h−g+λ, each saturated to [0, S_F]. The
-    integrators (forward Euler) hold their contribution in N, clamped (anti-windup).
+    integrators (forward Euler) hold their contribution in N, clamped (anti-windup). The hover
+    trim and S_F are each vehicle's own belief, ``p_on`` (n, params): a vehicle that thinks
+    itself heavier trims for that weight.
     """
     est, integ, cmd, dt = fleet.est, fleet.integ, fleet.cmd, cfg[C_DT]
     e_pitch = cmd[:, 0] - est[:, 4]
@@ -1099,7 +1118,8 @@ def _autopilot(fleet: _Fleet, cfg: np.ndarray, p: np.ndarray) -> np.ndarray:
     lam = cfg[C_ALT_P] * e_alt + integ[:, 3] + cfg[C_ALT_D] * est[:, 8]
     if cfg[C_HOVER_TRIM] > 0.0:
         tilt = np.maximum(np.cos(est[:, 4]) * np.cos(est[:, 5]), 0.5)
-        lam = lam + 0.25 * (p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]) / tilt
+        weight = p_on[:, P_MASS] * p_on[:, P_GRAVITY] - p_on[:, P_BUOYANCY]
+        lam = lam + 0.25 * weight / tilt
     lim = cfg[C_TILT_ILIM]
     integ[:, 0] = np.clip(integ[:, 0] + cfg[C_TILT_I] * e_pitch * dt, -lim, lim)
     integ[:, 1] = np.clip(integ[:, 1] + cfg[C_TILT_I] * e_roll * dt, -lim, lim)
@@ -1108,7 +1128,7 @@ def _autopilot(fleet: _Fleet, cfg: np.ndarray, p: np.ndarray) -> np.ndarray:
     lim = cfg[C_ALT_ILIM]
     integ[:, 3] = np.clip(integ[:, 3] + cfg[C_ALT_I] * e_alt * dt, -lim, lim)
     forces = np.column_stack((f + g + lam, -h - g + lam, -f + g + lam, h - g + lam))
-    return np.clip(forces, 0.0, p[P_MOTOR_MAX])
+    return np.clip(forces, 0.0, p_on[:, P_MOTOR_MAX, None])
 
 
 def _apply_faults(
@@ -1155,12 +1175,12 @@ def _record(
 ) -> None:
     """Step 4: write sample ``r`` of the traces.
 
-    The target is where the vehicle's law puts it, from the true positions: the reference for
-    a leader, Σ_j k_ij (p_j − p*_ij) over the vehicles a follower follows (with its current
-    course), its own position for a hovering vehicle. ``links`` records the followed graph
-    (a watched-only slot reads −1); the detector traces hold, per slot, the watched vehicle,
-    its J_th and alarm flag, and the residue and rms of a chain that has started (NaN
-    otherwise).
+    The target is where the vehicle's law puts it, from the true positions: for a leader its
+    row of ``ref`` (n, 4), the plan read its ``ref_lag`` late (:func:`_lagged_references`);
+    Σ_j k_ij (p_j − p*_ij) over the vehicles a follower follows (with its current course);
+    its own position for a hovering vehicle. ``links`` records the followed graph (a
+    watched-only slot reads −1); the detector traces hold, per slot, the watched vehicle, its
+    J_th and alarm flag, and the residue and rms of a chain that has started (NaN otherwise).
     """
     state, links = fleet.state, fleet.links
     followed = (links >= 0) & (fleet.link_gains > 0.0)
@@ -1183,7 +1203,7 @@ def _record(
         ty = ty + np.where(use, fleet.link_gains[:, m] * (state[j, 1] - oy), 0.0)
     role = fleet.role[:, None]
     target = np.column_stack((tx, ty))
-    target = np.where(role == ROLE_LEADER, ref[None, 0:2], target)
+    target = np.where(role == ROLE_LEADER, ref[:, 0:2], target)
     traces.target[r] = np.where(role == ROLE_HOVER, state[:, 0:2], target)
     if det is not None:
         watched = det.watch & (links >= 0)
@@ -1198,14 +1218,18 @@ def _record(
 # --------------------------------------------------------------------------- step 5
 
 
-def _predict(fleet: _Fleet, p: np.ndarray, dt: float) -> None:
+def _predict(fleet: _Fleet, p_on: np.ndarray, motor_gain: np.ndarray, dt: float) -> None:
     """Step 5: propagate the estimates one step with the onboard model of Eq. (A1).
 
     Each vehicle drives its model with its own commanded forces (it does not know about a
-    fault): positions by ``v dt + a dt²/2``, rates by ``a dt``, from the step's start. The
-    relative positions move with their estimated relative velocities.
+    fault), as it believes its motors produce them: ``motor_gain`` (n,) times the command,
+    with its own parameters ``p_on`` (n, params) in Eq. (A1) (issue 7, item 7; the plant's
+    with no onboard error). Positions by ``v dt + a dt²/2``, rates by ``a dt``, from the
+    step's start. The relative positions move with their estimated relative velocities.
     """
-    est, forces = fleet.est, fleet.commanded
+    est = fleet.est
+    forces = motor_gain[:, None] * fleet.commanded
+    p = p_on.T  # p[P_MASS] etc. are (n,) columns: each vehicle's own
     f1, f2, f3, f4 = forces[:, 0], forces[:, 1], forces[:, 2], forces[:, 3]
     total = f1 + f2 + f3 + f4
     mass = p[P_MASS]
@@ -1220,7 +1244,7 @@ def _predict(fleet: _Fleet, p: np.ndarray, dt: float) -> None:
         + mass * p[P_GRAVITY]
         - p[P_CZ] * est[:, 8]
     ) / mass
-    acc[:, 3] = ((f1 - f2 + f3 - f4) * p[P_ARM] * math.sin(p[P_CANT]) - p[P_CYAW] * est[:, 9]) / p[
+    acc[:, 3] = ((f1 - f2 + f3 - f4) * p[P_ARM] * np.sin(p[P_CANT]) - p[P_CYAW] * est[:, 9]) / p[
         P_J_YAW
     ]
     bt = p[P_BUOYANCY] * p[P_ARM_B]
@@ -1241,6 +1265,54 @@ def _predict(fleet: _Fleet, p: np.ndarray, dt: float) -> None:
 
 
 # --------------------------------------------------------------------------- the run
+
+
+def onboard_beliefs(inputs: KernelInputs) -> tuple[np.ndarray, np.ndarray]:
+    """What each vehicle believes of itself (issue 7, item 7): its parameters and motor gain.
+
+    Parameters
+    ----------
+    inputs : KernelInputs
+        From :func:`formation_dfd.simulation.engine.prepare`.
+
+    Returns
+    -------
+    params : numpy.ndarray, shape (n_vehicles, params)
+        ``inputs.p_onboard``: the plant's ``VehicleParams.as_array()`` with the believed mass
+        and drag (its guidance, hover trim and navigation prediction use them).
+    motor_gain : numpy.ndarray, shape (n_vehicles,)
+        1 + e: the force a vehicle believes each motor produces per newton commanded. It is
+        no parameter of its own: the engine folds it into the force coefficients of
+        ``inputs.coef_onboard`` (1/M and the arms of Eq. (A1)), whence it is read back as
+        their ratio to 1/M (exactly 1.0 with no error: both are the same ``1/M``).
+    """
+    params = np.asarray(inputs.p_onboard, dtype=np.float64)
+    motor_gain = inputs.coef_onboard[:, K_INV_MASS] / (1.0 / params[:, P_MASS])
+    return params, motor_gain
+
+
+def _lagged_references(
+    path: tuple[np.ndarray, np.ndarray, bool, float], lag: np.ndarray, n_steps: int, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The plan reference (x, y, vx, vy) of Eq. (A3) at every step, per slot along the plan.
+
+    A vehicle flying as leader follows the reference at ``max(k dt − lag_v, 0)``: the true
+    leader's lag is 0; a follower that took the lead (``orphan = "lead"``) flies its own slot,
+    ``lag_v`` = depth × ρ* / speed behind (``KernelInputs.ref_lag``). Evaluated once for every
+    step by the vectorised :func:`formation_dfd.trajectories.reference`, per distinct lag.
+
+    Returns
+    -------
+    table : numpy.ndarray, shape (n_steps + 1, n_lags, 4)
+        m and m/s.
+    slot : numpy.ndarray of int, shape (n_vehicles,)
+        Each vehicle's column of ``table``.
+    """
+    lags, slot = np.unique(np.asarray(lag, dtype=np.float64), return_inverse=True)
+    vertices, _, closed, speed = path
+    times = np.maximum(np.arange(n_steps + 1)[:, None] * dt - lags[None, :], 0.0)
+    pos, vel = reference(PlanarPath(vertices, closed, speed), times)
+    return np.concatenate((pos, vel), axis=-1), slot.reshape(-1)
 
 
 def simulate_reference(
@@ -1290,12 +1362,9 @@ def simulate_reference(
         ff_acceleration=float(cfg[C_FF_ACC]),
         feedforward=bool(cfg[C_FEEDFORWARD] > 0.0),
         tilt_limit=float(cfg[C_TILT_LIMIT]),
-        net_weight=float(p[P_MASS] * p[P_GRAVITY] - p[P_BUOYANCY]),
     )
-    vertices, _, closed, speed = inputs.path
-    steps = np.arange(n_steps + 1)
-    ref_pos, ref_vel = reference(PlanarPath(vertices, closed, speed), steps * dt)
-    refs = np.concatenate((ref_pos, ref_vel), axis=1)  # (n_steps + 1, 4): x, y, vx, vy
+    p_on, motor_gain = onboard_beliefs(inputs)
+    refs, slot = _lagged_references(inputs.path, inputs.ref_lag, n_steps, dt)
 
     fleet = _initial_fleet(inputs)
     det = _initial_detectors(inputs, fleet)
@@ -1323,26 +1392,27 @@ def simulate_reference(
                 _sense_and_correct(fleet, due, noise, cfg, inputs.gains, in_range)
             if det is not None:
                 _detect(fleet, det, k, dt)
+            ref = refs[k, slot]  # (n, 4): each vehicle's slot of the plan at this step
             _guidance(
                 fleet,
                 g,
-                refs[k],
+                ref,
                 inputs.kappa,
-                p,
+                p_on,
                 inputs.path,
                 inputs.ff_table,
                 k % PLAN_LOOKUP_STEPS == 0,
                 t,
             )
-            nominal = _autopilot(fleet, cfg, p)
+            nominal = _autopilot(fleet, cfg, p_on)
             _apply_faults(fleet, nominal, t, inputs, motor_max, user_fault)
             if k % inputs.rec_every == 0:
-                _record(traces, n_rec, fleet, det, g, refs[k])
+                _record(traces, n_rec, fleet, det, g, ref)
                 n_rec += 1
             if k == n_steps:
                 break
             if not ideal:
-                _predict(fleet, p, dt)
+                _predict(fleet, p_on, motor_gain, dt)
             fleet.state = rk4_step_vec(fleet.state, fleet.applied, p, dt)
             bad = np.flatnonzero(~np.isfinite(fleet.state).all(axis=1))
             if bad.size:
