@@ -214,7 +214,11 @@ def test_a_large_fleet_draws_at_most_max_panels():
 
 
 def test_without_detectors_the_figures_refuse():
-    result = simulate(load_scenario("paper").override(n_vehicles=3, duration=5.0, faults=[]))
+    result = simulate(
+        load_scenario("paper").override(
+            n_vehicles=3, duration=5.0, faults=[], detection={"enabled": False}
+        )
+    )
     for plot in (plot_residue_rms, plot_fig6):
         with pytest.raises(ValueError, match="no detectors"):
             plot(result)
