@@ -76,7 +76,8 @@ def test_nan_run_exits_3(tmp_path, capsys):
 
 
 def test_run_prints_a_readable_headline(capsys):
-    status = main(["run", "paper", "--vehicles", "3", "--duration", "70", "--fault", "2@65"])
+    argv = ["run", "paper", "--vehicles", "3", "--duration", "70", "--fault", "2@65"]
+    status = main([*argv, "--no-detection"])
     assert status == 0
     captured = capsys.readouterr()
     summary = json.loads(captured.out)

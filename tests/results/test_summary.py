@@ -86,8 +86,10 @@ def test_summary_of_a_run_that_went_non_finite_is_json_with_nulls_and_the_reason
     assert f"vehicle {result.nan_vehicle} stopped being finite" in note["reason"]
     assert "faulty_vehicles.2.final_position_m[0]" in note["fields"]
     assert "faulty_vehicles.2.distance_from_law_m" in note["fields"]
-    # Three coordinates and the distance (the spacing statistics start at 60 s, after this run).
-    assert note["count"] == len(note["fields"]) == 4
+    # Three coordinates, the distance from its law and to the nearest vehicle (the spacing
+    # statistics start at 60 s, after this run).
+    assert "faulty_vehicles.2.nearest_vehicle_m" in note["fields"]
+    assert note["count"] == len(note["fields"]) == 5
     # And the folder of the real run: summary.json is strict JSON, exit 3 from the CLI aside.
     result.save(tmp_path / "o", figures=False)
     written = strict_json((tmp_path / "o" / "summary.json").read_text())

@@ -101,7 +101,9 @@ def test_a_hardover_is_detected_by_its_watcher_and_nobody_healthy(paper):
 def test_recovery_out_of_range_hovers_safely(paper):
     # Sensing range 1.6 m: when 3 drops the faulty 2, the leader is 2 rho* = 2 m away.
     sc = paper.override(
-        duration=200.0, faults=[{"vehicle": 2, "time": 150.0}], detection={"sensing_range": 1.6}
+        duration=200.0,
+        faults=[{"vehicle": 2, "time": 150.0}],
+        detection={"sensing_range": 1.6, "orphan": "hover"},
     )
     r = simulate(sc, seed=0)
     d = r.summary()["detection"]
@@ -112,15 +114,17 @@ def test_recovery_out_of_range_hovers_safely(paper):
     # Hover: brakes to rest at its altitude. Measured at 200 s: 0.0067 m/s, 0.7 mm off z_t.
     assert np.hypot(state[-1, 6], state[-1, 7]) < 0.05
     assert abs(state[-1, 2] - sc.guidance.altitude) < 0.05
-    # Its own followers see it stop and, with nobody in range either, hover in turn.
+    # Its own followers see it stop and, with nobody in range either, hover in turn. The plan
+    # feed-forward carries them into the stopped vehicle ahead before their alarm (docs/
+    # detection.md, D6: why "lead" is the default): the summary flags the approach.
     assert all(x["outcome"] != "recovered" for x in d["recoveries"])
+    close = r.summary()["closest_approach"]
+    assert close["below_safety"] and close["min_m"] < sc.detection.safety_distance
 
 
 def test_an_orphan_can_take_the_lead_at_its_slot_of_the_plan(paper):
-    sc = paper.override(
-        duration=200.0,
-        faults=[{"vehicle": 2, "time": 150.0}],
-        detection={"sensing_range": 1.6, "orphan": "lead"},
+    sc = paper.override(  # orphan = "lead" is the default
+        duration=200.0, faults=[{"vehicle": 2, "time": 150.0}], detection={"sensing_range": 1.6}
     )
     r = simulate(sc, seed=0)
     d = r.summary()["detection"]
@@ -130,6 +134,9 @@ def test_an_orphan_can_take_the_lead_at_its_slot_of_the_plan(paper):
     assert {a["watcher"] for a in d["alarms"]} == {2, 3}
     pos = r.traces.state[-1, :, :2]
     assert np.linalg.norm(pos[0] - pos[2]) > 1.0  # it did not fly onto the leader
+    # Nobody healthy comes close: measured 0.54 m (vehicles 4 and 5 at the corner of 104.7 s,
+    # as without any fault) against the 0.3 m safety distance.
+    assert not r.summary()["closest_approach"]["below_safety"]
 
 
 def test_the_loop_refuses_a_recovery_that_would_close_a_cycle(paper):
@@ -148,7 +155,7 @@ def test_the_loop_refuses_a_recovery_that_would_close_a_cycle(paper):
     d = simulate(sc, seed=0).summary()["detection"]
     rec4 = next(x for x in d["recoveries"] if x["vehicle"] == 4)
     assert rec4["dropped"] == 3 and rec4["outcome"] == "orphan_cycle"
-    assert d["roles_at_end"]["4"] == "hovering"
+    assert d["roles_at_end"]["4"] == "leader"  # the default safe action: it flies its slot
     assert is_acyclic(d["links_at_end"])
 
 

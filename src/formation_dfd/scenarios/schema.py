@@ -177,7 +177,7 @@ class DetectionSpec(_Section):
     warmup: NonNegativeReal = 2.0  # s a detector runs, after it starts, before it may alarm
     watch: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [3, 2]}
     recovery: bool = True  # on an alarm about a followed vehicle, re-link past it (Fig. 5)
-    orphan: Literal["hover", "lead"] = "hover"  # a follower with nobody left to follow
+    orphan: Literal["lead", "hover"] = "lead"  # nobody left to follow: fly its slot, or stop
     sensing_range: Annotated[float, Strict(), Field(gt=0)] = math.inf  # m; inf: unlimited
     safety_distance: PositiveReal = 0.3  # m: closer than this, two vehicles are flagged
 

@@ -1484,7 +1484,11 @@ def simulate_scenario_reference(
     events = None
     if inputs.detection is not None:
         events = DetectionEvents(
-            alarms=run.alarms, recoveries=run.recoveries, alarms_lost=0, tables=inputs.detection
+            alarms=run.alarms,
+            recoveries=run.recoveries,
+            alarms_lost=0,
+            recoveries_lost=0,
+            tables=inputs.detection,
         )
     return SimulationResult(
         scenario=scenario,

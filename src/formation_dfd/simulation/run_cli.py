@@ -316,6 +316,8 @@ def apply_overrides(
     ideal_sensors: bool = False,
     guidance_law: str | None = None,
     source: str | None = None,
+    no_detection: bool = False,
+    thresholds: str | None = None,
 ) -> Scenario:
     """The scenario with the command line's overrides applied, validated again.
 
@@ -340,6 +342,14 @@ def apply_overrides(
         changes["sensors"] = {"ideal": True}
     if guidance_law is not None:
         changes["guidance"] = {"feedforward": "none" if guidance_law == "printed" else "plan"}
+    if no_detection and thresholds is not None:
+        raise ScenarioError(
+            "--no-detection and --thresholds contradict each other; give one of them"
+        )
+    if no_detection:
+        changes["detection"] = {"enabled": False}
+    elif thresholds is not None:
+        changes["detection"] = {"enabled": True, "thresholds": thresholds}
     return scenario.override(source=source, **changes) if changes else scenario
 
 
@@ -372,6 +382,15 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("plan", "printed"),
         help="plan: Eq. (A4) + plan feed-forward; printed: Eq. (A4) as printed",
     )
+    parser.add_argument(
+        "--no-detection", action="store_true", help="no onboard detectors (nobody re-links)"
+    )
+    parser.add_argument(
+        "--thresholds",
+        metavar="RULE",
+        help="detectors on, with thresholds 'analytic', 'paper' (Sec. IV's 0.12/0.125/0.13 m) "
+        "or a file written by formation-dfd thresholds",
+    )
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -389,6 +408,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         ideal_sensors=args.ideal_sensors,
         guidance_law=args.guidance,
         source=args.scenario,
+        no_detection=args.no_detection,
+        thresholds=args.thresholds,
     )
 
 
