@@ -10,9 +10,9 @@ every figure, ``--workers N`` processes, default the core count). It prints:
    watching it, watch-only), random motor and fault time, on the square and the circle:
    detection delay median and worst, misses, false alarms by cause;
 3. motor-off, 50 % loss-of-effectiveness and lock-in-place faults, the same way;
-4. fault-free runs over noise seeds 0.. on the square and on the circle, with and without the
-   onboard model error of ``ONBOARD_ERROR``: alarms (every one is false) and the margin
-   between the largest fault-free rms and the threshold;
+4. fault-free runs over noise seeds 0.. on the square and on the circle, with the exact onboard
+   model and with the two model errors of ``ONBOARD_ERRORS``: alarms (every one is false), by
+   cause, and the largest fault-free rms over the threshold;
 5. the cost: the paper run with the detectors against the same run without them, best of 5.
 
 Seeds: faults runs use seeds 0..; the calibrated thresholds of ``formation-dfd thresholds``
@@ -34,9 +34,14 @@ from typing import Any
 
 import numpy as np
 
-ONBOARD_ERROR = {"mass_error": 0.1, "drag_error": -0.2, "motor_gain_error": 0.05}
-"""The onboard model error of item 7: each vehicle believes itself 10 % heavier, with 20 % less
-drag and 5 % stronger motors than it is."""
+ONBOARD_ERRORS = {
+    "moderate": {"mass_error": 0.02, "drag_error": -0.1, "motor_gain_error": 0.05},
+    "severe": {"mass_error": 0.1, "drag_error": -0.2, "motor_gain_error": 0.05},
+}
+"""Onboard model errors of item 7: each vehicle believes itself 2 % (10 %) heavier, with 10 %
+(20 %) less drag and 5 % stronger motors than it is. The ALTAV's buoyancy carries 82 % of its
+weight, so a 10 % mass error is a 55 % error in the net weight the feed-forward and the hover
+trim divide by: "severe" is a stress case."""
 
 FAULT_WINDOW = (60.0, 250.0)  # s: fault times drawn uniformly here (after the settling)
 
@@ -127,11 +132,14 @@ def _delays(rows: list[dict]) -> dict[str, Any]:
     }
 
 
-def paper_experiment() -> dict[str, Any]:
+def paper_experiment(thresholds: str | None = None) -> dict[str, Any]:
     from formation_dfd import simulate
     from formation_dfd.scenarios import load_scenario
 
-    result = simulate(load_scenario("paper"), seed=0)
+    sc = load_scenario("paper")
+    if thresholds:
+        sc = sc.override(detection={"thresholds": thresholds})
+    result = simulate(sc, seed=0)
     s = result.summary()
     d = s["detection"]
     tau = result.scenario.detection.window
@@ -174,6 +182,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, help="fault-free seeds per path (default 100)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--json", help="write every figure to this file")
+    parser.add_argument(
+        "--thresholds",
+        help="threshold rule or file for every run (default: the scenario's, analytic)",
+    )
     args = parser.parse_args(argv)
     runs = args.runs or (9 if args.quick else 54)
     seeds = args.seeds or (5 if args.quick else 100)
@@ -183,12 +195,12 @@ def main(argv: list[str] | None = None) -> int:
     jobs += _fault_jobs("motor_off", other_runs, rng)
     jobs += _fault_jobs("loss_of_effectiveness", other_runs, rng, {"effectiveness": 0.5})
     jobs += _fault_jobs("lock_in_place", other_runs, rng)
+    models = (("exact", None), *ONBOARD_ERRORS.items())
     for trajectory in ("square", "circle"):
-        for onboard in (None, ONBOARD_ERROR):
-            label = "fault-free" + (" + model error" if onboard else "")
+        for name, onboard in models:
             jobs += [
                 {
-                    "label": label,
+                    "label": f"fault-free, {name} model",
                     "trajectory": trajectory,
                     "seed": s,
                     "faults": [],
@@ -196,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
                 }
                 for s in range(seeds)
             ]
+    for job in jobs:
+        job["thresholds"] = args.thresholds
     start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
@@ -205,19 +219,36 @@ def main(argv: list[str] | None = None) -> int:
                 rate = i / (time.perf_counter() - start)
                 print(f"\r{i}/{len(jobs)} runs, {rate:.1f}/s", end="", file=sys.stderr)
     print(file=sys.stderr)
-    out: dict[str, Any] = {"paper": paper_experiment(), "speed": speed(2 if args.quick else 5)}
+    out: dict[str, Any] = {
+        "thresholds": args.thresholds or "the scenario's (analytic)",
+        "paper": paper_experiment(args.thresholds),
+        "speed": speed(2 if args.quick else 5),
+    }
     for label in ("hardover", "motor_off", "loss_of_effectiveness", "lock_in_place"):
         for trajectory in ("square", "circle"):
             sel = [r for r in rows if r["label"] == label and r["trajectory"] == trajectory]
             out[f"{label} / {trajectory}"] = _delays(sel)
+            if label == "hardover":
+                by_vehicle: dict[str, list[float]] = {}
+                for r in sel:
+                    found = r["detections"].get(str(r["faulty"][0]))
+                    if found:
+                        by_vehicle.setdefault(str(r["faulty"][0]), []).append(found["delay_s"])
+                out[f"{label} / {trajectory}"]["worst_delay_by_vehicle_s"] = {
+                    v: round(max(d), 2) for v, d in sorted(by_vehicle.items())
+                }
     for trajectory in ("square", "circle"):
-        for label in ("fault-free", "fault-free + model error"):
+        for name, _ in models:
+            label = f"fault-free, {name} model"
             sel = [r for r in rows if r["label"] == label and r["trajectory"] == trajectory]
-            alarms = sum(len(r["false"]) for r in sel)
+            causes: dict[str, int] = {}
+            for r in sel:
+                for *_, cause in r["false"]:
+                    causes[cause] = causes.get(cause, 0) + 1
             out[f"{label} / {trajectory}"] = {
                 "runs": len(sel),
                 "runs_with_alarm": sum(bool(r["false"]) for r in sel),
-                "alarms": alarms,
+                "alarms_by_cause": causes,
                 "largest_rms_over_threshold": max(r["peak_ratio"] for r in sel),
             }
     out["wall_s"] = time.perf_counter() - start

@@ -135,8 +135,10 @@ def test_run_headline_shows_the_detectors_first(tmp_path, capsys):
         assert f"{r['vehicle']} at {r['time_s']:.2f} s drops {r['dropped']}, " in headline
     links = det["links_at_end"]
     assert f"3 <- {'+'.join(map(str, links['3']))}" in headline
-    hovering = [v for v, role in det["roles_at_end"].items() if role == "hovering"]
-    assert hovering and all(f" {v} hovering from " in headline for v in hovering)
+    # The orphans (2 and 6, faulty, with nobody left to follow) fly their slots of the plan.
+    orphans = [r["vehicle"] for r in det["recoveries"] if r["outcome"] != "recovered"]
+    assert orphans and all(det["roles_at_end"][str(v)] == "leader" for v in orphans)
+    assert all(f" {v} flies its slot of the plan from " in headline for v in orphans)
     close = out["closest_approach"]
     assert f"closest approach: {close['min_m']:.2f} m" in headline
     for v, f in out["attitude_beyond_90deg"].items():

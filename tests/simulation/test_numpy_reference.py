@@ -418,7 +418,7 @@ def test_recovery_in_a_dag_agrees(paper):
 def test_recovery_refusing_a_cycle_agrees(paper):
     # Scheduled re-links make 4 follow 1 and then 2 follow 4 (3 still follows 2). When 4
     # fails, 2's only candidate is 4's mission predecessor 3, which follows 2: the link would
-    # close a cycle, is refused in the loop, and 2 hovers ("orphan_cycle").
+    # close a cycle, is refused in the loop, and 2 flies its slot ("orphan_cycle").
     scenario = string_with_fault(paper, 4).override(
         relinks=[
             {"time": 5.0, "vehicle": 4, "sense": [1]},
@@ -428,4 +428,4 @@ def test_recovery_refusing_a_cycle_agrees(paper):
     fast, _ = assert_same_detection(scenario)
     by_2 = next(r for r in fast.detection.recoveries if r.vehicle == 2)
     assert (by_2.dropped, by_2.outcome, by_2.follows) == (4, "orphan_cycle", ())
-    assert fast.traces.role[-1, 1] == ROLE_HOVER
+    assert fast.traces.role[-1, 1] == ROLE_LEADER  # the default safe action: its own slot

@@ -60,6 +60,10 @@ def _listed(items: list[str], indent: str = "    ") -> list[str]:
     return lines
 
 
+SAFE_ACTIONS = {"leader": "flies its slot of the plan", "hovering": "hovering"}
+"""How the headline names a vehicle's safe action (detection.orphan), by its role at the end."""
+
+
 def _detection_lines(summary: dict) -> list[str]:
     """The detectors' part of the headline (issue 7, item 6): what was detected, by whom and
     how fast, false alarms by cause, misses, recoveries, the links at the end and the vehicles
@@ -143,7 +147,8 @@ def _detection_lines(summary: dict) -> list[str]:
         "  safe mode: "
         + (
             ", ".join(
-                f"{v} {roles.get(v, '?')} from {_fmt(r['time_s'], '.2f')} s "
+                f"{v} {SAFE_ACTIONS.get(roles.get(v, '?'), roles.get(v, '?'))} from "
+                f"{_fmt(r['time_s'], '.2f')} s "
                 f"({OUTCOMES.get(r['outcome'], r['outcome'])})"
                 for v, r in safe.items()
             )
