@@ -138,7 +138,8 @@ def test_run_headline_shows_the_detectors_first(tmp_path, capsys):
     # The orphans (2 and 6, faulty, with nobody left to follow) fly their slots of the plan.
     orphans = [r["vehicle"] for r in det["recoveries"] if r["outcome"] != "recovered"]
     assert orphans and all(det["roles_at_end"][str(v)] == "leader" for v in orphans)
-    assert all(f" {v} flies its slot of the plan from " in headline for v in orphans)
+    flat = " ".join(headline.split())  # the headline wraps its long lines
+    assert all(f" {v} flies its slot of the plan from " in flat for v in orphans)
     close = out["closest_approach"]
     assert f"closest approach: {close['min_m']:.2f} m" in headline
     for v, f in out["attitude_beyond_90deg"].items():
