@@ -429,3 +429,16 @@ def test_recovery_refusing_a_cycle_agrees(paper):
     by_2 = next(r for r in fast.detection.recoveries if r.vehicle == 2)
     assert (by_2.dropped, by_2.outcome, by_2.follows) == (4, "orphan_cycle", ())
     assert fast.traces.role[-1, 1] == ROLE_LEADER  # the default safe action: its own slot
+
+
+def test_a_watcher_with_its_own_design_agrees(paper):
+    # Vehicle 3 runs the type-2 followers' design (its own chain and analytic J_th), the others
+    # the default: after 2's fault, 3 re-links to the leader and runs the leader's design there.
+    scenario = string_with_fault(paper, 2, watcher_design={"3": "followers_type2"})
+    fast, _ = assert_same_detection(scenario)
+    tables = fast.detection.tables
+    assert tables.design_labels == ("leader", "followers", "followers_type2")
+    assert tables.design_of[2].tolist() == [0, 2] and tables.design_of[3].tolist() == [0, 1]
+    assert tables.threshold(3, 2) == tables.analytic[2] != tables.threshold(4, 3)
+    by_3 = next(r for r in fast.detection.recoveries if r.vehicle == 3)
+    assert by_3.follows == (1,)

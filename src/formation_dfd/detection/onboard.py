@@ -184,13 +184,15 @@ class DetectorTables:
     followed: list[tuple[int, ...]]  # per vehicle, 1-based
     watched: list[tuple[int, ...]]  # per vehicle, 1-based
     width: int  # slots per vehicle (room for the links a recovery can create)
-    chains: tuple[DiscreteChain, ...]  # per design class
-    design_names: tuple[str, ...]  # per design class
+    chains: tuple[DiscreteChain, ...]  # per design row
+    design_names: tuple[str, ...]  # per design row
+    design_labels: tuple[str, ...]  # per design row: "leader", "followers", ...
     vclass: NDArray[np.int64]  # (n,) class of each vehicle when watched
+    design_of: NDArray[np.int64]  # (n, 2): the design row watcher v runs on class c
     thr_class: NDArray[np.float64]  # (n, 2) m, a watcher's J_th for an unlisted pair
     pairs: dict[tuple[int, int], float]  # (watcher, watched) -> m, the listed pairs
     source: dict[str, str]  # how the thresholds were set
-    analytic: tuple[float, ...]  # m, the analytic J_th per class
+    analytic: tuple[float, ...]  # m, the analytic J_th per design row
     window_steps: int
     warmup_steps: int
 
@@ -206,7 +208,7 @@ class DetectorTables:
         return {
             "source": dict(self.source),
             "designs": list(self.design_names),
-            "analytic_m": {CLASS_NAMES[c]: a for c, a in enumerate(self.analytic)},
+            "analytic_m": dict(zip(self.design_labels, self.analytic, strict=True)),
             "pairs": [
                 {"watcher": v, "watched": j, "threshold_m": self.threshold(v, j)}
                 for v, row in enumerate(self.watched, start=1)
@@ -231,7 +233,9 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
         design = _design_for(scenario)
     except DesignError as exc:
         raise ScenarioError(f"detection.design: {exc}") from None
-    labels = ("leader", det.followers_design)
+    # Design rows: the leader's, the followers' default, then any a watcher asks for instead.
+    labels = ["leader", det.followers_design]
+    labels += sorted(set(det.watcher_design.values()) - set(labels))
     missing = [label for label in labels if label not in design.observers]
     if missing:
         raise ScenarioError(
@@ -244,6 +248,10 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
     )
     analytic = tuple(design.analytic_thresholds[label] for label in labels)
     n = scenario.n_vehicles
+    design_of = np.zeros((n, 2), dtype=np.int64)
+    design_of[:, CLASS_FOLLOWER] = 1
+    for key, label in det.watcher_design.items():
+        design_of[int(key) - 1, CLASS_FOLLOWER] = labels.index(label)
     followed = [graph.predecessors_of(v) for v in range(1, n + 1)]
     watched = watch_sets(scenario, graph)
     sensed = [f + tuple(j for j in w if j not in f) for f, w in zip(followed, watched, strict=True)]
@@ -263,7 +271,7 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
         source["file"] = str(Path(det.thresholds).resolve())
     for v in range(1, n + 1):
         for c in (CLASS_LEADER, CLASS_FOLLOWER):
-            value = analytic[c]
+            value = analytic[design_of[v - 1, c]]
             if det.thresholds == "paper" and c == CLASS_FOLLOWER and v in PAPER_THRESHOLDS:
                 value = PAPER_THRESHOLDS[v]
             thr_class[v - 1, c] = value * scale
@@ -286,7 +294,9 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
         width=width,
         chains=chains,
         design_names=tuple(design.observers[label].name for label in labels),
+        design_labels=tuple(labels),
         vclass=vclass,
+        design_of=design_of,
         thr_class=thr_class,
         pairs=pairs,
         source=source,

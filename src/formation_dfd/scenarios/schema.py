@@ -169,6 +169,9 @@ class DetectionSpec(_Section):
     enabled: bool = False  # detectors on every follower (the built-in "paper" turns them on)
     design: str = "packaged"  # "packaged" (the paper's polytopes) or a design.json / its folder
     followers_design: Literal["followers", "followers_type2"] = "followers"  # or type-2 filter
+    watcher_design: dict[str, Literal["followers", "followers_type2"]] = Field(
+        default_factory=dict
+    )  # {"5" = "followers_type2"}: the design watcher 5 runs on the followers it watches
     thresholds: str = "paper"  # "paper" | "analytic" | path of a thresholds file
     threshold_scale: PositiveReal = 1.0  # every J_th multiplied by this
     threshold: dict[str, PositiveReal] = Field(default_factory=dict)  # {"3" = 0.2}: m
@@ -302,7 +305,7 @@ class Scenario(_Section):
                     f"onboard_model.vehicles: key {key!r} is not a vehicle of this scenario; "
                     f"write a vehicle id 1..{self.n_vehicles} in decimal"
                 )
-        for table in ("watch", "threshold"):
+        for table in ("watch", "threshold", "watcher_design"):
             for key, value in getattr(d, table).items():
                 if not _VEHICLE_KEY.fullmatch(key) or not 1 <= int(key) <= self.n_vehicles:
                     raise ValueError(

@@ -51,7 +51,7 @@ Detector = namedtuple(
     "Detector",
     (
         "watch",  # (n, L) bool: the slot's vehicle is watched
-        "dclass",  # (n, L) int: design class of the watched vehicle (row of phi, ...)
+        "dclass",  # (n, L) int: design row of the slot (of phi, ...)
         "thr",  # (n, L) m: J_th of the slot
         "ok",  # (n, L) bool: the detector has started
         "ready",  # (n, L) int: first step at which it may raise an alarm
@@ -72,6 +72,7 @@ Detector = namedtuple(
         "pair_j",  # (n_pairs,) 0-based watched vehicle
         "pair_thr",  # (n_pairs,) m
         "vclass",  # (n,) design class of each vehicle when watched
+        "design_of",  # (n, 2) the design row watcher v runs on a watched vehicle of class c
         "suspects",  # (n, K) 0-based vehicles each vehicle has raised an alarm about, −1 pad
         "work",  # (S,) scratch for the state update
     ),
@@ -295,7 +296,7 @@ def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
         if not det.watch[v, slot]:
             det.watch[v, slot] = True
             det.ok[v, slot] = False
-        det.dclass[v, slot] = det.vclass[c]
+        det.dclass[v, slot] = det.design_of[v, det.vclass[c]]
         det.thr[v, slot] = pair_threshold(v, c, det)
     n_followed = 0
     for m in range(n_links):

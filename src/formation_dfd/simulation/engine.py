@@ -286,20 +286,22 @@ def detector_state(inputs: KernelInputs, links: np.ndarray, link_gains: np.ndarr
     n, width = links.shape
     tables = inputs.detection
     on = tables is not None
-    n_classes = 2
+    n_classes = 2  # watched classes: the leader, the followers
+    n_designs = len(tables.chains) if on else n_classes
     n_state = max((ch.phi.shape[0] for ch in tables.chains), default=1) if on else 1
     n_window = tables.window_steps if on else 1
     slots = width if on else 0
-    phi = np.zeros((n_classes, n_state, n_state))
-    gam = np.zeros((n_classes, n_state))
-    cout = np.zeros((n_classes, n_state))
-    dout = np.zeros(n_classes)
-    m0 = np.zeros((n_classes, n_state))
-    m1 = np.zeros((n_classes, n_state))
+    phi = np.zeros((n_designs, n_state, n_state))
+    gam = np.zeros((n_designs, n_state))
+    cout = np.zeros((n_designs, n_state))
+    dout = np.zeros(n_designs)
+    m0 = np.zeros((n_designs, n_state))
+    m1 = np.zeros((n_designs, n_state))
     watch = np.zeros((n, width), dtype=np.bool_)
     dclass = np.zeros((n, width), dtype=np.int64)
     thr = np.full((n, width), np.inf)
     vclass = np.zeros(n, dtype=np.int64)
+    design_of = np.zeros((n, 2), dtype=np.int64)
     thr_class = np.full((n, n_classes), np.inf)
     pair_ptr = np.zeros(n + 1, dtype=np.int64)
     pair_j = np.zeros(0, dtype=np.int64)
@@ -317,6 +319,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray, link_gains: np.ndarr
             dout[c] = ch.d
         _, _, watch = _sensed_arrays(tables, width)
         vclass = tables.vclass.copy()
+        design_of = tables.design_of.copy()
         thr_class = tables.thr_class.copy()
         by_watcher: dict[int, list[tuple[int, float]]] = {}
         for (w, j), value in sorted(tables.pairs.items()):
@@ -328,7 +331,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray, link_gains: np.ndarr
             for m in range(width):
                 j = links[v, m]
                 if j >= 0:
-                    dclass[v, m] = vclass[j]
+                    dclass[v, m] = design_of[v, vclass[j]]
                     thr[v, m] = tables.threshold(v + 1, int(j) + 1)
     det = Detector(
         watch=watch,
@@ -353,6 +356,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray, link_gains: np.ndarr
         pair_j=pair_j,
         pair_thr=pair_thr,
         vclass=vclass,
+        design_of=design_of,
         # A vehicle suspects each one it alarms about: room for a cascade through the string
         # (the faulty 6 of the paper alarms about all five ahead of it).
         suspects=np.full((n, max(4 * width, 16)), -1, dtype=np.int64),

@@ -894,7 +894,7 @@ def simulate_kernel(
                 link_gains[v, m] = relink_gains[next_relink, m]
                 det.watch[v, m] = detection_on and links[v, m] >= 0
                 if links[v, m] >= 0:
-                    det.dclass[v, m] = det.vclass[links[v, m]]
+                    det.dclass[v, m] = det.design_of[v, det.vclass[links[v, m]]]
                     # The new pair's J_th, not the one the slot held for its old vehicle.
                     det.thr[v, m] = pair_threshold(v, links[v, m], det)
             gf_ok[v] = False

@@ -517,7 +517,11 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
     return _Detectors(
         tables=tables,
         watch=watch,
-        dclass=np.where(valid, tables.vclass[np.where(valid, links, 0)], 0),
+        dclass=np.where(
+            valid,
+            np.take_along_axis(tables.design_of, tables.vclass[np.where(valid, links, 0)], axis=1),
+            0,
+        ),
         thr=thr,
         ok=np.zeros((n, n_links), bool),
         ready=np.zeros((n, n_links), np.int64),
@@ -570,7 +574,7 @@ def _apply_relinks(
             det.watch[v] = new_links >= 0
             for m in np.flatnonzero(new_links >= 0):
                 j = int(new_links[m])
-                det.dclass[v, m] = det.tables.vclass[j]
+                det.dclass[v, m] = det.tables.design_of[v, det.tables.vclass[j]]
                 det.thr[v, m] = det.tables.threshold(int(v) + 1, j + 1)
         next_relink += 1
     return next_relink
@@ -834,7 +838,7 @@ def _recover(fleet: _Fleet, det: _Detectors, v: int, j: int, k: int, dt: float) 
         if not det.watch[v, m]:
             det.watch[v, m] = True
             det.ok[v, m] = False
-        det.dclass[v, m] = det.tables.vclass[c]
+        det.dclass[v, m] = det.tables.design_of[v, det.tables.vclass[c]]
         det.thr[v, m] = det.tables.threshold(v + 1, c + 1)
     followed = (fleet.links[v] >= 0) & (fleet.link_gains[v] > 0.0)
     n_followed = int(followed.sum())
