@@ -73,6 +73,11 @@ COMMANDS = (
         "formation_dfd.synthesis.design_cli",
         "design and certify the detectors' robust observers (Prop. 1)",
     ),
+    Command(
+        "thresholds",
+        "formation_dfd.detection.thresholds_cli",
+        "calibrate the detectors' thresholds on fault-free runs over many noise seeds",
+    ),
 )
 
 
