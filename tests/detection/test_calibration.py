@@ -153,6 +153,21 @@ def test_peak_rms_leaves_out_the_warm_up(short_scenario):
     assert not result.detection.alarms  # thresholds out of reach: nothing alarmed
 
 
+def test_spawned_processes_give_the_peaks_of_this_one(short_scenario):
+    seeds = cal.calibration_seeds(3)
+    here = cal.run_calibration(short_scenario, seeds, workers=1)
+    away = cal.run_calibration(short_scenario, seeds, workers=2, parent_runs=False)
+    assert here.runs_here == 3 and away.runs_here == 0  # every seed ran in a spawned process
+    assert here.pairs == away.pairs
+    assert np.array_equal(here.peaks, away.peaks)  # bit for bit
+    calls = []
+    shared = cal.run_calibration(
+        short_scenario, seeds, workers=2, progress=lambda *a: calls.append(a)
+    )
+    assert np.array_equal(here.peaks, shared.peaks)
+    assert [c[:2] for c in calls] == [(1, 3), (2, 3), (3, 3)]
+
+
 # ---------------------------------------------------------------------- the folder
 def test_both_paths_write_the_same_file(written):
     one, two = _doc(written["1"]), _doc(written["2"])

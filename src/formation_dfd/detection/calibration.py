@@ -31,7 +31,8 @@ each run exceeds with probability about P), for campaigns of thousands of seeds.
 
 Peaks are read from the recorded traces, one sample every ``PEAK_SAMPLE_S`` = 0.1 s (the rms is
 over a 1 s window and moves little in 0.1 s). Measured on ``paper`` against every 10 ms step
-(seeds 1 and 2): the sampled peaks are 0.00-0.25 % below the step-by-step ones.
+(4 seeds x 15 pairs): the sampled peaks are 0.0-0.32 % below the step-by-step ones (median
+0.08 %), well inside the margin; recording every step would cost 3.5x the run time.
 
 Minimum detectable fault (Eq. (27)): D_min = J_th / σ_min(Λ_G), σ_min of the design class of the
 watched vehicle (the leader's design for a vehicle with no predecessor, the followers' for the
@@ -299,22 +300,29 @@ class Calibration:
     peaks: np.ndarray  # (n_seeds, n_pairs) m, NaN where a pair was not watched long enough
     workers: int
     wall_time_s: float
+    runs_here: int  # seeds this process ran (the others: spawned processes)
 
 
 ProgressFn = Callable[[int, int, float], None]  # (runs done, runs, seconds since the start)
 
 
-def _worker(flight_bytes: bytes, seeds: Sequence[int], counter: Any, results: Any) -> None:
+def _worker(
+    flight_bytes: bytes, seeds: Sequence[int], counter: Any, results: Any, parent: int
+) -> None:
     """A calibration process: take the next seed index, run it, send the peaks; until done.
 
     Started with SIGINT and SIGTERM blocked (the parent's mask at its start), so that a Ctrl-C
     at the terminal, which reaches every process of the group, never prints a traceback from
-    here: SIGINT is ignored (the parent stops this process), SIGTERM acts again.
+    here: SIGINT is ignored (the parent stops this process), SIGTERM acts again. If the parent
+    is gone (killed), nobody reads the results: stop, without waiting to flush them.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     flight = pickle.loads(flight_bytes)
     while True:
+        if os.getppid() != parent:
+            results.cancel_join_thread()
+            return
         with counter.get_lock():
             i = counter.value
             counter.value = i + 1
@@ -336,6 +344,7 @@ def run_calibration(
     seeds: Sequence[int],
     workers: int | None = None,
     progress: ProgressFn | None = None,
+    parent_runs: bool = True,
 ) -> Calibration:
     """:func:`peak_rms` of ``calibration_scenario(scenario)`` for every seed.
 
@@ -352,6 +361,9 @@ def run_calibration(
         filled here, by the first seed, so that no two processes compile it.
     progress : callable, optional
         ``progress(done, total, elapsed_s)`` after each run.
+    parent_runs : bool
+        Whether this process runs seeds too (default). False: ``workers`` spawned processes
+        run them all and this one only collects (a caller that must stay responsive).
 
     Returns
     -------
@@ -386,11 +398,14 @@ def run_calibration(
         with compile_notice(kernel.simulate_kernel):
             finished(0, peak_rms(flight, seeds[0]))
         first = 1
-    if workers == 1 or first == len(seeds):
+    here = first
+    if parent_runs and (workers == 1 or first == len(seeds)):
         for i in range(first, len(seeds)):
             finished(i, peak_rms(flight, seeds[i]))
-    else:
-        _run_shared(flight, seeds, first, workers, finished)
+        here = len(seeds)
+    elif first < len(seeds):
+        spawned = workers - 1 if parent_runs else workers
+        here += _run_shared(flight, seeds, first, spawned, parent_runs, finished)
     elapsed = time.perf_counter() - start
     pairs = sorted(
         roles, key=lambda p: (p[0], ("followed", "watched", "recovery").index(roles[p]), p[1])
@@ -409,6 +424,7 @@ def run_calibration(
         peaks=table,
         workers=workers,
         wall_time_s=elapsed,
+        runs_here=here,
     )
 
 
@@ -416,12 +432,13 @@ def _run_shared(
     flight: Scenario,
     seeds: list[int],
     first: int,
-    workers: int,
+    spawned: int,
+    parent_runs: bool,
     finished: Callable[[int, dict[Pair, float]], None],
-) -> None:
-    """Seeds ``first..`` on this process and ``workers − 1`` spawned ones, a shared counter
-    handing out the next seed: this process works while the others start (1-3 s of imports).
-    """
+) -> int:
+    """Seeds ``first..`` on ``spawned`` new processes and (``parent_runs``) this one, a shared
+    counter handing out the next seed: this process works while the others start (2-4 s of
+    imports and loading the loop). Returns how many seeds this process ran."""
     ctx = multiprocessing.get_context("spawn")
     counter = ctx.Value("q", first)
     results = ctx.Queue()
@@ -433,8 +450,12 @@ def _run_shared(
         # signal to this process meanwhile waits and is raised when the mask is restored.
         old = signal.pthread_sigmask(signal.SIG_BLOCK, handled_signals)
         try:
-            for _ in range(workers - 1):
-                p = ctx.Process(target=_worker, args=(blob, seeds, counter, results), daemon=True)
+            for _ in range(spawned):
+                p = ctx.Process(
+                    target=_worker,
+                    args=(blob, seeds, counter, results, os.getpid()),
+                    daemon=True,
+                )
                 p.start()
                 children.append(p)
         finally:
@@ -454,7 +475,8 @@ def _run_shared(
                 remaining -= 1
                 block = False
 
-        while True:
+        here = 0
+        while parent_runs:
             with counter.get_lock():
                 i = counter.value
                 counter.value = i + 1
@@ -463,6 +485,7 @@ def _run_shared(
             peaks = peak_rms(flight, seeds[i])
             finished(i, peaks)
             remaining -= 1
+            here += 1
             drain(block=False)
         while remaining:
             drain(block=True)
@@ -471,6 +494,7 @@ def _run_shared(
                 raise CalibrationError(
                     f"a calibration process ended without its results (exit codes {codes})"
                 )
+        return here
     finally:
         for p in children:
             if p.is_alive():
@@ -597,9 +621,16 @@ def thresholds_document(
         "seeds": {
             "first": cal.seeds[0],
             "count": len(cal.seeds),
-            "rule": "first + k, k = 0..count - 1; kept off 0..999, the false-alarm checks' seeds",
+            "which": "first + k, k = 0..count - 1",
+            "apart_from_false_alarm_seeds_0_999": not overlaps_false_alarm_seeds(cal.seeds),
         },
         "rule": rule,
+        "rule_description": (
+            f"largest fault-free peak x (1 + {margin:g})"
+            if rule == "max-margin"
+            else f"(1 - {false_alarm_rate:g}) empirical quantile of the per-run peaks "
+            "(numpy inverted_cdf)"
+        ),
         "margin": margin if rule == "max-margin" else None,
         "false_alarm_rate": false_alarm_rate if rule == "quantile" else None,
         "peak": {
@@ -609,6 +640,7 @@ def thresholds_document(
             "sampled_every_s": cal.flight.record_interval,
         },
         "design": {
+            "source": det.design,
             "file": figures["path"],
             "leader": figures["leader"],
             "followers": figures["followers"],

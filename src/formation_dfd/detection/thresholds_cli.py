@@ -15,7 +15,6 @@ the table and writes nothing; with ``--out DIR``, a folder written whole or not 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -53,13 +52,11 @@ interrupted"""
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``formation-dfd thresholds`` and set its handler."""
-    from formation_dfd.scenarios.schema import builtin_scenarios
-
     parser.epilog = EPILOG
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument(
         "scenario",
-        help=f"a scenario TOML file or a built-in name ({', '.join(builtin_scenarios())})",
+        help=f"a scenario TOML file or a built-in name ({', '.join(_builtin_names())})",
     )
     parser.add_argument(
         "--seeds", type=int, default=20, metavar="N", help="fault-free runs (default: 20)"
@@ -111,6 +108,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write thresholds.json, peaks.csv and thresholds.png there (default: print only)",
     )
     parser.set_defaults(handler=run_from_args)
+
+
+def _builtin_names() -> list[str]:
+    """The built-in scenarios' names, read from their folder: ``--help`` imports no schema
+    (pydantic, and through the detectors SciPy and python-control)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("formation_dfd.scenarios")
+    assert spec is not None and spec.submodule_search_locations is not None
+    folder = Path(next(iter(spec.submodule_search_locations))) / "builtin"
+    return sorted(p.stem for p in folder.glob("*.toml"))
 
 
 def _options(args: argparse.Namespace) -> dict[str, Any]:
@@ -244,10 +252,11 @@ def _write_folder(out: Path, cal: Calibration, doc: dict[str, Any]) -> None:
     """DIR whole or not at all (:func:`formation_dfd.results.folder.staged_folder`)."""
     from formation_dfd.plots.thresholds import plot_thresholds
     from formation_dfd.results.folder import OutputFolderError, staged_folder
+    from formation_dfd.synthesis.design_file import to_json
 
     try:
         with staged_folder(out, JSON_NAME, PROG) as tmp:
-            (tmp / JSON_NAME).write_text(to_json(doc), encoding="utf-8")
+            (tmp / JSON_NAME).write_text(to_json(doc), encoding="utf-8")  # NaN -> null
             (tmp / PEAKS_NAME).write_text(peaks_csv(cal), encoding="utf-8")
             peaks = {pair: cal.peaks[:, q] for q, pair in enumerate(cal.pairs)}
             plot_thresholds(doc, peaks, tmp / FIGURE_NAME)
@@ -255,21 +264,6 @@ def _write_folder(out: Path, cal: Calibration, doc: dict[str, Any]) -> None:
         raise OutputFolderError(f"--out: {exc}") from None
     except OSError as exc:
         raise CommandFailed(f"could not write {out}: {exc.strerror or exc}") from None
-
-
-def to_json(doc: dict[str, Any]) -> str:
-    """Strict JSON text (a non-finite number becomes null)."""
-
-    def finite(obj: Any) -> Any:
-        if isinstance(obj, float):
-            return obj if math.isfinite(obj) else None
-        if isinstance(obj, dict):
-            return {k: finite(v) for k, v in obj.items()}
-        if isinstance(obj, list | tuple):
-            return [finite(v) for v in obj]
-        return obj
-
-    return json.dumps(finite(doc), indent=1, allow_nan=False) + "\n"
 
 
 def peaks_csv(cal: Calibration) -> str:
