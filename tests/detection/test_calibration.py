@@ -1,7 +1,7 @@
 """``formation-dfd thresholds``: calibrated thresholds from fault-free runs (issue 7, item 3).
 
-A short calibration (4 vehicles, 30 s, 3 seeds) on both paths (spawned processes and this one
-alone) gives the same file, which loads and which a scenario can name; the rules' arithmetic;
+A short calibration (4 vehicles, 30 s, 3 seeds) gives the same peaks bit for bit on spawned
+processes and in this one alone; its file loads and a scenario can name it; the rules' arithmetic;
 the seeds stay off the false-alarm checks' 0..999; bad input ends in one line, nothing written;
 Ctrl-C stops the spawned processes too.
 """
@@ -36,7 +36,8 @@ def short_scenario():
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The short calibration written twice: two processes, and this process alone."""
+    """The short calibration written twice: ``--workers 2`` (so little work stays in this
+    process: SPAWN_WORTH_S) and ``--workers 1``."""
     root = tmp_path_factory.mktemp("thresholds")
     out = {}
     for workers in ("2", "1"):
@@ -157,13 +158,15 @@ def test_spawned_processes_give_the_peaks_of_this_one(short_scenario):
     seeds = cal.calibration_seeds(3)
     here = cal.run_calibration(short_scenario, seeds, workers=1)
     away = cal.run_calibration(short_scenario, seeds, workers=2, parent_runs=False)
+    assert here.spawned == 0 and away.spawned == 2
     assert here.runs_here == 3 and away.runs_here == 0  # every seed ran in a spawned process
     assert here.pairs == away.pairs
     assert np.array_equal(here.peaks, away.peaks)  # bit for bit
     calls = []
     shared = cal.run_calibration(
-        short_scenario, seeds, workers=2, progress=lambda *a: calls.append(a)
+        short_scenario, seeds, workers=2, progress=lambda *a: calls.append(a), spawn_worth_s=0
     )
+    assert shared.spawned == 2 and shared.runs_here >= 2  # two here to time a run
     assert np.array_equal(here.peaks, shared.peaks)
     assert [c[:2] for c in calls] == [(1, 3), (2, 3), (3, 3)]
 
@@ -277,10 +280,11 @@ def _session_pids(sid: int) -> list[int]:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_ctrl_c_stops_every_process_in_one_line(tmp_path, short_scenario):
-    cal.peak_rms(cal.calibration_scenario(short_scenario), 1)  # the loop in the cache
+def test_ctrl_c_stops_every_process_in_one_line(tmp_path):
+    cal.peak_rms(cal.calibration_scenario(load_scenario("paper").override(faults=[])), 1)  # cache
     env = {**os.environ, "PYTHONPATH": str(Path(formation_dfd.__file__).parents[1])}
-    argv = [*SHORT[:-1], "400", "--workers", "2", "--out", str(tmp_path / "out")]
+    # 200 paper runs, about 25 s of work here: enough for the spawned processes (SPAWN_WORTH_S)
+    argv = ["paper", "--seeds", "200", "--workers", "2", "--out", str(tmp_path / "out")]
     with subprocess.Popen(
         [sys.executable, "-m", "formation_dfd.cli", "thresholds", *argv],
         stdout=subprocess.PIPE,
@@ -288,17 +292,17 @@ def test_ctrl_c_stops_every_process_in_one_line(tmp_path, short_scenario):
         env=env,
         start_new_session=True,  # a terminal's Ctrl-C reaches the whole group: so does ours
     ) as p:
-        first = b""
-        while b"runs," not in first:  # the first progress line: the second process exists
-            first += p.stderr.readline()
-            assert p.poll() is None, first
-        time.sleep(1.0)
+        deadline = time.monotonic() + 60
+        while len(_session_pids(p.pid)) < 3:  # the command and its two spawned processes
+            assert p.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        time.sleep(1.0)  # they are importing or running
         os.killpg(p.pid, signal.SIGINT)
-        err = first + p.stderr.read()
+        err = p.stderr.read().decode()
         assert p.wait(timeout=60) == 130
-    lines = err.decode().splitlines()
-    assert lines[-1].startswith("formation-dfd thresholds: interrupted by SIGINT; stopped")
-    assert "Traceback" not in err.decode()
+    lines = err.splitlines()
+    assert lines[-1].startswith("formation-dfd thresholds: interrupted by SIGINT; stopped"), err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
     assert list(tmp_path.iterdir()) == []
     deadline = time.monotonic() + 10
     while _session_pids(p.pid) and time.monotonic() < deadline:

@@ -13,8 +13,9 @@ rms from the design and a bound on the disturbance; this module measures it inst
 2. :func:`peak_rms`: one run, one seed: per (watcher, watched) pair the largest windowed rms of
    either axis over the run, once the detector may alarm (after its warm-up). A pure function
    of (scenario, seed), the unit of work a campaign engine can distribute.
-3. :func:`run_calibration`: :func:`peak_rms` over the seeds ``first_seed + k``, on several
-   processes (``spawn``; each loads the compiled loop from Numba's cache once).
+3. :func:`run_calibration`: :func:`peak_rms` over the seeds ``first_seed + k``, on one
+   process per core (``spawn``; each loads the compiled loop from Numba's cache once, and runs
+   with one BLAS thread), this one bridging their start-up.
 4. :func:`rule_threshold`: the threshold per pair from its per-seed peaks.
 
 Seeds. The false-alarm checks (benchmarks, tests) fly seeds 0..999; a threshold calibrated on
@@ -48,7 +49,8 @@ import pickle
 import queue
 import signal
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -87,6 +89,13 @@ NO_ALARM_THRESHOLD_M = 1e9
 
 PEAK_SAMPLE_S = 0.1
 """s, the record interval of a calibration run: the rms peaks are read at this sampling."""
+
+SPAWN_WORTH_S = 5.0
+"""s of work left below which a calibration stays in this process. A spawned process needs
+3-4 s (imports, loading the compiled loop) before its first result, this process runs at
+2/3 of a core meanwhile (three processes on two cores), then two share the rest: spawning
+pays when the work left exceeds about 4/3 of the start-up (measured on 2 cores, ``paper``:
+20 seeds, 2.4 s of work, took 4.1-5.5 s with two spawned processes, 2.5-2.8 s without)."""
 
 RULES = ("max-margin", "quantile")
 Rule = Literal["max-margin", "quantile"]
@@ -188,7 +197,8 @@ def peak_rms(scenario: Scenario, seed: int) -> dict[Pair, float]:
         ``(watcher, watched)`` (1-based) -> the maximum over the run of max(rms r_x, rms r_y)
         at the recorded samples where the slot's detector may alarm (at least its warm-up,
         ``max(detection.warmup, detection.window)``, after the slot started watching that
-        vehicle); NaN for a pair never watched that long.
+        vehicle); NaN for a pair watched, but never that long; a pair never watched at all
+        (out of sensing range throughout) is not in the dict.
 
     Raises
     ------
@@ -298,9 +308,9 @@ class Calibration:
     pairs: tuple[Pair, ...]  # sorted by watcher, then role, then watched
     roles: dict[Pair, str]
     peaks: np.ndarray  # (n_seeds, n_pairs) m, NaN where a pair was not watched long enough
-    workers: int
+    spawned: int  # processes started for it (0: it ran in this process alone)
     wall_time_s: float
-    runs_here: int  # seeds this process ran (the others: spawned processes)
+    runs_here: int  # seeds this process ran (the others: the spawned processes)
 
 
 ProgressFn = Callable[[int, int, float], None]  # (runs done, runs, seconds since the start)
@@ -345,6 +355,7 @@ def run_calibration(
     workers: int | None = None,
     progress: ProgressFn | None = None,
     parent_runs: bool = True,
+    spawn_worth_s: float | None = None,
 ) -> Calibration:
     """:func:`peak_rms` of ``calibration_scenario(scenario)`` for every seed.
 
@@ -355,15 +366,19 @@ def run_calibration(
     seeds : sequence of int
         One fault-free run per seed (:func:`calibration_seeds`).
     workers : int, optional
-        Processes that run seeds: this one and ``workers − 1`` started with ``spawn``, each
-        taking the next seed when it is free (default :func:`default_workers`; 1: all here).
-        Every process loads the compiled loop from Numba's cache once; a cold cache is first
-        filled here, by the first seed, so that no two processes compile it.
+        Processes that run seeds (default :func:`default_workers`): 1, this one alone; else
+        ``workers`` started with ``spawn``, each taking the next seed when it is free, and
+        this one while they start (``parent_runs``). Every process loads the compiled loop
+        from Numba's cache once; a cold cache is first filled here, by the first seed, so that
+        no two processes compile it.
     progress : callable, optional
         ``progress(done, total, elapsed_s)`` after each run.
     parent_runs : bool
-        Whether this process runs seeds too (default). False: ``workers`` spawned processes
-        run them all and this one only collects (a caller that must stay responsive).
+        Whether this process runs seeds while the spawned ones start (default). False: they
+        run them all and this one only collects.
+    spawn_worth_s : float, optional
+        s; with ``parent_runs``, processes are spawned only if the seeds left after two runs
+        here would take longer than this here (default :data:`SPAWN_WORTH_S`; 0: always).
 
     Returns
     -------
@@ -380,6 +395,7 @@ def run_calibration(
     if workers < 1:
         raise ScenarioError(f"--workers: {workers}; give at least 1")
     workers = min(workers, len(seeds))
+    spawn_worth_s = SPAWN_WORTH_S if spawn_worth_s is None else spawn_worth_s
     flight = calibration_scenario(scenario)
     roles = pair_roles(scenario, flight)
     found: list[dict[Pair, float] | None] = [None] * len(seeds)
@@ -398,14 +414,25 @@ def run_calibration(
         with compile_notice(kernel.simulate_kernel):
             finished(0, peak_rms(flight, seeds[0]))
         first = 1
-    here = first
-    if parent_runs and (workers == 1 or first == len(seeds)):
+    last = 0.0
+    if workers > 1 and parent_runs:
+        # Time a run here (the first run of a process also loads the loop: time the second)
+        # and spawn only if what is left would take longer than a spawned process's start.
+        while first < min(2, len(seeds)):
+            tick = time.perf_counter()
+            finished(first, peak_rms(flight, seeds[first]))
+            first += 1
+            last = time.perf_counter() - tick
+        if (len(seeds) - first) * last < spawn_worth_s:
+            workers = 1
+    here, spawned = first, 0
+    if first < len(seeds) and (workers == 1 and parent_runs):
         for i in range(first, len(seeds)):
             finished(i, peak_rms(flight, seeds[i]))
         here = len(seeds)
     elif first < len(seeds):
-        spawned = workers - 1 if parent_runs else workers
-        here += _run_shared(flight, seeds, first, spawned, parent_runs, finished)
+        here += _run_shared(flight, seeds, first, workers, parent_runs, finished)
+        spawned = workers
     elapsed = time.perf_counter() - start
     pairs = sorted(
         roles, key=lambda p: (p[0], ("followed", "watched", "recovery").index(roles[p]), p[1])
@@ -422,10 +449,38 @@ def run_calibration(
         pairs=tuple(pairs),
         roles=roles,
         peaks=table,
-        workers=workers,
+        spawned=spawned,
         wall_time_s=elapsed,
         runs_here=here,
     )
+
+
+# Each run packs its scenario again (engine.prepare): a few small LAPACK calls (the Kalman
+# gains, the detectors' matrix exponentials) after which OpenBLAS's pool threads spin for about
+# 0.1 s, as long as the run itself. In a process of its own that spin takes an idle core; with
+# one process per core it takes the other processes' time (measured: two processes ran no
+# faster than one). The spawned processes therefore run with one BLAS thread.
+SINGLE_THREADED_BLAS = {
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+
+
+@contextmanager
+def _child_environment(changes: dict[str, str]) -> Iterator[None]:
+    """``os.environ`` with ``changes`` while processes are spawned (they copy it), restored
+    after."""
+    saved = {k: os.environ.get(k) for k in changes}
+    os.environ.update(changes)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _run_shared(
@@ -436,9 +491,11 @@ def _run_shared(
     parent_runs: bool,
     finished: Callable[[int, dict[Pair, float]], None],
 ) -> int:
-    """Seeds ``first..`` on ``spawned`` new processes and (``parent_runs``) this one, a shared
-    counter handing out the next seed: this process works while the others start (2-4 s of
-    imports and loading the loop). Returns how many seeds this process ran."""
+    """Seeds ``first..`` on ``spawned`` new processes, a shared counter handing out the next
+    seed. With ``parent_runs`` this process runs seeds too until the first result of a spawned
+    one arrives (they take 2-4 s to import and load the loop), so that a short calibration is
+    no slower than on this process alone; then it only collects. Returns how many seeds this
+    process ran."""
     ctx = multiprocessing.get_context("spawn")
     counter = ctx.Value("q", first)
     results = ctx.Queue()
@@ -450,20 +507,22 @@ def _run_shared(
         # signal to this process meanwhile waits and is raised when the mask is restored.
         old = signal.pthread_sigmask(signal.SIG_BLOCK, handled_signals)
         try:
-            for _ in range(spawned):
-                p = ctx.Process(
-                    target=_worker,
-                    args=(blob, seeds, counter, results, os.getpid()),
-                    daemon=True,
-                )
-                p.start()
-                children.append(p)
+            with _child_environment(SINGLE_THREADED_BLAS):
+                for _ in range(spawned):
+                    p = ctx.Process(
+                        target=_worker,
+                        args=(blob, seeds, counter, results, os.getpid()),
+                        daemon=True,
+                    )
+                    p.start()
+                    children.append(p)
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
         remaining = len(seeds) - first
+        arrived = 0  # results from the spawned processes
 
         def drain(block: bool) -> None:
-            nonlocal remaining
+            nonlocal remaining, arrived
             while remaining:
                 try:
                     i, peaks, exc = results.get(timeout=0.2) if block else results.get_nowait()
@@ -473,10 +532,11 @@ def _run_shared(
                     raise exc
                 finished(i, peaks)
                 remaining -= 1
+                arrived += 1
                 block = False
 
         here = 0
-        while parent_runs:
+        while parent_runs and not arrived:
             with counter.get_lock():
                 i = counter.value
                 counter.value = i + 1

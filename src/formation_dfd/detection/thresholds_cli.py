@@ -95,7 +95,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="processes that run seeds (default: one per core; 1: this process only)",
+        help="processes that run seeds (default: one per core; 1: this process only; "
+        "a calibration of less than about 5 s of runs stays in this process)",
     )
     parser.add_argument("--duration", type=float, metavar="S", help="length of each run, s")
     parser.add_argument("--vehicles", type=int, metavar="N", help="number of vehicles")
@@ -174,8 +175,7 @@ class _Progress:
     """``runs done / N, rate, ETA`` on stderr: redrawn in place on a terminal, else a line
     every 5 s and at the end."""
 
-    def __init__(self, workers: int) -> None:
-        self.workers = workers
+    def __init__(self) -> None:
         self.tty = sys.stderr.isatty()
         self.last = -math.inf
         self.first: float | None = None  # when the first run ended (it may have compiled)
@@ -191,11 +191,8 @@ class _Progress:
             tail = f"ETA {(total - done) / rate:.0f} s"
         else:
             tail = "ETA -"
-        plural = "es" if self.workers > 1 else ""
-        line = (
-            f"{PROG}: {done}/{total} runs, "
-            + (f"{rate:.2f} runs/s" if rate else "- runs/s")
-            + f" on {self.workers} process{plural}, {tail}"
+        line = f"{PROG}: {done}/{total} runs, " + (
+            f"{rate:.2f} runs/s, {tail}" if rate else f"- runs/s, {tail}"
         )
         if self.tty:
             print(f"\r{line}\x1b[K", end="\n" if done == total else "", file=sys.stderr, flush=True)
@@ -225,12 +222,22 @@ def run_from_args(args: argparse.Namespace) -> int:
     workers = min(default_workers() if args.workers is None else args.workers, len(seeds))
     print(
         f"{PROG}: {len(seeds)} fault-free runs of {scenario.name!r} ({scenario.n_vehicles} "
-        f"vehicles, {scenario.duration:g} s), seeds {seeds[0]}..{seeds[-1]}, on {workers} "
-        f"process{'es' if workers > 1 else ''}",
+        f"vehicles, {scenario.duration:g} s), seeds {seeds[0]}..{seeds[-1]}, "
+        + (f"on up to {workers} processes" if workers > 1 else "in this process"),
         file=sys.stderr,
         flush=True,
     )
-    cal = run_calibration(scenario, seeds, workers=workers, progress=_Progress(workers))
+    cal = run_calibration(scenario, seeds, workers=workers, progress=_Progress())
+    print(
+        f"{PROG}: {len(seeds)} runs in {cal.wall_time_s:.1f} s, "
+        + (
+            f"{cal.runs_here} here and {len(seeds) - cal.runs_here} on {cal.spawned} spawned "
+            "processes"
+            if cal.spawned
+            else "all in this process"
+        ),
+        file=sys.stderr,
+    )
     doc = thresholds_document(
         cal,
         rule=opts["rule"],
