@@ -88,7 +88,8 @@ def plot_thresholds(
     for x, p in xs:
         y = _finite(peaks.get((p["watcher"], p["watched"]), []))
         jitter = rng.uniform(-0.18, 0.18, y.size)
-        top.plot(x + jitter, y, "o", ms=3.2, color=PEAKS, alpha=0.65, mec="none")
+        size = 3.2 if y.size <= 50 else 2.2  # hundreds of seeds: smaller dots, still apart
+        top.plot(x + jitter, y, "o", ms=size, color=PEAKS, alpha=0.65, mec="none")
         for key, colour, lw, dash, _ in lines:
             if p.get(key) is not None:
                 top.hlines(
