@@ -268,7 +268,9 @@ def test_out_is_the_same_option_in_every_command():
             if "--out" in option.option_strings:
                 outs[name] = (option.metavar, option.default)
     # show prints its TOML (or --write FILE): the others write a folder.
-    assert outs == {name: ("DIR", None) for name in ("run", "first-order", "identify", "design")}
+    assert outs == {
+        name: ("DIR", None) for name in ("run", "first-order", "identify", "design", "thresholds")
+    }
 
 
 def _run_on_a_terminal(argv: list[str]) -> tuple[str, str, int]:
