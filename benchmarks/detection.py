@@ -46,15 +46,26 @@ trim divide by: "severe" is a stress case."""
 FAULT_WINDOW = (60.0, 250.0)  # s: fault times drawn uniformly here (after the settling)
 
 
-def _scenario(trajectory: str, faults: list, onboard: dict | None, watch: dict | None = None):
+def _scenario(
+    trajectory: str,
+    faults: list,
+    onboard: dict | None,
+    watch: dict | None = None,
+    thresholds: str | None = None,
+):
     from formation_dfd.scenarios import load_scenario
 
     sc = load_scenario("paper")
     changes: dict[str, Any] = {"faults": faults, "trajectory": {"kind": trajectory}}
     if onboard:
         changes["onboard_model"] = onboard
+    detection: dict[str, Any] = {}
     if watch:
-        changes["detection"] = {"watch": watch}
+        detection["watch"] = watch
+    if thresholds:
+        detection["thresholds"] = thresholds
+    if detection:
+        changes["detection"] = detection
     return sc.override(**changes)
 
 
@@ -62,7 +73,13 @@ def one_run(job: dict) -> dict:
     """Fly one job; the figures of its summary that the tables need."""
     from formation_dfd import simulate
 
-    sc = _scenario(job["trajectory"], job["faults"], job.get("onboard"), job.get("watch"))
+    sc = _scenario(
+        job["trajectory"],
+        job["faults"],
+        job.get("onboard"),
+        job.get("watch"),
+        job.get("thresholds"),
+    )
     result = simulate(sc, seed=job["seed"])
     s = result.summary()
     d = s["detection"]
