@@ -7,7 +7,8 @@ write the figures). It prints:
   (``NUMBA_CACHE_DIR`` set to a new temporary folder: "cold"), and its load time from the
   cache that first process wrote ("cached"): the time ``simulate`` spends in
   ``compiled.compile_for`` before it starts the loop's clock;
-* the wall time of the paper scenario (9 vehicles, 300 s, Table 1 noise, its faults), best of
+* the wall time of the paper scenario without its detectors (the simulator alone: 9 vehicles,
+  300 s, Table 1 noise, its faults) and with them, best of
   5 warm runs (``--quick``: 2), and ns per vehicle-step (vehicles × RK4 steps);
 * the same for 100 and 1000 vehicles (``record_interval = 1 s``; 1000 vehicles fly 30 s, so
   without the paper's faults at 150 s), best of 3 runs (``--quick``: 1), to show the cost is
@@ -129,17 +130,21 @@ def run(quick: bool = False) -> dict[str, Any]:
         cold = probe_compile(cache_dir)
         cached = probe_compile(cache_dir)
 
-    paper = load_scenario("paper")
+    with_detectors = load_scenario("paper")
+    # The simulator alone (benchmarks/detection.py times the detectors against it).
+    paper = with_detectors.override(detection={"enabled": False})
     simulate(paper.override(duration=1.0, faults=[]), seed=SEED)  # warm-up: compile or load
+    simulate(with_detectors.override(duration=1.0, faults=[]), seed=SEED)
     fleets = {
         "paper_9": paper,
+        "paper_9_detectors": with_detectors,
         "fleet_100": paper.override(n_vehicles=100, record_interval=1.0),
         "fleet_1000": paper.override(
             n_vehicles=1000, record_interval=1.0, duration=30.0, faults=[]
         ),
     }
     kernel = {
-        name: time_kernel(s, repeats if name == "paper_9" else max(1, repeats - 2))
+        name: time_kernel(s, repeats if name.startswith("paper_9") else max(1, repeats - 2))
         for name, s in fleets.items()
     }
     ref_scenario = paper.override(duration=10.0, faults=[])
@@ -178,7 +183,8 @@ def report(fig: dict[str, Any]) -> str:
         f"{'ns/veh-step':>11s}  status"
     )
     labels = {
-        "paper_9": "paper (Table 1 noise, faults)",
+        "paper_9": "paper, no detectors (the simulator)",
+        "paper_9_detectors": "paper with its 8 detectors",
         "fleet_100": "paper, 100 vehicles, rec 1 s",
         "fleet_1000": "paper, 1000 veh, 30 s, no faults",
     }
