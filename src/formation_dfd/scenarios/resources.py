@@ -39,7 +39,7 @@ def free_memory_bytes() -> int | None:
         return None
 
 
-def run_memory_bytes(n_vehicles: int, n_samples: int, n_links: int) -> int:
+def run_memory_bytes(n_vehicles: int, n_samples: int, n_links: int, n_slots: int = 0) -> int:
     """Bytes a run needs: its traces plus the per-vehicle bookkeeping; O(1) in every count.
 
     Parameters
@@ -50,12 +50,14 @@ def run_memory_bytes(n_vehicles: int, n_samples: int, n_links: int) -> int:
         Recorded samples (steps // record_every + 1).
     n_links : int
         Widest row of the sensing graph (links of one vehicle).
+    n_slots : int
+        Detector slots per vehicle (0 without detectors).
     """
     # Imported here: the traces' module pulls in the compiled dynamics, not needed to read a
     # scenario.
     from formation_dfd.results.result import Traces
 
-    per_vehicle = Traces.nbytes_for(n_samples, 1, n_links) + BOOKKEEPING_BYTES_PER_VEHICLE
+    per_vehicle = Traces.nbytes_for(n_samples, 1, n_links, n_slots) + BOOKKEEPING_BYTES_PER_VEHICLE
     return n_vehicles * per_vehicle
 
 

@@ -357,9 +357,11 @@ class Scenario(_Section):
             [1]
             + [len(sense) for sense in self.graph.links.values()]
             + [len(r.sense) for r in self.relinks]
+            + [len(w) + 1 for w in self.detection.watch.values()]
         )
+        slots = widest if self.detection.enabled else 0  # the detectors' traces, per slot
         check_memory(
-            run_memory_bytes(self.n_vehicles, n_samples, widest),
+            run_memory_bytes(self.n_vehicles, n_samples, widest, slots),
             free_memory_bytes(),
             f"n_vehicles: {self.n_vehicles} vehicles over {self.duration:g} s (their traces, "
             f"one sample every {self.record_interval:g} s, and the simulator's tables)",
