@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from formation_dfd.plots.canvas import new_figure
+from formation_dfd.plots.canvas import VEHICLE_COLOURS, new_figure
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -41,20 +41,6 @@ __all__ = [
     "watch_segments",
 ]
 
-# Tol's muted scheme, ordered so that neighbours in a string (the vehicles a watcher sees
-# together) differ in hue and lightness, and the palest (cyan, sand) go to the tail of the
-# paper's string, which only vehicle 9 watches (8) or nobody (9).
-VEHICLE_COLOURS = (
-    "#332288",  # indigo
-    "#CC6677",  # rose
-    "#117733",  # green
-    "#44AA99",  # teal
-    "#AA4499",  # purple
-    "#882255",  # wine
-    "#999933",  # olive
-    "#88CCEE",  # cyan
-    "#DDCC77",  # sand
-)
 FAULT_COLOUR = "#d62728"  # the red of plots.formation, for faults only
 AXIS_STYLE = {"x": "-", "y": (0, (1.2, 1.2))}  # r_x solid, r_y dotted
 THRESHOLD_STYLE = (0, (5, 2.5))  # dashed

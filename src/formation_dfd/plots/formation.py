@@ -22,21 +22,13 @@ if TYPE_CHECKING:
 
     from formation_dfd.results.result import SimulationResult
 
+from formation_dfd.plots.canvas import VEHICLE_COLOURS
 from formation_dfd.results.result import SETTLE_TIME_S
 
-# Tableau's qualitative colours without its red, which marks faults: nine vehicles (the paper's
-# fleet) get nine colours a reader tells apart; larger fleets are coloured by position.
-_QUALITATIVE = (
-    "#1f77b4",
-    "#ff7f0e",
-    "#2ca02c",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#7f7f7f",
-    "#bcbd22",
-    "#17becf",
-)
+# Nine vehicles (the paper's fleet) get nine colours a reader tells apart, the same in every
+# figure of the package (plots.canvas.VEHICLE_COLOURS: colour-blind safe); the fault's red is
+# not among them. Larger fleets are coloured by position.
+_QUALITATIVE = VEHICLE_COLOURS
 FAULT_COLOUR = "#d62728"
 FAULTY_LINE: dict[str, Any] = {"ls": (0, (4, 1.5)), "lw": 1.4}
 FAULT_MARK: dict[str, Any] = {
