@@ -78,6 +78,7 @@ COMMANDS = (
         "formation_dfd.detection.thresholds_cli",
         "calibrate the detectors' thresholds on fault-free runs over many noise seeds",
     ),
+    Command("analyze", "formation_dfd.campaigns.analyze_cli", "analyse a campaign's stored runs"),
 )
 
 

@@ -1,0 +1,829 @@
+"""What a campaign measured: false-alarm rates, detection probabilities and delays, ROC curves.
+
+Everything is computed from ``DIR/campaign.sqlite`` as stored (the contract of
+``formation_dfd.campaigns.store``), never by re-running a simulation:
+
+* **false alarms**: per watcher (the runs in which that watcher raised a ``fault_free`` alarm,
+  over the runs in which it watched) and per run (runs with any ``fault_free`` alarm), on the
+  fault-free runs and, apart, on the fault-free part of the faulty runs (an alarm's cause is
+  ``fault_free`` only while both the watcher and the watched vehicle are healthy and the latter
+  answers no fault, :mod:`formation_dfd.results.detection`). ``secondary`` and
+  ``faulty_watcher`` alarms are counted beside them, never in them;
+* **detection** per fault kind, size and faulty vehicle: the probability, and the delay's
+  median, 90 % quantile and worst case over the detected runs;
+* **ROC** over the threshold scale s, from the runs flown without recovery (an alarm then
+  changes nothing after it, so the stored envelope is exact for any s): a run false-alarms at s
+  when some watcher's ``peak_ratio`` (its largest rms before the fault, over J_th) is >= s, and
+  detects within the horizon when a watcher of the faulty vehicle crosses s·J_th before
+  t_f + horizon; the smallest s whose false-alarm rate meets a target.
+
+Every proportion carries an exact Clopper–Pearson 95 % interval (SciPy's ``binomtest``).
+Runs are grouped by *condition*: their parameters less the seed and the fault, so that two
+noise scales or threshold scales of one campaign are never pooled. Runs that failed or went
+non-finite are counted and listed, never dropped silently.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+from collections import defaultdict
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from formation_dfd.errors import FormationDFDError
+
+__all__ = [
+    "ANALYSIS_FORMAT",
+    "CAMPAIGN_FORMAT",
+    "DB_NAME",
+    "CampaignError",
+    "Run",
+    "analyse_runs",
+    "clopper_pearson",
+    "load_campaign",
+    "proportion",
+]
+
+CAMPAIGN_FORMAT = "formation-dfd campaign 1"
+ANALYSIS_FORMAT = "formation-dfd campaign analysis 1"
+DB_NAME = "campaign.sqlite"
+CONFIDENCE = 0.95
+DEFAULT_TARGET_RATE = 0.01
+DEFAULT_HORIZON_S = 5.0
+# Parameters that tell runs of one condition apart: every one but these.
+PER_RUN_PARAMS = ("seed", "fault")
+CAUSES = ("fault_free", "secondary", "faulty_watcher")
+
+
+class CampaignError(FormationDFDError, ValueError):
+    """DIR is not a campaign folder, or its database is not one this version reads."""
+
+
+# ---------------------------------------------------------------------- proportions
+def clopper_pearson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Exact (Clopper–Pearson) interval of a binomial proportion k/n, from SciPy.
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials, 0 <= k <= n, n >= 1.
+    confidence : float
+        Two-sided confidence level (0.95: 2.5 % in each tail).
+
+    Returns
+    -------
+    (low, high) : floats in [0, 1]
+    """
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="exact")
+    return float(ci.low), float(ci.high)
+
+
+def proportion(k: int, n: int) -> dict[str, Any]:
+    """``{"k", "n", "rate", "low", "high"}``; rate and bounds None when n is 0."""
+    if n == 0:
+        return {"k": 0, "n": 0, "rate": None, "low": None, "high": None}
+    low, high = clopper_pearson(k, n)
+    return {"k": int(k), "n": int(n), "rate": k / n, "low": low, "high": high}
+
+
+def _quantiles(values: Sequence[float]) -> dict[str, Any]:
+    """Median, 90 % quantile (linear interpolation, NumPy's default) and worst of ``values``."""
+    import numpy as np
+
+    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if x.size == 0:
+        return {"n": 0, "median": None, "p90": None, "worst": None}
+    return {
+        "n": int(x.size),
+        "median": float(np.median(x)),
+        "p90": float(np.quantile(x, 0.9)),
+        "worst": float(np.max(x)),
+    }
+
+
+# ---------------------------------------------------------------------- reading the database
+@dataclass(frozen=True)
+class Run:
+    """One row of the ``runs`` table, its JSON columns decoded (1-based vehicle ids)."""
+
+    run_key: str
+    params: dict[str, Any]
+    status: str
+    error: str | None = None
+    wall_s: float | None = None
+    faulty: int | None = None
+    fault_kind: str | None = None
+    fault_size: float | None = None
+    fault_time: float | None = None
+    detected: int | None = None
+    detected_by: int | None = None
+    delay_s: float | None = None
+    alarms: list[dict[str, Any]] = field(default_factory=list)
+    peaks: dict[str, float | None] = field(default_factory=dict)
+    thresholds: dict[str, float | None] = field(default_factory=dict)
+    envelope: dict[str, dict[str, Any]] | None = None
+
+    @property
+    def condition(self) -> str:
+        """The canonical JSON of the parameters less the seed and the fault."""
+        rest = {k: v for k, v in self.params.items() if k not in PER_RUN_PARAMS}
+        return json.dumps(rest, sort_keys=True, separators=(",", ":"))
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """The (watcher, watched) pairs the run's detectors watched."""
+        keys = set(self.thresholds) | set(self.peaks) | set(self.envelope or {})
+        return sorted(_pair(k) for k in keys)
+
+    def watchers(self) -> set[int]:
+        return {w for w, _ in self.pairs()}
+
+
+def _pair(key: str) -> tuple[int, int]:
+    w, j = key.split("->")
+    return int(w), int(j)
+
+
+def _json(text: str | None, default: Any) -> Any:
+    return default if text is None else json.loads(text)
+
+
+def load_campaign(folder: str | Path) -> tuple[dict[str, str], list[Run]]:
+    """The ``campaign`` table and every run of ``folder/campaign.sqlite``, read-only.
+
+    Raises
+    ------
+    CampaignError
+        One line: ``folder`` is not a folder, holds no database, or the database is not a
+        campaign of this format.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        what = "a file, not a folder" if folder.exists() else "no such folder"
+        raise CampaignError(f"{folder}: {what}; give a campaign folder (campaign --out DIR)")
+    db = folder / DB_NAME
+    if not db.is_file():
+        raise CampaignError(
+            f"{folder} holds no {DB_NAME}: not a campaign folder (formation-dfd campaign SPEC "
+            "--out DIR makes one)"
+        )
+    try:
+        with open(db, "rb") as f:
+            head = f.read(16)
+    except OSError as exc:
+        raise CampaignError(f"cannot read {db}: {exc.strerror or exc}") from None
+    if head != b"SQLite format 3\x00":
+        raise CampaignError(f"{db} is not an SQLite database; it is not a campaign")
+    try:
+        con = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
+    except sqlite3.Error as exc:
+        raise CampaignError(f"cannot open {db}: {exc}") from None
+    try:
+        try:
+            meta = dict(con.execute("SELECT key, value FROM campaign").fetchall())
+        except sqlite3.Error as exc:
+            raise CampaignError(
+                f"{db} has no campaign table ({exc}); it is not a campaign"
+            ) from None
+        if meta.get("format") != CAMPAIGN_FORMAT:
+            raise CampaignError(
+                f"{db}: format {meta.get('format')!r}, this version reads {CAMPAIGN_FORMAT!r}"
+            )
+        columns = (
+            "run_key, params, status, error, wall_s, faulty, fault_kind, fault_size, "
+            "fault_time, detected, detected_by, delay_s, alarms, peaks, thresholds, envelope"
+        )
+        try:
+            rows = con.execute(f"SELECT {columns} FROM runs ORDER BY run_key").fetchall()
+        except sqlite3.Error as exc:
+            raise CampaignError(f"{db}: cannot read its runs ({exc})") from None
+    finally:
+        con.close()
+    runs = []
+    for row in rows:
+        try:
+            runs.append(
+                Run(
+                    run_key=row[0],
+                    params=json.loads(row[1]),
+                    status=row[2],
+                    error=row[3],
+                    wall_s=row[4],
+                    faulty=row[5],
+                    fault_kind=row[6],
+                    fault_size=row[7],
+                    fault_time=row[8],
+                    detected=row[9],
+                    detected_by=row[10],
+                    delay_s=row[11],
+                    alarms=_json(row[12], []),
+                    peaks=_json(row[13], {}),
+                    thresholds=_json(row[14], {}),
+                    envelope=_json(row[15], None),
+                )
+            )
+        except (ValueError, TypeError) as exc:
+            raise CampaignError(f"{db}: run {row[0]} has a malformed JSON column ({exc})") from None
+    return meta, runs
+
+
+# ---------------------------------------------------------------------- conditions
+def _conditions(runs: Iterable[Run]) -> dict[str, dict[str, Any]]:
+    """Condition JSON -> ``{"id", "label", "params"}``; the label names what differs."""
+    keys = sorted({r.condition for r in runs})
+    params = [json.loads(k) for k in keys]
+    names = sorted({n for p in params for n in p})
+    varying = [n for n in names if len({json.dumps(p.get(n), sort_keys=True) for p in params}) > 1]
+    out = {}
+    for i, (key, p) in enumerate(zip(keys, params, strict=True)):
+        label = ", ".join(f"{n}={_short(p.get(n))}" for n in varying) or "all runs"
+        out[key] = {"id": f"c{i + 1}", "label": label, "params": p}
+    return out
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, dict):
+        return "{" + ",".join(f"{k}:{_short(v)}" for k, v in sorted(value.items())) + "}"
+    if isinstance(value, float):
+        return f"{value:g}"
+    if value is None:
+        return "none"
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+# ---------------------------------------------------------------------- false alarms
+def _false_alarms(runs: Sequence[Run], population: str) -> dict[str, Any]:
+    """Per-run and per-watcher rates of ``fault_free`` alarms; the other causes apart."""
+    per_run = {c: 0 for c in CAUSES}
+    alarms = {c: 0 for c in CAUSES}
+    watcher_runs: dict[int, int] = defaultdict(int)
+    watcher_alarmed: dict[int, int] = defaultdict(int)
+    for r in runs:
+        causes = [a.get("cause") for a in r.alarms]
+        for c in CAUSES:
+            alarms[c] += causes.count(c)
+            per_run[c] += c in causes
+        alarmed = {int(a["watcher"]) for a in r.alarms if a.get("cause") == "fault_free"}
+        # A watcher that alarmed counts as watching even if its table was not stored.
+        for w in r.watchers() | alarmed:
+            watcher_runs[w] += 1
+            watcher_alarmed[w] += w in alarmed
+    n = len(runs)
+    return {
+        "population": population,
+        "runs": n,
+        "per_run": proportion(per_run["fault_free"], n),
+        "per_watcher": {
+            str(w): proportion(watcher_alarmed[w], watcher_runs[w]) for w in sorted(watcher_runs)
+        },
+        "fault_free_alarms": alarms["fault_free"],
+        "secondary": {"runs": proportion(per_run["secondary"], n), "alarms": alarms["secondary"]},
+        "faulty_watcher": {
+            "runs": proportion(per_run["faulty_watcher"], n),
+            "alarms": alarms["faulty_watcher"],
+        },
+    }
+
+
+# ---------------------------------------------------------------------- detection
+def _detection_rows(runs: Sequence[Run], condition: str) -> list[dict[str, Any]]:
+    """Per (kind, size) over every faulty vehicle (vehicle None), then per vehicle."""
+    groups: dict[tuple, list[Run]] = defaultdict(list)
+    for r in runs:
+        size = None if r.fault_size is None else float(r.fault_size)
+        groups[(r.fault_kind, size, None)].append(r)
+        groups[(r.fault_kind, size, r.faulty)].append(r)
+
+    def order(key: tuple) -> tuple:
+        kind, size, vehicle = key
+        return (str(kind), -1.0 if size is None else size, -1 if vehicle is None else vehicle)
+
+    rows = []
+    for key in sorted(groups, key=order):
+        kind, size, vehicle = key
+        members = groups[key]
+        hits = [r for r in members if r.detected == 1]
+        rows.append(
+            {
+                "condition": condition,
+                "kind": kind,
+                "size": size,
+                "vehicle": vehicle,
+                "detected": proportion(len(hits), len(members)),
+                "delay_s": _quantiles([r.delay_s for r in hits]),
+            }
+        )
+    return rows
+
+
+# ---------------------------------------------------------------------- ROC
+def _scales(runs: Iterable[Run]) -> list[float]:
+    """The envelope's grid of threshold scales, read from the stored keys."""
+    found = set()
+    for r in runs:
+        for entry in (r.envelope or {}).values():
+            found |= {float(s) for s in (entry.get("first_cross_s") or {})}
+    return sorted(found)
+
+
+def _max_peak_ratio(r: Run) -> float:
+    """The largest peak_ratio of any watcher before the fault (-inf when none was stored)."""
+    ratios = [e.get("peak_ratio") for e in (r.envelope or {}).values()]
+    finite = [x for x in ratios if x is not None and math.isfinite(x)]
+    return max(finite, default=-math.inf)
+
+
+def _first_crossings(r: Run) -> dict[float, float | None]:
+    """Scale -> the first time a watcher of the faulty vehicle crossed scale·J_th after t_f."""
+    out: dict[float, float | None] = {}
+    for key, entry in (r.envelope or {}).items():
+        if _pair(key)[1] != r.faulty:
+            continue
+        for s, t in (entry.get("first_cross_s") or {}).items():
+            s = float(s)
+            if t is not None and (out.get(s) is None or t < out[s]):
+                out[s] = float(t)
+            else:
+                out.setdefault(s, None)
+    return out
+
+
+def roc_points(runs: Sequence[Run], scales: Sequence[float], horizon_s: float) -> dict[str, Any]:
+    """False-alarm and detection counts at each scale, for runs of one condition.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+        Complete runs flown with recovery off, each with an envelope.
+    scales : sequence of float
+        Threshold scales s (J_th multiples).
+    horizon_s : float
+        A fault counts as detected at s when a watcher of the faulty vehicle crosses s·J_th
+        within [t_f, t_f + horizon_s], s.
+
+    Returns
+    -------
+    dict
+        ``false_alarm`` (all runs: any peak_ratio >= s before the fault, or over the whole
+        fault-free run), ``false_alarm_fault_free_runs`` (the fault-free runs alone) and
+        ``detection`` per fault kind: lists of proportions, one per scale.
+    """
+    peaks = [(r, _max_peak_ratio(r)) for r in runs]
+    free = [m for r, m in peaks if r.faulty is None]
+    kinds: dict[str, list[Run]] = defaultdict(list)
+    for r in runs:
+        if r.faulty is not None:
+            kinds[str(r.fault_kind)].append(r)
+    crossings = {r.run_key: _first_crossings(r) for rs in kinds.values() for r in rs}
+
+    def detected(r: Run, s: float) -> bool:
+        t = crossings[r.run_key].get(s)
+        return t is not None and t - float(r.fault_time) <= horizon_s
+
+    return {
+        "scales": list(scales),
+        "false_alarm": [proportion(sum(m >= s for _, m in peaks), len(peaks)) for s in scales],
+        "false_alarm_fault_free_runs": [
+            proportion(sum(m >= s for m in free), len(free)) for s in scales
+        ],
+        "detection": {
+            kind: [proportion(sum(detected(r, s) for r in rs), len(rs)) for s in scales]
+            for kind, rs in sorted(kinds.items())
+        },
+        "max_peak_ratios": [m for _, m in peaks],
+    }
+
+
+def choose_scale(points: Mapping[str, Any], target_rate: float) -> dict[str, Any]:
+    """The smallest grid scale whose false-alarm rate meets ``target_rate``.
+
+    ``scale``: the observed rate <= target; ``confident_scale``: the interval's upper bound
+    <= target too (None when no grid scale gets there: too few runs, as 0 of n needs
+    n >= ln(0.025)/ln(1 - target)); ``continuous_scale``: from the runs' largest peak ratios,
+    the scale above which at most ``floor(target·n)`` runs would false-alarm (any scale
+    greater than it meets the target on these runs).
+    """
+    scales = points["scales"]
+    fa = points["false_alarm"]
+    pick = next((i for i, p in enumerate(fa) if p["n"] and p["rate"] <= target_rate), None)
+    sure = next((i for i, p in enumerate(fa) if p["n"] and p["high"] <= target_rate), None)
+    ratios = sorted((m for m in points["max_peak_ratios"] if m > -math.inf), reverse=True)
+    n = len(points["max_peak_ratios"])
+    allowed = math.floor(target_rate * n + 1e-9)
+    continuous = ratios[allowed] if allowed < len(ratios) else None
+    return {
+        "target_rate": target_rate,
+        "scale": None if pick is None else scales[pick],
+        "false_alarm": None if pick is None else fa[pick],
+        "detection": {}
+        if pick is None
+        else {kind: ps[pick] for kind, ps in points["detection"].items()},
+        "confident_scale": None if sure is None else scales[sure],
+        "continuous_scale": continuous,
+    }
+
+
+# ---------------------------------------------------------------------- the whole analysis
+def analyse_runs(
+    runs: Sequence[Run],
+    meta: Mapping[str, str] | None = None,
+    target_rate: float = DEFAULT_TARGET_RATE,
+    horizon_s: float = DEFAULT_HORIZON_S,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The analysis document (JSON-ready) and the samples the figures draw.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+        Every run of the campaign, failed ones included (they are counted and listed).
+    meta : mapping, optional
+        The ``campaign`` table.
+    target_rate : float
+        False-alarm probability per run that the chosen scale must meet, 0 < P < 1.
+    horizon_s : float
+        Detection horizon of the ROC, s after the fault.
+
+    Returns
+    -------
+    (document, samples)
+        ``samples``: per condition id, ``peak_ratios`` {class: [...]} of the fault-free runs
+        (class "leader" when the watched vehicle watches nobody, else "followers") and
+        ``delays`` {kind: [...]} of the detected faulty runs, s.
+    """
+    meta = dict(meta or {})
+    complete = [r for r in runs if r.status == "complete"]
+    others = [r for r in runs if r.status != "complete"]
+    conditions = _conditions(complete)
+    by_condition: dict[str, list[Run]] = defaultdict(list)
+    for r in complete:
+        by_condition[r.condition].append(r)
+    statuses: dict[str, int] = defaultdict(int)
+    for r in runs:
+        statuses[r.status] += 1
+
+    false_alarms, detection, roc, samples = [], [], [], {}
+    for key, members in sorted(by_condition.items(), key=lambda kv: conditions[kv[0]]["id"]):
+        cid = conditions[key]["id"]
+        free = [r for r in members if r.faulty is None]
+        faulty = [r for r in members if r.faulty is not None]
+        for population, group in (("fault_free_runs", free), ("faulty_runs", faulty)):
+            if group:
+                false_alarms.append({"condition": cid, **_false_alarms(group, population)})
+        detection += _detection_rows(faulty, cid)
+        flown = [r for r in members if r.params.get("recovery") is False and r.envelope]
+        if flown:
+            scales = _scales(flown)
+            points = roc_points(flown, scales, horizon_s)
+            chosen = choose_scale(points, target_rate)
+            one = scales.index(1.0) if 1.0 in scales else None
+            roc.append(
+                {
+                    "condition": cid,
+                    "runs": len(flown),
+                    "fault_free_runs": sum(r.faulty is None for r in flown),
+                    "horizon_s": horizon_s,
+                    **{k: v for k, v in points.items() if k != "max_peak_ratios"},
+                    "at_scale_1": None
+                    if one is None
+                    else {
+                        "false_alarm": points["false_alarm"][one],
+                        "detection": {k: v[one] for k, v in points["detection"].items()},
+                    },
+                    "chosen": chosen,
+                }
+            )
+        samples[cid] = {
+            "peak_ratios": _peak_ratios_by_class(free),
+            "delays": _delays_by_kind(faulty),
+        }
+    doc = {
+        "format": ANALYSIS_FORMAT,
+        "campaign": {k: meta.get(k) for k in ("spec_hash", "created", "software")},
+        "options": {
+            "target_rate": target_rate,
+            "horizon_s": horizon_s,
+            "confidence": CONFIDENCE,
+            "interval": "Clopper-Pearson (exact), scipy.stats.binomtest",
+        },
+        "runs": {
+            "total": len(runs),
+            "analysed": len(complete),
+            "by_status": dict(sorted(statuses.items())),
+        },
+        "not_analysed": [
+            {"run_key": r.run_key, "status": r.status, "error": r.error, "params": r.params}
+            for r in others
+        ],
+        "conditions": sorted(conditions.values(), key=lambda c: c["id"]),
+        "false_alarms": false_alarms,
+        "detection": detection,
+        "roc": roc,
+    }
+    return doc, samples
+
+
+def _peak_ratios_by_class(runs: Sequence[Run]) -> dict[str, list[float]]:
+    """Fault-free peak / J_th of every pair, by the class of the watched vehicle."""
+    out: dict[str, list[float]] = {"leader": [], "followers": []}
+    for r in runs:
+        watchers = r.watchers()
+        for w, j in r.pairs():
+            key = f"{w}->{j}"
+            entry = (r.envelope or {}).get(key) or {}
+            ratio = entry.get("peak_ratio")
+            if ratio is None:
+                peak, j_th = r.peaks.get(key), r.thresholds.get(key)
+                ratio = peak / j_th if peak is not None and j_th else None
+            if ratio is not None and math.isfinite(ratio):
+                # The leader senses no vehicle, so it watches none (formation.graph).
+                out["leader" if j not in watchers else "followers"].append(float(ratio))
+    return {k: v for k, v in out.items() if v}
+
+
+def _delays_by_kind(runs: Sequence[Run]) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = defaultdict(list)
+    for r in runs:
+        if r.detected == 1 and r.delay_s is not None:
+            out[str(r.fault_kind)].append(float(r.delay_s))
+    return dict(sorted(out.items()))
+
+
+# ---------------------------------------------------------------------- Markdown
+def _pct(p: Mapping[str, Any] | None) -> str:
+    """``k/n = r % [low, high] %`` of a proportion."""
+    if not p or not p["n"]:
+        return "– (no runs)"
+    return (
+        f"{p['k']}/{p['n']} = {100 * p['rate']:.3g} % "
+        f"[{100 * p['low']:.3g}, {100 * p['high']:.3g}] %"
+    )
+
+
+def _num(x: float | None, spec: str = ".3g") -> str:
+    return "–" if x is None else format(x, spec)
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return [*lines, ""]
+
+
+def summary_markdown(doc: Mapping[str, Any]) -> str:
+    """The analysis as Markdown tables (``summary.md``)."""
+    opts = doc["options"]
+    labels = {c["id"]: c["label"] for c in doc["conditions"]}
+    camp = doc["campaign"]
+    out = [
+        "# Campaign analysis",
+        "",
+        f"Campaign spec {str(camp.get('spec_hash') or '?')[:12]}, created {camp.get('created')}, "
+        f"software {camp.get('software')}. Intervals: exact Clopper–Pearson "
+        f"{100 * opts['confidence']:g} %. Computed from the stored runs, none re-run.",
+        "",
+        "## Runs",
+        "",
+    ]
+    runs = doc["runs"]
+    out += _table(
+        ["total", "analysed (complete)", *[f"{s}" for s in runs["by_status"]]],
+        [[runs["total"], runs["analysed"], *runs["by_status"].values()]],
+    )
+    if doc["not_analysed"]:
+        out += ["Runs not analysed (failed or non-finite):", ""]
+        out += _table(
+            ["run", "status", "seed", "fault", "error"],
+            [
+                [
+                    r["run_key"],
+                    r["status"],
+                    r["params"].get("seed"),
+                    _fault_text(r["params"].get("fault")),
+                    (r["error"] or "").replace("|", "\\|"),
+                ]
+                for r in doc["not_analysed"]
+            ],
+        )
+    if len(labels) > 1:
+        out += ["Conditions (parameters less the seed and the fault):", ""]
+        out += _table(["id", "condition"], [[c, lab] for c, lab in labels.items()])
+    out += ["## False alarms (cause fault_free)", ""]
+    out += [
+        "Per run: the runs with any fault_free alarm. Secondary and faulty-watcher alarms are "
+        "counted apart and not in the rates.",
+        "",
+    ]
+    out += _table(
+        [
+            "condition",
+            "population",
+            "runs",
+            "per run",
+            "fault_free alarms",
+            "secondary runs",
+            "secondary alarms",
+            "faulty-watcher alarms",
+        ],
+        [
+            [
+                labels[f["condition"]],
+                f["population"].replace("_", " "),
+                f["runs"],
+                _pct(f["per_run"]),
+                f["fault_free_alarms"],
+                _pct(f["secondary"]["runs"]),
+                f["secondary"]["alarms"],
+                f["faulty_watcher"]["alarms"],
+            ]
+            for f in doc["false_alarms"]
+        ],
+    )
+    rows = [
+        [labels[f["condition"]], f["population"].replace("_", " "), w, _pct(p)]
+        for f in doc["false_alarms"]
+        for w, p in f["per_watcher"].items()
+    ]
+    if rows:
+        out += ["Per watcher (runs in which it raised a fault_free alarm / runs it watched):", ""]
+        out += _table(["condition", "population", "watcher", "rate"], rows)
+    out += ["## Detection", ""]
+    det = doc["detection"]
+    if det:
+        out += _table(
+            [
+                "condition",
+                "kind",
+                "size",
+                "vehicle",
+                "detected",
+                "median delay (s)",
+                "90 % (s)",
+                "worst (s)",
+            ],
+            [
+                [
+                    labels[d["condition"]],
+                    d["kind"],
+                    _num(d["size"], "g"),
+                    "all" if d["vehicle"] is None else d["vehicle"],
+                    _pct(d["detected"]),
+                    _num(d["delay_s"]["median"]),
+                    _num(d["delay_s"]["p90"]),
+                    _num(d["delay_s"]["worst"]),
+                ]
+                for d in det
+            ],
+        )
+    else:
+        out += ["No faulty run.", ""]
+    out += ["## ROC over the threshold scale", ""]
+    if not doc["roc"]:
+        out += ["No run flown with recovery off and an envelope: no ROC.", ""]
+    for roc in doc["roc"]:
+        kinds = list(roc["detection"])
+        out += [
+            f"Condition {labels[roc['condition']]}: {roc['runs']} runs without recovery "
+            f"({roc['fault_free_runs']} fault-free); detection within {roc['horizon_s']:g} s "
+            "of the fault; false alarm: any watcher at or above s·J_th before the fault.",
+            "",
+        ]
+        out += _table(
+            [
+                "scale s",
+                "false alarm (all runs)",
+                "false alarm (fault-free runs)",
+                *[f"detected: {k}" for k in kinds],
+            ],
+            [
+                [
+                    f"{s:g}",
+                    _pct(roc["false_alarm"][i]),
+                    _pct(roc["false_alarm_fault_free_runs"][i]),
+                    *[_pct(roc["detection"][k][i]) for k in kinds],
+                ]
+                for i, s in enumerate(roc["scales"])
+            ],
+        )
+        ch = roc["chosen"]
+        target = f"{100 * ch['target_rate']:g} %"
+        if ch["scale"] is None:
+            out += [f"No scale of the grid meets the target false-alarm rate {target}.", ""]
+        else:
+            out += [
+                f"**Threshold for a false-alarm rate of {target}: s = {ch['scale']:g}** "
+                f"(J_th × {ch['scale']:g}): false alarms {_pct(ch['false_alarm'])}"
+                + "".join(f"; {k} detected {_pct(p)}" for k, p in ch["detection"].items())
+                + ".",
+                "",
+            ]
+        out += [
+            "Scale whose interval's upper bound meets the target: "
+            + (
+                f"s = {ch['confident_scale']:g}."
+                if ch["confident_scale"] is not None
+                else "none on the grid (too few runs for that confidence)."
+            ),
+            "From the runs' peak ratios, any scale above "
+            + (
+                f"{ch['continuous_scale']:.4g} meets the target on these runs."
+                if ch["continuous_scale"] is not None
+                else "0 meets the target on these runs."
+            ),
+            "",
+        ]
+    return "\n".join(out)
+
+
+def _fault_text(fault: Mapping[str, Any] | None) -> str:
+    if not fault:
+        return "none"
+    size = f" {fault['effectiveness']:g}" if fault.get("kind") == "loss_of_effectiveness" else ""
+    return (
+        f"{fault.get('kind')}{size} on {fault.get('vehicle')}/{fault.get('motor')} "
+        f"at {fault.get('time'):g} s"
+    )
+
+
+# ---------------------------------------------------------------------- the entry point
+ANALYSIS_DIR = "analysis"
+SUMMARY_NAME = "summary.md"
+JSON_NAME = "analysis.json"
+WRITTEN_BY = "formation-dfd analyze"
+FIGURES = {
+    "peak_ratios": "peak_ratios.png",
+    "delays": "delays.png",
+    "roc": "roc.png",
+    "detection_vs_size": "detection_vs_size.png",
+}
+
+
+def check_options(target_rate: float, horizon_s: float) -> None:
+    """Refuse a target rate outside (0, 1) or a horizon that is not a positive number."""
+    if not (isinstance(target_rate, int | float) and 0.0 < target_rate < 1.0):
+        raise CampaignError(f"--target-rate: {target_rate!r} must lie strictly between 0 and 1")
+    if not (isinstance(horizon_s, int | float) and math.isfinite(horizon_s) and horizon_s > 0):
+        raise CampaignError(f"--horizon: {horizon_s!r} must be a finite number of s > 0")
+
+
+def analyze(
+    folder: str | Path,
+    target_rate: float = DEFAULT_TARGET_RATE,
+    horizon_s: float = DEFAULT_HORIZON_S,
+    write: bool = True,
+    figures: bool = True,
+) -> dict[str, Any]:
+    """Analyse the campaign in ``folder`` and write ``folder/analysis/`` (whole or not at all).
+
+    Parameters
+    ----------
+    folder : path
+        A campaign folder (holding ``campaign.sqlite``).
+    target_rate : float
+        False-alarm probability per run the chosen threshold scale must meet, 0 < P < 1.
+    horizon_s : float
+        ROC detection horizon after the fault, s.
+    write : bool
+        Write ``analysis/`` (``summary.md``, ``analysis.json``, the figures); else only return.
+    figures : bool
+        Draw the figures (Matplotlib) into the folder.
+
+    Returns
+    -------
+    dict
+        The analysis document (what ``analysis.json`` holds).
+
+    Raises
+    ------
+    CampaignError
+        ``folder`` is not a campaign folder, or an option is out of range.
+    formation_dfd.results.folder.OutputFolderError
+        ``folder/analysis`` cannot be written (an earlier one is left as it was).
+    """
+    from formation_dfd.results.folder import check_replaceable, staged_folder
+
+    check_options(target_rate, horizon_s)
+    meta, runs = load_campaign(folder)
+    out = Path(folder) / ANALYSIS_DIR
+    if write:
+        check_replaceable(out, SUMMARY_NAME, WRITTEN_BY)
+    doc, samples = analyse_runs(runs, meta, target_rate=target_rate, horizon_s=horizon_s)
+    if not write:
+        return doc
+    with staged_folder(out, SUMMARY_NAME, WRITTEN_BY) as tmp:
+        (tmp / JSON_NAME).write_text(
+            json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8"
+        )
+        (tmp / SUMMARY_NAME).write_text(summary_markdown(doc), encoding="utf-8")
+        if figures:
+            from formation_dfd.plots import campaign as plots
+
+            plots.plot_peak_ratios(doc, samples, tmp / FIGURES["peak_ratios"])
+            plots.plot_delays(doc, samples, tmp / FIGURES["delays"])
+            plots.plot_roc(doc, tmp / FIGURES["roc"])
+            plots.plot_detection_vs_size(doc, tmp / FIGURES["detection_vs_size"])
+    return doc
