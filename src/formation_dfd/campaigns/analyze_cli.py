@@ -61,13 +61,10 @@ def run_from_args(args: argparse.Namespace) -> int:
     """Handler: 0 on success; raises the package's errors, which ``main`` prints as one line."""
     from formation_dfd.campaigns.analysis import ANALYSIS_DIR, SUMMARY_NAME, analyze
     from formation_dfd.errors import CommandFailed
-    from formation_dfd.results.folder import OutputFolderError
 
     try:
         doc = analyze(args.dir, target_rate=args.target_rate, horizon_s=args.horizon)
-    except OutputFolderError:
-        raise
-    except OSError as exc:
+    except OSError as exc:  # a disk full or a read-only folder (OutputFolderError says why)
         raise CommandFailed(f"could not write {args.dir / ANALYSIS_DIR}: {exc}") from None
     print(headline(doc))
     print(f"wrote {args.dir / ANALYSIS_DIR / SUMMARY_NAME}", file=sys.stderr)

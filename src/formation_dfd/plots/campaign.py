@@ -25,6 +25,19 @@ CLASS_TITLES = {
 }
 
 
+def _bin_count(n: int) -> int:
+    """Histogram bins: about 2√n, 10 to 40 (a few dozen runs should not look like a comb)."""
+    return int(np.clip(round(2 * np.sqrt(max(n, 1))), 10, 40))
+
+
+def _headroom(ax) -> None:
+    """Counts as integers, and room above the bars for the legend."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylim(0, ax.get_ylim()[1] * 1.45)
+
+
 def _labels(doc: Mapping[str, Any]) -> dict[str, str]:
     return {c["id"]: c["label"] for c in doc["conditions"]}
 
@@ -58,7 +71,7 @@ def plot_peak_ratios(doc: Mapping[str, Any], samples: Mapping[str, Any], path: P
         values = [np.asarray(s["peak_ratios"].get(cls, []), dtype=float) for s in samples.values()]
         every = np.concatenate([v for v in values if v.size] or [np.zeros(0)])
         hi = max(1.2, float(np.max(every)) * 1.05, *chosen.values()) if every.size else 1.2
-        bins = np.linspace(0.0, hi, 41)
+        bins = np.linspace(0.0, hi, _bin_count(every.size) + 1)
         for i, (cid, v) in enumerate(zip(samples, values, strict=True)):
             if v.size:
                 ax.hist(
@@ -82,6 +95,7 @@ def plot_peak_ratios(doc: Mapping[str, Any], samples: Mapping[str, Any], path: P
         ax.axvline(1.0, color="black", lw=1.2, label="J_th (scale 1)")
         ax.set_title(CLASS_TITLES[cls], fontsize=10)
         ax.set_ylabel("pair-runs")
+        _headroom(ax)
         ax.legend(fontsize=8, loc="upper left", framealpha=0.9)
         ax.grid(axis="y", color="0.9", lw=0.6)
         ax.set_axisbelow(True)
@@ -101,7 +115,7 @@ def plot_delays(doc: Mapping[str, Any], samples: Mapping[str, Any], path: Path |
     for ax, kind in zip(axes, kinds, strict=False):
         values = [np.asarray(s["delays"].get(kind, []), dtype=float) for s in samples.values()]
         every = np.concatenate([v for v in values if v.size])
-        bins = np.linspace(0.0, max(float(np.max(every)) * 1.05, 1e-3), 31)
+        bins = np.linspace(0.0, max(float(np.max(every)) * 1.05, 1e-3), _bin_count(every.size) + 1)
         for i, (cid, v) in enumerate(zip(samples, values, strict=True)):
             if v.size:
                 ax.hist(
@@ -115,6 +129,7 @@ def plot_delays(doc: Mapping[str, Any], samples: Mapping[str, Any], path: Path |
                 )
         ax.set_title(kind.replace("_", " "), fontsize=10)
         ax.set_ylabel("runs")
+        _headroom(ax)
         ax.legend(fontsize=8, loc="upper right", framealpha=0.9)
         ax.grid(axis="y", color="0.9", lw=0.6)
         ax.set_axisbelow(True)
@@ -158,7 +173,7 @@ def plot_roc(doc: Mapping[str, Any], path: Path | str) -> Path:
             scales = roc["scales"]
             for j in (0, len(scales) - 1):  # the ends of the curve: which way the scale runs
                 ax.annotate(
-                    f"s={scales[j]:g}", (fa[j], pd[j]), xytext=(4, -10 if j else 4),
+                    f"s={scales[j]:g}", (fa[j], pd[j]), xytext=(-28 if not j else 4, -10),
                     textcoords="offset points", fontsize=7, color=colour,
                 )  # fmt: skip
             if 1.0 in scales:
@@ -215,6 +230,7 @@ def plot_detection_vs_size(doc: Mapping[str, Any], path: Path | str) -> Path:
                     x, rate, yerr=err, color=COLOURS[i % len(COLOURS)], marker="o", ms=5,
                     capsize=3, lw=1.5, label=f"{name} (all vehicles)",
                 )  # fmt: skip
+            ax.set_xlim(-0.03, 1.03)  # an effectiveness, a fraction of the nominal force
             ax.set_xlabel("fault size (loss of effectiveness: fraction of the force kept)")
             ax.legend(fontsize=8, loc="best", framealpha=0.9)
         else:
