@@ -312,7 +312,7 @@ def test_cli_writes_the_analysis_folder(tmp_path, capsys):
     summary = (out / "summary.md").read_text()
     assert "| failed |" in summary or "failed" in summary
     assert "ValueError: boom" in summary and "Threshold for a false-alarm rate of 5 %" in summary
-    assert "false alarm per run 7/40" in capsys.readouterr().out
+    assert "fault-free runs: false alarm per run 7/40" in capsys.readouterr().out
     # Again: the earlier analysis is replaced whole.
     assert main(["analyze", str(folder)]) == 0
     assert json.loads((out / "analysis.json").read_text())["options"]["target_rate"] == 0.01

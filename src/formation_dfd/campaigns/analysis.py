@@ -632,7 +632,7 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
         [
             [
                 labels[f["condition"]],
-                f["population"].replace("_", " "),
+                POPULATIONS[f["population"]],
                 f["runs"],
                 _pct(f["per_run"]),
                 f["fault_free_alarms"],
@@ -644,7 +644,7 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
         ],
     )
     rows = [
-        [labels[f["condition"]], f["population"].replace("_", " "), w, _pct(p)]
+        [labels[f["condition"]], POPULATIONS[f["population"]], w, _pct(p)]
         for f in doc["false_alarms"]
         for w, p in f["per_watcher"].items()
     ]
@@ -736,7 +736,15 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
             ),
             "",
         ]
+    if doc.get("figures"):
+        out += ["## Figures", ""] + [f"![{name}]({name})" for name in doc["figures"]] + [""]
     return "\n".join(out)
+
+
+POPULATIONS = {
+    "fault_free_runs": "fault-free runs",
+    "faulty_runs": "faulty runs (their fault-free part)",
+}
 
 
 def _fault_text(fault: Mapping[str, Any] | None) -> str:
@@ -814,6 +822,8 @@ def analyze(
     doc, samples = analyse_runs(runs, meta, target_rate=target_rate, horizon_s=horizon_s)
     if not write:
         return doc
+    if figures:
+        doc["figures"] = list(FIGURES.values())
     with staged_folder(out, SUMMARY_NAME, WRITTEN_BY) as tmp:
         (tmp / JSON_NAME).write_text(
             json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8"

@@ -73,7 +73,7 @@ def run_from_args(args: argparse.Namespace) -> int:
 
 def headline(doc: dict) -> str:
     """A few lines for the terminal: runs, the per-run false-alarm rate, the chosen scale."""
-    from formation_dfd.campaigns.analysis import _pct
+    from formation_dfd.campaigns.analysis import POPULATIONS, _pct
 
     labels = {c["id"]: c["label"] for c in doc["conditions"]}
     runs = doc["runs"]
@@ -83,7 +83,7 @@ def headline(doc: dict) -> str:
     ]
     for f in doc["false_alarms"]:
         lines.append(
-            f"  {labels[f['condition']]}, {f['population'].replace('_', ' ')}: "
+            f"  {labels[f['condition']]}, {POPULATIONS[f['population']]}: "
             f"false alarm per run {_pct(f['per_run'])}"
         )
     for roc in doc["roc"]:
