@@ -78,6 +78,11 @@ COMMANDS = (
         "formation_dfd.detection.thresholds_cli",
         "calibrate the detectors' thresholds on fault-free runs over many noise seeds",
     ),
+    Command(
+        "campaign",
+        "formation_dfd.campaigns.campaign_cli",
+        "run (or resume) a Monte Carlo campaign on Dask",
+    ),
 )
 
 

@@ -1,0 +1,561 @@
+"""The campaign spec: what a Monte Carlo campaign varies, validated like a scenario (issue 8).
+
+A campaign is a base scenario (a built-in name or a TOML file) and axes; its runs are the
+product of the axes' values, times the seeds. A spec file is TOML::
+
+    name = "my-campaign"
+    scenario = "paper"                  # built-in name or scenario file (relative to this file)
+    seeds = { count = 100, first_seed = 0 }
+    faulty = "watched"                  # [2, 6], "watched" (every watched vehicle), [] fault-free
+    motor = "random"                    # [1, 3] or "random" (drawn per run from its seed)
+    fault_time = { range = [100.0, 200.0] }   # or a list [150.0]; a range is drawn per run
+    fault_kind = ["hardover", "motor_off", "loss_of_effectiveness"]
+    fault_size = [0.5]                  # effectiveness kept, loss_of_effectiveness only
+    noise_scale = [1.0]                 # multiplies every sensor sigma
+    model_error = [{ mass_error = 0.1 }]  # onboard model errors; {} (or omitted): none
+    trajectory = ["square"]
+    n_vehicles = [9]
+    threshold_scale = [1.0]
+    recovery = [true]
+
+A campaign that is a union of products (the built-in ``paper-mc``) lists ``[[parts]]``: each
+part takes the top-level axes and seeds and replaces those it gives.
+
+:func:`runs` expands a spec to the canonical params of docs (mc-schema): one dict per run,
+deterministic (same spec, same list, same order). Values drawn per run (``motor = "random"``,
+a ``fault_time`` range) come from a generator seeded with the run's seed alone, so that the
+runs of one seed share their draw across faulty vehicles and kinds (a paired comparison).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field, Strict, field_validator, model_validator
+
+from formation_dfd.errors import ScenarioError
+
+__all__ = [
+    "BUILTIN_DIR",
+    "CAMPAIGN_FAULT_KINDS",
+    "CampaignSpec",
+    "builtin_campaigns",
+    "canonical_json",
+    "load_campaign",
+    "run_key",
+    "runs",
+    "shrink",
+    "spec_from_dict",
+]
+
+BUILTIN_DIR = Path(__file__).parent / "builtin"
+
+CAMPAIGN_FAULT_KINDS = ("hardover", "motor_off", "lock_in_place", "loss_of_effectiveness")
+"""Fault kinds a campaign varies: those a number describes (polynomial and user faults need
+coefficients or a function, which a campaign's axes do not carry)."""
+
+NO_LOSS = 1.0
+"""The effectiveness a fault of another kind than loss_of_effectiveness carries in its params
+(unused by the simulator for those kinds; fixed so that the params are canonical)."""
+
+PositiveReal = Annotated[float, Strict(), Field(gt=0, allow_inf_nan=False)]
+NonNegativeReal = Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+Fraction = Annotated[float, Strict(), Field(ge=0, le=1, allow_inf_nan=False)]
+ModelFraction = Annotated[float, Strict(), Field(gt=-1.0, lt=10.0, allow_inf_nan=False)]
+VehicleId = Annotated[int, Strict(), Field(ge=1)]
+Motor = Annotated[int, Strict(), Field(ge=1, le=4)]
+Seed = Annotated[int, Strict(), Field(ge=0, lt=2**64)]
+
+
+def _nonempty(values: list, key: str) -> list:
+    if not values:
+        raise ValueError(f"{key}: give at least one value")
+    if len({json.dumps(v, sort_keys=True) for v in values}) != len(values):
+        raise ValueError(f"{key}: a value is listed twice; list each once")
+    return values
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SeedsSpec(_Section):
+    """The seeds of each combination: ``first_seed + k``, k = 0..count - 1."""
+
+    count: Annotated[int, Strict(), Field(ge=1, le=10**7)] = 20
+    first_seed: Seed = 0
+
+    @model_validator(mode="after")
+    def _in_range(self) -> SeedsSpec:
+        if self.first_seed + self.count - 1 >= 2**64:
+            raise ValueError("seeds: first_seed + count - 1 must stay below 2**64")
+        return self
+
+
+class RangeSpec(_Section):
+    """A range [lo, hi] of s from which each run draws its fault time (uniform)."""
+
+    range: tuple[NonNegativeReal, NonNegativeReal]
+
+    @model_validator(mode="after")
+    def _ordered(self) -> RangeSpec:
+        if not self.range[0] < self.range[1]:
+            raise ValueError(f"fault_time.range: {list(self.range)} must be [lo, hi], lo < hi")
+        return self
+
+
+class ModelErrorAxis(_Section):
+    """Relative errors of every vehicle's onboard model (0.1 = 10 % high); {} is none."""
+
+    mass_error: ModelFraction = 0.0
+    drag_error: ModelFraction = 0.0
+    motor_gain_error: ModelFraction = 0.0
+
+
+class AxesSpec(_Section):
+    """What a campaign (or one of its parts) varies; every key optional (None: inherited)."""
+
+    seeds: SeedsSpec | None = None
+    faulty: Literal["watched"] | list[VehicleId] | None = None
+    motor: Literal["random"] | list[Motor] | None = None
+    fault_time: RangeSpec | list[NonNegativeReal] | None = None
+    fault_kind: list[Literal[CAMPAIGN_FAULT_KINDS]] | None = None  # type: ignore[valid-type]
+    fault_size: list[Fraction] | None = None
+    noise_scale: list[PositiveReal] | None = None
+    model_error: list[ModelErrorAxis] | None = None
+    trajectory: list[Literal["square", "circle"]] | None = None
+    n_vehicles: list[Annotated[int, Strict(), Field(ge=1, le=10_000)]] | None = None
+    threshold_scale: list[PositiveReal] | None = None
+    recovery: list[Annotated[bool, Strict()]] | None = None
+
+    @field_validator(
+        "motor",
+        "fault_time",
+        "fault_kind",
+        "fault_size",
+        "noise_scale",
+        "model_error",
+        "trajectory",
+        "n_vehicles",
+        "threshold_scale",
+        "recovery",
+    )
+    @classmethod
+    def _lists_nonempty(cls, value: Any, info: pydantic.ValidationInfo) -> Any:
+        if isinstance(value, list):
+            dumped = [v.model_dump() if isinstance(v, BaseModel) else v for v in value]
+            _nonempty(dumped, str(info.field_name))
+        return value
+
+    @field_validator("faulty")
+    @classmethod
+    def _faulty_once(cls, value: Any) -> Any:
+        if isinstance(value, list) and len(set(value)) != len(value):
+            raise ValueError("faulty: a vehicle is listed twice; list each once")
+        return value
+
+
+DEFAULT_AXES: dict[str, Any] = {
+    "seeds": SeedsSpec(),
+    "faulty": [],
+    "motor": [1],
+    "fault_time": None,  # required when faulty is not []
+    "fault_kind": ["hardover"],
+    "fault_size": [0.5],
+    "noise_scale": [1.0],
+    "model_error": [ModelErrorAxis()],
+    "trajectory": None,  # the base scenario's
+    "n_vehicles": None,  # the base scenario's
+    "threshold_scale": [1.0],
+    "recovery": [True],
+}
+
+
+class PartSpec(AxesSpec):
+    """One product of a campaign that is a union of products."""
+
+    name: str = ""
+
+
+class CampaignSpec(AxesSpec):
+    """A validated campaign spec; build one with :func:`load_campaign` or
+    :func:`spec_from_dict`."""
+
+    name: str = "custom"
+    description: str = ""
+    scenario: str = "paper"  # built-in scenario name or TOML file
+    parts: list[PartSpec] = Field(default_factory=list)
+
+    def resolved_parts(self) -> list[dict[str, Any]]:
+        """Each part's axes, the top level's where it gives none, the defaults where neither."""
+        parts = self.parts or [PartSpec()]
+        out = []
+        for i, part in enumerate(parts):
+            axes = {}
+            for key, default in DEFAULT_AXES.items():
+                value = getattr(part, key)
+                if value is None:
+                    value = getattr(self, key)
+                axes[key] = default if value is None else value
+            axes["name"] = part.name or (f"part{i + 1}" if self.parts else self.name)
+            out.append(axes)
+        return out
+
+
+# ---------------------------------------------------------------------- loading
+def _format_error(exc: pydantic.ValidationError, source: str) -> str:
+    from formation_dfd.scenarios.schema import _key_path, _short_repr
+
+    parts = []
+    seen = set()
+    for err in exc.errors():
+        loc = _key_path(tuple(p for p in err["loc"] if not _is_union_tag(p)))
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] in ("extra_forbidden", "unexpected_keyword_argument"):
+            msg = "unknown key (check its spelling against the documented campaign keys)"
+        elif "input" in err and err["type"] not in ("value_error", "assertion_error"):
+            msg = f"{msg} (got {_short_repr(err['input'])})"
+        line = msg if loc and msg.startswith(loc.split(".")[-1] + ":") else f"{loc}: {msg}"
+        if not loc:
+            line = msg
+        if line not in seen:
+            seen.add(line)
+            parts.append(line)
+    return f"invalid campaign {source}: " + "; ".join(parts[:4])
+
+
+def _is_union_tag(part: Any) -> bool:
+    """Pydantic names the union member it tried (``list[...]``, ``literal[...]``, the model's
+    class name) in an error's location: not a key of the spec."""
+    return isinstance(part, str) and (
+        "[" in part or part in ("RangeSpec", "SeedsSpec", "ModelErrorAxis")
+    )
+
+
+def spec_from_dict(data: dict[str, Any], source: str = "<dict>", base_dir: Path | None = None):
+    """Validate a campaign given as a dict (the parsed TOML).
+
+    ``base_dir``: the folder a relative ``scenario`` file is read from (the spec file's).
+
+    Raises
+    ------
+    ScenarioError
+        With one line naming each offending key.
+    """
+    try:
+        spec = CampaignSpec.model_validate(data)
+    except pydantic.ValidationError as exc:
+        raise ScenarioError(_format_error(exc, source)) from None
+    return _checked(spec, source, base_dir)
+
+
+def _checked(spec: CampaignSpec, source: str, base_dir: Path | None) -> CampaignSpec:
+    """The checks that need the base scenario: vehicles, fault times, the scenario itself."""
+    from formation_dfd.scenarios.schema import builtin_scenarios
+
+    name = spec.scenario
+    if not (Path(name).suffix != ".toml" and name in builtin_scenarios()):
+        path = Path(name)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        if not path.is_file():
+            raise ScenarioError(
+                f"invalid campaign {source}: scenario: no scenario {name!r}: give a TOML file "
+                f"or one of the built-in names {', '.join(builtin_scenarios())}"
+            )
+        spec = spec.model_copy(update={"scenario": str(path.resolve())})
+    base = _base_scenario(spec.scenario, source)
+    for i, axes in enumerate(spec.resolved_parts()):
+        where = f"parts[{i}]." if spec.parts else ""
+        fleet = axes["n_vehicles"] or [base.n_vehicles]
+        if isinstance(axes["faulty"], list):
+            for v in axes["faulty"]:
+                if v > min(fleet):
+                    raise ScenarioError(
+                        f"invalid campaign {source}: {where}faulty: vehicle {v} is unknown in "
+                        f"a fleet of {min(fleet)}; vehicles are numbered 1..{min(fleet)}"
+                    )
+        if axes["faulty"] != [] and axes["fault_time"] is None:
+            raise ScenarioError(
+                f"invalid campaign {source}: {where}fault_time: give the fault times "
+                "(a list of s, or {range = [lo, hi]}) of the faulty runs"
+            )
+        times = axes["fault_time"]
+        latest = (
+            0.0
+            if times is None
+            else (times.range[1] if isinstance(times, RangeSpec) else max(times))
+        )
+        if axes["faulty"] != [] and latest > base.duration:
+            raise ScenarioError(
+                f"invalid campaign {source}: {where}fault_time: {latest:g} s lies after the end "
+                f"of the runs (the scenario's duration is {base.duration:g} s)"
+            )
+        for n in fleet:
+            for scale in axes["noise_scale"]:
+                # Build one scenario per fleet size and noise: what the filters refuse (a noise
+                # ratio out of range) or memory cannot hold is refused now, naming the key.
+                try:
+                    flight_scenario(base, n_vehicles=n, noise_scale=scale)
+                except ScenarioError as exc:
+                    raise ScenarioError(
+                        f"invalid campaign {source}: {where}n_vehicles/noise_scale "
+                        f"({n}, {scale:g}): {exc}"
+                    ) from None
+    return spec
+
+
+def _base_scenario(name: str, source: str):
+    from formation_dfd.scenarios.schema import load_scenario
+
+    try:
+        return load_scenario(name)
+    except ScenarioError as exc:
+        raise ScenarioError(f"invalid campaign {source}: scenario: {exc}") from None
+
+
+def builtin_campaigns() -> tuple[str, ...]:
+    """Names of the campaigns shipped with the package."""
+    return tuple(sorted(p.stem for p in BUILTIN_DIR.glob("*.toml")))
+
+
+def load_campaign(name_or_path: str | Path) -> CampaignSpec:
+    """Load a built-in campaign (``"paper-mc"``, ``"smoke"``) or a campaign TOML file.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name, unreadable file, bad TOML, or invalid content (one line naming the key).
+    """
+    path = Path(name_or_path)
+    if path.suffix != ".toml" and str(name_or_path) in builtin_campaigns():
+        path = BUILTIN_DIR / f"{name_or_path}.toml"
+    if not path.is_file():
+        raise ScenarioError(
+            f"no campaign {str(name_or_path)!r}: give a TOML file or one of the built-in names "
+            f"{', '.join(builtin_campaigns())}"
+        )
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file in UTF-8; a campaign is TOML") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested too deeply for the TOML reader") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+    return spec_from_dict(data, source=str(name_or_path), base_dir=path.parent)
+
+
+def shrink(spec: CampaignSpec, seeds: int) -> CampaignSpec:
+    """``--seeds N``: every part at most N seeds (its first N)."""
+    if seeds < 1:
+        raise ScenarioError(f"--seeds: {seeds}; give at least 1")
+
+    def cut(s: SeedsSpec | None) -> SeedsSpec | None:
+        return None if s is None else s.model_copy(update={"count": min(s.count, seeds)})
+
+    top = cut(spec.seeds or SeedsSpec())
+    parts = [p.model_copy(update={"seeds": cut(p.seeds)}) for p in spec.parts]
+    return spec.model_copy(update={"seeds": top, "parts": parts})
+
+
+# ---------------------------------------------------------------------- canonical forms
+def canonical_json(value: Any) -> str:
+    """JSON with sorted keys and no spaces (mc-schema's canonical form)."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def run_key(params: dict[str, Any]) -> str:
+    """A run's key: the first 20 hex digits of the sha256 of its canonical params JSON."""
+    return hashlib.sha256(canonical_json(params).encode()).hexdigest()[:20]
+
+
+def spec_document(spec: CampaignSpec) -> dict[str, Any]:
+    """What a store keeps of a spec: the spec itself and the base scenario it expands over
+    (so that an edited scenario file makes another campaign, not a mixed one)."""
+    base = _base_scenario(spec.scenario, spec.name)
+    return _json_safe(
+        {"spec": spec.model_dump(mode="json"), "base_scenario": base.model_dump(mode="json")}
+    )
+
+
+def _json_safe(value: Any) -> Any:
+    """Non-finite floats (a scenario's unlimited sensing range) as the strings "inf", "nan"."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
+# ---------------------------------------------------------------------- expansion
+def watched_vehicles(base, n_vehicles: int) -> list[int]:
+    """Every vehicle (1-based) some vehicle watches at t = 0 in a fleet of ``n_vehicles``."""
+    from formation_dfd.detection.onboard import watch_sets
+
+    scenario = base.override(n_vehicles=n_vehicles, faults=[], relinks=[])
+    rows = watch_sets(scenario, scenario.formation_graph())
+    return sorted({j for row in rows for j in row})
+
+
+def _model_error(axis: ModelErrorAxis) -> dict[str, float] | None:
+    d = axis.model_dump()
+    return None if all(v == 0.0 for v in d.values()) else {k: float(v) for k, v in d.items()}
+
+
+def _draw(seed: int) -> np.random.Generator:
+    # A stream of its own (the simulator seeds default_rng(seed) itself): the tag keeps the
+    # draws apart from the run's noise.
+    return np.random.default_rng([seed, 0x6D63])
+
+
+def runs(spec: CampaignSpec) -> list[dict[str, Any]]:
+    """The campaign's runs as canonical params (mc-schema), in a deterministic order.
+
+    A run appearing in two parts is listed once (its first place).
+    """
+    base = _base_scenario(spec.scenario, spec.name)
+    out: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for axes in spec.resolved_parts():
+        seeds = axes["seeds"]
+        fleet = axes["n_vehicles"] or [base.n_vehicles]
+        paths = axes["trajectory"] or [
+            base.trajectory.kind if base.trajectory.kind in ("square", "circle") else "square"
+        ]
+        common = itertools.product(
+            fleet,
+            paths,
+            axes["noise_scale"],
+            axes["model_error"],
+            axes["threshold_scale"],
+            axes["recovery"],
+        )
+        for n, path, noise, error, scale, recovery in common:
+            if axes["faulty"] == "watched":
+                faulty: list[int | None] = list(watched_vehicles(base, n))
+            elif axes["faulty"]:
+                faulty = list(axes["faulty"])
+            else:
+                faulty = [None]
+            for vehicle in faulty:
+                faults = _fault_axes(axes, vehicle)
+                for fault_axes in faults:
+                    for k in range(seeds.count):
+                        seed = seeds.first_seed + k
+                        params = {
+                            "scenario": spec.scenario,
+                            "seed": seed,
+                            "trajectory": path,
+                            "n_vehicles": int(n),
+                            "noise_scale": float(noise),
+                            "model_error": _model_error(error),
+                            "threshold_scale": float(scale),
+                            "recovery": bool(recovery),
+                            "fault": _fault(fault_axes, seed, base.dt),
+                        }
+                        key = run_key(params)
+                        if key not in seen:
+                            seen.add(key)
+                            out.append(params)
+    return out
+
+
+def _fault_axes(axes: dict[str, Any], vehicle: int | None) -> list[dict[str, Any] | None]:
+    """The fault combinations of one faulty vehicle (draws still to make): [None] fault-free."""
+    if vehicle is None:
+        return [None]
+    motors = ["random"] if axes["motor"] == "random" else axes["motor"]
+    times = axes["fault_time"]
+    times = [times] if isinstance(times, RangeSpec) else times
+    out = []
+    for kind in axes["fault_kind"]:
+        sizes = axes["fault_size"] if kind == "loss_of_effectiveness" else [NO_LOSS]
+        for motor, t, size in itertools.product(motors, times, sizes):
+            out.append({"vehicle": vehicle, "motor": motor, "time": t, "kind": kind, "size": size})
+    return out
+
+
+def _fault(axes: dict[str, Any] | None, seed: int, dt: float) -> dict[str, Any] | None:
+    if axes is None:
+        return None
+    rng = _draw(seed)
+    # Both draws are always made, in this order: a run's motor does not depend on whether its
+    # time is drawn too.
+    motor_draw = int(rng.integers(1, 5))
+    u = float(rng.random())
+    motor = motor_draw if axes["motor"] == "random" else int(axes["motor"])
+    t = axes["time"]
+    if isinstance(t, RangeSpec):
+        lo, hi = t.range
+        # Whole steps of dt: the fault acts at a step, and the params stay short decimals.
+        t = round((lo + u * (hi - lo)) / dt) * dt
+        t = round(t, 6)
+    return {
+        "vehicle": int(axes["vehicle"]),
+        "motor": motor,
+        "time": float(t),
+        "kind": axes["kind"],
+        "effectiveness": float(axes["size"]),
+    }
+
+
+# ---------------------------------------------------------------------- a run's scenario
+def flight_scenario(
+    base,
+    *,
+    n_vehicles: int | None = None,
+    trajectory: str | None = None,
+    noise_scale: float = 1.0,
+    model_error: dict[str, float] | None = None,
+    threshold_scale: float = 1.0,
+    recovery: bool = True,
+    fault: dict[str, Any] | None = None,
+):
+    """The scenario a run flies: ``base`` with the run's params (mc-schema) applied.
+
+    Detection is on (a campaign measures the detectors), the base's faults replaced by the
+    run's one fault (or none), every sensor's sigma multiplied by ``noise_scale``, every
+    vehicle's onboard model off by ``model_error``.
+    """
+    changes: dict[str, Any] = {"faults": [], "relinks": []}
+    if n_vehicles is not None:
+        changes["n_vehicles"] = n_vehicles
+    if trajectory is not None and trajectory != base.trajectory.kind:
+        changes["trajectory"] = {"kind": trajectory}
+    if noise_scale != 1.0:
+        sensors = base.sensors
+        changes["sensors"] = {
+            name: {"sigma": getattr(sensors, name).sigma * noise_scale}
+            for name in ("gps", "sonar", "tilt", "compass", "relative_range", "relative_bearing")
+        }
+    if model_error is not None:
+        changes["onboard_model"] = {**model_error, "vehicles": {}}
+    changes["detection"] = {
+        "enabled": True,
+        "threshold_scale": base.detection.threshold_scale * threshold_scale,
+        "recovery": recovery,
+    }
+    if fault is not None:
+        changes["faults"] = [
+            {
+                "vehicle": fault["vehicle"],
+                "motor": fault["motor"],
+                "time": fault["time"],
+                "kind": fault["kind"],
+                "effectiveness": fault["effectiveness"],
+            }
+        ]
+    return base.override(source=f"{base.name} (campaign run)", **changes)

@@ -1,0 +1,277 @@
+"""A campaign's SQLite store (mc-schema): ``DIR/campaign.sqlite``, one row per finished run.
+
+Every finished run is recorded at once, one transaction per record, ``INSERT OR IGNORE`` on
+its ``run_key``: a campaign killed at any moment keeps every run recorded before, and started
+again skips them (:meth:`CampaignStore.finished_keys`); a run that arrives twice (a task Dask
+re-ran after a worker died) is recorded once. WAL mode: a reader (the analysis) never blocks
+the writer. A DIR holds one campaign: a spec whose hash differs is refused.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import sqlite3
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from formation_dfd.errors import CommandFailed, FormationDFDError
+
+__all__ = [
+    "DB_NAME",
+    "ENVELOPE_SCALES",
+    "FORMAT",
+    "PARQUET_NAME",
+    "RUN_COLUMNS",
+    "CampaignStore",
+    "StoreError",
+]
+
+FORMAT = "formation-dfd campaign 1"
+DB_NAME = "campaign.sqlite"
+PARQUET_NAME = "runs.parquet"
+
+ENVELOPE_SCALES = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.4, 1.6, 1.8, 2.0, 2.5, 3.0)
+"""Threshold scales s of the stored rms envelope: per pair, the first time after the fault at
+which rms >= s x J_th (mc-schema)."""
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS campaign (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS runs (
+  run_key TEXT PRIMARY KEY,
+  params TEXT NOT NULL,
+  status TEXT NOT NULL,
+  error TEXT,
+  wall_s REAL,
+  software TEXT NOT NULL,
+  finished_at TEXT NOT NULL,
+  faulty INTEGER,
+  fault_kind TEXT, fault_size REAL, fault_time REAL,
+  detected INTEGER,
+  detected_by INTEGER, delay_s REAL,
+  n_alarms INTEGER,
+  n_false_alarms INTEGER,
+  n_fault_free_alarms INTEGER,
+  alarms TEXT,
+  peaks TEXT,
+  thresholds TEXT,
+  envelope TEXT
+);
+"""
+
+RUN_COLUMNS = (
+    "run_key",
+    "params",
+    "status",
+    "error",
+    "wall_s",
+    "software",
+    "finished_at",
+    "faulty",
+    "fault_kind",
+    "fault_size",
+    "fault_time",
+    "detected",
+    "detected_by",
+    "delay_s",
+    "n_alarms",
+    "n_false_alarms",
+    "n_fault_free_alarms",
+    "alarms",
+    "peaks",
+    "thresholds",
+    "envelope",
+)
+_JSON_COLUMNS = ("alarms", "peaks", "thresholds", "envelope")
+
+
+class StoreError(FormationDFDError):
+    """DIR holds another campaign, or a file that is not a campaign store (exit status 2)."""
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+
+
+class CampaignStore:
+    """``DIR/campaign.sqlite``: open with :meth:`create_or_open` (or :meth:`open` to read)."""
+
+    def __init__(self, path: Path, connection: sqlite3.Connection) -> None:
+        self.path = path
+        self.connection = connection
+
+    # ------------------------------------------------------------------ opening
+    @classmethod
+    def create_or_open(
+        cls, folder: str | Path, spec_json: str, software: str | None = None
+    ) -> CampaignStore:
+        """The store of ``folder`` for the campaign ``spec_json`` (canonical JSON).
+
+        Creates the folder and the database if new. An existing database must be a campaign
+        store of the same spec (same sha256): otherwise :class:`StoreError`, saying to use
+        another DIR.
+        """
+        from formation_dfd import __version__
+
+        folder = Path(folder)
+        if folder.exists() and not folder.is_dir():
+            raise StoreError(f"--out: {folder} exists and is not a folder; give a folder DIR")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise CommandFailed(f"--out: cannot create {folder}: {exc.strerror}") from None
+        path = folder / DB_NAME
+        fresh = not path.exists()
+        if not fresh:
+            store = cls.open(folder)
+            theirs = store.meta().get("spec_hash")
+            ours = hashlib.sha256(spec_json.encode()).hexdigest()
+            if theirs != ours:
+                store.close()
+                raise StoreError(
+                    f"--out: {folder} holds another campaign (its spec differs from this one: "
+                    f"spec_hash {str(theirs)[:12]}... against {ours[:12]}...); give another DIR "
+                    "(or the spec and options it was started with, to resume it)"
+                )
+            return store
+        connection = _connect(path)
+        try:
+            with connection:
+                connection.executescript(SCHEMA)
+                meta = {
+                    "format": FORMAT,
+                    "spec": spec_json,
+                    "spec_hash": hashlib.sha256(spec_json.encode()).hexdigest(),
+                    "created": _now(),
+                    "software": software or __version__,
+                }
+                connection.executemany(
+                    "INSERT OR IGNORE INTO campaign (key, value) VALUES (?, ?)", meta.items()
+                )
+        except sqlite3.Error as exc:
+            connection.close()
+            raise CommandFailed(f"--out: cannot write {path}: {exc}") from None
+        return cls(path, connection)
+
+    @classmethod
+    def open(cls, folder: str | Path) -> CampaignStore:
+        """An existing campaign store; :class:`StoreError` if there is none or it is not one."""
+        path = Path(folder) / DB_NAME
+        if not path.is_file():
+            raise StoreError(f"{folder}: no {DB_NAME} here; is it a campaign folder?")
+        try:
+            connection = _connect(path)
+            rows = dict(connection.execute("SELECT key, value FROM campaign").fetchall())
+            connection.execute("SELECT run_key FROM runs LIMIT 1").fetchall()
+        except sqlite3.DatabaseError:
+            raise StoreError(
+                f"{path} is not a campaign store (no campaign and runs tables); give another DIR"
+            ) from None
+        if rows.get("format") != FORMAT:
+            connection.close()
+            raise StoreError(
+                f"{path} is not a campaign store of format {FORMAT!r} (its format: "
+                f"{rows.get('format')!r}); give another DIR"
+            )
+        return cls(path, connection)
+
+    def close(self) -> None:
+        self.connection.close()
+
+    def __enter__(self) -> CampaignStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ reading
+    def meta(self) -> dict[str, str]:
+        """The ``campaign`` table as a dict."""
+        return dict(self.connection.execute("SELECT key, value FROM campaign").fetchall())
+
+    def finished_keys(self) -> set[str]:
+        """The run_keys recorded (whatever their status)."""
+        return {k for (k,) in self.connection.execute("SELECT run_key FROM runs")}
+
+    def counts(self) -> dict[str, int]:
+        """Runs recorded per status."""
+        rows = self.connection.execute("SELECT status, COUNT(*) FROM runs GROUP BY status")
+        return dict(rows.fetchall())
+
+    def rows(self) -> list[dict[str, Any]]:
+        """Every recorded run as a dict of the columns (JSON columns as text)."""
+        cur = self.connection.execute(f"SELECT {', '.join(RUN_COLUMNS)} FROM runs ORDER BY rowid")
+        return [dict(zip(RUN_COLUMNS, row, strict=True)) for row in cur]
+
+    # ------------------------------------------------------------------ writing
+    def record(self, records: Iterable[dict[str, Any]]) -> int:
+        """Record finished runs, one transaction each; returns how many were new.
+
+        ``records``: dicts with the columns of mc-schema (``run_key``, ``params``, ``status``,
+        ...); JSON columns may be given as Python objects. A run already recorded is ignored.
+        """
+        new = 0
+        sql = (
+            f"INSERT OR IGNORE INTO runs ({', '.join(RUN_COLUMNS)}) "
+            f"VALUES ({', '.join('?' for _ in RUN_COLUMNS)})"
+        )
+        for rec in records:
+            row = _row(rec)
+            with self.connection:  # one transaction per record: committed before the next
+                cur = self.connection.execute(sql, row)
+            new += cur.rowcount
+        return new
+
+    def export_parquet(self, path: str | Path | None = None) -> Path:
+        """Write every run to ``DIR/runs.parquet`` (one column per mc-schema column, JSON
+        columns as strings); returns the path."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        out = self.path.parent / PARQUET_NAME if path is None else Path(path)
+        rows = self.rows()
+        types = {
+            "wall_s": pa.float64(),
+            "fault_size": pa.float64(),
+            "fault_time": pa.float64(),
+            "delay_s": pa.float64(),
+            "faulty": pa.int64(),
+            "detected": pa.int64(),
+            "detected_by": pa.int64(),
+            "n_alarms": pa.int64(),
+            "n_false_alarms": pa.int64(),
+            "n_fault_free_alarms": pa.int64(),
+        }
+        columns = {
+            c: pa.array([r[c] for r in rows], type=types.get(c, pa.string())) for c in RUN_COLUMNS
+        }
+        table = pa.table(columns, metadata={k: v for k, v in self.meta().items()})
+        tmp = out.with_name(out.name + ".part")
+        pq.write_table(table, tmp)
+        tmp.replace(out)  # whole or not at all
+        return out
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    connection = sqlite3.connect(path, timeout=30.0, isolation_level=None)
+    # isolation_level=None + "with connection" would not open a transaction: use the default
+    # deferred mode instead and let `with` commit.
+    connection.isolation_level = "DEFERRED"
+    connection.execute("PRAGMA journal_mode=WAL")
+    # FULL: a record survives a power cut, not only a killed process (WAL's NORMAL would not).
+    connection.execute("PRAGMA synchronous=FULL")
+    return connection
+
+
+def _row(rec: dict[str, Any]) -> Sequence[Any]:
+    out = []
+    for c in RUN_COLUMNS:
+        value = rec.get(c)
+        if c in _JSON_COLUMNS and value is not None and not isinstance(value, str):
+            value = json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        elif c == "params" and not isinstance(value, str):
+            value = json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        out.append(value)
+    return out
