@@ -101,7 +101,14 @@ class _Progress:
 def run_from_args(args: argparse.Namespace) -> int:
     """Handler: 0 on success; raises the package's errors, which ``main`` prints as one line."""
     from formation_dfd.campaigns.runner import run_campaign
-    from formation_dfd.campaigns.spec import load_campaign, runs, shrink
+    from formation_dfd.campaigns.spec import (
+        canonical_json,
+        load_campaign,
+        runs,
+        shrink,
+        spec_document,
+    )
+    from formation_dfd.campaigns.store import CampaignStore
     from formation_dfd.errors import FormationDFDError
     from formation_dfd.interrupts import Interrupted
 
@@ -115,6 +122,8 @@ def run_from_args(args: argparse.Namespace) -> int:
     if args.seeds is not None:
         spec = shrink(spec, args.seeds)
     total = len(runs(spec))
+    # The folder checked (another campaign's is refused) before anything is said or run.
+    CampaignStore.create_or_open(args.out, canonical_json(spec_document(spec))).close()
     where = f"on the Dask scheduler {args.scheduler}" if args.scheduler else "on a local cluster"
     print(
         f"{PROG}: {spec.name!r}, {total} runs, into {args.out} {where}",

@@ -384,9 +384,29 @@ def spec_document(spec: CampaignSpec) -> dict[str, Any]:
     """What a store keeps of a spec: the spec itself and the base scenario it expands over
     (so that an edited scenario file makes another campaign, not a mixed one)."""
     base = _base_scenario(spec.scenario, spec.name)
+    # The parts as resolved (defaults and inherited axes filled in): two specs that expand the
+    # same way are one campaign (e.g. --seeds N at or above every part's count).
+    parts = [
+        {
+            k: (v.model_dump(mode="json") if isinstance(v, BaseModel) else _dump(v))
+            for k, v in p.items()
+        }
+        for p in spec.resolved_parts()
+    ]
     return _json_safe(
-        {"spec": spec.model_dump(mode="json"), "base_scenario": base.model_dump(mode="json")}
+        {
+            "name": spec.name,
+            "scenario": spec.scenario,
+            "parts": parts,
+            "base_scenario": base.model_dump(mode="json"),
+        }
     )
+
+
+def _dump(value: Any) -> Any:
+    if isinstance(value, list):
+        return [v.model_dump(mode="json") if isinstance(v, BaseModel) else v for v in value]
+    return value
 
 
 def _json_safe(value: Any) -> Any:

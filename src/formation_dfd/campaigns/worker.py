@@ -118,6 +118,29 @@ def envelope_of(result, fault_time: float | None) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _alarms_into(env: dict[str, dict[str, Any]], alarms: list[dict], fault_time: float | None):
+    """Put the alarms' own crossings into the envelope: an alarm fires at a step of dt, the
+    traces sample every record_interval, and after an alarm with recovery the slot may stop
+    watching the pair before the next sample. An alarm's rms then bounds the peak before the
+    fault, and its time the first crossing of every scale up to rms / J_th after it."""
+    from formation_dfd.campaigns.store import ENVELOPE_SCALES
+
+    tf = math.inf if fault_time is None else float(fault_time)
+    for a in alarms:
+        entry = env.get(f"{a['watcher']}->{a['watched']}")
+        if entry is None or not (a["rms"] and a["threshold"]):
+            continue
+        th = entry["threshold"] if math.isfinite(entry["threshold"]) else a["threshold"]
+        if a["time_s"] < tf:
+            entry["peak"] = a["rms"] if math.isnan(entry["peak"]) else max(entry["peak"], a["rms"])
+            entry["peak_ratio"] = entry["peak"] / th
+            continue
+        for scale in ENVELOPE_SCALES:
+            old = entry["first_cross_s"].get(str(scale))
+            if a["rms"] >= scale * th - 1e-12 and (old is None or a["time_s"] < old):
+                entry["first_cross_s"][str(scale)] = a["time_s"]
+
+
 def _row_base(params: dict[str, Any], key: str) -> dict[str, Any]:
     from formation_dfd import __version__
 
@@ -165,6 +188,7 @@ def _simulate_row(params: dict[str, Any]) -> dict[str, Any]:
         det = detection_summary(result)
         alarms = [{**a.as_dict(), "cause": kind} for a, kind in classify_alarms(result)]
         env = envelope_of(result, None if fault is None else fault["time"])
+        _alarms_into(env, alarms, None if fault is None else fault["time"])
     row: dict[str, Any] = {"status": result.status, "error": None}
     if result.status != "complete":
         row["error"] = (
