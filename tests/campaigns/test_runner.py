@@ -81,6 +81,7 @@ def test_worker_rows(tmp_path, write_campaign):
     rows = run_batch(runs(spec))
     assert [r["run_key"] for r in rows] == [run_key(p) for p in runs(spec)]
     hard, off, free = rows
+    assert off["fault_kind"] == "motor_off" and off["status"] == "complete"
     assert hard["status"] == "complete" and hard["faulty"] == 2 and hard["fault_time"] == 15.0
     # Measured on this scenario: 3 detects the hardover of 2 within 2 s.
     assert hard["detected"] == 1 and hard["detected_by"] == 3 and 0 < hard["delay_s"] < 5.0

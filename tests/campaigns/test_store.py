@@ -52,7 +52,7 @@ def test_records_once_and_resumes(tmp_path):
 
 def test_another_spec_is_refused(tmp_path):
     CampaignStore.create_or_open(tmp_path, '{"a":1}').close()
-    with pytest.raises(StoreError, match="holds another campaign.*give another DIR"):
+    with pytest.raises(StoreError, match=r"holds another campaign.*give another DIR"):
         CampaignStore.create_or_open(tmp_path, '{"a":2}')
 
 
