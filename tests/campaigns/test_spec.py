@@ -149,6 +149,22 @@ def test_bad_specs_are_refused_naming_the_key(data, key):
     assert key in text, text
 
 
+@pytest.mark.parametrize(
+    ("data", "line"),
+    [
+        ({"motor": "x"}, "motor: give a list of motors 1..4 or \"random\" (got 'x')"),
+        ({"faulty": "all"}, "faulty: give a list of vehicle ids"),
+        ({"fault_time": 3.0}, "fault_time: give a list of times in s or {range = [lo, hi]}"),
+        ({"parts": [{"motor": [5]}]}, "parts[0].motor[0]: Input should be less than or equal"),
+    ],
+)
+def test_a_key_of_two_forms_is_reported_once(data, line):
+    with pytest.raises(ScenarioError) as info:
+        spec_from_dict({"scenario": "paper", **data}, source="x.toml")
+    assert str(info.value).startswith(f"invalid campaign x.toml: {line}"), str(info.value)
+    assert ";" not in str(info.value)  # one error, not one per form the key may take
+
+
 def test_bad_files(tmp_path):
     with pytest.raises(ScenarioError, match="no campaign 'nope'"):
         load_campaign("nope")

@@ -211,21 +211,65 @@ class CampaignSpec(AxesSpec):
 
 
 # ---------------------------------------------------------------------- loading
+# The keys that take one of two forms, and what to say when a value has neither.
+_UNION_HINTS = {
+    "faulty": 'a list of vehicle ids, "watched" (every watched vehicle) or [] (fault-free)',
+    "motor": 'a list of motors 1..4 or "random"',
+    "fault_time": "a list of times in s or {range = [lo, hi]}",
+    "seeds": "{count = N, first_seed = S}",
+}
+_TYPE_ERRORS = ("literal_error", "list_type", "model_type", "dict_type", "model_attributes_type")
+
+
+def _union_errors(errors: list[dict]) -> list[dict]:
+    """Pydantic reports a value of a two-form key once per form. Keep the errors of the form
+    the value has (a list's bad item); if it has neither form, one error with the hint."""
+    out, by_key = [], {}
+    for err in errors:
+        field = tuple(p for p in err["loc"] if not _is_union_tag(p))
+        head = next((i for i, p in enumerate(field) if p in _UNION_HINTS), None)
+        if head is None or not any(_is_union_tag(p) for p in err["loc"]):
+            out.append(err)
+            continue
+        by_key.setdefault(field[: head + 1], []).append(err)
+    for key, errs in by_key.items():
+        deep = [e for e in errs if e["type"] not in _TYPE_ERRORS]
+        if deep:
+            out.extend(deep)
+        else:
+            out.append(
+                {
+                    "loc": key,
+                    "type": "value_error",
+                    "msg": f"give {_UNION_HINTS[key[-1]]}",
+                    "input": errs[0].get("input"),
+                    "hint": True,
+                }
+            )
+    return out
+
+
 def _format_error(exc: pydantic.ValidationError, source: str) -> str:
     from formation_dfd.scenarios.schema import _key_path, _short_repr
 
     parts = []
     seen = set()
-    for err in exc.errors():
+    for err in _union_errors(exc.errors()):
         loc = _key_path(tuple(p for p in err["loc"] if not _is_union_tag(p)))
+        if err.get("hint"):
+            parts.append(f"{loc}: {err['msg']} (got {_short_repr(err['input'])})")
+            continue
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] in ("extra_forbidden", "unexpected_keyword_argument"):
             msg = "unknown key (check its spelling against the documented campaign keys)"
         elif "input" in err and err["type"] not in ("value_error", "assertion_error"):
             msg = f"{msg} (got {_short_repr(err['input'])})"
-        line = msg if loc and msg.startswith(loc.split(".")[-1] + ":") else f"{loc}: {msg}"
-        if not loc:
-            line = msg
+        last = loc.rsplit(".", 1)[-1]
+        if loc and (msg.startswith(last + ":") or msg.startswith(last + ".")):
+            # A validator's message that names its key already: "fault_time.range: ..."
+            line = loc[: len(loc) - len(last)] + msg
+        else:
+            line = f"{loc}: {msg}" if loc else msg
         if line not in seen:
             seen.add(line)
             parts.append(line)

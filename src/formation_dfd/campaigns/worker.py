@@ -104,7 +104,9 @@ def envelope_of(result, fault_time: float | None) -> dict[str, dict[str, Any]]:
                     ta, ra = t[after], rms[after, v, m]
                     for s in ENVELOPE_SCALES:
                         hit = np.flatnonzero(ra >= s * entry["threshold"])
-                        first = float(ta[hit[0]]) if hit.size else None
+                        # Sample times are k x record_interval: rounded to the µs, so that
+                        # 153.2 is not stored as 153.20000000000002.
+                        first = round(float(ta[hit[0]]), 6) if hit.size else None
                         old = entry["first_cross_s"].get(str(s))
                         if first is not None and (old is None or first < old):
                             entry["first_cross_s"][str(s)] = first
