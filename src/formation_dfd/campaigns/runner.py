@@ -89,25 +89,29 @@ def _quiet_dask() -> Iterator[None]:
                 logging.getLogger(n).setLevel(level)
 
 
-def _local_cluster(workers: int):
+def _local_cluster(workers: int, box: list):
     """A LocalCluster of ``workers`` processes, one thread each, dashboard off.
 
     Started with SIGINT blocked: the worker processes inherit the mask, so that a Ctrl-C at the
     terminal (sent to the whole process group) stops only this process, which then closes the
-    cluster, rather than printing a traceback from each worker.
+    cluster, rather than printing a traceback from each worker. The cluster is put in ``box``
+    before the mask is lifted: a SIGINT held meanwhile is raised then, and the caller's clean-up
+    still finds the cluster to close.
     """
     from distributed import LocalCluster
 
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
-        return LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            scheduler_port=0,
-            silence_logs=logging.ERROR,
-            host="127.0.0.1",
+        box.append(
+            LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                scheduler_port=0,
+                silence_logs=logging.ERROR,
+                host="127.0.0.1",
+            )
         )
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
@@ -238,13 +242,13 @@ def _run_on_dask(
     from formation_dfd.campaigns.spec import run_key
     from formation_dfd.campaigns.worker import run_batch
 
-    cluster = None
+    box: list = []  # the local cluster, once started
     client = None
     with _quiet_dask():
         try:
             if scheduler is None:
-                cluster = _local_cluster(workers)
-                client = Client(cluster)
+                _local_cluster(workers, box)
+                client = Client(box[0])
             else:
                 try:
                     client = Client(scheduler, timeout=20)
@@ -279,7 +283,7 @@ def _run_on_dask(
             with _deferred_quietly():
                 if client is not None:
                     client.close(timeout=10)
-                if cluster is not None:
+                for cluster in box:
                     cluster.close(timeout=10)
 
 
