@@ -32,7 +32,8 @@ ENV = {
         [str(Path(formation_dfd.__file__).parents[1]), os.environ.get("PYTHONPATH", "")]
     ),
 }
-CLI = [sys.executable, "-m", "formation_dfd.cli", "campaign"]
+# The analysis at the end is the analysis tests' business: skipped here.
+CLI = [sys.executable, "-m", "formation_dfd.cli", "campaign", "--no-analysis"]
 
 
 def _recorded(out: Path) -> list[tuple]:
@@ -129,11 +130,12 @@ def test_a_changed_spec_is_refused(tmp_path, write_campaign, capsys):
     from formation_dfd.cli import main
 
     spec = write_campaign(tmp_path, seeds=1)
-    assert main(["campaign", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0
-    assert main(["campaign", str(spec), "--out", str(tmp_path / "o"), "--seeds", "1"]) == 0
+    argv = ["campaign", "--no-analysis", str(spec), "--out", str(tmp_path / "o")]
+    assert main([*argv, "--workers", "1"]) == 0
+    assert main([*argv, "--seeds", "1"]) == 0  # the same runs: the same campaign
     write_campaign(tmp_path, seeds=2)
     capsys.readouterr()
-    assert main(["campaign", str(spec), "--out", str(tmp_path / "o")]) == 2
+    assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds another campaign" in err[0] and "another DIR" in err[0]
 

@@ -62,6 +62,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--batch", type=int, default=None, metavar="K", help="runs per Dask task (default 8)"
     )
+    parser.add_argument(
+        "--no-analysis",
+        action="store_true",
+        help="do not run 'formation-dfd analyze DIR' at the end",
+    )
     parser.set_defaults(handler=run_from_args)
 
 
@@ -159,4 +164,19 @@ def run_from_args(args: argparse.Namespace) -> int:
             f"{outcome.lost} runs were lost to workers that kept dying; run the same command "
             "again to retry them"
         )
+    if not args.no_analysis:
+        _analyze(args.out)
     return 0
+
+
+def _analyze(folder: Path) -> None:
+    """``formation-dfd analyze DIR`` at the end of a campaign (issue 8, item 4), where the
+    analysis module is installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("formation_dfd.campaigns.analysis") is None:
+        return
+    from formation_dfd.campaigns.analysis import analyze
+
+    analyze(folder)
+    print(f"{PROG}: analysis written to {folder / 'analysis'}", file=sys.stderr)
