@@ -1,1 +1,4 @@
-"""Monte Carlo campaigns (issue 8): many runs in one SQLite database, and their analysis."""
+"""Monte Carlo campaigns on Dask (issue 8): spec, SQLite store, worker, runner, analysis.
+
+Nothing heavy is imported here: ``formation-dfd campaign --help`` stays fast.
+"""
