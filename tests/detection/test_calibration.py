@@ -308,3 +308,13 @@ def test_ctrl_c_stops_every_process_in_one_line(tmp_path):
     while _session_pids(p.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _session_pids(p.pid) == []
+
+
+def test_the_campaigns_dask_engine_gives_the_peaks_of_this_process(short_scenario):
+    # Issue 8: the calibration runs on the campaigns' engine (a local Dask cluster here, a
+    # scheduler's address the same way); the peaks are the same numbers, seed by seed.
+    seeds = [1_000_010, 1_000_011, 1_000_012]
+    here = cal.run_calibration(short_scenario, seeds, workers=1)
+    dask = cal.run_calibration(short_scenario, seeds, workers=2, scheduler="local")
+    np.testing.assert_array_equal(here.peaks, dask.peaks)
+    assert dask.pairs == here.pairs and dask.seeds == here.seeds

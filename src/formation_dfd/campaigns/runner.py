@@ -235,7 +235,7 @@ def _run_on_dask(
     batch: int,
 ) -> int:
     """Submit the pending runs in batches and record each as it completes; the worker count."""
-    from distributed import Client, as_completed
+    from distributed import as_completed
     from distributed.client import FutureCancelledError
     from distributed.scheduler import KilledWorker
 
@@ -246,19 +246,7 @@ def _run_on_dask(
     client = None
     with _quiet_dask():
         try:
-            if scheduler is None:
-                _local_cluster(workers, box)
-                client = Client(box[0])
-            else:
-                try:
-                    client = Client(scheduler, timeout=20)
-                except (OSError, TimeoutError) as exc:
-                    raise CampaignError(
-                        f"--scheduler: cannot reach a Dask scheduler at {scheduler!r} "
-                        f"({type(exc).__name__}: {exc}); start one with 'dask scheduler' and "
-                        "give the address it prints"
-                    ) from None
-                client.wait_for_workers(1, timeout=60)
+            client = _client(workers, scheduler, box)
             n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
             futures = [
                 client.submit(run_batch, b, key=f"run_batch-{run_key(b[0])}-{len(b)}", pure=False)
@@ -279,6 +267,62 @@ def _run_on_dask(
                 record(rows)
                 future.release()
             return n_workers
+        finally:
+            with _deferred_quietly():
+                if client is not None:
+                    client.close(timeout=10)
+                for cluster in box:
+                    cluster.close(timeout=10)
+
+
+def _client(workers: int, scheduler: str | None, box: list):
+    """A Dask client of a new local cluster (put in ``box``) or of the scheduler given."""
+    from distributed import Client
+
+    if scheduler is None:
+        _local_cluster(workers, box)
+        return Client(box[0])
+    try:
+        client = Client(scheduler, timeout=20)
+    except (OSError, TimeoutError) as exc:
+        raise CampaignError(
+            f"--scheduler: cannot reach a Dask scheduler at {scheduler!r} "
+            f"({type(exc).__name__}: {exc}); start one with 'dask scheduler' and "
+            "give the address it prints"
+        ) from None
+    client.wait_for_workers(1, timeout=60)
+    return client
+
+
+def map_on_dask(
+    func: Callable[..., Any],
+    args_list: list[tuple],
+    *,
+    workers: int,
+    scheduler: str | None = None,
+    done: Callable[[int, Any], None] | None = None,
+) -> list[Any]:
+    """``[func(*args) for args in args_list]`` on Dask, in order: a local cluster of ``workers``
+    processes (one thread each) or the scheduler at ``scheduler``; ``done(i, result)`` as each
+    arrives. What the campaign runner uses for its batches, for any pure function (the
+    thresholds calibration's seeds, issue 7)."""
+    from distributed import as_completed
+
+    box: list = []
+    client = None
+    with _quiet_dask():
+        try:
+            client = _client(workers, scheduler, box)
+            futures = [client.submit(func, *args, pure=False) for args in args_list]
+            where = {f.key: i for i, f in enumerate(futures)}
+            out: list[Any] = [None] * len(futures)
+            for future in as_completed(futures):
+                i = where[future.key]
+                out[i] = future.result()
+                future.release()
+                if done is not None:
+                    done(i, out[i])
+            return out
         finally:
             with _deferred_quietly():
                 if client is not None:

@@ -349,6 +349,15 @@ def _worker(
             return
 
 
+DASK_BATCH = 8
+"""Seeds per Dask task: a run takes ~0.1 s, the scheduler's overhead per task some ms."""
+
+
+def _peaks_of_seeds(flight: Scenario, seeds: Sequence[int]) -> list[dict[Pair, float]]:
+    """:func:`peak_rms` of ``flight`` for each seed (one Dask task)."""
+    return [peak_rms(flight, s) for s in seeds]
+
+
 def run_calibration(
     scenario: Scenario,
     seeds: Sequence[int],
@@ -356,6 +365,7 @@ def run_calibration(
     progress: ProgressFn | None = None,
     parent_runs: bool = True,
     spawn_worth_s: float | None = None,
+    scheduler: str | None = None,
 ) -> Calibration:
     """:func:`peak_rms` of ``calibration_scenario(scenario)`` for every seed.
 
@@ -379,6 +389,10 @@ def run_calibration(
     spawn_worth_s : float, optional
         s; with ``parent_runs``, processes are spawned only if the seeds left after two runs
         here would take longer than this here (default :data:`SPAWN_WORTH_S`; 0: always).
+    scheduler : str, optional
+        Run the seeds on the campaigns' engine (issue 8): ``"local"`` a local Dask cluster of
+        ``workers`` processes, else the address of a Dask scheduler; batches of
+        :data:`DASK_BATCH` seeds per task. The peaks are the same as in this process.
 
     Returns
     -------
@@ -415,7 +429,26 @@ def run_calibration(
             finished(0, peak_rms(flight, seeds[0]))
         first = 1
     last = 0.0
-    if workers > 1 and parent_runs:
+    here, spawned = first, 0
+    if scheduler is not None and first < len(seeds):
+        from formation_dfd.campaigns.runner import map_on_dask
+
+        todo = list(range(first, len(seeds)))
+        chunks = [todo[i : i + DASK_BATCH] for i in range(0, len(todo), DASK_BATCH)]
+
+        def chunk_done(c: int, peaks: list[dict[Pair, float]]) -> None:
+            for i, p in zip(chunks[c], peaks, strict=True):
+                finished(i, p)
+
+        map_on_dask(
+            _peaks_of_seeds,
+            [(flight, [seeds[i] for i in chunk]) for chunk in chunks],
+            workers=workers,
+            scheduler=None if scheduler == "local" else scheduler,
+            done=chunk_done,
+        )
+        first = len(seeds)
+    if workers > 1 and parent_runs and first < len(seeds):
         # Time a run here (the first run of a process also loads the loop: time the second)
         # and spawn only if what is left would take longer than a spawned process's start.
         while first < min(2, len(seeds)):
@@ -425,7 +458,8 @@ def run_calibration(
             last = time.perf_counter() - tick
         if (len(seeds) - first) * last < spawn_worth_s:
             workers = 1
-    here, spawned = first, 0
+    if scheduler is None:
+        here = first
     if first < len(seeds) and (workers == 1 and parent_runs):
         for i in range(first, len(seeds)):
             finished(i, peak_rms(flight, seeds[i]))

@@ -98,6 +98,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="processes that run seeds (default: one per core; 1: this process only; "
         "a calibration of less than about 5 s of runs stays in this process)",
     )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the seeds on Dask, the campaigns' engine: 'local' for a local cluster of "
+        "--workers processes, or a scheduler's address (see formation-dfd campaign)",
+    )
     parser.add_argument("--duration", type=float, metavar="S", help="length of each run, s")
     parser.add_argument("--vehicles", type=int, metavar="N", help="number of vehicles")
     parser.add_argument("--trajectory", choices=("square", "circle"), help="leader's path")
@@ -223,11 +229,19 @@ def run_from_args(args: argparse.Namespace) -> int:
     print(
         f"{PROG}: {len(seeds)} fault-free runs of {scenario.name!r} ({scenario.n_vehicles} "
         f"vehicles, {scenario.duration:g} s), seeds {seeds[0]}..{seeds[-1]}, "
-        + (f"on up to {workers} processes" if workers > 1 else "in this process"),
+        + (
+            f"on Dask ({args.scheduler})"
+            if args.scheduler
+            else f"on up to {workers} processes"
+            if workers > 1
+            else "in this process"
+        ),
         file=sys.stderr,
         flush=True,
     )
-    cal = run_calibration(scenario, seeds, workers=workers, progress=_Progress())
+    cal = run_calibration(
+        scenario, seeds, workers=workers, progress=_Progress(), scheduler=args.scheduler
+    )
     print(
         f"{PROG}: {len(seeds)} runs in {cal.wall_time_s:.1f} s, "
         + (
