@@ -44,8 +44,12 @@ def test_records_once_and_resumes(tmp_path):
         meta = store.meta()
     assert meta["format"] == FORMAT and json.loads(meta["spec"]) == {"a": 1}
     assert len(meta["spec_hash"]) == 64
+    # WAL while the store is open (records survive a kill), a plain database file at rest.
+    with CampaignStore.create_or_open(tmp_path / "c", '{"a":1}') as store:
+        assert store.connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     db = sqlite3.connect(tmp_path / "c" / DB_NAME)
-    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == [DB_NAME]
     (params, peaks) = db.execute("SELECT params, peaks FROM runs WHERE run_key='k1'").fetchone()
     assert params == '{"fault":null,"seed":1}' and json.loads(peaks) == {"2->1": 0.1}
 

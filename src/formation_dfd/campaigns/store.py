@@ -178,6 +178,15 @@ class CampaignStore:
         return cls(path, connection)
 
     def close(self) -> None:
+        """Checkpoint the write-ahead log into the database and leave it in rollback-journal
+        mode: at rest DIR holds ``campaign.sqlite`` alone, and a read-only reader (``analyze``)
+        creates no ``-wal``/``-shm`` files beside it. The next writer turns WAL on again. If
+        another connection still uses the database, the mode change waits for it, harmlessly.
+        """
+        try:
+            self.connection.execute("PRAGMA journal_mode=DELETE")
+        except sqlite3.OperationalError:  # another connection holds it: it keeps WAL
+            pass
         self.connection.close()
 
     def __enter__(self) -> CampaignStore:
