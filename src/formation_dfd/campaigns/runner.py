@@ -242,31 +242,39 @@ def _run_on_dask(
     from formation_dfd.campaigns.spec import run_key
     from formation_dfd.campaigns.worker import run_batch
 
+    with _dask(workers, scheduler) as client:
+        n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        futures = [
+            client.submit(run_batch, b, key=f"run_batch-{run_key(b[0])}-{len(b)}", pure=False)
+            for b in batches(pending, batch)
+        ]
+        sizes = {f.key: len(b) for f, b in zip(futures, batches(pending, batch), strict=True)}
+        for future in as_completed(futures):
+            try:
+                rows = future.result()
+            except (KilledWorker, FutureCancelledError) as exc:
+                state["lost"] += sizes[future.key]
+                print(
+                    f"formation-dfd campaign: a batch of {sizes[future.key]} runs was given "
+                    f"up ({type(exc).__name__}); they are retried at the next start",
+                    file=sys.stderr,
+                )
+                continue
+            record(rows)
+            future.release()
+        return n_workers
+
+
+@contextlib.contextmanager
+def _dask(workers: int, scheduler: str | None) -> Iterator[Any]:
+    """A Dask client, Dask's chatter handled (:func:`_quiet_dask`), closed whole at the end
+    with the local cluster it started, if any (a second signal waits for that)."""
     box: list = []  # the local cluster, once started
     client = None
     with _quiet_dask():
         try:
             client = _client(workers, scheduler, box)
-            n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
-            futures = [
-                client.submit(run_batch, b, key=f"run_batch-{run_key(b[0])}-{len(b)}", pure=False)
-                for b in batches(pending, batch)
-            ]
-            sizes = {f.key: len(b) for f, b in zip(futures, batches(pending, batch), strict=True)}
-            for future in as_completed(futures):
-                try:
-                    rows = future.result()
-                except (KilledWorker, FutureCancelledError) as exc:
-                    state["lost"] += sizes[future.key]
-                    print(
-                        f"formation-dfd campaign: a batch of {sizes[future.key]} runs was given "
-                        f"up ({type(exc).__name__}); they are retried at the next start",
-                        file=sys.stderr,
-                    )
-                    continue
-                record(rows)
-                future.release()
-            return n_workers
+            yield client
         finally:
             with _deferred_quietly():
                 if client is not None:
@@ -308,27 +316,17 @@ def map_on_dask(
     thresholds calibration's seeds, issue 7)."""
     from distributed import as_completed
 
-    box: list = []
-    client = None
-    with _quiet_dask():
-        try:
-            client = _client(workers, scheduler, box)
-            futures = [client.submit(func, *args, pure=False) for args in args_list]
-            where = {f.key: i for i, f in enumerate(futures)}
-            out: list[Any] = [None] * len(futures)
-            for future in as_completed(futures):
-                i = where[future.key]
-                out[i] = future.result()
-                future.release()
-                if done is not None:
-                    done(i, out[i])
-            return out
-        finally:
-            with _deferred_quietly():
-                if client is not None:
-                    client.close(timeout=10)
-                for cluster in box:
-                    cluster.close(timeout=10)
+    with _dask(workers, scheduler) as client:
+        futures = [client.submit(func, *args, pure=False) for args in args_list]
+        where = {f.key: i for i, f in enumerate(futures)}
+        out: list[Any] = [None] * len(futures)
+        for future in as_completed(futures):
+            i = where[future.key]
+            out[i] = future.result()
+            future.release()
+            if done is not None:
+                done(i, out[i])
+        return out
 
 
 @contextlib.contextmanager

@@ -64,54 +64,35 @@ def envelope_of(result, fault_time: float | None) -> dict[str, dict[str, Any]]:
     rms >= s x J_th (None if never, or fault-free).
     """
     from formation_dfd.campaigns.store import ENVELOPE_SCALES
+    from formation_dfd.results.detection import watch_segments
 
-    det = result.scenario.detection
-    warmup = max(det.warmup, det.window)
-    tr = result.traces
-    if tr.rms.shape[2] == 0 or not len(result.time):
-        return {}
-    with np.errstate(invalid="ignore"):
-        rms = np.fmax(tr.rms[..., 0], tr.rms[..., 1])  # (samples, n, slots); NaN where not live
-    watched, thr, t = tr.watched, tr.threshold, result.time
+    thr, t = result.traces.threshold, result.time
     tf = math.inf if fault_time is None else float(fault_time)
     out: dict[str, dict[str, Any]] = {}
-    _, n, slots = watched.shape
-    for v in range(n):
-        for m in range(slots):
-            w = watched[:, v, m]
-            live = (w >= 0) & np.isfinite(rms[:, v, m])
-            if not live.any():
-                continue
-            start = live & np.concatenate(([True], (w[1:] != w[:-1]) | ~live[:-1]))
-            seg_start = np.maximum.accumulate(np.where(start, t, -np.inf))
-            usable = live & (t >= seg_start + warmup - 1e-9)
-            for j in np.unique(w[live]):
-                key = f"{v + 1}->{int(j) + 1}"
-                sel = usable & (w == j)
-                entry = out.setdefault(
-                    key, {"peak": math.nan, "threshold": math.nan, "first_cross_s": {}}
-                )
-                th = thr[sel | (live & (w == j)), v, m]
-                th = th[np.isfinite(th)]
-                if th.size and not math.isfinite(entry["threshold"]):
-                    entry["threshold"] = float(th[0])
-                before = sel & (t < tf)
-                if before.any():
-                    peak = float(np.max(rms[before, v, m]))
-                    entry["peak"] = peak if math.isnan(entry["peak"]) else max(entry["peak"], peak)
-                after = sel & (t >= tf)
-                if after.any() and math.isfinite(entry["threshold"]):
-                    ta, ra = t[after], rms[after, v, m]
-                    for s in ENVELOPE_SCALES:
-                        hit = np.flatnonzero(ra >= s * entry["threshold"])
-                        # Sample times are k x record_interval: rounded to the µs, so that
-                        # 153.2 is not stored as 153.20000000000002.
-                        first = round(float(ta[hit[0]]), 6) if hit.size else None
-                        old = entry["first_cross_s"].get(str(s))
-                        if first is not None and (old is None or first < old):
-                            entry["first_cross_s"][str(s)] = first
-                        else:
-                            entry["first_cross_s"].setdefault(str(s), old)
+    for v, m, j, sel, live, rms in watch_segments(result):
+        key = f"{v + 1}->{j + 1}"
+        entry = out.setdefault(key, {"peak": math.nan, "threshold": math.nan, "first_cross_s": {}})
+        th = thr[live, v, m]
+        th = th[np.isfinite(th)]
+        if th.size and not math.isfinite(entry["threshold"]):
+            entry["threshold"] = float(th[0])
+        before = sel & (t < tf)
+        if before.any():
+            peak = float(np.max(rms[before]))
+            entry["peak"] = peak if math.isnan(entry["peak"]) else max(entry["peak"], peak)
+        after = sel & (t >= tf)
+        if after.any() and math.isfinite(entry["threshold"]):
+            ta, ra = t[after], rms[after]
+            for s in ENVELOPE_SCALES:
+                hit = np.flatnonzero(ra >= s * entry["threshold"])
+                # Sample times are k x record_interval: rounded to the µs, so that
+                # 153.2 is not stored as 153.20000000000002.
+                first = round(float(ta[hit[0]]), 6) if hit.size else None
+                old = entry["first_cross_s"].get(str(s))
+                if first is not None and (old is None or first < old):
+                    entry["first_cross_s"][str(s)] = first
+                else:
+                    entry["first_cross_s"].setdefault(str(s), old)
     for entry in out.values():
         for s in ENVELOPE_SCALES:
             entry["first_cross_s"].setdefault(str(s), None)

@@ -216,29 +216,14 @@ def peak_rms(scenario: Scenario, seed: int) -> dict[Pair, float]:
             f"{result.nan_vehicle} stopped being finite at t = {result.nan_time:g} s; a "
             "scenario that cannot fly without faults cannot be calibrated"
         )
-    det = scenario.detection
-    warmup = max(det.warmup, det.window)
-    rms = np.max(result.traces.rms, axis=3)  # (samples, n, slots), NaN where not live
-    watched = result.traces.watched
-    t = result.time
+    from formation_dfd.results.detection import watch_segments
+
     peaks: dict[Pair, float] = {}
-    _, n, slots = watched.shape
-    for v in range(n):
-        for m in range(slots):
-            w = watched[:, v, m]
-            live = (w >= 0) & np.isfinite(rms[:, v, m])
-            if not live.any():
-                continue
-            # A segment starts where the slot starts watching a vehicle (or watches another).
-            start = live & np.concatenate(([True], (w[1:] != w[:-1]) | ~live[:-1]))
-            seg_start = np.maximum.accumulate(np.where(start, t, -np.inf))
-            usable = live & (t >= seg_start + warmup - 1e-9)
-            for j in np.unique(w[live]):
-                key = (v + 1, int(j) + 1)
-                sel = usable & (w == j)
-                value = float(np.max(rms[sel, v, m])) if sel.any() else math.nan
-                old = peaks.get(key, math.nan)
-                peaks[key] = value if math.isnan(old) else max(old, value)
+    for v, _, j, usable, _, rms in watch_segments(result):
+        key = (v + 1, j + 1)
+        value = float(np.max(rms[usable])) if usable.any() else math.nan
+        old = peaks.get(key, math.nan)
+        peaks[key] = value if math.isnan(old) else max(old, value)
     return peaks
 
 

@@ -193,6 +193,37 @@ def attitude_excursions(result: SimulationResult) -> dict[str, dict[str, Any]]:
     return out
 
 
+def watch_segments(result: SimulationResult):
+    """Where each detector slot watched each vehicle, from the moment it may alarm.
+
+    Yields ``(watcher, slot, watched, usable, live, rms)`` (0-based ids): ``live`` the recorded
+    samples at which the slot watched ``watched`` with a finite rms, ``usable`` those at least
+    ``max(detection.warmup, detection.window)`` after the slot started watching it (the
+    kernel's warm-up), ``rms`` the slot's larger axis rms (m) over all samples. What the
+    calibration's peaks and the campaigns' envelopes read.
+    """
+    det = result.scenario.detection
+    warmup = max(det.warmup, det.window)
+    tr, t = result.traces, result.time
+    if tr.rms.shape[2] == 0 or not len(t):
+        return
+    with np.errstate(invalid="ignore"):
+        rms = np.fmax(tr.rms[..., 0], tr.rms[..., 1])  # (samples, n, slots); NaN where not live
+    _, n, slots = tr.watched.shape
+    for v in range(n):
+        for m in range(slots):
+            w = tr.watched[:, v, m]
+            live = (w >= 0) & np.isfinite(rms[:, v, m])
+            if not live.any():
+                continue
+            # A segment starts where the slot starts watching a vehicle (or watches another).
+            start = live & np.concatenate(([True], (w[1:] != w[:-1]) | ~live[:-1]))
+            seg_start = np.maximum.accumulate(np.where(start, t, -np.inf))
+            usable = live & (t >= seg_start + warmup - 1e-9)
+            for j in np.unique(w[live]):
+                yield v, m, int(j), usable & (w == j), live & (w == j), rms[:, v, m]
+
+
 def detection_summary(result: SimulationResult) -> dict[str, Any]:
     """The ``summary.json`` keys of issue 7, item 6 (empty lists without detectors)."""
     events = result.detection
