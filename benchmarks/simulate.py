@@ -183,7 +183,7 @@ def report(fig: dict[str, Any]) -> str:
         f"{'ns/veh-step':>11s}  status"
     )
     labels = {
-        "paper_9": "paper, no detectors (the simulator)",
+        "paper_9": "paper, the simulator alone",
         "paper_9_detectors": "paper with its 8 detectors",
         "fleet_100": "paper, 100 vehicles, rec 1 s",
         "fleet_1000": "paper, 1000 veh, 30 s, no faults",
