@@ -24,10 +24,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from formation_dfd.campaigns.runner import run_campaign
+from formation_dfd.campaigns.runner import default_workers, run_campaign
 from formation_dfd.campaigns.spec import runs, spec_from_dict
 from formation_dfd.campaigns.worker import run_one
-from formation_dfd.detection.calibration import default_workers
 
 
 def paper_campaign(n_runs: int):

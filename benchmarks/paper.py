@@ -18,7 +18,7 @@ from pathlib import Path
 
 
 def _run(out: Path, force: bool) -> tuple[dict, float]:
-    from formation_dfd.report.paper_cli import run_paper
+    from formation_dfd.cli.paper import run_paper
 
     start = time.perf_counter()
     outcomes = run_paper(out, force=force)

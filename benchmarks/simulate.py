@@ -32,10 +32,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from formation_dfd.oracle.numpy_loop import simulate_reference
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.scenarios.schema import Scenario, n_steps
 from formation_dfd.simulation.engine import prepare, simulate
-from formation_dfd.simulation.numpy_reference import simulate_reference
 
 SEED = 0
 

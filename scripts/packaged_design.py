@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 
 from formation_dfd.cli import main as cli_main
-from formation_dfd.synthesis.design_file import PACKAGED_DESIGN
+from formation_dfd.designs.design_file import PACKAGED_DESIGN
 
 
 def _matrices(doc: dict) -> dict:

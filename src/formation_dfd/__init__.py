@@ -19,8 +19,7 @@ The names below are imported from their modules on first use, so that ``import f
 
 from formation_dfd.errors import FormationDFDError, GraphError, ModelError, ScenarioError
 from formation_dfd.lazy_exports import lazy_exports
-
-__version__ = "0.1.0"
+from formation_dfd.versions import __version__
 
 _ORIGINS = {
     "AutopilotGains": "formation_dfd.autopilot",

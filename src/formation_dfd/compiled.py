@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import pickle
 import sys
 import threading
 import time
@@ -86,7 +87,34 @@ def _install_locators() -> bool:
     return True
 
 
-PACKAGE_STAMPED_CACHE = _install_locators()
+def _tolerate_stale_indexes() -> bool:
+    """Read an index that an older version of this package wrote as a cold cache.
+
+    An index pickles the types of its signatures; after a module of this package is moved or
+    renamed (an upgrade over an old ``__pycache__``), unpickling it raises before Numba reaches
+    its stamp check, and the first call of the kernel fails. For this package's functions (whose
+    stamp is :func:`package_fingerprint`) such an index is stale by construction: it is treated
+    as empty and rewritten at the next save. Other packages' indexes are read as Numba reads them.
+    """
+    cache_file = getattr(caching, "IndexDataCacheFile", None)
+    original = getattr(cache_file, "_load_index", None)
+    if original is None or getattr(original, "_formation_dfd", False):
+        return original is not None
+
+    def _load_index(self):
+        try:
+            return original(self)
+        except (ImportError, AttributeError, EOFError, pickle.UnpicklingError):
+            if getattr(self, "_source_stamp", None) != package_fingerprint():
+                raise
+            return {}
+
+    _load_index._formation_dfd = True  # type: ignore[attr-defined]
+    cache_file._load_index = _load_index
+    return True
+
+
+PACKAGE_STAMPED_CACHE = _install_locators() and _tolerate_stale_indexes()
 if not PACKAGE_STAMPED_CACHE:
     warnings.warn(
         f"formation_dfd: Numba {numba.__version__} has no cache locators this package knows; "

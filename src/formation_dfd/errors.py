@@ -25,6 +25,11 @@ class ModelError(FormationDFDError, ValueError):
     """A model handed to the detection tools is unusable (e.g. non-minimum phase)."""
 
 
+class DesignError(FormationDFDError, ValueError):
+    """A design problem is ill-posed, infeasible, or its solution failed a certificate; or a
+    design file is not one."""
+
+
 class CommandFailed(FormationDFDError, RuntimeError):
     """The input was accepted but the work could not be finished (a run failed, or its folder
     could not be written); nothing was left behind."""

@@ -17,12 +17,12 @@ from scipy.stats import beta
 
 from formation_dfd.campaigns.analysis import (
     CampaignError,
-    analyze,
     clopper_pearson,
     load_campaign,
     summary_markdown,
 )
 from formation_dfd.cli import main
+from formation_dfd.workflows.analyze import analyze_campaign as analyze
 
 SCHEMA = """
 CREATE TABLE campaign (key TEXT PRIMARY KEY, value TEXT NOT NULL);

@@ -24,7 +24,7 @@ from formation_dfd.guidance.laws import (
     plan_velocity_table,
     tilt_for_force,
 )
-from formation_dfd.simulation.numpy_reference import _tilt_for_force, _windowed_plan_velocity
+from formation_dfd.oracle.numpy_loop import _tilt_for_force, _windowed_plan_velocity
 from formation_dfd.trajectories.path import PlanarPath, project_onto_path
 from formation_dfd.vehicle import VehicleParams
 

@@ -17,6 +17,7 @@ from formation_dfd.plots.formation import (
     PAPER_SNAPSHOT_TIMES,
     plot_snapshots,
 )
+from formation_dfd.plots.run import plot_run
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation import simulate
 
@@ -98,7 +99,7 @@ def test_the_crowded_260_s_panel_gets_an_inset(unrecovered):
 
 
 def test_faulty_vehicles_are_marked_the_same_way_in_every_figure(unrecovered):
-    figs = unrecovered.plot()
+    figs = plot_run(unrecovered)
     try:
         onset = unrecovered.fault_onset()
         for name in ("paths", "spacing_error", "altitude", "snapshots"):
@@ -136,7 +137,7 @@ def test_faulty_vehicles_are_marked_the_same_way_in_every_figure(unrecovered):
 
 def test_a_large_fleet_gets_a_colour_bar_not_a_legend_row_each():
     r = simulate(load_scenario("paper").override(n_vehicles=40, duration=5.0, faults=[]))
-    figs = r.plot()
+    figs = plot_run(r)
     try:
         fig = figs["spacing_error"]
         assert len(fig.axes) == 2  # the axes and its colour bar

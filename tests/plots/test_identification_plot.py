@@ -61,7 +61,7 @@ def test_without_failures_there_is_no_failure_row():
 
 
 def test_printed_table_explains_its_symbols():
-    from formation_dfd.identification import format_table
+    from formation_dfd.workflows.identify import format_table
 
     def row(f):
         return {**f.as_dict(), "paper_omega": 0.35, "paper_xi": 0.8, "in_polytope": False}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from formation_dfd.report.paper_cli import run_paper
+from formation_dfd.cli.paper import run_paper
 from formation_dfd.report.stages import FIGURES
 
 SCREENSHOT = Path("/tmp/paper-report-screenshot.png")

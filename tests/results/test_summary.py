@@ -91,7 +91,7 @@ def test_summary_of_a_run_that_went_non_finite_is_json_with_nulls_and_the_reason
     assert "faulty_vehicles.2.nearest_vehicle_m" in note["fields"]
     assert note["count"] == len(note["fields"]) == 5
     # And the folder of the real run: summary.json is strict JSON, exit 3 from the CLI aside.
-    result.save(tmp_path / "o", figures=False)
+    result.save(tmp_path / "o")
     written = strict_json((tmp_path / "o" / "summary.json").read_text())
     assert written["status"] == "nan_value" and written["nan"]["vehicle"] == result.nan_vehicle
 

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from formation_dfd.cli.run import format_headline
 from formation_dfd.results.result import upstream_fault_onset
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation import simulate
-from formation_dfd.simulation.run_cli import format_headline
 
 
 def brute_force_upstream(links, onset):

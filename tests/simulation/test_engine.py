@@ -8,6 +8,7 @@ import pytest
 
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation import simulate
+from formation_dfd.workflows.run import save_run
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +139,7 @@ def test_nan_ends_the_run_with_a_status(paper, tmp_path):
     assert 0 < r.nan_time < 300.0
     assert np.all(np.isfinite(r.traces.state))
     assert r.time[-1] <= r.nan_time
-    out = r.save(tmp_path / "nan_run", figures=False)
+    out = r.save(tmp_path / "nan_run")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "nan_value"
     assert summary["nan"] == {"vehicle": r.nan_vehicle, "time_s": r.nan_time}
@@ -159,7 +160,7 @@ def test_scheduled_relink_changes_the_graph_mid_run(paper):
 
 
 def test_results_folder_is_whole(paper, tmp_path, fault_free):
-    out = fault_free.save(tmp_path / "run")
+    out = save_run(fault_free, tmp_path / "run")
     names = {p.name for p in out.iterdir()}
     assert {"summary.json", "traces.nc", "scenario.json", "paths.png", "snapshots.png"} <= names
     assert not any(p.name.startswith(".") for p in tmp_path.iterdir())

@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from formation_dfd.detection.model import ParameterBox
-from formation_dfd.synthesis.lmi import DesignError
+from formation_dfd.errors import DesignError
 from formation_dfd.synthesis.polytope import (
     box_polytope,
     identified_polytope,

@@ -368,7 +368,7 @@ def test_a_corners_outer_wedge_projects_onto_the_outgoing_leg(point) -> None:
     # segment that starts there holds it (the incoming one used to win the tie, and the plan
     # feed-forward then flipped between legs with the GPS noise: docs/model.md, M6). The NumPy
     # reference resolves the tie the same way.
-    from formation_dfd.simulation.numpy_reference import project_onto_path_vec
+    from formation_dfd.oracle.numpy_loop import project_onto_path_vec
 
     vertices, cumulative, closed, _ = PlanarPath.square(side=100.0).as_arrays()
     for hint in (0, 1):

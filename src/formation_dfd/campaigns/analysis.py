@@ -877,12 +877,6 @@ ANALYSIS_DIR = "analysis"
 SUMMARY_NAME = "summary.md"
 JSON_NAME = "analysis.json"
 WRITTEN_BY = "formation-dfd analyze"
-FIGURES = {
-    "peak_ratios": "peak_ratios.png",
-    "delays": "delays.png",
-    "roc": "roc.png",
-    "detection_vs_size": "detection_vs_size.png",
-}
 
 
 def check_options(target_rate: float, horizon_s: float) -> None:
@@ -891,64 +885,3 @@ def check_options(target_rate: float, horizon_s: float) -> None:
         raise CampaignError(f"--target-rate: {target_rate!r} must lie strictly between 0 and 1")
     if not (isinstance(horizon_s, int | float) and math.isfinite(horizon_s) and horizon_s > 0):
         raise CampaignError(f"--horizon: {horizon_s!r} must be a finite number of s > 0")
-
-
-def analyze(
-    folder: str | Path,
-    target_rate: float = DEFAULT_TARGET_RATE,
-    horizon_s: float = DEFAULT_HORIZON_S,
-    write: bool = True,
-    figures: bool = True,
-) -> dict[str, Any]:
-    """Analyse the campaign in ``folder`` and write ``folder/analysis/`` (whole or not at all).
-
-    Parameters
-    ----------
-    folder : path
-        A campaign folder (holding ``campaign.sqlite``).
-    target_rate : float
-        False-alarm probability per run the chosen threshold scale must meet, 0 < P < 1.
-    horizon_s : float
-        ROC detection horizon after the fault, s.
-    write : bool
-        Write ``analysis/`` (``summary.md``, ``analysis.json``, the figures); else only return.
-    figures : bool
-        Draw the figures (Matplotlib) into the folder.
-
-    Returns
-    -------
-    dict
-        The analysis document (what ``analysis.json`` holds).
-
-    Raises
-    ------
-    CampaignError
-        ``folder`` is not a campaign folder, or an option is out of range.
-    formation_dfd.results.folder.OutputFolderError
-        ``folder/analysis`` cannot be written (an earlier one is left as it was).
-    """
-    from formation_dfd.results.folder import check_replaceable, staged_folder
-
-    check_options(target_rate, horizon_s)
-    meta, runs = load_campaign(folder)
-    out = Path(folder) / ANALYSIS_DIR
-    if write:
-        check_replaceable(out, SUMMARY_NAME, WRITTEN_BY)
-    doc, samples = analyse_runs(runs, meta, target_rate=target_rate, horizon_s=horizon_s)
-    if not write:
-        return doc
-    if figures:
-        doc["figures"] = list(FIGURES.values())
-    with staged_folder(out, SUMMARY_NAME, WRITTEN_BY) as tmp:
-        (tmp / JSON_NAME).write_text(
-            json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8"
-        )
-        (tmp / SUMMARY_NAME).write_text(summary_markdown(doc), encoding="utf-8")
-        if figures:
-            from formation_dfd.plots import campaign as plots
-
-            plots.plot_peak_ratios(doc, samples, tmp / FIGURES["peak_ratios"])
-            plots.plot_delays(doc, samples, tmp / FIGURES["delays"])
-            plots.plot_roc(doc, tmp / FIGURES["roc"])
-            plots.plot_detection_vs_size(doc, tmp / FIGURES["detection_vs_size"])
-    return doc

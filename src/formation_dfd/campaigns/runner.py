@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
 import signal
 import sys
 import time
@@ -62,6 +63,14 @@ class CampaignOutcome:
     wall_s: float
     workers: int  # Dask workers that ran them (0: none needed)
     parquet: tuple[Path, Path] | None  # runs.parquet and run_faults.parquet, if exported
+
+
+def default_workers() -> int:
+    """Processes a campaign or a calibration uses by default: the cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def batches(items: list[Any], size: int) -> list[list[Any]]:
@@ -162,7 +171,6 @@ def run_campaign(
     """
     from formation_dfd.campaigns.spec import canonical_json, run_key, runs, spec_document
     from formation_dfd.campaigns.store import CampaignStore
-    from formation_dfd.detection.calibration import default_workers
 
     if batch is not None and batch < 1:
         raise FormationDFDError(f"--batch: {batch}; give at least 1")

@@ -542,7 +542,7 @@ def _json_safe(value: Any) -> Any:
 # ---------------------------------------------------------------------- expansion
 def watched_vehicles(base, n_vehicles: int) -> list[int]:
     """Every vehicle (1-based) some vehicle watches at t = 0 in a fleet of ``n_vehicles``."""
-    from formation_dfd.detection.onboard import watch_sets
+    from formation_dfd.simulation.detector_tables import watch_sets
 
     scenario = base.override(n_vehicles=n_vehicles, faults=[], relinks=[])
     rows = watch_sets(scenario, scenario.formation_graph())

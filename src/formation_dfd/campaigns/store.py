@@ -155,7 +155,7 @@ class CampaignStore:
         store of the same spec (same sha256): otherwise :class:`StoreError`, saying to use
         another DIR.
         """
-        from formation_dfd import __version__
+        from formation_dfd.versions import __version__
 
         folder = Path(folder)
         if folder.exists() and not folder.is_dir():

@@ -81,7 +81,7 @@ def envelope_of(result) -> dict[str, dict[str, Any]]:
 
     The peak is over the recorded samples where the slot may alarm (at least
     ``max(warmup, window)`` after it started watching J, as in
-    :func:`~formation_dfd.detection.calibration.peak_rms`) and before the run's first fault
+    :func:`~formation_dfd.campaigns.calibration.peak_rms`) and before the run's first fault
     (the whole run when fault-free); ``first_cross_s[s]`` is the first such sample at or after
     J's own fault (J faulty) or the first fault (J healthy) with rms >= s x J_th (None if
     never, or fault-free). The faults are the scenario's (``result.fault_onset()``).
@@ -151,7 +151,7 @@ def _alarms_into(env: dict[str, dict[str, Any]], alarms: list[dict], onset: np.n
 
 
 def _row_base(params: dict[str, Any], key: str) -> dict[str, Any]:
-    from formation_dfd import __version__
+    from formation_dfd.versions import __version__
 
     return {
         "run_key": key,

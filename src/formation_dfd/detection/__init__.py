@@ -1,10 +1,11 @@
-"""Fault detection: the simplified neighbour model, the first-order example and the
-detectability figures of Sec. III (Eqs. (1), (4)-(12), (17)-(19), (25)-(27)).
+"""Detectability, offline: the simplified neighbour model, the first-order example, the
+residue's figures and the team-level bounds of Sec. III (Eqs. (1), (4)-(12), (17)-(19),
+(24)-(27)).
 
-The public names are re-exported here, imported on first use (so that a run's detectors,
-which need only ``observer`` and ``onboard``, do not load python-control); the modules are
-``model``, ``first_order``, ``detectability``, ``team``, ``observer``, ``onboard``,
-``residue``.
+What a vehicle runs in flight (the observer's chain, the rms window, the alarm, the re-link) is
+in :mod:`formation_dfd.onboard`; this room analyses it before a mission. The public names are
+re-exported here, imported on first use (python-control loads only when a name needs it); the
+modules are ``model``, ``first_order``, ``detectability``, ``team``, ``residue``.
 """
 
 from formation_dfd.lazy_exports import lazy_exports
@@ -30,7 +31,6 @@ _ORIGINS = {
     "AxisModel": "formation_dfd.detection.model",
     "ParameterBox": "formation_dfd.detection.model",
     "check_minimum_phase": "formation_dfd.detection.model",
-    "ObserverDesign": "formation_dfd.detection.observer",
     "TeamFigures": "formation_dfd.detection.team",
     "detectable_fault_bound": "formation_dfd.detection.team",
     "luenberger_design": "formation_dfd.detection.team",
@@ -46,7 +46,6 @@ __all__ = [
     "AxisModel",
     "FirstOrderFigures",
     "FirstOrderParams",
-    "ObserverDesign",
     "ParameterBox",
     "ParameterError",
     "TeamFigures",

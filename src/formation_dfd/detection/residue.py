@@ -33,8 +33,8 @@ from numpy.typing import NDArray
 
 from formation_dfd.detection import detectability, team
 from formation_dfd.detection.model import AxisModel, ParameterBox
-from formation_dfd.detection.observer import chain_matrices
 from formation_dfd.errors import ModelError
+from formation_dfd.onboard.observer import chain_matrices
 
 if TYPE_CHECKING:
     from formation_dfd.scenarios.schema import Scenario

@@ -38,8 +38,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from formation_dfd.detection import detectability
 from formation_dfd.detection.model import AXIS_OUTPUT, SEC_IV_VEHICLES, AxisModel, ParameterBox
-from formation_dfd.detection.observer import InputFilter, ObserverDesign, input_filter_realization
-from formation_dfd.detection.onboard import PAPER_THRESHOLDS
+from formation_dfd.onboard.observer import InputFilter, ObserverDesign, input_filter_realization
+from formation_dfd.onboard.thresholds import PAPER_THRESHOLDS
 
 __all__ = [
     "ACCELERATION_FAULT",

@@ -2,7 +2,7 @@
 fault-free rms peaks of every seed against the calibrated, analytic and paper's J_th, and the
 minimum detectable fault each implies (Eq. (27)).
 
-Draws a thresholds document (:func:`formation_dfd.detection.calibration.thresholds_document`)
+Draws a thresholds document (:func:`formation_dfd.campaigns.calibration.thresholds_document`)
 and its per-seed peaks with Matplotlib's Agg canvas; no pyplot state is touched.
 """
 

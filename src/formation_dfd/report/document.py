@@ -86,19 +86,19 @@ EQUATIONS: tuple[tuple[str, str, str, str], ...] = (
     (
         "13",
         "residue r = y − C_F q̂",
-        "formation_dfd.detection.observer, formation_dfd.simulation.detectors",
+        "formation_dfd.onboard.observer, formation_dfd.onboard.detector",
         "docs/detection.md §1",
     ),
     (
         "14",
         "filtered inversion of the neighbour's input",
-        "formation_dfd.detection.observer, formation_dfd.synthesis.prop1",
+        "formation_dfd.onboard.observer, formation_dfd.synthesis.prop1",
         "docs/detection.md §1",
     ),
     (
         "15",
         "low-passed derivative of the measurement",
-        "formation_dfd.detection.observer",
+        "formation_dfd.onboard.observer",
         "docs/detection.md §1",
     ),
     (
@@ -132,7 +132,7 @@ EQUATIONS: tuple[tuple[str, str, str, str], ...] = (
     (
         "24",
         "threshold of a watcher",
-        "formation_dfd.detection.onboard, formation_dfd.detection.residue",
+        "formation_dfd.simulation.detector_tables, formation_dfd.detection.residue",
         "docs/detection.md D3",
     ),
     ("25", "disturbance bound", "formation_dfd.detection.residue", "docs/detectability.md R6"),
@@ -140,7 +140,7 @@ EQUATIONS: tuple[tuple[str, str, str, str], ...] = (
     (
         "27",
         "team-level fault bound with the distance to the leader",
-        "formation_dfd.detection.team, formation_dfd.detection.calibration",
+        "formation_dfd.detection.team, formation_dfd.campaigns.calibration",
         "docs/detectability.md T4",
     ),
     ("28", "polynomial fault", "formation_dfd.faults.kinds", "docs/model.md §7"),
@@ -182,9 +182,9 @@ def _intro(checks: dict[str, Any]) -> str:
 
 def write_report(p: Pipeline, path: Path) -> Path:
     """Gather the stages' outputs and write the self-contained report at ``path``."""
-    from formation_dfd.cli import package_version
     from formation_dfd.report.decisions import DocsMissing, read_decisions
     from formation_dfd.report.html import render_report
+    from formation_dfd.versions import package_version
 
     table = _json(p.folder("table") / "table.json")
     index = _json(p.folder("figures") / "index.json")

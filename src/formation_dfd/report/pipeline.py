@@ -106,8 +106,7 @@ def software_versions(*, report: bool = False) -> dict[str, str]:
     The package's version string alone does not change with an edit in a checkout, so the
     SHA-256 of the source and data files (:func:`sources_fingerprint`) stands for it.
     """
-    from formation_dfd.cli import package_version
-    from formation_dfd.versions import library_versions
+    from formation_dfd.versions import library_versions, package_version
 
     return {
         "formation-dfd": package_version(),

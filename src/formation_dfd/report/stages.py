@@ -151,11 +151,9 @@ def _identification_inputs(p: Pipeline) -> dict[str, Any]:
 
 
 def _identification_build(p: Pipeline, folder: Path) -> dict[str, Any]:
-    from formation_dfd.identification import run_identification
+    from formation_dfd.workflows.identify import identify
 
-    payload = run_identification(
-        EXPERIMENT_SCENARIO, folder, noisy_seeds=IDENTIFY_SEEDS, progress=_detail(p)
-    )
+    payload = identify(EXPERIMENT_SCENARIO, folder, noisy_seeds=IDENTIFY_SEEDS, progress=_detail(p))
     return {"cases": sorted(payload["cases"])}
 
 
@@ -168,12 +166,12 @@ def _design_inputs(p: Pipeline) -> dict[str, Any]:
 
 def _design_build(p: Pipeline, folder: Path) -> dict[str, Any]:
     from formation_dfd.synthesis.design import DesignSettings
-    from formation_dfd.synthesis.design_cli import _write
     from formation_dfd.synthesis.report import run_design
+    from formation_dfd.workflows.design import write_design
 
     run = run_design("paper", DesignSettings(), select=True, progress=_detail(p))
     with staged(folder) as tmp:
-        _write(run, tmp, svg=True)
+        write_design(run, tmp, svg=True)
     return {
         label: {
             "gamma": d[d["chosen"]]["gamma"],
@@ -195,8 +193,8 @@ def _first_order_inputs(p: Pipeline) -> dict[str, Any]:
 def _first_order_build(p: Pipeline, folder: Path) -> dict[str, Any]:
     from formation_dfd.detection import first_order
     from formation_dfd.detection.first_order import FirstOrderParams
-    from formation_dfd.detection.first_order_cli import run_first_order
     from formation_dfd.plots.first_order import plot_fig3
+    from formation_dfd.workflows.first_order import run_first_order
 
     params = FirstOrderParams()
     report = run_first_order(params, folder)
@@ -223,6 +221,7 @@ def _experiment_build(p: Pipeline, folder: Path) -> dict[str, Any]:
     from formation_dfd.compiled import compile_notice
     from formation_dfd.plots.detection import plot_fig6
     from formation_dfd.plots.paper import plot_fig4, save_png_svg
+    from formation_dfd.plots.run import plot_run
     from formation_dfd.report.animation import animation_data
     from formation_dfd.scenarios import load_scenario
     from formation_dfd.simulation import kernel
@@ -239,10 +238,10 @@ def _experiment_build(p: Pipeline, folder: Path) -> dict[str, Any]:
         )
     checks = paper_checks(result)
     with staged(folder) as tmp:
-        result.save(tmp / "run", figures=False)
+        result.save(tmp / "run")
         figs = tmp / "figures"
         figs.mkdir()
-        drawn = result.plot()
+        drawn = plot_run(result)
         drawn["fig4_leader_path"] = plot_fig4(result)
         drawn["fig6_y"] = plot_fig6(result, axis="y")
         for name, fig in drawn.items():

@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from formation_dfd.detection.onboard import DetectorTables
     from formation_dfd.results.result import SimulationResult
+    from formation_dfd.simulation.detector_tables import DetectorTables
 
 RELINK_SETTLE_S = 15.0
 """s after a re-link during which a vehicle's motion is the re-link's transient: 4/(ξω) of the

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -121,7 +122,7 @@ class Traces:
     threshold: np.ndarray  # (.., Ld) m, J_th of the slot
     watched: np.ndarray  # (.., Ld) 0-based watched vehicle, −1 for none
     alarmed: np.ndarray  # (.., Ld) bool, the slot has raised its alarm
-    role: np.ndarray  # (..,) 0 leader, 1 follower, 2 hovering (simulation/detectors.py)
+    role: np.ndarray  # (..,) 0 leader, 1 follower, 2 hovering (onboard/detector.py)
 
     @classmethod
     def empty(cls, n_samples: int, n_vehicles: int, n_links: int, n_slots: int = 0) -> Traces:
@@ -492,53 +493,18 @@ class SimulationResult:
         )
         return ds
 
-    # ------------------------------------------------------------------ figures
-    def plot(self, out_dir: str | Path | None = None) -> dict[str, Any]:
-        """Draw the standard figures.
-
-        Without ``out_dir``: returns the Matplotlib figures by name. With it: saves them as
-        ``out_dir/NAME.png``, closes them and returns the paths by name.
-
-        With detectors, also ``residue_rms`` (every watcher's residue rms, thresholds, faults
-        and alarms), ``fig6`` (the paper's Fig. 6, when vehicles 3 and 7 both watch someone)
-        and ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
-        """
-        import matplotlib.pyplot as plt
-
-        from formation_dfd.plots import formation as fplots
-
-        figs = {
-            "paths": fplots.plot_paths(self),
-            "spacing_error": fplots.plot_spacing_error(self),
-            "altitude": fplots.plot_altitude(self),
-            "spacing_along_string": fplots.plot_spacing_along_string(self),
-            "snapshots": fplots.plot_snapshots(self),
-        }
-        if self.detection is not None and len(self.time):
-            from formation_dfd.plots import detection as dplots
-
-            watchers = set(np.flatnonzero(np.any(self.traces.watched >= 0, axis=(0, 2))) + 1)
-            if watchers:
-                figs["residue_rms"] = dplots.plot_residue_rms(self)
-            if {3, 7} <= watchers:
-                figs["fig6"] = dplots.plot_fig6(self)
-            if self.detection.recoveries or any(
-                f.time <= self.time[-1] for f in self.scenario.faults
-            ):
-                figs["recovery_paths"] = dplots.plot_recovery_paths(self)
-        if out_dir is None:
-            return figs
-        Path(out_dir).mkdir(parents=True, exist_ok=True)
-        paths = {}
-        for name, fig in figs.items():
-            paths[name] = Path(out_dir) / f"{name}.png"
-            fig.savefig(paths[name], dpi=110)
-            plt.close(fig)
-        return paths
-
     # ------------------------------------------------------------------ folder
-    def save(self, out_dir: str | Path, figures: bool = True) -> Path:
-        """Write ``summary.json``, ``traces.nc``, ``scenario.json`` and the PNG figures.
+    def save(
+        self,
+        out_dir: str | Path,
+        draw: Callable[[SimulationResult, Path], object] | None = None,
+    ) -> Path:
+        """Write ``summary.json``, ``traces.nc``, ``scenario.json`` and, with ``draw``, figures.
+
+        ``draw(result, folder)`` draws into the folder before it is swapped in
+        (:func:`formation_dfd.plots.run.plot_run` draws the standard figures;
+        :func:`formation_dfd.workflows.run.save_run` passes it), so that a folder with figures is
+        written whole too.
 
         The folder is written whole or not at all: everything goes to a temporary sibling that
         replaces ``out_dir`` only once complete. An existing ``out_dir`` is replaced only if it is
@@ -558,7 +524,7 @@ class SimulationResult:
             # waits for forever: a signal here waits for the (whole) file, then stops.
             with deferred():
                 dataset.to_netcdf(tmp / "traces.nc", engine="netcdf4")
-            if figures:
-                self.plot(tmp)
+            if draw is not None:
+                draw(self, tmp)
         out = Path(out_dir).expanduser().resolve()
         return out

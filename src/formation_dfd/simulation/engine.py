@@ -11,7 +11,6 @@ import numba
 import numpy as np
 
 from formation_dfd.compiled import compile_for
-from formation_dfd.detection.onboard import DetectorTables, build_detectors
 from formation_dfd.errors import ScenarioError
 from formation_dfd.faults.kinds import (
     CODE_USER,
@@ -21,6 +20,16 @@ from formation_dfd.faults.kinds import (
 )
 from formation_dfd.guidance.laws import kappa_for, plan_velocity_table
 from formation_dfd.navigation.filters import kalman_gains
+from formation_dfd.onboard.detector import (
+    ORPHAN_HOVER,
+    ORPHAN_LEAD,
+    ROLE_FOLLOWER,
+    ROLE_LEADER,
+    AlarmLog,
+    Detector,
+    Mission,
+    RecoveryLog,
+)
 from formation_dfd.results.detection import (
     RECOVERY_OUTCOMES,
     Alarm,
@@ -32,16 +41,7 @@ from formation_dfd.scenarios.resources import check_memory, free_memory_bytes
 from formation_dfd.scenarios.schema import Scenario, n_steps, record_every
 from formation_dfd.sensors.suite import sample_periods
 from formation_dfd.simulation import kernel
-from formation_dfd.simulation.detectors import (
-    ORPHAN_HOVER,
-    ORPHAN_LEAD,
-    ROLE_FOLLOWER,
-    ROLE_LEADER,
-    AlarmLog,
-    Detector,
-    Mission,
-    RecoveryLog,
-)
+from formation_dfd.simulation.detector_tables import DetectorTables, build_detectors
 from formation_dfd.simulation.kernel import CFG_FIELDS
 from formation_dfd.vehicle.dynamics import (
     K_INV_MASS,

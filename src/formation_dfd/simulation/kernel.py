@@ -31,7 +31,7 @@ from formation_dfd.autopilot.pid import mix_motors, saturate
 from formation_dfd.compiled import jit, jit_stage
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
 from formation_dfd.guidance.laws import formation_offset, plan_tilt, plan_velocity
-from formation_dfd.simulation.detectors import (
+from formation_dfd.onboard.detector import (
     ROLE_HOVER,
     ROLE_LEADER,
     detect_all,
@@ -383,7 +383,7 @@ def _guidance(
         course[v, 0] = est[v, 6] * inv_speed
         course[v, 1] = est[v, 7] * inv_speed
     if role[v] == ROLE_HOVER:
-        # Safe action of a follower left with nobody to follow (simulation/detectors.py):
+        # Safe action of a follower left with nobody to follow (onboard/detector.py):
         # brake to rest, altitude held by its own loop.
         ux = -cfg[C_KD] * est[v, 6]
         uy = -cfg[C_KD] * est[v, 7]
@@ -801,7 +801,7 @@ def simulate_kernel(
 
     ``rec`` is a :data:`Recorder` of preallocated trace arrays, (n_samples, n, ...) each.
     ``det``, ``mission``, ``alarm_log``, ``recovery_log`` and ``dcfg`` are the detectors'
-    (``simulation/detectors.py``); with ``detection_on`` false they are not touched, and
+    (``onboard/detector.py``); with ``detection_on`` false they are not touched, and
     ``mission.role`` alone (leader or follower) is read. ``links`` holds every sensed vehicle;
     a slot with gain 0 is watched, not followed. ``p_onboard`` (n, params) and
     ``coef_onboard`` (n, coefficients) are each vehicle's onboard model of itself (its

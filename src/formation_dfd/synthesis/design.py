@@ -374,7 +374,7 @@ def select_fault_sensitive(
     """
     from formation_dfd.detection.model import AxisModel
     from formation_dfd.detection.residue import residue_figures
-    from formation_dfd.synthesis.report import box_like
+    from formation_dfd.synthesis.polytope import box_like
 
     s = settings or DesignSettings()
     say = progress or (lambda _line: None)

@@ -45,7 +45,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from formation_dfd.errors import FormationDFDError
+from formation_dfd.errors import DesignError
 
 __all__ = [
     "DesignError",
@@ -67,10 +67,6 @@ STRICTNESS = 1e-7
 """ε of the strict inequalities M < 0 posed as M ⪯ -ε I (and X ⪰ ε I)."""
 
 _ACCEPTED = {"optimal", "optimal_inaccurate"}
-
-
-class DesignError(FormationDFDError, ValueError):
-    """A design problem is ill-posed, infeasible, or its solution failed a certificate."""
 
 
 def _matrix(value: ArrayLike, name: str) -> NDArray[np.float64]:

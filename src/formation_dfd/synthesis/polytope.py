@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_dfd.synthesis.lmi import DesignError
+from formation_dfd.errors import DesignError
 
 __all__ = [
     "IDENTIFIED_MARGIN",
@@ -283,3 +283,27 @@ def load_polytope(path: str | Path) -> DesignPolytope:
     if "omega" not in data or "xi" not in data:
         raise DesignError("polytope file: give omega = [min, max] and xi = [min, max], or vertices")
     return box_polytope(name, str(p), pair("omega"), pair("xi"), nominal)
+
+
+class BoxLike:
+    """The two things detection.team needs of a polytope: its nominal model and its vertices."""
+
+    def __init__(self, polytope: DesignPolytope) -> None:
+        from formation_dfd.detection.model import AxisModel
+
+        self._poly = polytope
+        self.nominal = AxisModel(*polytope.nominal)
+
+    def vertex_matrices(self) -> list:
+        return [
+            (np.array([[0.0, 1.0], [-k, -c]]), np.array([[0.0], [k]]))
+            for k, c in self._poly.vertices
+        ]
+
+    def coefficient_vertices(self) -> np.ndarray:
+        return np.asarray(self._poly.vertices)
+
+
+def box_like(polytope: DesignPolytope) -> BoxLike:
+    """A polytope as the detection modules take a box (its nominal model and vertices)."""
+    return BoxLike(polytope)

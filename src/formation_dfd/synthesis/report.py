@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from formation_dfd.errors import DesignError
 from formation_dfd.synthesis.design import (
     DesignSettings,
     ObserverSynthesis,
@@ -21,9 +22,9 @@ from formation_dfd.synthesis.design import (
     select_fault_sensitive,
     synthesize_observer,
 )
-from formation_dfd.synthesis.lmi import DesignError
 from formation_dfd.synthesis.polytope import (
     DesignPolytope,
+    box_like,
     box_polytope,
     identified_polytope,
     load_polytope,
@@ -150,31 +151,7 @@ def _residue(design, polytope: DesignPolytope) -> dict[str, Any]:
     from formation_dfd.detection.residue import residue_figures
 
     nominal = AxisModel(*polytope.nominal)
-    return residue_figures(design, nominal=nominal, box=BoxLike(polytope)).to_dict()
-
-
-class BoxLike:
-    """The two things detection.team needs of a polytope: its nominal model and its vertices."""
-
-    def __init__(self, polytope: DesignPolytope) -> None:
-        from formation_dfd.detection.model import AxisModel
-
-        self._poly = polytope
-        self.nominal = AxisModel(*polytope.nominal)
-
-    def vertex_matrices(self) -> list:
-        return [
-            (np.array([[0.0, 1.0], [-k, -c]]), np.array([[0.0], [k]]))
-            for k, c in self._poly.vertices
-        ]
-
-    def coefficient_vertices(self) -> np.ndarray:
-        return np.asarray(self._poly.vertices)
-
-
-def box_like(polytope: DesignPolytope) -> BoxLike:
-    """A polytope as the detection modules take a box (its nominal model and vertices)."""
-    return BoxLike(polytope)
+    return residue_figures(design, nominal=nominal, box=box_like(polytope)).to_dict()
 
 
 def _synthesis_dict(s: ObserverSynthesis, vehicles: tuple[int, ...]) -> dict[str, Any]:

@@ -1,0 +1,503 @@
+"""``formation-dfd run``: simulate a scenario, print its headline, write its results folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import textwrap
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from formation_dfd.errors import CommandFailed, ScenarioError
+
+if TYPE_CHECKING:
+    from formation_dfd.scenarios.schema import Scenario
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    """A number in ``spec``, or a dash of the same width where there is none (or NaN)."""
+    if value is None or value != value:
+        width = spec.split(".")[0]
+        return f"{'-':>{width}}" if width else "-"
+    return format(value, spec)
+
+
+def _covering(s: dict) -> str:
+    """The time range a statistics row covers, e.g. ``60-149.9 s`` (blank if no samples)."""
+    if s.get("from_s") is None:
+        return ""
+    return f"{s['from_s']:g}-{s['to_s']:g} s"
+
+
+HEADLINE_WIDTH = 96  # characters a headline line of the detectors' part wraps at
+HEADLINE_LISTED = 10  # alarms, recoveries, ... listed one a line, at most; the rest counted
+CAUSES = (
+    ("faulty_watcher", "by a faulty watcher"),
+    ("secondary", "secondary"),
+    ("fault_free", "in fault-free flight"),
+)
+OUTCOMES = {
+    "orphan_none_left": "nobody left to follow",
+    "orphan_out_of_range": "every candidate out of sensing range",
+    "orphan_cycle": "every candidate would close a cycle",
+    "slots_full": "no free slot for a candidate",
+}
+
+
+def _wrapped(line: str) -> list[str]:
+    """``line`` broken at HEADLINE_WIDTH, the continuation indented two more spaces."""
+    indent = " " * (len(line) - len(line.lstrip()) + 2)
+    return textwrap.wrap(line, HEADLINE_WIDTH, subsequent_indent=indent, break_on_hyphens=False)
+
+
+def _listed(items: list[str], indent: str = "    ") -> list[str]:
+    """``items`` one a line, at most HEADLINE_LISTED, then how many more there are."""
+    lines = [indent + item for item in items[:HEADLINE_LISTED]]
+    if len(items) > HEADLINE_LISTED:
+        lines.append(f"{indent}... and {len(items) - HEADLINE_LISTED} more (summary.json)")
+    return lines
+
+
+SAFE_ACTIONS = {"leader": "flies its slot of the plan", "hovering": "hovering"}
+"""How the headline names a vehicle's safe action (detection.orphan), by its role at the end."""
+
+
+def _detection_lines(summary: dict) -> list[str]:
+    """The detectors' part of the headline (issue 7, item 6): what was detected, by whom and
+    how fast, false alarms by cause, misses, recoveries, the links at the end and the vehicles
+    in a safe mode. Empty without detectors."""
+    det = summary.get("detection") or {}
+    if not det.get("enabled"):
+        return []
+    source = (det.get("thresholds") or {}).get("source") or {}
+    rule = source.get("rule", "?")
+    scale = source.get("scale")
+    rule += f" x {scale}" if scale not in (None, "1", 1, 1.0) else ""
+    faulty = {str(f["vehicle"]) for f in summary.get("faults") or []}
+    detections = det.get("detections") or {}
+    missed = det.get("missed") or []
+    false = det.get("false_alarms") or []
+    lines = [
+        f"detection (thresholds: {rule}): {len(detections)} of {len(detections) + len(missed)} "
+        f"faulty vehicles detected, {len(false)} false alarms"
+    ]
+    if detections:
+        lines.append("  detected:")
+        lines += _listed(
+            [
+                f"vehicle {v} by {d['detected_by']} after {_fmt(d['delay_s'], '.2f')} s "
+                f"(t = {_fmt(d['time_s'], '.2f')} s)"
+                for v, d in sorted(detections.items(), key=lambda kv: int(kv[0]))
+            ]
+        )
+    if faulty or missed:
+        gone = [
+            f"{m['vehicle']} (fault at {m['fault_time_s']:g} s"
+            + ("" if m.get("watched") else ", watched by nobody")
+            + ")"
+            for m in missed
+        ]
+        lines.append("  missed: " + (", ".join(gone) or "none"))
+    counts = {c: sum(1 for a in false if a.get("cause") == c) for c, _ in CAUSES}
+    lines.append(
+        f"  false alarms: {len(false)}"
+        + (" (" + ", ".join(f"{counts[c]} {text}" for c, text in CAUSES) + ")" if false else "")
+    )
+    lines += _listed(
+        [
+            f"{a['watcher']} about {a['watched']} at {_fmt(a['time_s'], '.2f')} s, "
+            f"{dict(CAUSES).get(a.get('cause'), a.get('cause'))} (on r_{a['axis']}: "
+            f"rms {_fmt(a['rms'], '.3f')} m, J_th {_fmt(a['threshold'], '.3f')} m)"
+            for a in false
+        ]
+    )
+    recoveries = det.get("recoveries") or []
+    lines.append(f"  recoveries: {len(recoveries) or 'none'}")
+    lines += _listed(
+        [
+            f"{r['vehicle']} at {_fmt(r['time_s'], '.2f')} s drops {r['dropped']}, "
+            + (
+                f"follows {', '.join(map(str, r['follows']))}"
+                if r["outcome"] == "recovered"
+                else OUTCOMES.get(r["outcome"], r["outcome"])
+                + (f", follows {', '.join(map(str, r['follows']))}" if r["follows"] else "")
+            )
+            for r in recoveries
+        ]
+    )
+    links = det.get("links_at_end") or {}
+    roles = det.get("roles_at_end") or {}
+    if links:
+        moved = {str(r["vehicle"]) for r in recoveries}
+        shown = links if len(links) <= 12 else {v: links[v] for v in links if v in moved}
+        text = ", ".join(
+            f"{v} <- {'+'.join(map(str, row)) if row else '-'}" for v, row in shown.items()
+        )
+        tail = "" if len(shown) == len(links) else " (those re-linked; the others as at t = 0)"
+        lines += _wrapped(
+            f"  links at the end (vehicle <- what it follows): {text or 'none'}{tail}"
+        )
+    safe = {}
+    for r in recoveries:
+        # orphan_* outcomes leave a vehicle leading or hovering; slots_full still follows
+        if r["outcome"].startswith("orphan_") and str(r["vehicle"]) not in safe:
+            safe[str(r["vehicle"])] = r
+    lines += _wrapped(
+        "  safe mode: "
+        + (
+            ", ".join(
+                f"{v} {SAFE_ACTIONS.get(roles.get(v, '?'), roles.get(v, '?'))} from "
+                f"{_fmt(r['time_s'], '.2f')} s "
+                f"({OUTCOMES.get(r['outcome'], r['outcome'])})"
+                for v, r in safe.items()
+            )
+            or "none"
+        )
+    )
+    return lines
+
+
+def _safety_lines(summary: dict, indent: str = "") -> list[str]:
+    """Closest approach of two vehicles (flagged below the safety distance) and the vehicles
+    whose pitch or roll passed 90 deg (Eq. (A1) means nothing there)."""
+    lines = []
+    close = summary.get("closest_approach")
+    if close is not None:
+        if close.get("min_m") is None:
+            lines.append(f"{indent}closest approach: -")
+        else:
+            a, b = close["vehicles"]
+            flag = (
+                f"BELOW the safety distance of {close['safety_distance_m']:g} m"
+                if close.get("below_safety")
+                else f"safety distance {close['safety_distance_m']:g} m"
+            )
+            lines.append(
+                f"{indent}closest approach: {close['min_m']:.2f} m, vehicles {a} and {b} at "
+                f"{close['time_s']:g} s ({flag})"
+            )
+    flipped = summary.get("attitude_beyond_90deg")
+    if flipped is not None:
+        text = ", ".join(
+            f"{v} from {f['first_s']:g} s ({100 * f['fraction_after']:.0f} % of the time after)"
+            for v, f in flipped.items()
+        )
+        lines += _wrapped(
+            f"{indent}pitch or roll beyond 90 deg (Eq. (A1) no longer valid): {text or 'none'}"
+        )
+    return lines
+
+
+def format_headline(summary: dict) -> str:
+    """The run's headline for a reader: faults, spacing per follower, where faulty vehicles went.
+
+    The same figures as ``summary.json`` (stdout gets them as JSON, for scripts). With
+    detectors, what they did comes first (detections with their delays, false alarms by cause,
+    misses, recoveries, links at the end, vehicles in a safe mode), then the closest approach
+    of two vehicles and the vehicles flipped past 90 deg; without, those two close the
+    headline. Spacing is in two tables: followers in formation, and followers while they
+    chase a faulty vehicle upstream (whose error measures the runaway, not the formation);
+    each row says which samples it covers.
+    """
+    form = summary["formation"]
+    detection = _detection_lines(summary)
+    lines = [*detection, *_safety_lines(summary, "  ")] if detection else []
+    faults = [
+        f"vehicle {f['vehicle']} motor {f['motor']} {f['kind']} at {f['time_s']:g} s"
+        for f in summary.get("faults") or []
+    ]
+    lines.append("faults: " + (", ".join(faults) or "none"))
+    settle = form.get("settle_time_s", 0.0)
+    lines.append(
+        f"spacing error in formation (m): after {settle:g} s, while the follower and every "
+        "vehicle upstream of it are healthy"
+    )
+    lines.append("  vehicle    mean     max  samples  covering")
+    for vehicle, s in form["spacing_error_m"].items():
+        row = f"  {vehicle:>7}  {_fmt(s['mean'], '6.3f')}  {_fmt(s['max'], '6.2f')}  "
+        lines.append(f"{row}{s['samples']:7d}  {_covering(s)}".rstrip())
+    chasers = form.get("chasing_spacing_error_m") or {}
+    if chasers:
+        lines.append(
+            "chasers (m): healthy followers while a vehicle upstream of them is faulty (samples "
+            "left out above);\n  they follow a runaway, so this is not a formation error"
+        )
+        lines.append("  vehicle      mean       max  samples  covering         chasing")
+        for vehicle, s in chasers.items():
+            lines.append(
+                f"  {vehicle:>7}  {_fmt(s['mean'], '8.2f')}  {_fmt(s['max'], '8.2f')}  "
+                f"{s['samples']:7d}  {_covering(s):<15}  {', '.join(map(str, s['chasing']))}"
+            )
+    lead = form.get("leader_tracking_error_m") or {}
+    if lead.get("mean") is not None:
+        lines.append(
+            f"leader: {_fmt(lead['mean'], '.2f')} m mean, {_fmt(lead['max'], '.2f')} m max from "
+            "its reference (Eq. A3 lags it by k_d v / k_p on a leg)"
+        )
+    for vehicle, f in (summary.get("faulty_vehicles") or {}).items():
+        where = "left the formation" if f.get("left_formation") else "stayed near its slot"
+        pos = ", ".join(_fmt(c, ".1f") for c in f.get("final_position_m") or [None] * 3)
+        ground = f.get("ground_contact_s")
+        landed = (
+            f"; reached the ground (z = 0) at {ground:g} s, Eq. (A1) has no ground: later "
+            "positions are not physical"
+            if ground is not None
+            else ""
+        )
+        if f.get("hovering"):
+            # In the safe hover a vehicle has no formation law: say how far it is from the rest.
+            away = f"hovering, {_fmt(f.get('nearest_vehicle_m'), '.1f')} m from the nearest vehicle"
+        else:
+            away = f"{_fmt(f.get('distance_from_law_m'), '.1f')} m from where its law puts it"
+        lines.append(f"faulty vehicle {vehicle}: {where}, ends at ({pos}) m, {away}{landed}")
+    if not detection:
+        lines += _safety_lines(summary)
+    return "\n".join(lines)
+
+
+def parse_fault(text: str) -> dict[str, Any]:
+    """Parse ``VEHICLE@TIME[:KIND[:MOTOR[:EFFECTIVENESS]]]``.
+
+    E.g. ``2@150``, ``6@150:motor_off:3``, ``4@90:loss_of_effectiveness:2:0.3`` (the motor keeps
+    30 % of its force; the effectiveness is only for that kind, default 0.5).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the malformed part.
+    """
+    from formation_dfd.faults.kinds import FAULT_KINDS
+
+    form = "VEHICLE@TIME[:KIND[:MOTOR[:EFFECTIVENESS]]]"
+    head, *rest = text.split(":")
+    if "@" not in head or len(rest) > 3:
+        raise ScenarioError(f"--fault {text!r}: expected {form}, e.g. 2@150")
+    vehicle_text, time_text = head.split("@", 1)
+    try:
+        vehicle = int(vehicle_text)
+    except ValueError:
+        raise ScenarioError(
+            f"--fault {text!r}: vehicle {vehicle_text!r} is not an integer"
+        ) from None
+    try:
+        time_s = float(time_text)
+    except ValueError:
+        raise ScenarioError(f"--fault {text!r}: time {time_text!r} is not a number (s)") from None
+    fault: dict[str, Any] = {"vehicle": vehicle, "time": time_s, "kind": "hardover", "motor": 1}
+    if rest:
+        kind = rest[0].replace("-", "_")
+        if kind not in FAULT_KINDS or kind in ("user", "polynomial"):
+            usable = ", ".join(k for k in FAULT_KINDS if k not in ("user", "polynomial"))
+            raise ScenarioError(f"--fault {text!r}: kind {rest[0]!r} is not one of {usable}")
+        fault["kind"] = kind
+    if len(rest) >= 2:
+        try:
+            fault["motor"] = int(rest[1])
+        except ValueError:
+            raise ScenarioError(f"--fault {text!r}: motor {rest[1]!r} is not 1..4") from None
+    if len(rest) == 3:
+        if fault["kind"] != "loss_of_effectiveness":
+            raise ScenarioError(
+                f"--fault {text!r}: an EFFECTIVENESS is only for loss_of_effectiveness"
+            )
+        try:
+            fault["effectiveness"] = float(rest[2])
+        except ValueError:
+            raise ScenarioError(
+                f"--fault {text!r}: effectiveness {rest[2]!r} is not a number in [0, 1]"
+            ) from None
+    return fault
+
+
+def apply_overrides(
+    scenario: Scenario,
+    vehicles: int | None = None,
+    duration: float | None = None,
+    seed: int | None = None,
+    trajectory: str | None = None,
+    faults: list[str] | None = None,
+    no_fault: bool = False,
+    ideal_sensors: bool = False,
+    guidance_law: str | None = None,
+    source: str | None = None,
+    no_detection: bool = False,
+    thresholds: str | None = None,
+) -> Scenario:
+    """The scenario with the command line's overrides applied, validated again.
+
+    ``source`` names the scenario in error messages (the file or built-in name given).
+    """
+    changes: dict[str, Any] = {}
+    if vehicles is not None:
+        changes["n_vehicles"] = vehicles
+    if duration is not None:
+        changes["duration"] = duration
+    if seed is not None:
+        changes["seed"] = seed
+    if trajectory is not None:
+        changes["trajectory"] = {"kind": trajectory}
+    if no_fault and faults:
+        raise ScenarioError("--no-fault and --fault contradict each other; give one of them")
+    if no_fault:
+        changes["faults"] = []
+    elif faults:
+        changes["faults"] = [parse_fault(f) for f in faults]
+    if ideal_sensors:
+        changes["sensors"] = {"ideal": True}
+    if guidance_law is not None:
+        changes["guidance"] = {"feedforward": "none" if guidance_law == "printed" else "plan"}
+    if no_detection and thresholds is not None:
+        raise ScenarioError(
+            "--no-detection and --thresholds contradict each other; give one of them"
+        )
+    if no_detection:
+        changes["detection"] = {"enabled": False}
+    elif thresholds is not None:
+        changes["detection"] = {"enabled": True, "thresholds": thresholds}
+    return scenario.override(source=source, **changes) if changes else scenario
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """The scenario and the options that override it (shared by ``run`` and ``show``)."""
+    from formation_dfd.scenarios.schema import builtin_scenarios
+
+    parser.add_argument(
+        "scenario",
+        help=f"a scenario TOML file or a built-in name ({', '.join(builtin_scenarios())})",
+    )
+    parser.add_argument("--vehicles", type=int, metavar="N", help="number of vehicles")
+    parser.add_argument("--duration", type=float, metavar="S", help="duration, s")
+    parser.add_argument("--seed", type=int, metavar="N", help="seed of the sensor noise")
+    parser.add_argument("--trajectory", choices=("square", "circle"), help="leader's path")
+    parser.add_argument(
+        "--fault",
+        action="append",
+        metavar="VEHICLE@TIME[:KIND[:MOTOR[:EFFECTIVENESS]]]",
+        help="replace the scenario's faults (repeatable); KIND: hardover (default), motor_off, "
+        "lock_in_place, loss_of_effectiveness; MOTOR 1..4 (default 1); EFFECTIVENESS: the "
+        "fraction of force a loss_of_effectiveness leaves, 0..1 (default 0.5)",
+    )
+    parser.add_argument("--no-fault", action="store_true", help="remove all faults")
+    parser.add_argument(
+        "--ideal-sensors", action="store_true", help="guidance and autopilot see the true state"
+    )
+    parser.add_argument(
+        "--guidance",
+        choices=("plan", "printed"),
+        help="plan: Eq. (A4) + plan feed-forward; printed: Eq. (A4) as printed",
+    )
+    parser.add_argument(
+        "--no-detection", action="store_true", help="no onboard detectors (nobody re-links)"
+    )
+    parser.add_argument(
+        "--thresholds",
+        metavar="RULE",
+        help="detectors on, with thresholds 'analytic', 'paper' (Sec. IV's 0.12/0.125/0.13 m) "
+        "or a file written by formation-dfd thresholds",
+    )
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The scenario named by ``args`` with its overrides applied (ScenarioError if invalid)."""
+    from formation_dfd.scenarios.schema import load_scenario
+
+    return apply_overrides(
+        load_scenario(args.scenario),
+        vehicles=args.vehicles,
+        duration=args.duration,
+        seed=args.seed,
+        trajectory=args.trajectory,
+        faults=args.fault,
+        no_fault=args.no_fault,
+        ideal_sensors=args.ideal_sensors,
+        guidance_law=args.guidance,
+        source=args.scenario,
+        no_detection=args.no_detection,
+        thresholds=args.thresholds,
+    )
+
+
+EPILOG = """\
+examples:
+  formation-dfd run paper --out results/paper     # the paper's experiment, results folder
+  formation-dfd run paper --no-fault --duration 60 --vehicles 4
+
+The headline table goes to stderr; the same figures as JSON go to stdout when it is not a
+terminal (a pipe, a file) or with --json.
+
+exit status: 0 complete run; 1 the run was fine but DIR could not be written; 2 bad scenario
+or option (one line naming the key, nothing written); 3 the state stopped being finite (the
+results say which vehicle and when); 130 interrupted"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``formation-dfd run``."""
+    add_scenario_arguments(parser)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="write the results folder here, whole or not at all (default: write nothing)",
+    )
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the figures as JSON on stdout even when it is a terminal",
+    )
+    parser.epilog = EPILOG
+    parser.set_defaults(handler=run_from_args)
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Handler of ``formation-dfd run``; returns the exit status (errors raise, see cli.main)."""
+    from formation_dfd.compiled import compile_notice
+    from formation_dfd.results.folder import OutputFolderError, check_replaceable
+    from formation_dfd.simulation import kernel
+    from formation_dfd.simulation.engine import simulate
+    from formation_dfd.workflows.run import save_run
+
+    scenario = scenario_from_args(args)
+    if args.out is not None:
+        try:
+            check_replaceable(args.out, "summary.json", "formation-dfd run")
+        except OutputFolderError as exc:
+            raise OutputFolderError(f"--out: {exc}") from None
+    print(
+        f"simulating {scenario.name!r}: {scenario.n_vehicles} vehicles, {scenario.duration:g} s "
+        f"at dt = {scenario.dt:g} s, seed {scenario.seed}",
+        file=sys.stderr,
+    )
+    start = time.perf_counter()
+    with compile_notice(kernel.simulate_kernel):
+        result = simulate(scenario)
+    summary = result.summary()
+    print(
+        f"done in {time.perf_counter() - start:.2f} s (loop {result.wall_time_s:.3f} s): "
+        f"status {result.status}",
+        file=sys.stderr,
+    )
+    if result.status != "complete":
+        print(
+            f"formation-dfd run: the state of vehicle {result.nan_vehicle} stopped being finite "
+            f"at t = {result.nan_time:g} s; traces end there (check the scenario's parameters)",
+            file=sys.stderr,
+        )
+    print(format_headline(summary), file=sys.stderr)
+    if args.json or not sys.stdout.isatty():
+        keys = ("status", "formation", "detection", "closest_approach", "attitude_beyond_90deg")
+        print(json.dumps({k: summary[k] for k in keys if k in summary}, indent=1))
+    if args.out is not None:
+        try:
+            out = save_run(result, args.out, figures=not args.no_figures)
+        except OutputFolderError as exc:
+            raise OutputFolderError(f"--out: {exc}") from None
+        except OSError as exc:
+            raise CommandFailed(
+                f"could not write {args.out}: {exc.strerror or exc} (nothing was written; the "
+                "earlier folder, if any, is untouched)"
+            ) from None
+        print(f"results written to {out}", file=sys.stderr)
+    return 0 if result.status == "complete" else 3

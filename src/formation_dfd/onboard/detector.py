@@ -1,0 +1,374 @@
+"""The onboard detectors of the compiled loop, and the recovery an alarm triggers.
+
+Per follower and per vehicle it watches (Sec. III.B, Eqs. (13)-(15)), per planar axis, the
+watcher runs the LTI chain of :func:`formation_dfd.onboard.observer.chain_matrices` on its
+*estimate* of the watched vehicle's position, ``est[v] + rel[v, m]`` (its own navigation
+estimate plus its filtered relative measurement, never the true state):
+
+* the low-passed derivative of Eq. (15) (τ_d),
+* the filtered inversion of the nominal model, Eq. (14) (τ_f, type-1 or type-2 filter),
+* the observer of Eq. (13) with the design's (A_F, B_F, C_F), and the residue
+  r = y − C_F q̂,
+
+discretised exactly for the loop's step with the input held over it (zero-order hold: the
+estimate the watcher reads is constant between two of its steps), so
+``s ← Φ s + Γ y`` and ``r = C s + D y`` (:mod:`formation_dfd.onboard.chain` computes Φ, Γ, C,
+D; :mod:`formation_dfd.simulation.detector_tables` gathers them per design class). The rms of r
+over the last τ seconds (Sec. III.C) is a running sum of r² over a ring of τ/dt samples, O(1)
+per step; the sum is recomputed from the ring each time the ring wraps so
+that rounding cannot accumulate. An alarm is raised the first time either axis's rms reaches
+the slot's threshold J_th, once the detector has run for its warm-up.
+
+On an alarm about a vehicle it follows, the follower re-links (Sec. IV, Fig. 5) past it to
+the faulty vehicle's own predecessors in the mission graph (known to every vehicle before the
+mission), skipping those it already suspects (their predecessors are tried instead), those out
+of sensing range and any whose link would close a cycle (checked here, in the loop). With no
+candidate left it flies the documented safe action (``orphan``): hover (hold altitude, brake
+to rest) or take the lead (fly the mission plan as a leader).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+from formation_dfd.compiled import jit, jit_stage
+
+ROLE_LEADER = 0
+ROLE_FOLLOWER = 1
+ROLE_HOVER = 2
+
+ORPHAN_HOVER = 0
+ORPHAN_LEAD = 1
+
+# Outcomes of a recovery (RecoveryLog.outcome).
+RECOVERED = 0  # the follower follows the new predecessors
+ORPHAN_NONE_LEFT = 1  # every candidate was suspected or the faulty vehicle has none
+ORPHAN_OUT_OF_RANGE = 2  # candidates remained, all out of sensing range
+ORPHAN_CYCLE = 3  # candidates in range would have closed a cycle
+SLOTS_FULL = 4  # a candidate found no free slot (max_links too small); others kept
+
+Detector = namedtuple(
+    "Detector",
+    (
+        "watch",  # (n, L) bool: the slot's vehicle is watched
+        "dclass",  # (n, L) int: design row of the slot (of phi, ...)
+        "thr",  # (n, L) m: J_th of the slot
+        "ok",  # (n, L) bool: the detector has started
+        "ready",  # (n, L) int: first step at which it may raise an alarm
+        "alarmed",  # (n, L) bool: raised its alarm (latched)
+        "s",  # (n, L, 2, S) chain states per axis
+        "ring",  # (n, L, 2, N) r² of the last N steps
+        "rsum",  # (n, L, 2) running sum of the ring
+        "r",  # (n, L, 2) m, residue at this step
+        "rms",  # (n, L, 2) m, windowed rms
+        "phi",  # (D, S, S) exact discrete state matrix per design class
+        "gam",  # (D, S) input column
+        "cout",  # (D, S) output row
+        "dout",  # (D,) feed-through (1: the residue carries y)
+        "m0",  # (D, S) steady state per metre of a held position
+        "m1",  # (D, S) its correction per m/s of a ramp
+        "thr_class",  # (n, D) m: a watcher's J_th for a pair not listed below
+        "pair_ptr",  # (n + 1,) CSR over watchers of the listed pairs
+        "pair_j",  # (n_pairs,) 0-based watched vehicle
+        "pair_thr",  # (n_pairs,) m
+        "vclass",  # (n,) design class of each vehicle when watched
+        "design_of",  # (n, 2) the design row watcher v runs on a watched vehicle of class c
+        "suspects",  # (n, K) 0-based vehicles each vehicle has raised an alarm about, −1 pad
+        "work",  # (S,) scratch for the state update
+    ),
+)
+AlarmLog = namedtuple(
+    "AlarmLog", ("count", "watcher", "watched", "step", "axis", "rms", "threshold")
+)
+RecoveryLog = namedtuple("RecoveryLog", ("count", "vehicle", "step", "dropped", "outcome", "links"))
+Mission = namedtuple(
+    "Mission",
+    (
+        "ptr",  # (n + 1,) CSR of the mission graph's predecessors (followed links at t = 0)
+        "idx",  # (n_edges,) 0-based
+        "role",  # (n,) ROLE_* of each vehicle, rewritten by a recovery
+        "lag",  # (n,) s: a vehicle flying the plan as leader follows its reference this late
+        "visit",  # (n,) int work array: DFS stamps
+        "stack",  # (n,) int work array
+        "cand",  # (n,) int work array: accepted candidates
+        "pending",  # (L,) int work array: followed vehicles alarmed about this step
+    ),
+)
+
+
+@jit(inline="always")
+def _start_detector(v, m, k, est, rel, det, warmup_steps):
+    """Start slot m of vehicle v in the steady state of a ramp through its current estimate."""
+    c = det.dclass[v, m]
+    n_state = det.s.shape[3]
+    for a in range(2):
+        y = est[v, a] + rel[v, m, a]
+        vel = est[v, 6 + a] + rel[v, m, 2 + a]
+        for i in range(n_state):
+            det.s[v, m, a, i] = det.m0[c, i] * y + det.m1[c, i] * vel
+        for i in range(det.ring.shape[3]):
+            det.ring[v, m, a, i] = 0.0
+        det.rsum[v, m, a] = 0.0
+        det.r[v, m, a] = 0.0
+        det.rms[v, m, a] = 0.0
+    det.ready[v, m] = k + warmup_steps
+    det.alarmed[v, m] = False
+    det.ok[v, m] = True
+
+
+@jit(inline="always")
+def _step_axis(v, m, a, y, pos, det):
+    """One step of the chain on axis a: residue, window, state update; returns the rms."""
+    c = det.dclass[v, m]
+    s = det.s[v, m, a]
+    work = det.work
+    n_state = s.shape[0]
+    r = det.dout[c] * y
+    for i in range(n_state):
+        r += det.cout[c, i] * s[i]
+    for i in range(n_state):
+        acc = det.gam[c, i] * y
+        for q in range(n_state):
+            acc += det.phi[c, i, q] * s[q]
+        work[i] = acc
+    for i in range(n_state):
+        s[i] = work[i]
+    det.r[v, m, a] = r
+    r2 = r * r
+    ring = det.ring[v, m, a]
+    det.rsum[v, m, a] += r2 - ring[pos]
+    ring[pos] = r2
+    n_window = ring.shape[0]
+    if pos == n_window - 1:
+        total = 0.0
+        for i in range(n_window):
+            total += ring[i]
+        det.rsum[v, m, a] = total
+    ms = det.rsum[v, m, a] / n_window
+    rms = math.sqrt(ms) if ms > 0.0 else 0.0
+    det.rms[v, m, a] = rms
+    return rms
+
+
+@jit(inline="always")
+def pair_threshold(v, j, det):
+    """J_th of watcher v for watched j: the listed pair's, else the watcher's class value."""
+    for q in range(det.pair_ptr[v], det.pair_ptr[v + 1]):
+        if det.pair_j[q] == j:
+            return det.pair_thr[q]
+    return det.thr_class[v, det.vclass[j]]
+
+
+@jit(inline="always")
+def _log_alarm(log, v, j, k, axis, rms, thr):
+    i = log.count[0]
+    if i < log.watcher.shape[0]:
+        log.watcher[i] = v
+        log.watched[i] = j
+        log.step[i] = k
+        log.axis[i] = axis
+        log.rms[i] = rms
+        log.threshold[i] = thr
+    log.count[0] = i + 1  # counts past the capacity: the engine reports the overflow
+
+
+@jit(inline="always")
+def _is_suspect(v, j, det):
+    for q in range(det.suspects.shape[1]):
+        if det.suspects[v, q] == j:
+            return True
+    return False
+
+
+@jit(inline="always")
+def _add_suspect(v, j, det):
+    for q in range(det.suspects.shape[1]):
+        if det.suspects[v, q] == j:
+            return
+        if det.suspects[v, q] < 0:
+            det.suspects[v, q] = j
+            return
+
+
+@jit(inline="always")
+def _depends_on(c, v, links, link_gains, mission, stamp):
+    """Whether vehicle c follows v through a chain of followed links (a link v <- c would close
+    a cycle). Depth-first over the current graph, marking visits with ``stamp``."""
+    visit, stack = mission.visit, mission.stack
+    top = 0
+    stack[0] = c
+    visit[c] = stamp
+    top = 1
+    while top > 0:
+        top -= 1
+        u = stack[top]
+        if u == v:
+            return True
+        for m in range(links.shape[1]):
+            w = links[u, m]
+            if w >= 0 and link_gains[u, m] > 0.0 and visit[w] != stamp:
+                visit[w] = stamp
+                stack[top] = w
+                top += 1
+    return False
+
+
+@jit
+def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
+    """Vehicle v stops following j (an alarm about it) and follows j's mission predecessors.
+
+    Returns the next free DFS stamp. See the module docstring for the rule; the outcome and the
+    new links are appended to ``rlog``.
+    """
+    links, link_gains, rel_ok, gf_ok = ob.links, ob.link_gains, ob.rel_ok, ob.gf_ok
+    n_links = links.shape[1]
+    visit, stack, cand = mission.visit, mission.stack, mission.cand
+    _add_suspect(v, j, det)
+    # Breadth-first over the mission graph from j's predecessors; a suspected vehicle is
+    # replaced by its own predecessors. ``stack`` holds the queue, ``visit`` marks queued ones.
+    stamp += 1
+    head = 0
+    tail = 0
+    for q in range(mission.ptr[j], mission.ptr[j + 1]):
+        c = mission.idx[q]
+        if visit[c] != stamp:
+            visit[c] = stamp
+            stack[tail] = c
+            tail += 1
+    n_cand = 0
+    n_range = 0
+    n_cycle = 0
+    queued_stamp = stamp
+    while head < tail:
+        c = stack[head]
+        head += 1
+        if c == v:
+            continue
+        if _is_suspect(v, c, det):
+            for q in range(mission.ptr[c], mission.ptr[c + 1]):
+                u = mission.idx[q]
+                if visit[u] != queued_stamp:
+                    visit[u] = queued_stamp
+                    stack[tail] = u
+                    tail += 1
+            continue
+        dx = state[c, 0] - state[v, 0]
+        dy = state[c, 1] - state[v, 1]
+        if math.sqrt(dx * dx + dy * dy) > cfg_range:
+            n_range += 1
+            continue
+        cand[n_cand] = c
+        n_cand += 1
+    # The queue is spent; the DFS of the cycle check needs its own stamps and the stack.
+    stamp += 1
+    for m in range(n_links):
+        if links[v, m] == j:
+            links[v, m] = -1
+            link_gains[v, m] = 0.0
+            det.watch[v, m] = False
+            det.ok[v, m] = False
+            rel_ok[v, m] = False
+    outcome = RECOVERED
+    full = False
+    for q in range(n_cand):
+        c = cand[q]
+        stamp += 1
+        if _depends_on(c, v, links, link_gains, mission, stamp):
+            n_cycle += 1
+            continue
+        slot = -1
+        for m in range(n_links):
+            if links[v, m] == c:
+                slot = m
+                break
+        if slot < 0:
+            for m in range(n_links):
+                if links[v, m] < 0:
+                    slot = m
+                    break
+            if slot < 0:
+                full = True
+                continue
+            links[v, slot] = c
+            rel_ok[v, slot] = False
+            det.ok[v, slot] = False
+        link_gains[v, slot] = 1.0  # normalised below
+        if not det.watch[v, slot]:
+            det.watch[v, slot] = True
+            det.ok[v, slot] = False
+        det.dclass[v, slot] = det.design_of[v, det.vclass[c]]
+        det.thr[v, slot] = pair_threshold(v, c, det)
+    n_followed = 0
+    for m in range(n_links):
+        if links[v, m] >= 0 and link_gains[v, m] > 0.0:
+            n_followed += 1
+    if n_followed == 0:
+        if n_cycle > 0:
+            outcome = ORPHAN_CYCLE
+        elif n_range > 0:
+            outcome = ORPHAN_OUT_OF_RANGE
+        else:
+            outcome = ORPHAN_NONE_LEFT
+        mission.role[v] = ROLE_LEADER if orphan == ORPHAN_LEAD else ROLE_HOVER
+    else:
+        for m in range(n_links):
+            if links[v, m] >= 0 and link_gains[v, m] > 0.0:
+                link_gains[v, m] = 1.0 / n_followed
+        if full:
+            outcome = SLOTS_FULL
+    gf_ok[v] = False  # bumpless restart of the guidance lag, as a scheduled re-link
+    i = rlog.count[0]
+    if i < rlog.vehicle.shape[0]:
+        rlog.vehicle[i] = v
+        rlog.step[i] = k
+        rlog.dropped[i] = j
+        rlog.outcome[i] = outcome
+        for m in range(n_links):
+            rlog.links[i, m] = links[v, m] if link_gains[v, m] > 0.0 else -1
+    rlog.count[0] = i + 1
+    return stamp
+
+
+@jit_stage
+def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
+    """Every watcher's detectors for step k; alarms, and the recoveries they trigger.
+
+    ``dcfg`` = (warm-up steps, recovery on, orphan rule, sensing range m) as floats.
+    Returns the next free DFS stamp.
+    """
+    est, rel, rel_ok, links, link_gains = ob.est, ob.rel, ob.rel_ok, ob.links, ob.link_gains
+    n_window = det.ring.shape[3]
+    pos = k % n_window
+    warmup_steps = int(dcfg[0])
+    recovery = dcfg[1] > 0.0
+    orphan = int(dcfg[2])
+    pending = mission.pending
+    for v in range(est.shape[0]):
+        n_pending = 0
+        for m in range(links.shape[1]):
+            j = links[v, m]
+            if j < 0 or not det.watch[v, m] or not rel_ok[v, m]:
+                continue
+            if not det.ok[v, m]:
+                _start_detector(v, m, k, est, rel, det, warmup_steps)
+            rms_x = _step_axis(v, m, 0, est[v, 0] + rel[v, m, 0], pos, det)
+            rms_y = _step_axis(v, m, 1, est[v, 1] + rel[v, m, 1], pos, det)
+            thr = det.thr[v, m]
+            if det.alarmed[v, m] or k < det.ready[v, m]:
+                continue
+            if rms_x >= thr or rms_y >= thr:
+                det.alarmed[v, m] = True
+                axis = 0 if rms_x >= rms_y else 1
+                _log_alarm(log, v, j, k, axis, max(rms_x, rms_y), thr)
+                if link_gains[v, m] > 0.0:
+                    pending[n_pending] = j
+                    n_pending += 1
+                else:
+                    _add_suspect(v, j, det)
+        if recovery and mission.role[v] == ROLE_FOLLOWER:
+            for q in range(n_pending):
+                stamp = recover(
+                    v, pending[q], k, ob, det, mission, state, dcfg[3], orphan, rlog, stamp
+                )
+    return stamp

@@ -1,0 +1,40 @@
+"""A run's results folder as a job: data and figures, written whole or not at all."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from formation_dfd.results.result import SimulationResult
+
+__all__ = ["save_run"]
+
+
+def save_run(result: SimulationResult, out_dir: str | Path, *, figures: bool = True) -> Path:
+    """Write a run's folder: ``summary.json``, ``scenario.json``, ``traces.nc`` and the figures.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    out_dir : path
+        Replaced only if it is empty or an earlier results folder; written whole or not at all.
+    figures : bool
+        Also draw the PNG figures of :func:`formation_dfd.plots.run.plot_run`.
+
+    Returns
+    -------
+    Path
+        The folder, resolved.
+
+    Raises
+    ------
+    OutputFolderError
+        If ``out_dir`` is a file, holds other files, or cannot be created.
+    """
+    draw = None
+    if figures:
+        from formation_dfd.plots.run import plot_run
+
+        draw = plot_run
+    return result.save(out_dir, draw=draw)
