@@ -18,10 +18,10 @@ from pathlib import Path
 
 
 def _run(out: Path, force: bool) -> tuple[dict, float]:
-    from formation_dfd.cli.paper import run_paper
+    from formation_dfd.report.paper import reproduce_paper
 
     start = time.perf_counter()
-    outcomes = run_paper(out, force=force)
+    outcomes = reproduce_paper(out, force=force)
     return outcomes, time.perf_counter() - start
 
 

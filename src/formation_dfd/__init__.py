@@ -11,13 +11,27 @@ A short tour::
     result = fd.simulate(scenario, seed=1)
     result.summary()["formation"]["spacing_error_m"]
     result.dataset          # xarray Dataset: time x vehicle x channel
-    result.plot("figures")  # PNG figures
+    fd.plot_run(result, "figures")           # PNG figures
+    fd.save_run(result, "results/example")   # summary.json, traces.nc, figures
+
+Each command of ``formation-dfd`` is a thin layer over one of these functions: ``run`` over
+:func:`simulate` and :func:`save_run`, ``show`` over :func:`scenario_to_toml`, ``first-order``
+over :func:`run_first_order`, ``identify`` over :func:`identify`, ``design`` over
+:func:`design` (:func:`design_plant`), ``thresholds`` over :func:`calibrate_thresholds`,
+``campaign`` over :func:`run_campaign`, ``analyze`` over :func:`analyze_campaign` and
+``paper`` over :func:`reproduce_paper`.
 
 The names below are imported from their modules on first use, so that ``import formation_dfd``
 (and the command line's start-up) costs nothing until a name is used.
 """
 
-from formation_dfd.errors import FormationDFDError, GraphError, ModelError, ScenarioError
+from formation_dfd.errors import (
+    DesignError,
+    FormationDFDError,
+    GraphError,
+    ModelError,
+    ScenarioError,
+)
 from formation_dfd.lazy_exports import lazy_exports
 from formation_dfd.versions import __version__
 
@@ -37,10 +51,24 @@ _ORIGINS = {
     "load_scenario": "formation_dfd.scenarios",
     "scenario_from_dict": "formation_dfd.scenarios",
     "simulate": "formation_dfd.simulation",
+    "scenario_to_toml": "formation_dfd.scenarios.annotated_toml",
+    "load_design": "formation_dfd.designs.design_file",
+    "plot_run": "formation_dfd.plots.run",
+    "save_run": "formation_dfd.workflows.run",
+    "run_first_order": "formation_dfd.workflows.first_order",
+    "identify": "formation_dfd.workflows.identify",
+    "design": "formation_dfd.workflows.design",
+    "design_plant": "formation_dfd.workflows.design",
+    "calibrate_thresholds": "formation_dfd.workflows.thresholds",
+    "load_campaign": "formation_dfd.campaigns.spec",
+    "run_campaign": "formation_dfd.campaigns.runner",
+    "analyze_campaign": "formation_dfd.workflows.analyze",
+    "reproduce_paper": "formation_dfd.report.paper",
 }
 __getattr__, __dir__ = lazy_exports(globals(), _ORIGINS)
 
 __all__ = [
+    "DesignError",
     "FormationDFDError",
     "GraphError",
     "ModelError",

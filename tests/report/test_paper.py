@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from formation_dfd.cli.paper import run_paper
+from formation_dfd.report.paper import reproduce_paper
 from formation_dfd.report.stages import FIGURES
 
 SCREENSHOT = Path("/tmp/paper-report-screenshot.png")
@@ -24,8 +24,8 @@ SCREENSHOT = Path("/tmp/paper-report-screenshot.png")
 def chain(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper") / "paper"
     lines: list[str] = []
-    first = run_paper(out, progress=lines.append)
-    second = run_paper(out)
+    first = reproduce_paper(out, progress=lines.append)
+    second = reproduce_paper(out)
     return out, first, second, lines
 
 

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from formation_dfd.cli.run import apply_overrides, parse_fault
+from formation_dfd.cli.scenario_options import apply_overrides, parse_fault
 from formation_dfd.errors import ScenarioError
 from formation_dfd.scenarios import builtin_scenarios, load_scenario, scenario_from_dict
 

@@ -1,6 +1,7 @@
 """``formation-dfd paper``: the paper reproduced end to end, in one folder and one report.
 
-The subcommand only parses; :func:`run_paper` does the work and is what tests call::
+The subcommand only parses; :func:`formation_dfd.report.paper.reproduce_paper` does the work
+and is what tests call::
 
     DIR/identification/   formation-dfd identify on the paper scenario
     DIR/design/           formation-dfd design (the detectors' observers, Prop. 1)
@@ -20,12 +21,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from formation_dfd.report.pipeline import StageOutcome
 
 from formation_dfd.errors import CommandFailed
 
@@ -64,57 +60,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(handler=run_from_args)
 
 
-def run_paper(
-    out: Path | str,
-    *,
-    force: bool = False,
-    progress: Callable[[str], None] | None = None,
-    verbose: bool = False,
-) -> dict[str, StageOutcome]:
-    """Run (or reuse) every stage of the chain into ``out``; returns the stage outcomes.
-
-    Parameters
-    ----------
-    out : path
-        DIR. Created if missing; an existing DIR must be empty or an earlier output of this
-        command (its marker file says so): ``--out ~/data`` never overwrites someone's data.
-    force : bool
-        Redo every stage.
-    progress : callable, optional
-        Called with one line per stage start and end.
-    verbose : bool
-        Also pass the stages' own progress lines (the design's μ search, ...) to ``progress``.
-
-    Returns
-    -------
-    dict
-        Stage name → :class:`formation_dfd.report.pipeline.StageOutcome`.
-    """
-    import json
-
-    from formation_dfd.report.pipeline import PAPER_WRITER, Pipeline
-    from formation_dfd.report.stages import paper_stages
-    from formation_dfd.results.folder import MARKER_NAME, check_replaceable, release
-
-    root = check_replaceable(out, "report.html", PAPER_WRITER)
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        marker = root / MARKER_NAME
-        if not marker.exists():
-            marker.write_text(json.dumps({"written_by": PAPER_WRITER}) + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise CommandFailed(f"cannot create {out}: {exc.strerror or exc}") from None
-    try:
-        pipeline = Pipeline(
-            root, paper_stages(), force=force, progress=progress, settings={"verbose": verbose}
-        )
-        return pipeline.run()
-    finally:
-        release(root)
-
-
 def run_from_args(args: argparse.Namespace) -> int:
     """Handler: 0 on success; bad input (2) and failed stages (1) raise."""
+    from formation_dfd.report.paper import reproduce_paper
     from formation_dfd.results.folder import OutputFolderError
 
     start = time.perf_counter()
@@ -123,7 +71,9 @@ def run_from_args(args: argparse.Namespace) -> int:
         print(f"{PROG}: {line} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
 
     try:
-        outcomes = run_paper(args.out, force=args.force, progress=progress, verbose=args.verbose)
+        outcomes = reproduce_paper(
+            args.out, force=args.force, progress=progress, verbose=args.verbose
+        )
     except OutputFolderError as exc:
         raise OutputFolderError(f"--out: {exc}") from None
     except OSError as exc:

@@ -19,7 +19,7 @@ written (one line naming the key or option, nothing written)"""
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``formation-dfd show``: those of ``run`` that choose the scenario, and --write."""
-    from formation_dfd.cli.run import add_scenario_arguments
+    from formation_dfd.cli.scenario_options import add_scenario_arguments
 
     add_scenario_arguments(parser)
     parser.add_argument(
@@ -34,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def show_from_args(args: argparse.Namespace) -> int:
     """Handler: 0 on success; a bad scenario, option or --write raises (exit 2, see cli.main)."""
-    from formation_dfd.cli.run import scenario_from_args
+    from formation_dfd.cli.scenario_options import scenario_from_args
     from formation_dfd.scenarios.annotated_toml import scenario_to_toml
 
     text = scenario_to_toml(scenario_from_args(args))
