@@ -1,7 +1,11 @@
 """Command-line interface: a thin layer over the Python API.
 
-Every subcommand parses its arguments and calls one public function; the functions are what
-tests and notebooks use.
+One module per command (``run``, ``show``, ``first_order``, ``identify``, ``design``,
+``thresholds``, ``campaign``, ``analyze``, ``paper``; ``scenario_options`` holds the options
+``run`` and ``show`` share). Each parses its arguments and calls one public function, exported
+from ``formation_dfd`` (``simulate`` and ``save_run``, ``identify``, ``design``,
+``calibrate_thresholds``, ``run_campaign``, ``analyze_campaign``, ``reproduce_paper``, ...);
+the functions are what tests and notebooks use. No other room imports this one.
 
 Start-up is kept to what the chosen command needs: the parser imports only the module of the
 command on the command line (its ``add_arguments``), and that module imports the heavy

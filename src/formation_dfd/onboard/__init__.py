@@ -1,1 +1,13 @@
-"""onboard."""
+"""What a vehicle runs in flight to detect a faulty neighbour and recover (Secs. III.B-C, IV).
+
+* ``observer``: the observer of Eq. (13) as data, its chain of Eqs. (13)-(15) as matrices;
+* ``chain``: that chain discretised exactly for the loop's step (zero-order hold), and the
+  state a detector starts in;
+* ``thresholds``: the design classes and the paper's thresholds;
+* ``detector``: the compiled step of every watcher (residue, rms window, alarm) and the
+  re-link past a vehicle it alarms about (Fig. 5).
+
+Nothing here loads a file, solves an LMI or knows a scenario: designs are read by
+:mod:`formation_dfd.designs`, synthesised by :mod:`formation_dfd.synthesis`, and turned into
+the loop's tables by :mod:`formation_dfd.simulation.detector_tables`.
+"""
