@@ -21,7 +21,10 @@ import scipy.signal
 from formation_dfd.designs.design_file import PACKAGED_DESIGN, LoadedDesign, load_design
 from formation_dfd.detection.model import AxisModel
 from formation_dfd.detection.residue import measurement_chain
+from formation_dfd.errors import ModelError
 from formation_dfd.onboard.chain import discrete_chain
+from formation_dfd.onboard.pair import PairDetector
+from formation_dfd.onboard.thresholds import CLASS_FOLLOWER
 from formation_dfd.results.result import SimulationResult
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.scenarios.schema import Scenario
@@ -249,3 +252,47 @@ def test_loop_residue_ignores_a_constant_offset_of_every_position():
         (a.watcher, a.watched, a.time_s) for a in here.detection.alarms
     ]
     assert here.detection.alarms  # the fault is seen, in both places
+
+
+def test_a_plain_python_pair_detector_is_the_loops_own_detector(watched_run):
+    # PairDetector calls the loop's compiled step functions on arrays of its own: fed the
+    # watcher's estimate of the watched vehicle (rebuilt from the records, as above), it gives
+    # the loop's residue and rms per step and raises the alarm at the loop's step. The input
+    # is rebuilt to ~1e-14 m (the offline relative filter's rounding); through the chain's
+    # gains that stays below 1e-12 m, so 1e-9 m is a margin of 1e3, far below a step's shift.
+    run, tr = watched_run, watched_run.traces
+    tables = run.detection.tables
+    v = WATCHER - 1
+    y, y_dot, _ = onboard_position_estimate(run, WATCHER)
+    row = int(tables.design_of[v, CLASS_FOLLOWER])
+    detector = PairDetector(
+        tables.chains[row],
+        tables.threshold(WATCHER, WATCHED),
+        tables.window_steps,
+        tables.warmup_steps,
+    )
+    detector.start(0, y[0], y_dot[0])
+    residue = np.empty((len(run.time), 2))
+    rms = np.empty((len(run.time), 2))
+    raised = []
+    for k in range(len(run.time)):
+        out = detector.step(k, y[k])
+        residue[k], rms[k] = out.residue, out.rms
+        if out.alarm:
+            raised.append((k, out.axis))
+    np.testing.assert_allclose(residue, tr.residue[:, v, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rms, tr.rms[:, v, 0], rtol=0, atol=1e-9)
+    (alarm,) = [a for a in run.detection.alarms if (a.watcher, a.watched) == (WATCHER, WATCHED)]
+    assert len(raised) == 1
+    k, axis = raised[0]
+    assert run.time[k] == alarm.time_s and "xy"[axis] == alarm.axis
+    assert detector.alarm_step == k
+
+
+def test_a_pair_detector_refuses_to_step_before_it_starts_and_a_bad_threshold(design):
+    chain = discrete_chain(design.observers["followers"], design.nominals["followers"], 0.1, 0.01)
+    with pytest.raises(ModelError, match="threshold"):
+        PairDetector(chain, 0.0, 100, 100)
+    detector = PairDetector(chain, 0.1, 100, 100)
+    with pytest.raises(ModelError, match="start"):
+        detector.step(0, (0.0, 0.0))

@@ -5,7 +5,10 @@
   state a detector starts in;
 * ``thresholds``: the design classes and the paper's thresholds;
 * ``detector``: the compiled step of every watcher (residue, rms window, alarm) and the
-  re-link past a vehicle it alarms about (Fig. 5).
+  re-link past a vehicle it alarms about (Fig. 5), built from small array functions
+  (``chain_start``, ``chain_step``, ``window_push``, ``crossing``);
+* ``pair``: :class:`~formation_dfd.onboard.pair.PairDetector`, one watcher's detector of one
+  vehicle as a plain Python object calling those same compiled functions, sample by sample.
 
 Nothing here loads a file, solves an LMI or knows a scenario: designs are read by
 :mod:`formation_dfd.designs`, synthesised by :mod:`formation_dfd.synthesis`, and turned into

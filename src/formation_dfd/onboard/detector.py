@@ -98,15 +98,72 @@ Mission = namedtuple(
 
 
 @jit(inline="always")
+def chain_start(m0, m1, s, y, vel):
+    """Start one axis of a chain on the ramp through position ``y`` (m) and velocity ``vel``
+    (m/s): ``s = M0 y + M1 v`` (:func:`formation_dfd.onboard.chain.ramp_start`)."""
+    for i in range(s.shape[0]):
+        s[i] = m0[i] * y + m1[i] * vel
+
+
+@jit(inline="always")
+def chain_step(phi, gam, cout, dout, s, y, work):
+    """One step of one axis of the discrete chain: ``r = C s + D y``, then ``s ← Φ s + Γ y``.
+
+    Returns the residue r (m) of Eq. (13); ``s`` is updated in place (``work``: scratch of its
+    length). Plain arrays in and out: the loop calls it per slot and axis, and so may any
+    Python code (:class:`formation_dfd.onboard.pair.PairDetector`).
+    """
+    n_state = s.shape[0]
+    r = dout * y
+    for i in range(n_state):
+        r += cout[i] * s[i]
+    for i in range(n_state):
+        acc = gam[i] * y
+        for q in range(n_state):
+            acc += phi[i, q] * s[q]
+        work[i] = acc
+    for i in range(n_state):
+        s[i] = work[i]
+    return r
+
+
+@jit(inline="always")
+def window_push(ring, rsum, a, pos, r):
+    """Put r² into the rms window at ring position ``pos``; returns the window's rms (m).
+
+    Sec. III.C: rms = sqrt(Σ r² / N) over the last N samples, a running sum ``rsum[a]``
+    (O(1) per sample) that is summed afresh from the ring each time the ring wraps
+    (``pos == N − 1``), so that rounding cannot accumulate.
+    """
+    r2 = r * r
+    rsum[a] += r2 - ring[pos]
+    ring[pos] = r2
+    n_window = ring.shape[0]
+    if pos == n_window - 1:
+        total = 0.0
+        for i in range(n_window):
+            total += ring[i]
+        rsum[a] = total
+    ms = rsum[a] / n_window
+    return math.sqrt(ms) if ms > 0.0 else 0.0
+
+
+@jit(inline="always")
+def crossing(rms_x, rms_y, thr):
+    """The axis whose rms has reached J_th (0 for x, 1 for y, the larger if both), or −1."""
+    if rms_x >= thr or rms_y >= thr:
+        return 0 if rms_x >= rms_y else 1
+    return -1
+
+
+@jit(inline="always")
 def _start_detector(v, m, k, est, rel, det, warmup_steps):
     """Start slot m of vehicle v in the steady state of a ramp through its current estimate."""
     c = det.dclass[v, m]
-    n_state = det.s.shape[3]
     for a in range(2):
         y = est[v, a] + rel[v, m, a]
         vel = est[v, 6 + a] + rel[v, m, 2 + a]
-        for i in range(n_state):
-            det.s[v, m, a, i] = det.m0[c, i] * y + det.m1[c, i] * vel
+        chain_start(det.m0[c], det.m1[c], det.s[v, m, a], y, vel)
         for i in range(det.ring.shape[3]):
             det.ring[v, m, a, i] = 0.0
         det.rsum[v, m, a] = 0.0
@@ -121,32 +178,9 @@ def _start_detector(v, m, k, est, rel, det, warmup_steps):
 def _step_axis(v, m, a, y, pos, det):
     """One step of the chain on axis a: residue, window, state update; returns the rms."""
     c = det.dclass[v, m]
-    s = det.s[v, m, a]
-    work = det.work
-    n_state = s.shape[0]
-    r = det.dout[c] * y
-    for i in range(n_state):
-        r += det.cout[c, i] * s[i]
-    for i in range(n_state):
-        acc = det.gam[c, i] * y
-        for q in range(n_state):
-            acc += det.phi[c, i, q] * s[q]
-        work[i] = acc
-    for i in range(n_state):
-        s[i] = work[i]
+    r = chain_step(det.phi[c], det.gam[c], det.cout[c], det.dout[c], det.s[v, m, a], y, det.work)
     det.r[v, m, a] = r
-    r2 = r * r
-    ring = det.ring[v, m, a]
-    det.rsum[v, m, a] += r2 - ring[pos]
-    ring[pos] = r2
-    n_window = ring.shape[0]
-    if pos == n_window - 1:
-        total = 0.0
-        for i in range(n_window):
-            total += ring[i]
-        det.rsum[v, m, a] = total
-    ms = det.rsum[v, m, a] / n_window
-    rms = math.sqrt(ms) if ms > 0.0 else 0.0
+    rms = window_push(det.ring[v, m, a], det.rsum[v, m], a, pos, r)
     det.rms[v, m, a] = rms
     return rms
 
@@ -357,9 +391,9 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
             thr = det.thr[v, m]
             if det.alarmed[v, m] or k < det.ready[v, m]:
                 continue
-            if rms_x >= thr or rms_y >= thr:
+            axis = crossing(rms_x, rms_y, thr)
+            if axis >= 0:
                 det.alarmed[v, m] = True
-                axis = 0 if rms_x >= rms_y else 1
                 _log_alarm(log, v, j, k, axis, max(rms_x, rms_y), thr)
                 if link_gains[v, m] > 0.0:
                     pending[n_pending] = j
