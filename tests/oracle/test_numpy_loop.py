@@ -1,4 +1,4 @@
-"""The compiled fleet loop against its independent plain-NumPy reference (numpy_reference).
+"""The compiled fleet loop against its independent plain-NumPy reference (oracle/numpy_loop.py).
 
 Both take the same packed inputs and seed and use the same random numbers, so they may differ
 only by floating-point rounding: the reference evaluates sin/cos at every RK4 stage where the

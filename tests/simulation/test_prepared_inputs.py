@@ -1,7 +1,8 @@
 """What ``prepare()`` hands the loop, against the paper's numbers written out by hand.
 
-The NumPy reference (test_numpy_reference) runs on the same prepared inputs as the kernel, so
-a misreading shared by both (a gain in the wrong slot, a period off by one) would pass there.
+The NumPy reference (tests/oracle/test_numpy_loop.py) runs on the same prepared inputs as the
+kernel, so a misreading shared by both (a gain in the wrong slot, a period off by one) would
+pass there.
 These checks read the packed arrays by name and compare them with Sec. IV, Table 1 and
 App. A as printed, and check a trim of the closed loop against its closed form.
 """
