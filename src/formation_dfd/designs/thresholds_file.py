@@ -14,8 +14,6 @@ from pathlib import Path
 from formation_dfd.errors import ScenarioError
 
 __all__ = ["THRESHOLDS_FORMAT", "load_threshold_file"]
-
-
 THRESHOLDS_FORMAT = "formation-dfd thresholds 1"
 
 

@@ -24,20 +24,10 @@ if TYPE_CHECKING:
 
 # Coarse start grid of the local solver: ω in rad/s, ξ dimensionless.
 _GRID_OMEGA = np.geomspace(0.03, 5.0, 14)
-
-
 _GRID_XI = np.geomspace(0.05, 6.0, 14)
-
-
 _OMEGA_MIN = 1e-3  # rad/s
-
-
 _OMEGA_MAX_NYQUIST = 0.5  # ω is capped at this fraction of the Nyquist frequency π/dt
-
-
 _XI_BOUNDS = (1e-3, 50.0)
-
-
 _UNIFORM_RTOL = 1e-6  # relative tolerance on the sample spacing
 
 

@@ -40,8 +40,6 @@ GUIDANCE_LAWS: dict[str, str] = {
     "none": "printed law (A4)",
     "plan": "A4 + plan feed-forward",
 }
-
-
 ModelInput = Literal["target", "plan-equivalent"]
 
 

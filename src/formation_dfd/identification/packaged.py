@@ -37,8 +37,6 @@ FIT_KINDS: dict[str, dict[str, str]] = {
     "printed-law": {"feedforward": "none", "model_input": "target"},
     "plan-law": {"feedforward": "plan", "model_input": "plan-equivalent"},
 }
-
-
 # Vehicle sets whose bounding boxes the packaged file reports: the followers (2–9), the paper's
 # polytope set (2–8), and the leader, watched by vehicle 2 (and by 3 after a relink past 2).
 BOX_VEHICLES: dict[str, tuple[int, ...]] = {
@@ -46,8 +44,6 @@ BOX_VEHICLES: dict[str, tuple[int, ...]] = {
     "followers_2_8": tuple(range(2, 9)),
     "leader": (1,),
 }
-
-
 IDENTIFIED_FILE = "identified_{name}.json"
 
 

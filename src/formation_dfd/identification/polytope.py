@@ -25,11 +25,7 @@ PAPER_OMEGA_XI: dict[int, tuple[float, float]] = {
     8: (0.35, 1.0),
     9: (0.33, 1.0),
 }
-
-
 POLYTOPE_NOMINAL: tuple[float, float] = (0.35, 0.85)  # (rad/s, 1): ω*, ξ* of Sec. IV
-
-
 POLYTOPE_SPREAD = 0.2  # the box is nominal·[1 − 0.2, 1 + 0.2] in ω and in ξ (Sec. IV)
 
 

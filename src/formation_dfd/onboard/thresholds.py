@@ -9,14 +9,8 @@ pair's value with :func:`formation_dfd.onboard.detector.pair_threshold`.
 from __future__ import annotations
 
 __all__ = ["CLASS_FOLLOWER", "CLASS_LEADER", "CLASS_NAMES", "PAPER_THRESHOLDS"]
-
-
 CLASS_LEADER = 0
-
-
 CLASS_FOLLOWER = 1
-
-
 CLASS_NAMES = ("leader", "followers")
 """Design classes, in the row order of the kernel's tables: a vehicle with no predecessor in
 the mission graph is watched with the leader's design, every other with the followers'."""

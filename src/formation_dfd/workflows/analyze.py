@@ -26,8 +26,6 @@ from formation_dfd.campaigns.analysis import (
 from formation_dfd.results.folder import check_replaceable, staged_folder
 
 __all__ = ["FIGURES", "analyze_campaign"]
-
-
 FIGURES = {
     "peak_ratios": "peak_ratios.png",
     "delays": "delays.png",

@@ -26,20 +26,10 @@ from formation_dfd.detection.first_order import FirstOrderFigures, FirstOrderPar
 from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
 
 __all__ = ["OPTIONS", "FirstOrderReport", "OutputDirError", "run_first_order"]
-
-
 JSON_NAME = "first_order.json"
-
-
 FIG3_NAME = "fig3_first_order.png"
-
-
 TRADEOFF_NAME = "min_detectable_fault.png"
-
-
 TEAM_NAME = "team_fault_bound.png"
-
-
 OPTIONS = {  # FirstOrderParams field -> command-line option
     "a": "--a",
     "a_tilde": "--a-tilde",
@@ -48,11 +38,7 @@ OPTIONS = {  # FirstOrderParams field -> command-line option
     "tau": "--tau",
     "e_bar": "--e-bar",
 }
-
-
 _TAU_F_GRID = np.geomspace(0.2, 50.0, 25)  # s
-
-
 _LO_GRID = (0.0, 1.0, 2.0, 5.0, 10.0)  # 1/s
 
 

@@ -19,11 +19,7 @@ if TYPE_CHECKING:
 
 
 JSON_NAME = "identification.json"
-
-
 IDENTIFY_WRITER = "formation-dfd identify"  # recorded in (and required of) its folder's marker
-
-
 PNG_NAME = "identification.png"
 
 
