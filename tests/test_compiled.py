@@ -170,3 +170,38 @@ def test_warm_cache_is_read_from_disk_in_a_fresh_process(tmp_path):
 
     assert warm({}) == "True"  # the cache this process wrote (or loaded)
     assert warm({"NUMBA_CACHE_DIR": str(tmp_path)}) == "False"  # an empty cache
+
+
+def test_an_index_that_names_a_moved_module_is_a_cold_cache_for_this_package_only(tmp_path):
+    # After a module of the package is moved, an old index's pickled signature types name a
+    # module that no longer exists: unpickling raises before Numba checks the stamp. Ours is
+    # then read as empty (stale by construction: its stamp cannot be the current sources');
+    # another package's index fails as Numba makes it fail.
+    import pickle
+    import sys
+    import types
+
+    import numba
+    import pytest
+    from numba.core import caching
+
+    gone = types.ModuleType("formation_dfd_moved_away")
+
+    class Gone:
+        pass
+
+    Gone.__module__ = gone.__name__
+    Gone.__qualname__ = "Gone"
+    gone.Gone = Gone
+    sys.modules[gone.__name__] = gone
+    try:
+        payload = pickle.dumps(("old stamp", {Gone(): "overload"}))
+    finally:
+        del sys.modules[gone.__name__]
+    for name in ("ours", "theirs"):
+        (tmp_path / f"{name}.nbi").write_bytes(pickle.dumps(numba.__version__) + payload)
+    ours = caching.IndexDataCacheFile(str(tmp_path), "ours", compiled.package_fingerprint())
+    assert ours._load_index() == {}
+    theirs = caching.IndexDataCacheFile(str(tmp_path), "theirs", "someone else")
+    with pytest.raises(ModuleNotFoundError):
+        theirs._load_index()
