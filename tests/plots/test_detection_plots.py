@@ -15,6 +15,7 @@ from formation_dfd.plots.detection import (
     plot_residue_rms,
     watch_segments,
 )
+from formation_dfd.plots.run import plot_run
 from formation_dfd.results.detection import classify_alarms
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation import simulate
@@ -192,7 +193,7 @@ def test_a_fault_free_run_draws_the_residues_whole_and_no_recovery(tmp_path):
         plot_recovery_paths(result)
     with pytest.raises(ValueError, match=r"watchers \[7\] watch nobody"):
         plot_fig6(result)
-    paths = result.plot(tmp_path)
+    paths = plot_run(result, tmp_path)
     assert "residue_rms" in paths and "fig6" not in paths and "recovery_paths" not in paths
     assert all(p.stat().st_size > 0 for p in paths.values())
 

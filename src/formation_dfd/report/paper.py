@@ -20,8 +20,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from formation_dfd.errors import CommandFailed
+from formation_dfd.report import stages
 from formation_dfd.report.pipeline import PAPER_WRITER, Pipeline, StageOutcome
-from formation_dfd.report.stages import paper_stages
 from formation_dfd.results.folder import MARKER_NAME, check_replaceable, release
 
 __all__ = ["reproduce_paper"]
@@ -73,7 +73,11 @@ def reproduce_paper(
         raise CommandFailed(f"cannot create {out}: {exc.strerror or exc}") from None
     try:
         pipeline = Pipeline(
-            root, paper_stages(), force=force, progress=progress, settings={"verbose": verbose}
+            root,
+            stages.paper_stages(),
+            force=force,
+            progress=progress,
+            settings={"verbose": verbose},
         )
         return pipeline.run()
     finally:
