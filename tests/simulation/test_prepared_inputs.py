@@ -113,3 +113,49 @@ def test_cruise_trim_of_the_closed_loop_is_the_closed_form():
     # 1e-4 leave room for the leg's last transients without letting a wrong trim through.
     np.testing.assert_allclose(total.mean(axis=0), expected_total, rtol=1e-4)
     np.testing.assert_allclose(pitch_or_roll.mean(axis=0), expected_tilt, atol=1e-4)
+
+
+def test_every_declared_configuration_field_is_packed_once_with_a_unit():
+    from formation_dfd.simulation import kernel
+    from formation_dfd.simulation.engine import config_fields, pack_config, pack_fields
+
+    scenario = load_scenario("paper")
+    named = config_fields(scenario)
+    names = [name for name, _ in named]
+    assert len(names) == len(set(names)) and sorted(names) == sorted(kernel.CFG_FIELDS)
+    cfg = pack_config(scenario)
+    assert cfg.shape == (len(kernel.CFG),) and cfg.dtype == np.float64
+    for name, value in named:
+        assert cfg[kernel.CFG_INDEX[name]] == value, name  # filled by name
+    for i, field in enumerate(kernel.CFG):
+        assert field.index == i and field.unit and field.doc, field
+        # The constant the loop reads is the declaration's index, a plain int.
+        constant = getattr(kernel, "C_" + field.name.upper())
+        assert type(constant) is int and constant == i, field.name
+    constants = {name for name in vars(kernel) if name.startswith("C_")}
+    assert constants == {"C_" + f.name.upper() for f in kernel.CFG}  # no stray index
+    with pytest.raises(ValueError, match="'dt' is packed twice"):
+        pack_fields([*named, named[0]])
+    with pytest.raises(ValueError, match=r"not packed: dt$"):
+        pack_fields(named[1:])
+    with pytest.raises(ValueError, match="'gain' is not declared"):
+        pack_fields([*named, ("gain", 1.0)])
+
+
+def test_numba_freezes_the_configuration_indices_as_constants():
+    # A global int is a compile-time constant of the machine code: cfg[C_X] is a load at a
+    # fixed offset (a static_getitem), not an index looked up at run time.
+    import io
+
+    import numba
+
+    from formation_dfd.simulation.kernel import C_SENSING_RANGE
+
+    @numba.njit
+    def read(cfg):
+        return cfg[C_SENSING_RANGE]
+
+    assert read(np.arange(40.0)) == C_SENSING_RANGE
+    typed = io.StringIO()
+    read.inspect_types(file=typed)
+    assert f"static_getitem(value=cfg, index={C_SENSING_RANGE}," in typed.getvalue()

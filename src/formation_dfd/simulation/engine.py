@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numba
@@ -42,7 +42,7 @@ from formation_dfd.simulation.detectors import (
     Mission,
     RecoveryLog,
 )
-from formation_dfd.simulation.kernel import CFG_FIELDS
+from formation_dfd.simulation.kernel import CFG, CFG_INDEX
 from formation_dfd.vehicle.dynamics import (
     K_INV_MASS,
     K_PITCH_ARM,
@@ -57,47 +57,75 @@ from formation_dfd.vehicle.dynamics import (
 )
 
 
-def pack_config(scenario: Scenario) -> np.ndarray:
-    """The float configuration vector of the kernel, in the order of ``kernel.CFG_FIELDS``."""
+def config_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
+    """Each field of the kernel's configuration vector (``kernel.CFG``) by name, with its value
+    for ``scenario``; :func:`pack_config` puts them in place."""
     ap, gd, sn = scenario.autopilot, scenario.guidance, scenario.sensors
-    values = {
-        "dt": scenario.dt,
-        "tilt_limit": ap.tilt_limit,
-        "tilt_p": ap.tilt_p,
-        "tilt_i": ap.tilt_i,
-        "tilt_d": ap.tilt_d,
-        "tilt_ilim": ap.tilt_integral_limit,
-        "yaw_p": ap.yaw_p,
-        "yaw_i": ap.yaw_i,
-        "yaw_d": ap.yaw_d,
-        "yaw_ilim": ap.yaw_integral_limit,
-        "alt_p": ap.altitude_p,
-        "alt_i": ap.altitude_i,
-        "alt_d": ap.altitude_d,
-        "alt_ilim": ap.altitude_integral_limit,
-        "hover_trim": float(ap.hover_trim),
-        "altitude": gd.altitude,
-        "yaw_ref": ap.yaw_reference,
-        "kp": gd.kp,
-        "kd": gd.kd,
-        "tau_i": gd.tau_i,
-        "spacing": gd.spacing,
-        "angle": gd.angle,
-        "feedforward": 1.0 if gd.feedforward == "plan" else 0.0,
-        "heading_min_speed": gd.heading_min_speed,
-        "ff_lookahead": gd.feedforward_lookahead,
-        "sigma_gps": sn.gps.sigma,
-        "sigma_sonar": sn.sonar.sigma,
-        "sigma_tilt": sn.tilt.sigma,
-        "sigma_compass": sn.compass.sigma,
-        "sigma_range": sn.relative_range.sigma,
-        "sigma_bearing": sn.relative_bearing.sigma,
-        "ideal": float(sn.ideal),
-        "ff_window": gd.feedforward_window,
-        "ff_acc": float(gd.feedforward_acceleration),
-        "sensing_range": scenario.detection.sensing_range,
-    }
-    return np.array([values[name] for name in CFG_FIELDS], dtype=np.float64)
+    return (
+        ("dt", scenario.dt),
+        ("tilt_limit", ap.tilt_limit),
+        ("tilt_p", ap.tilt_p),
+        ("tilt_i", ap.tilt_i),
+        ("tilt_d", ap.tilt_d),
+        ("tilt_ilim", ap.tilt_integral_limit),
+        ("yaw_p", ap.yaw_p),
+        ("yaw_i", ap.yaw_i),
+        ("yaw_d", ap.yaw_d),
+        ("yaw_ilim", ap.yaw_integral_limit),
+        ("alt_p", ap.altitude_p),
+        ("alt_i", ap.altitude_i),
+        ("alt_d", ap.altitude_d),
+        ("alt_ilim", ap.altitude_integral_limit),
+        ("hover_trim", float(ap.hover_trim)),
+        ("altitude", gd.altitude),
+        ("yaw_ref", ap.yaw_reference),
+        ("kp", gd.kp),
+        ("kd", gd.kd),
+        ("tau_i", gd.tau_i),
+        ("spacing", gd.spacing),
+        ("angle", gd.angle),
+        ("feedforward", 1.0 if gd.feedforward == "plan" else 0.0),
+        ("heading_min_speed", gd.heading_min_speed),
+        ("ff_lookahead", gd.feedforward_lookahead),
+        ("sigma_gps", sn.gps.sigma),
+        ("sigma_sonar", sn.sonar.sigma),
+        ("sigma_tilt", sn.tilt.sigma),
+        ("sigma_compass", sn.compass.sigma),
+        ("sigma_range", sn.relative_range.sigma),
+        ("sigma_bearing", sn.relative_bearing.sigma),
+        ("ideal", float(sn.ideal)),
+        ("ff_window", gd.feedforward_window),
+        ("ff_acc", float(gd.feedforward_acceleration)),
+        ("sensing_range", scenario.detection.sensing_range),
+    )
+
+
+def pack_fields(named: Iterable[tuple[str, float]]) -> np.ndarray:
+    """The configuration vector from ``(name, value)`` pairs, each at its declared index.
+
+    Raises
+    ------
+    ValueError
+        If a name is not declared in ``kernel.CFG``, comes twice, or a declared one is missing.
+    """
+    cfg = np.empty(len(CFG), dtype=np.float64)
+    packed: set[str] = set()
+    for name, value in named:
+        if name not in CFG_INDEX:
+            raise ValueError(f"configuration field {name!r} is not declared in kernel.CFG")
+        if name in packed:
+            raise ValueError(f"configuration field {name!r} is packed twice")
+        packed.add(name)
+        cfg[CFG_INDEX[name]] = value
+    missing = [f.name for f in CFG if f.name not in packed]
+    if missing:
+        raise ValueError(f"configuration fields not packed: {', '.join(missing)}")
+    return cfg
+
+
+def pack_config(scenario: Scenario) -> np.ndarray:
+    """The float configuration vector of the kernel, laid out as ``kernel.CFG`` declares."""
+    return pack_fields(config_fields(scenario))
 
 
 def initial_state(scenario: Scenario) -> tuple[np.ndarray, float]:

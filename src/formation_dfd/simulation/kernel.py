@@ -18,12 +18,22 @@ rate: forward-Euler integrators and the exact discretisation of 1/(1 + τ_I s).
 
 Randomness comes only from the ``numpy.random.Generator`` passed in, drawn in a fixed order, so
 the same inputs and seed give the same bits.
+
+The scalar parameters reach the loop as one float vector ``cfg`` whose layout is declared once,
+below: each line ``C_X = _cfg("x", unit, meaning)`` appends field ``x`` to :data:`CFG` and binds
+its index to a plain module-level int, so adding a field is one line (plus its value in
+``engine.config_fields``, which fills the vector by name and refuses a field that is missing,
+unknown or given twice). The indices stay plain global ints, not an enum or a dict looked up in
+the loop, because Numba freezes a global int into the machine code as a constant when it
+compiles: ``cfg[C_DT]`` is one load at a fixed offset. They are spelled out, not generated
+through ``globals()``, so that readers, ruff and ``import`` see every name.
 """
 
 from __future__ import annotations
 
 import math
 from collections import namedtuple
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,81 +73,68 @@ from formation_dfd.vehicle.dynamics import (
     derivative_with_trig,
 )
 
-# Layout of the float configuration vector ``cfg`` (built by simulation.engine.pack_config).
-CFG_FIELDS: tuple[str, ...] = (
-    "dt",
-    "tilt_limit",
-    "tilt_p",
-    "tilt_i",
-    "tilt_d",
-    "tilt_ilim",
-    "yaw_p",
-    "yaw_i",
-    "yaw_d",
-    "yaw_ilim",
-    "alt_p",
-    "alt_i",
-    "alt_d",
-    "alt_ilim",
-    "hover_trim",
-    "altitude",
-    "yaw_ref",
-    "kp",
-    "kd",
-    "tau_i",
-    "spacing",
-    "angle",
-    "feedforward",
-    "heading_min_speed",
-    "ff_lookahead",
-    "sigma_gps",
-    "sigma_sonar",
-    "sigma_tilt",
-    "sigma_compass",
-    "sigma_range",
-    "sigma_bearing",
-    "ideal",
-    "ff_window",
-    "ff_acc",
-    "sensing_range",
-)
-C_DT = 0
-C_TILT_LIMIT = 1
-C_TILT_P = 2
-C_TILT_I = 3
-C_TILT_D = 4
-C_TILT_ILIM = 5
-C_YAW_P = 6
-C_YAW_I = 7
-C_YAW_D = 8
-C_YAW_ILIM = 9
-C_ALT_P = 10
-C_ALT_I = 11
-C_ALT_D = 12
-C_ALT_ILIM = 13
-C_HOVER_TRIM = 14
-C_ALTITUDE = 15
-C_YAW_REF = 16
-C_KP = 17
-C_KD = 18
-C_TAU_I = 19
-C_SPACING = 20
-C_ANGLE = 21
-C_FEEDFORWARD = 22
-C_HEADING_MIN_SPEED = 23
-C_FF_LOOKAHEAD = 24
-C_SIGMA_GPS = 25
-C_SIGMA_SONAR = 26
-C_SIGMA_TILT = 27
-C_SIGMA_COMPASS = 28
-C_SIGMA_RANGE = 29
-C_SIGMA_BEARING = 30
-C_IDEAL = 31
-C_FF_WINDOW = 32
-C_FF_ACC = 33
-C_SENSING_RANGE = 34
-assert CFG_FIELDS.index("ideal") == C_IDEAL
-assert CFG_FIELDS.index("ff_window") == C_FF_WINDOW
+
+@dataclass(frozen=True)
+class CfgField:
+    """One entry of the float configuration vector ``cfg``: where it sits, what it holds."""
+
+    index: int
+    name: str  # its key in engine.config_fields; its constant is C_ + NAME
+    unit: str  # "1" for a flag (1.0 on, 0.0 off)
+    doc: str
+
+
+_declared: list[CfgField] = []
+
+
+def _cfg(name: str, unit: str, doc: str) -> int:
+    """Declare the next field of ``cfg`` (in order); returns its index, a plain int."""
+    if any(f.name == name for f in _declared):
+        raise ValueError(f"configuration field {name!r} declared twice")
+    _declared.append(CfgField(len(_declared), name, unit, doc))
+    return len(_declared) - 1
+
+
+# The layout of ``cfg``, built by simulation.engine.pack_config: one line per field.
+C_DT = _cfg("dt", "s", "step of the RK4 integration and of the controllers")
+C_TILT_LIMIT = _cfg("tilt_limit", "rad", "S_φγ, saturation of the pitch and roll commands")
+C_TILT_P = _cfg("tilt_p", "N/rad", "p_φγ, pitch and roll proportional gain")
+C_TILT_I = _cfg("tilt_i", "N/(rad s)", "i_φγ, pitch and roll integral gain")
+C_TILT_D = _cfg("tilt_d", "N s/rad", "d_φγ, pitch and roll derivative gain")
+C_TILT_ILIM = _cfg("tilt_ilim", "N", "clamp of the pitch and roll integrators")
+C_YAW_P = _cfg("yaw_p", "N/rad", "p_θ, yaw proportional gain")
+C_YAW_I = _cfg("yaw_i", "N/(rad s)", "i_θ, yaw integral gain")
+C_YAW_D = _cfg("yaw_d", "N s/rad", "d_θ, yaw derivative gain")
+C_YAW_ILIM = _cfg("yaw_ilim", "N", "clamp of the yaw integrator")
+C_ALT_P = _cfg("alt_p", "N/m", "p_z, altitude proportional gain")
+C_ALT_I = _cfg("alt_i", "N/(m s)", "i_z, altitude integral gain")
+C_ALT_D = _cfg("alt_d", "N s/m", "d_z, altitude derivative gain")
+C_ALT_ILIM = _cfg("alt_ilim", "N", "clamp of the altitude integrator")
+C_HOVER_TRIM = _cfg("hover_trim", "1", "add the hover thrust (F_g − F_B)/(4 cos γ cos φ) to λ")
+C_ALTITUDE = _cfg("altitude", "m", "z_t, the altitude held (z positive down)")
+C_YAW_REF = _cfg("yaw_ref", "rad", "yaw reference of the autopilot")
+C_KP = _cfg("kp", "rad/m", "k_p of Eqs. (A3), (A4)")
+C_KD = _cfg("kd", "rad s/m", "k_d of Eqs. (A3), (A4)")
+C_TAU_I = _cfg("tau_i", "s", "τ_I, time constant of the lag of h_i(s)")
+C_SPACING = _cfg("spacing", "m", "ρ*_ij, the formation's spacing")
+C_ANGLE = _cfg("angle", "rad", "λ*_ij, the formation's angle to the course")
+C_FEEDFORWARD = _cfg("feedforward", "1", "the plan feed-forward is on (guidance 'plan')")
+C_HEADING_MIN_SPEED = _cfg("heading_min_speed", "m/s", "below this the course ψ_i is held")
+C_FF_LOOKAHEAD = _cfg("ff_lookahead", "m", "the plan is read this far ahead along the course")
+C_SIGMA_GPS = _cfg("sigma_gps", "m", "GPS noise standard deviation (x and y)")
+C_SIGMA_SONAR = _cfg("sigma_sonar", "m", "sonar noise standard deviation (z)")
+C_SIGMA_TILT = _cfg("sigma_tilt", "rad", "tilt sensor noise standard deviation (γ and φ)")
+C_SIGMA_COMPASS = _cfg("sigma_compass", "rad", "compass noise standard deviation (θ)")
+C_SIGMA_RANGE = _cfg("sigma_range", "m", "relative range noise standard deviation")
+C_SIGMA_BEARING = _cfg("sigma_bearing", "rad", "relative bearing noise standard deviation")
+C_IDEAL = _cfg("ideal", "1", "ideal sensors: the loops see the true state")
+C_FF_WINDOW = _cfg("ff_window", "m", "arc over which the plan's velocity is averaged")
+C_FF_ACC = _cfg("ff_acc", "1", "the feed-forward includes the plan's acceleration")
+C_SENSING_RANGE = _cfg("sensing_range", "m", "relative sensors see this far (inf: unlimited)")
+
+CFG: tuple[CfgField, ...] = tuple(_declared)
+CFG_FIELDS: tuple[str, ...] = tuple(f.name for f in CFG)
+CFG_INDEX: dict[str, int] = {f.name: f.index for f in CFG}
 
 # Sensor order in ``periods`` and ``gains``.
 S_GPS = 0
