@@ -512,10 +512,63 @@ def _check_trace_memory(scenario: Scenario, needed: int) -> None:
     )
 
 
+Progress = Callable[[int, int], None]
+
+CHUNK_WALL_S = 0.05  # s of wall time a call of the compiled loop aims at
+FIRST_CHUNK_STEPS = 64  # steps of the first call, before the loop's speed is known
+
+
+def _next_chunk(steps: int, took: float) -> int:
+    """Steps for the next call, from the last call's ``steps`` and wall time ``took`` (s): about
+    CHUNK_WALL_S, growing at most fourfold a call (a noisy first timing cannot overshoot)."""
+    if took <= 0.0:
+        return 4 * steps
+    return max(1, min(4 * steps, round(steps * CHUNK_WALL_S / took)))
+
+
+def fly(
+    args: tuple,
+    n_steps: int,
+    progress: Progress | None = None,
+    chunk_steps: int | None = None,
+) -> tuple[int, int, int, int]:
+    """Fly a run through :func:`kernel.simulate_kernel` in chunks; its (status, vehicle, step,
+    n_recorded).
+
+    ``args`` are the kernel's arguments after ``k_start`` and ``k_end``. Each call flies
+    ``chunk_steps`` steps (default: as many as take about CHUNK_WALL_S); the kernel carries the
+    run's whole state in its arrays, so the chunks change no bit of the result. Between two
+    calls Python runs, so SIGINT and SIGTERM act (``interrupts``: :class:`Interrupted` is raised
+    here) within one chunk's time, and ``progress(steps_flown, steps_total)`` is called (also
+    once with 0 steps as the loop starts; not after the last chunk).
+    """
+    if chunk_steps is not None and chunk_steps < 1:
+        raise ValueError(f"chunk_steps must be >= 1, got {chunk_steps}")
+    end = n_steps + 1  # step n_steps records the last sample
+    k = 0
+    steps = chunk_steps or FIRST_CHUNK_STEPS
+    if progress is not None:
+        progress(0, end)
+    while True:
+        k_end = min(k + steps, end)
+        tic = time.perf_counter()
+        out = kernel.simulate_kernel(k, k_end, *args)
+        took = time.perf_counter() - tic
+        k = k_end
+        if out[0] != kernel.STATUS_COMPLETE or k == end:
+            return out
+        if progress is not None:
+            progress(k, end)
+        if chunk_steps is None:
+            steps = _next_chunk(steps, took)
+
+
 def simulate(
     scenario: Scenario,
     seed: int | None = None,
     user_fault: UserFault | None = None,
+    progress: Progress | None = None,
+    chunk_steps: int | None = None,
 ) -> SimulationResult:
     """Simulate one run of a scenario.
 
@@ -529,6 +582,12 @@ def simulate(
     user_fault : callable, optional
         ``f(t, nominal_force, vehicle, motor) -> force`` (s, N, 1-based ids, N) for faults of
         kind ``"user"``; compiled with Numba.
+    progress : callable, optional
+        ``progress(steps_flown, steps_total)``, called as the compiled loop starts and between
+        two of its chunks (about every CHUNK_WALL_S s), see :func:`fly`.
+    chunk_steps : int, optional
+        Steps per call of the compiled loop (default: sized by wall time, see :func:`fly`).
+        The result does not depend on it, bit for bit.
 
     Returns
     -------
@@ -563,21 +622,24 @@ def simulate(
         inputs.gains,
         inputs.params,
         inputs.kappa,
-        links,
-        link_gains,
         inputs.relink_step,
         inputs.relink_vehicle,
         inputs.relink_links,
         inputs.relink_gains,
-        *inputs.path,
-        inputs.ff_table,
-        inputs.fault_code,
-        inputs.fault_time,
-        inputs.fault_coef,
+        kernel.Plan(*inputs.path, inputs.ff_table),
+        kernel.FaultState(
+            inputs.fault_code,
+            inputs.fault_time,
+            inputs.fault_coef,
+            np.zeros((n, 4)),  # the force a locked motor holds
+            np.zeros((n, 4), dtype=np.bool_),  # it has been locked
+        ),
         fn,
         state,
         heading,
         rng,
+        kernel.new_onboard(n, n_links, links, link_gains),
+        np.zeros(kernel.N_COUNTERS, dtype=np.int64),
         kernel.Recorder(
             traces.state,
             traces.estimate,
@@ -604,9 +666,10 @@ def simulate(
         inputs.p_onboard,
         inputs.coef_onboard,
     )
-    compile_for(kernel.simulate_kernel, args)  # the clock is the loop's: compilation excluded
+    # The clock is the loop's: compilation (or the cache's load) excluded.
+    compile_for(kernel.simulate_kernel, (0, 0, *args))
     start = time.perf_counter()
-    status, bad_vehicle, bad_step, recorded = kernel.simulate_kernel(*args)
+    status, bad_vehicle, bad_step, recorded = fly(args, inputs.n_steps, progress, chunk_steps)
     wall = time.perf_counter() - start
     traces = traces.truncated(recorded)
     times = np.arange(recorded) * inputs.rec_every * scenario.dt

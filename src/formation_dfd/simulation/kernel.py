@@ -1,6 +1,8 @@
 """The compiled fleet loop: sensors, navigation, guidance, autopilot, faults and RK4, per step.
 
-One call simulates one run. Per step of ``dt`` and per vehicle, in this order:
+One call of :func:`simulate_kernel` flies a range of steps of one run, keeping everything the run
+carries in the arrays it is given, so the engine flies a run in chunks (and lets a signal act
+between them) with the same bits as one call. Per step of ``dt`` and per vehicle, in this order:
 
 1. scheduled re-links take effect (the graph changes mid-run);
 2. each sensor due at this step samples the true state with white Gaussian noise (Table 1),
@@ -757,8 +759,63 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role, re
             rec_target[r, v, 1] = ty
 
 
+def new_onboard(n: int, n_links: int, links: np.ndarray, link_gains: np.ndarray) -> Onboard:
+    """Fresh onboard state of a run (arrays the first chunk starts, see :func:`_start_run`).
+
+    ``links`` and ``link_gains`` are the run's own copies: the loop rewrites them.
+    """
+    return Onboard(
+        est=np.zeros((n, 12)),
+        meas=np.zeros((n, 6)),
+        rel=np.zeros((n, n_links, 4)),
+        rel_ok=np.zeros((n, n_links), dtype=np.bool_),
+        relmeas=np.zeros((n, n_links, 4)),
+        integ=np.zeros((n, 4)),
+        gfilt=np.zeros((n, 2)),
+        gf_ok=np.zeros(n, dtype=np.bool_),
+        hint=np.full(n, -1, dtype=np.int64),  # every vehicle starts in the plan's lead-in
+        course=np.zeros((n, 2)),
+        cmd=np.zeros((n, 2)),
+        commanded=np.zeros((n, 4)),
+        applied=np.zeros((n, 4)),
+        ff_hold=np.zeros((n, 2)),
+        att_trig=np.zeros((n, 6)),
+        xtrig=np.zeros((n, 4)),
+        links=links,
+        link_gains=link_gains,
+    )
+
+
+# Counters of a run carried from one call of simulate_kernel to the next (``counters``).
+N_NEXT_RELINK = 0  # the next scheduled re-link to apply
+N_RECORDED = 1  # samples of the traces written
+N_STAMP = 2  # the next free DFS stamp of the recovery (detectors.recover)
+N_COUNTERS = 3
+
+
+@jit(inline="always")
+def _start_run(state, heading, ob):
+    """Step 0 of a run: the filters start aligned, estimates at the true initial state, links
+    seen at t = 0; the course ψ_i, kept as the unit vector (cos ψ_i, sin ψ_i), from ``heading``.
+    """
+    est, rel, rel_ok, links, course = ob.est, ob.rel, ob.rel_ok, ob.links, ob.course
+    for v in range(state.shape[0]):
+        course[v, 0] = math.cos(heading[v])
+        course[v, 1] = math.sin(heading[v])
+        for c in range(12):
+            est[v, c] = state[v, c]
+        for m in range(links.shape[1]):
+            j = links[v, m]
+            if j >= 0:
+                rel[v, m, 0] = state[j, 0] - state[v, 0]
+                rel[v, m, 1] = state[j, 1] - state[v, 1]
+                rel_ok[v, m] = True
+
+
 @jit
 def simulate_kernel(
+    k_start,
+    k_end,
     n_steps,
     rec_every,
     cfg,
@@ -766,24 +823,18 @@ def simulate_kernel(
     gains,
     p,
     kappa,
-    links,
-    link_gains,
     relink_step,
     relink_vehicle,
     relink_links,
     relink_gains,
-    path_vertices,
-    path_cum,
-    path_closed,
-    path_speed,
-    ff_table,
-    fault_code,
-    fault_time,
-    fault_coef,
+    plan,
+    faults,
     user_fault_fn,
     state,
     heading,
     rng,
+    ob,
+    counters,
     rec,
     det,
     mission,
@@ -794,7 +845,17 @@ def simulate_kernel(
     p_onboard,
     coef_onboard,
 ):
-    """Simulate ``n_steps`` steps; ``state``, ``links`` and ``link_gains`` are updated in place.
+    """Fly steps ``k_start`` to ``k_end`` − 1 of a run of ``n_steps`` steps (k_end ≤ n_steps + 1:
+    step n_steps records the final sample and does not advance).
+
+    Everything the run carries from step to step is in the arrays given, and updated in place:
+    the true ``state``, the onboard state ``ob`` (an :data:`Onboard`, from :func:`new_onboard`;
+    its ``links`` and ``link_gains`` are rewritten by re-links), the faults' ``locked`` forces
+    (``faults``, a :data:`FaultState`), the ``counters`` (N_* above), the detectors' arrays and
+    the random generator ``rng``. So a run flown in several calls, each starting where the last
+    one ended, gives the same bits as one call from 0 to n_steps + 1; the call with
+    ``k_start`` = 0 starts the run (:func:`_start_run`). ``heading`` receives each vehicle's
+    course at the end of every call.
 
     ``rec`` is a :data:`Recorder` of preallocated trace arrays, (n_samples, n, ...) each.
     ``det``, ``mission``, ``alarm_log``, ``recovery_log`` and ``dcfg`` are the detectors'
@@ -807,11 +868,19 @@ def simulate_kernel(
     Returns
     -------
     status, vehicle, step, n_recorded : int
-        ``status`` is STATUS_COMPLETE or STATUS_NAN; for NaN, the 0-based vehicle and the step
-        at which its state stopped being finite; ``n_recorded`` samples were written.
+        ``status`` is STATUS_COMPLETE (the steps were flown) or STATUS_NAN; for NaN, the
+        0-based vehicle and the step at which its state stopped being finite (the run ends
+        there); ``n_recorded`` samples have been written so far.
     """
     n = state.shape[0]
-    n_links = links.shape[1]
+    n_links = ob.links.shape[1]
+    links, link_gains, rel_ok, gf_ok, course = (
+        ob.links,
+        ob.link_gains,
+        ob.rel_ok,
+        ob.gf_ok,
+        ob.course,
+    )
     dt = cfg[C_DT]
     ideal = cfg[C_IDEAL] > 0.0
     lag_coef = math.exp(-dt / cfg[C_TAU_I])
@@ -820,66 +889,18 @@ def simulate_kernel(
     cos_angle = math.cos(cfg[C_ANGLE])
     sin_angle = math.sin(cfg[C_ANGLE])
     due = np.zeros(5, dtype=np.bool_)
-    # The course ψ_i is kept as the unit vector (cos ψ_i, sin ψ_i): no trigonometry per step.
-    course = np.empty((n, 2))
-    for v in range(n):
-        course[v, 0] = math.cos(heading[v])
-        course[v, 1] = math.sin(heading[v])
-
-    est = state.copy()
-    meas = np.zeros((n, 6))
-    rel = np.zeros((n, n_links, 4))
-    rel_ok = np.zeros((n, n_links), dtype=np.bool_)
-    relmeas = np.zeros((n, n_links, 4))
-    integ = np.zeros((n, 4))
-    gfilt = np.zeros((n, 2))
-    gf_ok = np.zeros(n, dtype=np.bool_)
-    hint = np.full(n, -1, dtype=np.int64)  # every vehicle starts in the plan's lead-in
-    cmd = np.zeros((n, 2))
-    commanded = np.zeros((n, 4))
-    applied = np.zeros((n, 4))
-    locked = np.zeros((n, 4))
-    lock_set = np.zeros((n, 4), dtype=np.bool_)
     work = np.empty((5, 12))
-    ff_hold = np.zeros((n, 2))
-    att_trig = np.zeros((n, 6))  # sin/cos of the estimated pitch and roll, and those angles
-    xtrig = np.zeros((n, 4))  # sin/cos of the true pitch and roll, carried by the RK4 step
     mix = np.empty(4)
-    ob = Onboard(
-        est,
-        meas,
-        rel,
-        rel_ok,
-        relmeas,
-        integ,
-        gfilt,
-        gf_ok,
-        hint,
-        course,
-        cmd,
-        commanded,
-        applied,
-        ff_hold,
-        att_trig,
-        xtrig,
-        links,
-        link_gains,
-    )
-    plan = Plan(path_vertices, path_cum, path_closed, path_speed, ff_table)
-    faults = FaultState(fault_code, fault_time, fault_coef, locked, lock_set)
-    # The filters start aligned: estimates at the true initial state, links seen at t = 0.
-    for v in range(n):
-        for m in range(n_links):
-            j = links[v, m]
-            if j >= 0:
-                rel[v, m, 0] = state[j, 0] - state[v, 0]
-                rel[v, m, 1] = state[j, 1] - state[v, 1]
-                rel_ok[v, m] = True
+    if k_start == 0:
+        _start_run(state, heading, ob)
 
-    next_relink = 0
-    n_rec = 0
-    stamp = 0
-    for k in range(n_steps + 1):
+    next_relink = counters[N_NEXT_RELINK]
+    n_rec = counters[N_RECORDED]
+    stamp = counters[N_STAMP]
+    status = STATUS_COMPLETE
+    bad = -1
+    bad_step = -1
+    for k in range(k_start, k_end):
         t = k * dt
         while next_relink < relink_step.shape[0] and relink_step[next_relink] <= k:
             v = relink_vehicle[next_relink]
@@ -943,7 +964,12 @@ def simulate_kernel(
             ideal, state, ob, coef, coef_onboard, dt, k % TRIG_RESYNC_STEPS == 0, work
         )
         if bad >= 0:
-            return STATUS_NAN, bad, k + 1, n_rec
+            status = STATUS_NAN
+            bad_step = k + 1
+            break
+    counters[N_NEXT_RELINK] = next_relink
+    counters[N_RECORDED] = n_rec
+    counters[N_STAMP] = stamp
     for v in range(n):
         heading[v] = math.atan2(course[v, 1], course[v, 0])
-    return STATUS_COMPLETE, -1, n_steps, n_rec
+    return status, bad, bad_step, n_rec

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import textwrap
 import time
@@ -451,6 +452,60 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(handler=run_from_args)
 
 
+PROGRESS_AFTER_S = 3.0  # a run shows its progress once its loop has run this long
+PROGRESS_REDRAW_S = 0.2  # on a terminal the line is redrawn in place at most this often
+PROGRESS_EVERY_S = 5.0  # elsewhere (a pipe, a log file): one line this often at most
+
+
+class ProgressLine:
+    """A long run's progress on stderr (``engine.simulate``'s ``progress`` callback).
+
+    Nothing for a run whose loop ends within PROGRESS_AFTER_S. Past that, on a terminal, one
+    line redrawn in place (simulated time, percent, wall time, an estimate of the rest) and
+    erased when the run ends or stops; elsewhere (stderr a pipe or a file), the same line as a
+    new line every PROGRESS_EVERY_S, kept. stdout, which carries the JSON, is never touched.
+    """
+
+    def __init__(self, duration_s: float, stream: Any = None, clock: Any = time.monotonic):
+        self.duration_s = duration_s
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = self.stream.isatty()
+        self.clock = clock
+        self.start: float | None = None
+        self.shown = -math.inf  # when the line was last drawn
+        self.drawn = False
+
+    def __call__(self, steps: int, total: int) -> None:
+        now = self.clock()
+        if self.start is None:
+            self.start = now  # the first call comes as the loop starts
+        elapsed = now - self.start
+        period = PROGRESS_REDRAW_S if self.tty else PROGRESS_EVERY_S
+        if elapsed < PROGRESS_AFTER_S or now - self.shown < period or total <= 0:
+            return
+        fraction = steps / total
+        left = f", about {elapsed * (1.0 - fraction) / fraction:.0f} s left" if steps else ""
+        line = (
+            f"simulated {fraction * self.duration_s:.1f} s of {self.duration_s:g} s "
+            f"({100.0 * fraction:.1f} %) in {elapsed:.0f} s{left}"
+        )
+        if self.tty:
+            self.stream.write(f"\r{line}\x1b[K")
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+        self.shown = now
+        self.drawn = True
+
+    def __enter__(self) -> ProgressLine:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.tty and self.drawn:
+            self.stream.write("\r\x1b[K")  # the lines that follow say how the run ended
+            self.stream.flush()
+
+
 def run_from_args(args: argparse.Namespace) -> int:
     """Handler of ``formation-dfd run``; returns the exit status (errors raise, see cli.main)."""
     from formation_dfd.compiled import compile_notice
@@ -470,8 +525,8 @@ def run_from_args(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     start = time.perf_counter()
-    with compile_notice(kernel.simulate_kernel):
-        result = simulate(scenario)
+    with compile_notice(kernel.simulate_kernel), ProgressLine(scenario.duration) as progress:
+        result = simulate(scenario, progress=progress)
     summary = result.summary()
     print(
         f"done in {time.perf_counter() - start:.2f} s (loop {result.wall_time_s:.3f} s): "
