@@ -316,3 +316,55 @@ def test_console_script_stops_cleanly(tmp_path, earlier_folder):
         else:
             assert {p.name: p.read_bytes() for p in out.iterdir()} == before, moment
         assert [p.name for p in out.parent.iterdir()] == ["out"], moment
+
+
+# A run the loop takes over an hour to fly (9 vehicles, 1e7 s), its traces small.
+LONG_RUN = 'name = "long"\nduration = 1e7\nrecord_interval = 1000.0\n'
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_long_run_stops_within_a_second_of_the_signal(tmp_path, earlier_folder, signum):
+    # The compiled loop flies in chunks of about 0.05 s and Python runs between them, so the
+    # handler acts at once (earlier_folder has compiled the loop: the cache is warm). The run
+    # is signalled once it shows its progress (after PROGRESS_AFTER_S = 3 s of flight).
+    import queue
+    import threading
+
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(LONG_RUN)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [*console_script(), "run", str(scenario), "--out", str(out), "--no-figures"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    lines: queue.Queue[str] = queue.Queue()
+    reader = threading.Thread(target=lambda: [lines.put(x.rstrip("\n")) for x in proc.stderr])
+    reader.start()
+    seen: list[str] = []
+    try:
+        deadline = time.monotonic() + 60
+        while not any(x.startswith("simulated ") for x in seen):
+            seen.append(lines.get(timeout=max(deadline - time.monotonic(), 0.01)))
+        sent = time.monotonic()
+        os.kill(proc.pid, signum)
+        proc.wait(timeout=30)
+        took = time.monotonic() - sent
+        stdout = proc.stdout.read()
+    finally:
+        proc.kill()
+        reader.join()
+        proc.stdout.close()
+        proc.stderr.close()
+        proc.wait()
+    while not lines.empty():
+        seen.append(lines.get())
+    assert proc.returncode == SIGNALS[signum], seen
+    assert took < 1.5, (took, seen)
+    assert seen[-1].startswith(f"formation-dfd run: interrupted by {signum.name}; stopped, "), seen
+    assert not any("Traceback" in line for line in seen), seen
+    assert stdout == ""  # no JSON: the run did not end
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]  # nothing written
+    print(f"{signum.name}: exited {took:.2f} s after the signal; stderr {seen}")

@@ -17,6 +17,7 @@ usage errors take the same form.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 from collections.abc import Iterable, Sequence
@@ -215,6 +216,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 130
         finally:
             release_all()  # an --out reserved by a command that stopped before writing it
+            if argv is None:
+                # The console script exits next. Its interpreter's shutdown would spend about
+                # 0.5 s collecting the cycles among the objects of Numba's and SciPy's modules,
+                # garbage to the OS anyway: frozen, they are left to it, and a command stopped
+                # by a signal (or ended) exits at once. Reference counts still free the rest.
+                gc.freeze()
 
 
 if __name__ == "__main__":  # pragma: no cover
