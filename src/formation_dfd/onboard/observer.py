@@ -1,7 +1,8 @@
 """The observer of Eq. (13) as data, and its measurement chain as plain matrices.
 
-Kept free of python-control so that a run's detectors (``detection.onboard``) load with NumPy
-alone; ``detection.team`` and ``detection.residue`` build their transfer functions on these.
+Kept free of python-control so that a run's detectors (``onboard``,
+``simulation.detector_tables``) load with NumPy alone; ``detection.team`` and
+``detection.residue`` build their transfer functions on these.
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ RECOVERY_OUTCOMES = (
     "slots_full",
 )
 ROLE_NAMES = ("leader", "follower", "hovering")
-HOVERING = ROLE_NAMES.index("hovering")  # the code in traces.role (simulation.detectors)
+HOVERING = ROLE_NAMES.index("hovering")  # the code in traces.role (onboard.detector)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numba
@@ -42,7 +42,7 @@ from formation_dfd.scenarios.schema import Scenario, n_steps, record_every
 from formation_dfd.sensors.suite import sample_periods
 from formation_dfd.simulation import kernel
 from formation_dfd.simulation.detector_tables import DetectorTables, build_detectors
-from formation_dfd.simulation.kernel import CFG_FIELDS
+from formation_dfd.simulation.kernel import CFG, CFG_INDEX
 from formation_dfd.vehicle.dynamics import (
     K_INV_MASS,
     K_PITCH_ARM,
@@ -57,47 +57,75 @@ from formation_dfd.vehicle.dynamics import (
 )
 
 
-def pack_config(scenario: Scenario) -> np.ndarray:
-    """The float configuration vector of the kernel, in the order of ``kernel.CFG_FIELDS``."""
+def config_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
+    """Each field of the kernel's configuration vector (``kernel.CFG``) by name, with its value
+    for ``scenario``; :func:`pack_config` puts them in place."""
     ap, gd, sn = scenario.autopilot, scenario.guidance, scenario.sensors
-    values = {
-        "dt": scenario.dt,
-        "tilt_limit": ap.tilt_limit,
-        "tilt_p": ap.tilt_p,
-        "tilt_i": ap.tilt_i,
-        "tilt_d": ap.tilt_d,
-        "tilt_ilim": ap.tilt_integral_limit,
-        "yaw_p": ap.yaw_p,
-        "yaw_i": ap.yaw_i,
-        "yaw_d": ap.yaw_d,
-        "yaw_ilim": ap.yaw_integral_limit,
-        "alt_p": ap.altitude_p,
-        "alt_i": ap.altitude_i,
-        "alt_d": ap.altitude_d,
-        "alt_ilim": ap.altitude_integral_limit,
-        "hover_trim": float(ap.hover_trim),
-        "altitude": gd.altitude,
-        "yaw_ref": ap.yaw_reference,
-        "kp": gd.kp,
-        "kd": gd.kd,
-        "tau_i": gd.tau_i,
-        "spacing": gd.spacing,
-        "angle": gd.angle,
-        "feedforward": 1.0 if gd.feedforward == "plan" else 0.0,
-        "heading_min_speed": gd.heading_min_speed,
-        "ff_lookahead": gd.feedforward_lookahead,
-        "sigma_gps": sn.gps.sigma,
-        "sigma_sonar": sn.sonar.sigma,
-        "sigma_tilt": sn.tilt.sigma,
-        "sigma_compass": sn.compass.sigma,
-        "sigma_range": sn.relative_range.sigma,
-        "sigma_bearing": sn.relative_bearing.sigma,
-        "ideal": float(sn.ideal),
-        "ff_window": gd.feedforward_window,
-        "ff_acc": float(gd.feedforward_acceleration),
-        "sensing_range": scenario.detection.sensing_range,
-    }
-    return np.array([values[name] for name in CFG_FIELDS], dtype=np.float64)
+    return (
+        ("dt", scenario.dt),
+        ("tilt_limit", ap.tilt_limit),
+        ("tilt_p", ap.tilt_p),
+        ("tilt_i", ap.tilt_i),
+        ("tilt_d", ap.tilt_d),
+        ("tilt_ilim", ap.tilt_integral_limit),
+        ("yaw_p", ap.yaw_p),
+        ("yaw_i", ap.yaw_i),
+        ("yaw_d", ap.yaw_d),
+        ("yaw_ilim", ap.yaw_integral_limit),
+        ("alt_p", ap.altitude_p),
+        ("alt_i", ap.altitude_i),
+        ("alt_d", ap.altitude_d),
+        ("alt_ilim", ap.altitude_integral_limit),
+        ("hover_trim", float(ap.hover_trim)),
+        ("altitude", gd.altitude),
+        ("yaw_ref", ap.yaw_reference),
+        ("kp", gd.kp),
+        ("kd", gd.kd),
+        ("tau_i", gd.tau_i),
+        ("spacing", gd.spacing),
+        ("angle", gd.angle),
+        ("feedforward", 1.0 if gd.feedforward == "plan" else 0.0),
+        ("heading_min_speed", gd.heading_min_speed),
+        ("ff_lookahead", gd.feedforward_lookahead),
+        ("sigma_gps", sn.gps.sigma),
+        ("sigma_sonar", sn.sonar.sigma),
+        ("sigma_tilt", sn.tilt.sigma),
+        ("sigma_compass", sn.compass.sigma),
+        ("sigma_range", sn.relative_range.sigma),
+        ("sigma_bearing", sn.relative_bearing.sigma),
+        ("ideal", float(sn.ideal)),
+        ("ff_window", gd.feedforward_window),
+        ("ff_acc", float(gd.feedforward_acceleration)),
+        ("sensing_range", scenario.detection.sensing_range),
+    )
+
+
+def pack_fields(named: Iterable[tuple[str, float]]) -> np.ndarray:
+    """The configuration vector from ``(name, value)`` pairs, each at its declared index.
+
+    Raises
+    ------
+    ValueError
+        If a name is not declared in ``kernel.CFG``, comes twice, or a declared one is missing.
+    """
+    cfg = np.empty(len(CFG), dtype=np.float64)
+    packed: set[str] = set()
+    for name, value in named:
+        if name not in CFG_INDEX:
+            raise ValueError(f"configuration field {name!r} is not declared in kernel.CFG")
+        if name in packed:
+            raise ValueError(f"configuration field {name!r} is packed twice")
+        packed.add(name)
+        cfg[CFG_INDEX[name]] = value
+    missing = [f.name for f in CFG if f.name not in packed]
+    if missing:
+        raise ValueError(f"configuration fields not packed: {', '.join(missing)}")
+    return cfg
+
+
+def pack_config(scenario: Scenario) -> np.ndarray:
+    """The float configuration vector of the kernel, laid out as ``kernel.CFG`` declares."""
+    return pack_fields(config_fields(scenario))
 
 
 def initial_state(scenario: Scenario) -> tuple[np.ndarray, float]:
@@ -484,10 +512,63 @@ def _check_trace_memory(scenario: Scenario, needed: int) -> None:
     )
 
 
+Progress = Callable[[int, int], None]
+
+CHUNK_WALL_S = 0.05  # s of wall time a call of the compiled loop aims at
+FIRST_CHUNK_STEPS = 64  # steps of the first call, before the loop's speed is known
+
+
+def _next_chunk(steps: int, took: float) -> int:
+    """Steps for the next call, from the last call's ``steps`` and wall time ``took`` (s): about
+    CHUNK_WALL_S, growing at most fourfold a call (a noisy first timing cannot overshoot)."""
+    if took <= 0.0:
+        return 4 * steps
+    return max(1, min(4 * steps, round(steps * CHUNK_WALL_S / took)))
+
+
+def fly(
+    args: tuple,
+    n_steps: int,
+    progress: Progress | None = None,
+    chunk_steps: int | None = None,
+) -> tuple[int, int, int, int]:
+    """Fly a run through :func:`kernel.simulate_kernel` in chunks; its (status, vehicle, step,
+    n_recorded).
+
+    ``args`` are the kernel's arguments after ``k_start`` and ``k_end``. Each call flies
+    ``chunk_steps`` steps (default: as many as take about CHUNK_WALL_S); the kernel carries the
+    run's whole state in its arrays, so the chunks change no bit of the result. Between two
+    calls Python runs, so SIGINT and SIGTERM act (``interrupts``: :class:`Interrupted` is raised
+    here) within one chunk's time, and ``progress(steps_flown, steps_total)`` is called (also
+    once with 0 steps as the loop starts; not after the last chunk).
+    """
+    if chunk_steps is not None and chunk_steps < 1:
+        raise ValueError(f"chunk_steps must be >= 1, got {chunk_steps}")
+    end = n_steps + 1  # step n_steps records the last sample
+    k = 0
+    steps = chunk_steps or FIRST_CHUNK_STEPS
+    if progress is not None:
+        progress(0, end)
+    while True:
+        k_end = min(k + steps, end)
+        tic = time.perf_counter()
+        out = kernel.simulate_kernel(k, k_end, *args)
+        took = time.perf_counter() - tic
+        k = k_end
+        if out[0] != kernel.STATUS_COMPLETE or k == end:
+            return out
+        if progress is not None:
+            progress(k, end)
+        if chunk_steps is None:
+            steps = _next_chunk(steps, took)
+
+
 def simulate(
     scenario: Scenario,
     seed: int | None = None,
     user_fault: UserFault | None = None,
+    progress: Progress | None = None,
+    chunk_steps: int | None = None,
 ) -> SimulationResult:
     """Simulate one run of a scenario.
 
@@ -501,6 +582,12 @@ def simulate(
     user_fault : callable, optional
         ``f(t, nominal_force, vehicle, motor) -> force`` (s, N, 1-based ids, N) for faults of
         kind ``"user"``; compiled with Numba.
+    progress : callable, optional
+        ``progress(steps_flown, steps_total)``, called as the compiled loop starts and between
+        two of its chunks (about every CHUNK_WALL_S s), see :func:`fly`.
+    chunk_steps : int, optional
+        Steps per call of the compiled loop (default: sized by wall time, see :func:`fly`).
+        The result does not depend on it, bit for bit.
 
     Returns
     -------
@@ -535,21 +622,24 @@ def simulate(
         inputs.gains,
         inputs.params,
         inputs.kappa,
-        links,
-        link_gains,
         inputs.relink_step,
         inputs.relink_vehicle,
         inputs.relink_links,
         inputs.relink_gains,
-        *inputs.path,
-        inputs.ff_table,
-        inputs.fault_code,
-        inputs.fault_time,
-        inputs.fault_coef,
+        kernel.Plan(*inputs.path, inputs.ff_table),
+        kernel.FaultState(
+            inputs.fault_code,
+            inputs.fault_time,
+            inputs.fault_coef,
+            np.zeros((n, 4)),  # the force a locked motor holds
+            np.zeros((n, 4), dtype=np.bool_),  # it has been locked
+        ),
         fn,
         state,
         heading,
         rng,
+        kernel.new_onboard(n, n_links, links, link_gains),
+        np.zeros(kernel.N_COUNTERS, dtype=np.int64),
         kernel.Recorder(
             traces.state,
             traces.estimate,
@@ -576,9 +666,10 @@ def simulate(
         inputs.p_onboard,
         inputs.coef_onboard,
     )
-    compile_for(kernel.simulate_kernel, args)  # the clock is the loop's: compilation excluded
+    # The clock is the loop's: compilation (or the cache's load) excluded.
+    compile_for(kernel.simulate_kernel, (0, 0, *args))
     start = time.perf_counter()
-    status, bad_vehicle, bad_step, recorded = kernel.simulate_kernel(*args)
+    status, bad_vehicle, bad_step, recorded = fly(args, inputs.n_steps, progress, chunk_steps)
     wall = time.perf_counter() - start
     traces = traces.truncated(recorded)
     times = np.arange(recorded) * inputs.rec_every * scenario.dt

@@ -1,6 +1,8 @@
 """The compiled fleet loop: sensors, navigation, guidance, autopilot, faults and RK4, per step.
 
-One call simulates one run. Per step of ``dt`` and per vehicle, in this order:
+One call of :func:`simulate_kernel` flies a range of steps of one run, keeping everything the run
+carries in the arrays it is given, so the engine flies a run in chunks (and lets a signal act
+between them) with the same bits as one call. Per step of ``dt`` and per vehicle, in this order:
 
 1. scheduled re-links take effect (the graph changes mid-run);
 2. each sensor due at this step samples the true state with white Gaussian noise (Table 1),
@@ -18,12 +20,22 @@ rate: forward-Euler integrators and the exact discretisation of 1/(1 + τ_I s).
 
 Randomness comes only from the ``numpy.random.Generator`` passed in, drawn in a fixed order, so
 the same inputs and seed give the same bits.
+
+The scalar parameters reach the loop as one float vector ``cfg`` whose layout is declared once,
+below: each line ``C_X = _cfg("x", unit, meaning)`` appends field ``x`` to :data:`CFG` and binds
+its index to a plain module-level int, so adding a field is one line (plus its value in
+``engine.config_fields``, which fills the vector by name and refuses a field that is missing,
+unknown or given twice). The indices stay plain global ints, not an enum or a dict looked up in
+the loop, because Numba freezes a global int into the machine code as a constant when it
+compiles: ``cfg[C_DT]`` is one load at a fixed offset. They are spelled out, not generated
+through ``globals()``, so that readers, ruff and ``import`` see every name.
 """
 
 from __future__ import annotations
 
 import math
 from collections import namedtuple
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,81 +75,68 @@ from formation_dfd.vehicle.dynamics import (
     derivative_with_trig,
 )
 
-# Layout of the float configuration vector ``cfg`` (built by simulation.engine.pack_config).
-CFG_FIELDS: tuple[str, ...] = (
-    "dt",
-    "tilt_limit",
-    "tilt_p",
-    "tilt_i",
-    "tilt_d",
-    "tilt_ilim",
-    "yaw_p",
-    "yaw_i",
-    "yaw_d",
-    "yaw_ilim",
-    "alt_p",
-    "alt_i",
-    "alt_d",
-    "alt_ilim",
-    "hover_trim",
-    "altitude",
-    "yaw_ref",
-    "kp",
-    "kd",
-    "tau_i",
-    "spacing",
-    "angle",
-    "feedforward",
-    "heading_min_speed",
-    "ff_lookahead",
-    "sigma_gps",
-    "sigma_sonar",
-    "sigma_tilt",
-    "sigma_compass",
-    "sigma_range",
-    "sigma_bearing",
-    "ideal",
-    "ff_window",
-    "ff_acc",
-    "sensing_range",
-)
-C_DT = 0
-C_TILT_LIMIT = 1
-C_TILT_P = 2
-C_TILT_I = 3
-C_TILT_D = 4
-C_TILT_ILIM = 5
-C_YAW_P = 6
-C_YAW_I = 7
-C_YAW_D = 8
-C_YAW_ILIM = 9
-C_ALT_P = 10
-C_ALT_I = 11
-C_ALT_D = 12
-C_ALT_ILIM = 13
-C_HOVER_TRIM = 14
-C_ALTITUDE = 15
-C_YAW_REF = 16
-C_KP = 17
-C_KD = 18
-C_TAU_I = 19
-C_SPACING = 20
-C_ANGLE = 21
-C_FEEDFORWARD = 22
-C_HEADING_MIN_SPEED = 23
-C_FF_LOOKAHEAD = 24
-C_SIGMA_GPS = 25
-C_SIGMA_SONAR = 26
-C_SIGMA_TILT = 27
-C_SIGMA_COMPASS = 28
-C_SIGMA_RANGE = 29
-C_SIGMA_BEARING = 30
-C_IDEAL = 31
-C_FF_WINDOW = 32
-C_FF_ACC = 33
-C_SENSING_RANGE = 34
-assert CFG_FIELDS.index("ideal") == C_IDEAL
-assert CFG_FIELDS.index("ff_window") == C_FF_WINDOW
+
+@dataclass(frozen=True)
+class CfgField:
+    """One entry of the float configuration vector ``cfg``: where it sits, what it holds."""
+
+    index: int
+    name: str  # its key in engine.config_fields; its constant is C_ + NAME
+    unit: str  # "1" for a flag (1.0 on, 0.0 off)
+    doc: str
+
+
+_declared: list[CfgField] = []
+
+
+def _cfg(name: str, unit: str, doc: str) -> int:
+    """Declare the next field of ``cfg`` (in order); returns its index, a plain int."""
+    if any(f.name == name for f in _declared):
+        raise ValueError(f"configuration field {name!r} declared twice")
+    _declared.append(CfgField(len(_declared), name, unit, doc))
+    return len(_declared) - 1
+
+
+# The layout of ``cfg``, built by simulation.engine.pack_config: one line per field.
+C_DT = _cfg("dt", "s", "step of the RK4 integration and of the controllers")
+C_TILT_LIMIT = _cfg("tilt_limit", "rad", "S_φγ, saturation of the pitch and roll commands")
+C_TILT_P = _cfg("tilt_p", "N/rad", "p_φγ, pitch and roll proportional gain")
+C_TILT_I = _cfg("tilt_i", "N/(rad s)", "i_φγ, pitch and roll integral gain")
+C_TILT_D = _cfg("tilt_d", "N s/rad", "d_φγ, pitch and roll derivative gain")
+C_TILT_ILIM = _cfg("tilt_ilim", "N", "clamp of the pitch and roll integrators")
+C_YAW_P = _cfg("yaw_p", "N/rad", "p_θ, yaw proportional gain")
+C_YAW_I = _cfg("yaw_i", "N/(rad s)", "i_θ, yaw integral gain")
+C_YAW_D = _cfg("yaw_d", "N s/rad", "d_θ, yaw derivative gain")
+C_YAW_ILIM = _cfg("yaw_ilim", "N", "clamp of the yaw integrator")
+C_ALT_P = _cfg("alt_p", "N/m", "p_z, altitude proportional gain")
+C_ALT_I = _cfg("alt_i", "N/(m s)", "i_z, altitude integral gain")
+C_ALT_D = _cfg("alt_d", "N s/m", "d_z, altitude derivative gain")
+C_ALT_ILIM = _cfg("alt_ilim", "N", "clamp of the altitude integrator")
+C_HOVER_TRIM = _cfg("hover_trim", "1", "add the hover thrust (F_g − F_B)/(4 cos γ cos φ) to λ")
+C_ALTITUDE = _cfg("altitude", "m", "z_t, the altitude held (z positive down)")
+C_YAW_REF = _cfg("yaw_ref", "rad", "yaw reference of the autopilot")
+C_KP = _cfg("kp", "rad/m", "k_p of Eqs. (A3), (A4)")
+C_KD = _cfg("kd", "rad s/m", "k_d of Eqs. (A3), (A4)")
+C_TAU_I = _cfg("tau_i", "s", "τ_I, time constant of the lag of h_i(s)")
+C_SPACING = _cfg("spacing", "m", "ρ*_ij, the formation's spacing")
+C_ANGLE = _cfg("angle", "rad", "λ*_ij, the formation's angle to the course")
+C_FEEDFORWARD = _cfg("feedforward", "1", "the plan feed-forward is on (guidance 'plan')")
+C_HEADING_MIN_SPEED = _cfg("heading_min_speed", "m/s", "below this the course ψ_i is held")
+C_FF_LOOKAHEAD = _cfg("ff_lookahead", "m", "the plan is read this far ahead along the course")
+C_SIGMA_GPS = _cfg("sigma_gps", "m", "GPS noise standard deviation (x and y)")
+C_SIGMA_SONAR = _cfg("sigma_sonar", "m", "sonar noise standard deviation (z)")
+C_SIGMA_TILT = _cfg("sigma_tilt", "rad", "tilt sensor noise standard deviation (γ and φ)")
+C_SIGMA_COMPASS = _cfg("sigma_compass", "rad", "compass noise standard deviation (θ)")
+C_SIGMA_RANGE = _cfg("sigma_range", "m", "relative range noise standard deviation")
+C_SIGMA_BEARING = _cfg("sigma_bearing", "rad", "relative bearing noise standard deviation")
+C_IDEAL = _cfg("ideal", "1", "ideal sensors: the loops see the true state")
+C_FF_WINDOW = _cfg("ff_window", "m", "arc over which the plan's velocity is averaged")
+C_FF_ACC = _cfg("ff_acc", "1", "the feed-forward includes the plan's acceleration")
+C_SENSING_RANGE = _cfg("sensing_range", "m", "relative sensors see this far (inf: unlimited)")
+
+CFG: tuple[CfgField, ...] = tuple(_declared)
+CFG_FIELDS: tuple[str, ...] = tuple(f.name for f in CFG)
+CFG_INDEX: dict[str, int] = {f.name: f.index for f in CFG}
 
 # Sensor order in ``periods`` and ``gains``.
 S_GPS = 0
@@ -760,8 +759,63 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role, re
             rec_target[r, v, 1] = ty
 
 
+def new_onboard(n: int, n_links: int, links: np.ndarray, link_gains: np.ndarray) -> Onboard:
+    """Fresh onboard state of a run (arrays the first chunk starts, see :func:`_start_run`).
+
+    ``links`` and ``link_gains`` are the run's own copies: the loop rewrites them.
+    """
+    return Onboard(
+        est=np.zeros((n, 12)),
+        meas=np.zeros((n, 6)),
+        rel=np.zeros((n, n_links, 4)),
+        rel_ok=np.zeros((n, n_links), dtype=np.bool_),
+        relmeas=np.zeros((n, n_links, 4)),
+        integ=np.zeros((n, 4)),
+        gfilt=np.zeros((n, 2)),
+        gf_ok=np.zeros(n, dtype=np.bool_),
+        hint=np.full(n, -1, dtype=np.int64),  # every vehicle starts in the plan's lead-in
+        course=np.zeros((n, 2)),
+        cmd=np.zeros((n, 2)),
+        commanded=np.zeros((n, 4)),
+        applied=np.zeros((n, 4)),
+        ff_hold=np.zeros((n, 2)),
+        att_trig=np.zeros((n, 6)),
+        xtrig=np.zeros((n, 4)),
+        links=links,
+        link_gains=link_gains,
+    )
+
+
+# Counters of a run carried from one call of simulate_kernel to the next (``counters``).
+N_NEXT_RELINK = 0  # the next scheduled re-link to apply
+N_RECORDED = 1  # samples of the traces written
+N_STAMP = 2  # the next free DFS stamp of the recovery (detectors.recover)
+N_COUNTERS = 3
+
+
+@jit(inline="always")
+def _start_run(state, heading, ob):
+    """Step 0 of a run: the filters start aligned, estimates at the true initial state, links
+    seen at t = 0; the course ψ_i, kept as the unit vector (cos ψ_i, sin ψ_i), from ``heading``.
+    """
+    est, rel, rel_ok, links, course = ob.est, ob.rel, ob.rel_ok, ob.links, ob.course
+    for v in range(state.shape[0]):
+        course[v, 0] = math.cos(heading[v])
+        course[v, 1] = math.sin(heading[v])
+        for c in range(12):
+            est[v, c] = state[v, c]
+        for m in range(links.shape[1]):
+            j = links[v, m]
+            if j >= 0:
+                rel[v, m, 0] = state[j, 0] - state[v, 0]
+                rel[v, m, 1] = state[j, 1] - state[v, 1]
+                rel_ok[v, m] = True
+
+
 @jit
 def simulate_kernel(
+    k_start,
+    k_end,
     n_steps,
     rec_every,
     cfg,
@@ -769,24 +823,18 @@ def simulate_kernel(
     gains,
     p,
     kappa,
-    links,
-    link_gains,
     relink_step,
     relink_vehicle,
     relink_links,
     relink_gains,
-    path_vertices,
-    path_cum,
-    path_closed,
-    path_speed,
-    ff_table,
-    fault_code,
-    fault_time,
-    fault_coef,
+    plan,
+    faults,
     user_fault_fn,
     state,
     heading,
     rng,
+    ob,
+    counters,
     rec,
     det,
     mission,
@@ -797,7 +845,17 @@ def simulate_kernel(
     p_onboard,
     coef_onboard,
 ):
-    """Simulate ``n_steps`` steps; ``state``, ``links`` and ``link_gains`` are updated in place.
+    """Fly steps ``k_start`` to ``k_end`` − 1 of a run of ``n_steps`` steps (k_end ≤ n_steps + 1:
+    step n_steps records the final sample and does not advance).
+
+    Everything the run carries from step to step is in the arrays given, and updated in place:
+    the true ``state``, the onboard state ``ob`` (an :data:`Onboard`, from :func:`new_onboard`;
+    its ``links`` and ``link_gains`` are rewritten by re-links), the faults' ``locked`` forces
+    (``faults``, a :data:`FaultState`), the ``counters`` (N_* above), the detectors' arrays and
+    the random generator ``rng``. So a run flown in several calls, each starting where the last
+    one ended, gives the same bits as one call from 0 to n_steps + 1; the call with
+    ``k_start`` = 0 starts the run (:func:`_start_run`). ``heading`` receives each vehicle's
+    course at the end of every call.
 
     ``rec`` is a :data:`Recorder` of preallocated trace arrays, (n_samples, n, ...) each.
     ``det``, ``mission``, ``alarm_log``, ``recovery_log`` and ``dcfg`` are the detectors'
@@ -810,11 +868,19 @@ def simulate_kernel(
     Returns
     -------
     status, vehicle, step, n_recorded : int
-        ``status`` is STATUS_COMPLETE or STATUS_NAN; for NaN, the 0-based vehicle and the step
-        at which its state stopped being finite; ``n_recorded`` samples were written.
+        ``status`` is STATUS_COMPLETE (the steps were flown) or STATUS_NAN; for NaN, the
+        0-based vehicle and the step at which its state stopped being finite (the run ends
+        there); ``n_recorded`` samples have been written so far.
     """
     n = state.shape[0]
-    n_links = links.shape[1]
+    n_links = ob.links.shape[1]
+    links, link_gains, rel_ok, gf_ok, course = (
+        ob.links,
+        ob.link_gains,
+        ob.rel_ok,
+        ob.gf_ok,
+        ob.course,
+    )
     dt = cfg[C_DT]
     ideal = cfg[C_IDEAL] > 0.0
     lag_coef = math.exp(-dt / cfg[C_TAU_I])
@@ -823,66 +889,18 @@ def simulate_kernel(
     cos_angle = math.cos(cfg[C_ANGLE])
     sin_angle = math.sin(cfg[C_ANGLE])
     due = np.zeros(5, dtype=np.bool_)
-    # The course ψ_i is kept as the unit vector (cos ψ_i, sin ψ_i): no trigonometry per step.
-    course = np.empty((n, 2))
-    for v in range(n):
-        course[v, 0] = math.cos(heading[v])
-        course[v, 1] = math.sin(heading[v])
-
-    est = state.copy()
-    meas = np.zeros((n, 6))
-    rel = np.zeros((n, n_links, 4))
-    rel_ok = np.zeros((n, n_links), dtype=np.bool_)
-    relmeas = np.zeros((n, n_links, 4))
-    integ = np.zeros((n, 4))
-    gfilt = np.zeros((n, 2))
-    gf_ok = np.zeros(n, dtype=np.bool_)
-    hint = np.full(n, -1, dtype=np.int64)  # every vehicle starts in the plan's lead-in
-    cmd = np.zeros((n, 2))
-    commanded = np.zeros((n, 4))
-    applied = np.zeros((n, 4))
-    locked = np.zeros((n, 4))
-    lock_set = np.zeros((n, 4), dtype=np.bool_)
     work = np.empty((5, 12))
-    ff_hold = np.zeros((n, 2))
-    att_trig = np.zeros((n, 6))  # sin/cos of the estimated pitch and roll, and those angles
-    xtrig = np.zeros((n, 4))  # sin/cos of the true pitch and roll, carried by the RK4 step
     mix = np.empty(4)
-    ob = Onboard(
-        est,
-        meas,
-        rel,
-        rel_ok,
-        relmeas,
-        integ,
-        gfilt,
-        gf_ok,
-        hint,
-        course,
-        cmd,
-        commanded,
-        applied,
-        ff_hold,
-        att_trig,
-        xtrig,
-        links,
-        link_gains,
-    )
-    plan = Plan(path_vertices, path_cum, path_closed, path_speed, ff_table)
-    faults = FaultState(fault_code, fault_time, fault_coef, locked, lock_set)
-    # The filters start aligned: estimates at the true initial state, links seen at t = 0.
-    for v in range(n):
-        for m in range(n_links):
-            j = links[v, m]
-            if j >= 0:
-                rel[v, m, 0] = state[j, 0] - state[v, 0]
-                rel[v, m, 1] = state[j, 1] - state[v, 1]
-                rel_ok[v, m] = True
+    if k_start == 0:
+        _start_run(state, heading, ob)
 
-    next_relink = 0
-    n_rec = 0
-    stamp = 0
-    for k in range(n_steps + 1):
+    next_relink = counters[N_NEXT_RELINK]
+    n_rec = counters[N_RECORDED]
+    stamp = counters[N_STAMP]
+    status = STATUS_COMPLETE
+    bad = -1
+    bad_step = -1
+    for k in range(k_start, k_end):
         t = k * dt
         while next_relink < relink_step.shape[0] and relink_step[next_relink] <= k:
             v = relink_vehicle[next_relink]
@@ -946,7 +964,12 @@ def simulate_kernel(
             ideal, state, ob, coef, coef_onboard, dt, k % TRIG_RESYNC_STEPS == 0, work
         )
         if bad >= 0:
-            return STATUS_NAN, bad, k + 1, n_rec
+            status = STATUS_NAN
+            bad_step = k + 1
+            break
+    counters[N_NEXT_RELINK] = next_relink
+    counters[N_RECORDED] = n_rec
+    counters[N_STAMP] = stamp
     for v in range(n):
         heading[v] = math.atan2(course[v, 1], course[v, 0])
-    return STATUS_COMPLETE, -1, n_steps, n_rec
+    return status, bad, bad_step, n_rec
