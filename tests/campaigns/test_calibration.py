@@ -154,6 +154,7 @@ def test_peak_rms_leaves_out_the_warm_up(short_scenario):
     assert not result.detection.alarms  # thresholds out of reach: nothing alarmed
 
 
+@pytest.mark.slow
 def test_spawned_processes_give_the_peaks_of_this_one(short_scenario):
     seeds = cal.calibration_seeds(3)
     here = cal.run_calibration(short_scenario, seeds, workers=1)
@@ -310,6 +311,7 @@ def test_ctrl_c_stops_every_process_in_one_line(tmp_path):
     assert _session_pids(p.pid) == []
 
 
+@pytest.mark.slow
 def test_the_campaigns_dask_engine_gives_the_peaks_of_this_process(short_scenario):
     # Issue 8: the calibration runs on the campaigns' engine (a local Dask cluster here, a
     # scheduler's address the same way); the peaks are the same numbers, seed by seed.

@@ -17,6 +17,8 @@ import pytest
 from formation_dfd.report.paper import reproduce_paper
 from formation_dfd.report.stages import FIGURES
 
+pytestmark = pytest.mark.slow  # the whole chain: identification, design, experiment, report
+
 SCREENSHOT = Path("/tmp/paper-report-screenshot.png")
 
 
