@@ -77,7 +77,8 @@ def test_run_without_out_imports_no_writer_nor_plotter(tmp_path, warm_loop):
 
 def test_run_with_out_imports_what_writing_needs(tmp_path, warm_loop):
     bare = imported_by([*SMALL_RUN, "--out", "bare", "--no-figures"], tmp_path)
-    assert bare == {"numba", "pydantic", "scipy", "xarray", "netCDF4"}
+    # traces.nc is written with netCDF4 alone (results/traces_file.py): no xarray, no pandas
+    assert bare == {"numba", "pydantic", "scipy", "netCDF4"}
     assert (tmp_path / "bare" / "traces.nc").is_file()
     figures = imported_by([*SMALL_RUN, "--out", "figures"], tmp_path)
     assert figures == bare | {"matplotlib"}

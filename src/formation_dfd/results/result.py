@@ -553,11 +553,12 @@ class SimulationResult:
             summary = json.dumps(self.summary(), indent=2, allow_nan=False)
             (tmp / "summary.json").write_text(summary + "\n")
             (tmp / "scenario.json").write_text(self.scenario.model_dump_json(indent=2) + "\n")
-            dataset = self.dataset
-            # Interrupted inside to_netcdf, xarray can keep a lock that the clean-up then
-            # waits for forever: a signal here waits for the (whole) file, then stops.
+            from formation_dfd.results.traces_file import write_traces
+
+            # The file self.dataset.to_netcdf(engine="netcdf4") writes, without xarray's
+            # imports (results/traces_file.py); a signal here waits for the whole file.
             with deferred():
-                dataset.to_netcdf(tmp / "traces.nc", engine="netcdf4")
+                write_traces(self, tmp / "traces.nc")
             if figures:
                 self.plot(tmp)
         out = Path(out_dir).expanduser().resolve()
