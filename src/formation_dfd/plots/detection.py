@@ -22,7 +22,13 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from formation_dfd.plots.canvas import VEHICLE_COLOURS, new_figure
+from formation_dfd.plots.canvas import (
+    RESULTS_DPI,
+    VEHICLE_COLOURS,
+    keep_layout,
+    laid_out,
+    new_figure,
+)
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -414,6 +420,8 @@ def plot_residue_rms(
     Returns
     -------
     matplotlib.figure.Figure
+        At :data:`~formation_dfd.plots.canvas.RESULTS_DPI`, laid out once for its labels and
+        kept so (:func:`~formation_dfd.plots.canvas.keep_layout`).
 
     Raises
     ------
@@ -435,7 +443,7 @@ def plot_residue_rms(
         window = (float(zoom[0]), float(zoom[1]))
     ncols = 1 if len(chosen) <= 3 else 2
     nrows = -(-len(chosen) // ncols)
-    fig = new_figure(6.9 * ncols, 2.45 * nrows + 1.0)
+    fig = new_figure(6.9 * ncols, 2.45 * nrows + 1.0, dpi=RESULTS_DPI)
     cells = fig.subfigures(nrows, ncols, squeeze=False)
     for cell in cells.flat[len(chosen) :]:
         cell.set_visible(False)
@@ -521,10 +529,10 @@ def plot_residue_rms(
     )
     # Labels (in the enlarged span, else over the run) are placed on the laid-out figure,
     # measured by the renderer.
-    fig.canvas.draw()
-    renderer = fig.canvas.get_renderer()
+    renderer = laid_out(fig)
     up = [(dx, dy) for dy in (16, 30, 44, 58) for dx in (0, -0.6 * dy - 8, 0.6 * dy + 8)]
     up += [(-45, -16), (45, -16)]
+    labels = []
     for _, w, axs in cell_axes:
         lo, hi = axs[-1].get_xlim()
         top = axs[-1].get_ylim()[1]
@@ -535,7 +543,8 @@ def plot_residue_rms(
         ]
         legend = axs[-1].get_legend()
         avoid = [legend.get_window_extent(renderer)] if legend is not None else []
-        _spread_labels(axs[-1], renderer, items, up, avoid)
+        labels += _spread_labels(axs[-1], renderer, items, up, avoid)
+    keep_layout(fig, labels, renderer)
     return fig
 
 
@@ -708,7 +717,8 @@ def plot_recovery_paths(
     then on. What a faulty vehicle's own detectors did (alarms about its healthy predecessors,
     re-links as it flies off) is counted in a note, not drawn: it is no part of the recovery.
     The frame holds the healthy vehicles and the faulty ones up to 2 s after their detection;
-    a faulty vehicle beyond it is listed with where it is at the end of the window.
+    a faulty vehicle beyond it is listed with where it is at the end of the window. Like
+    :func:`plot_residue_rms`'s, the figure is laid out once for its labels and kept so.
 
     Raises
     ------
@@ -746,7 +756,7 @@ def plot_recovery_paths(
     equal = max(width, height) / min(width, height) <= 4.0
     # The axes get 5.4 in of width, the legend beside them 2.9 in.
     panel = float(np.clip(5.4 * height / width, 3.5, 8.5)) if equal else 5.5
-    fig = new_figure(8.3, panel + 0.9)
+    fig = new_figure(8.3, panel + 0.9, dpi=RESULTS_DPI)
     ax = fig.subplots()
 
     def in_frame(p: np.ndarray) -> bool:
@@ -917,8 +927,7 @@ def plot_recovery_paths(
         f"Faulty vehicles and their neighbours, {t0:.1f}-{t1:.1f} s (Fig. 7){scales}",
         fontsize=9.5,
     )
-    fig.canvas.draw()
-    renderer = fig.canvas.get_renderer()
+    renderer = laid_out(fig)
     # Ids beside the start of each path, clear of the marks; the callouts clear of them.
     marks = [(float(p[0]), float(p[1])) for p, _, _ in events] + fault_marks
     ids = _spread_labels(
@@ -949,5 +958,8 @@ def plot_recovery_paths(
         (-80, 46),
         (80, 46),
     ]
-    _spread_labels(ax, renderer, events, around, [i.get_window_extent(renderer) for i in ids])
+    callouts = _spread_labels(
+        ax, renderer, events, around, [i.get_window_extent(renderer) for i in ids]
+    )
+    keep_layout(fig, [*ids, *callouts], renderer)
     return fig
