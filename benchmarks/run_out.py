@@ -1,24 +1,28 @@
 """Benchmark of ``formation-dfd run paper --out DIR``: what writing the results folder costs.
 
-Run ``python benchmarks/run_out.py`` (``--repeats N``, default 3; ``--json PATH`` to write the
-figures; ``--no-fault-only`` for the fault-free run alone). It prints, for the paper run without
-its faults (``--no-fault``) and with them:
+Run ``python benchmarks/run_out.py`` (``--repeats N``, default 3; ``--no-fault-only`` for the
+fault-free run alone; ``--json PATH`` to write the figures). ``--rev REV`` also times the
+sources of git revision REV (exported once, with ``git archive``, to a folder of the system's
+temporary directory that later runs reuse, with its Numba cache), interleaved with this
+checkout's, so that both see the same load: ``--rev ccb3c3a`` gives the before and after of
+the figures work. It prints, for the paper run without its faults (``--no-fault``) and with them:
 
 * the whole command as fresh processes (``python -m formation_dfd.cli run paper ...``, what the
   console script runs): without ``--out``, with ``--out DIR --no-figures`` and with ``--out DIR``,
-  interleaved so that all three see the same load on a shared machine; best and median of the
-  repeats, and the ratio of ``--out DIR`` to the run without it;
+  interleaved; best and median of the repeats, and the ratio of ``--out DIR`` to the run
+  without it;
 * the same command taken apart, in a fresh process per repeat, step by step as
-  ``run_from_args`` and ``SimulationResult.save`` take them: the interpreter's start (a
-  ``python -c pass``), the imports the command needs before it flies, the flight (of which the
-  compiled loop itself), the summary, ``summary.json`` and ``scenario.json``, ``traces.nc``
-  (building and writing; the library imports it needs are shown apart) and every figure, its
-  drawing (the ``plot_*`` function) and its saving (``savefig``). Best of the repeats, step by
-  step; the figures' first one pays Matplotlib's one-off font and mathtext set-up.
+  ``run_from_args`` and ``SimulationResult.save`` take them: the interpreter's start (to this
+  script's first line), the imports the command needs before it flies, the flight (of which
+  the compiled loop), the headline's summary, then ``save()``: ``summary.json``,
+  ``scenario.json`` with ``traces.nc``, the plot modules with Matplotlib, and every figure, its
+  drawing (the ``plot_*`` function) and its saving (``savefig``); last the interpreter's exit
+  (module teardown: about 0.5 s with or without ``--out``). Each step is the best of the
+  repeats; the time its imports took (first imports only, the outermost) is shown apart.
 
 Times are wall-clock seconds on whatever else the machine runs: the load average is printed
-with them. The loop's Numba cache is filled by one run before any clock starts. A benchmark,
-not a test: nothing here asserts.
+with them. Every source's Numba cache is filled by one run before any clock starts. A
+benchmark, not a test: nothing here asserts.
 """
 
 from __future__ import annotations
@@ -37,24 +41,45 @@ import time
 from pathlib import Path
 from typing import Any
 
-SRC = [Path(__file__).resolve().parents[1] / "src"]  # the sources timed (--src)
+STARTED = time.time()  # this script's first line after the standard library's imports
+
+HERE = Path(__file__).resolve().parents[1]
 
 
-# ---------------------------------------------------------------------------- whole commands
+# ---------------------------------------------------------------------------- sources
+def export_revision(rev: str) -> Path:
+    """``src`` of git revision ``rev``, exported once to a reused temporary folder."""
+    sha = subprocess.run(
+        ["git", "-C", str(HERE), "rev-parse", "--verify", f"{rev}^{{commit}}"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    root = Path(tempfile.gettempdir()) / "formation-dfd-run-out" / sha[:12]
+    if not (root / "src" / "formation_dfd").is_dir():
+        root.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(
+            ["git", "-C", str(HERE), "archive", sha, "src"], capture_output=True, check=True
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(root)], input=archive, check=True)
+    return root / "src"
+
+
+def _env(src: Path) -> dict[str, str]:
+    path = os.pathsep.join(p for p in (str(src), os.environ.get("PYTHONPATH")) if p)
+    return {**os.environ, "PYTHONPATH": path}
+
+
 def _measure(argv: list[str], cwd: Path, env: dict[str, str]) -> float:
     """Wall time (s) of one fresh process, which must succeed."""
     start = time.perf_counter()
     subprocess.run(
-        argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL, check=True, stderr=subprocess.DEVNULL
+        argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True
     )
     return time.perf_counter() - start
 
 
-def _env() -> dict[str, str]:
-    path = os.pathsep.join(p for p in (str(SRC[0]), os.environ.get("PYTHONPATH")) if p)
-    return {**os.environ, "PYTHONPATH": path}
-
-
+# ---------------------------------------------------------------------------- whole commands
 def commands(fault: bool) -> dict[str, list[str]]:
     """Label -> argv of the whole commands timed for one scenario variant."""
     cli = [sys.executable, "-m", "formation_dfd.cli", "run", "paper"]
@@ -63,29 +88,31 @@ def commands(fault: bool) -> dict[str, list[str]]:
     return {
         "python -c pass": [sys.executable, "-c", "pass"],
         "no --out": cli,
-        "--out --no-figures": [*cli, "--out", "bare", "--no-figures"],
-        "--out": [*cli, "--out", "full"],
+        "--out DIR --no-figures": [*cli, "--out", "bare", "--no-figures"],
+        "--out DIR": [*cli, "--out", "full"],
     }
 
 
-def whole(fault: bool, repeats: int) -> dict[str, dict[str, float]]:
-    """Best and median wall time of each command, interleaved."""
-    env = _env()
+def whole(fault: bool, repeats: int, sources: dict[str, Path]) -> dict[str, Any]:
+    """Per source: best and median wall time of each command, all interleaved."""
     argvs = commands(fault)
-    samples: dict[str, list[float]] = {name: [] for name in argvs}
+    samples = {label: {name: [] for name in argvs} for label in sources}
     with tempfile.TemporaryDirectory(prefix="run-out-") as tmp:
-        _measure(argvs["no --out"], Path(tmp), env)  # fill the Numba cache
+        for src in sources.values():
+            _measure(argvs["no --out"], Path(tmp), _env(src))  # fill the Numba cache
         for _ in range(repeats):
             for name, argv in argvs.items():
-                samples[name].append(_measure(argv, Path(tmp), env))
+                for label, src in sources.items():
+                    samples[label][name].append(_measure(argv, Path(tmp), _env(src)))
     return {
-        name: {"best_s": min(s), "median_s": statistics.median(s)} for name, s in samples.items()
+        label: {n: {"best_s": min(s), "median_s": statistics.median(s)} for n, s in runs.items()}
+        for label, runs in samples.items()
     }
 
 
 # ---------------------------------------------------------------------------- steps
 class _ImportClock:
-    """Seconds spent in imports that load new modules, outermost import only, per step."""
+    """Seconds spent in imports that load new modules (the outermost import only)."""
 
     def __init__(self) -> None:
         self.spent = 0.0
@@ -111,19 +138,20 @@ class _ImportClock:
         importlib.import_module = self._timed(importlib.import_module)
 
     def take(self) -> float:
+        """The import time since the last call."""
         spent, self.spent = self.spent, 0.0
         return spent
 
 
 def _child(fault: bool, out: Path) -> dict[str, Any]:
-    """One cold run of ``run paper [--no-fault] --out OUT``, timed step by step (in this process,
-    which must be fresh)."""
+    """One cold ``run paper [--no-fault] --out OUT``, timed step by step (in this process, which
+    must be fresh). ``save()`` is the command's own, its parts timed by wrapping what it calls."""
     clock = _ImportClock()
     clock.install()
     steps: dict[str, dict[str, float]] = {}
 
-    def record(name: str, seconds: float) -> None:
-        steps[name] = {"s": seconds, "imports_s": clock.take()}
+    def record(name: str, seconds: float, imports: float | None = None) -> None:
+        steps[name] = {"s": seconds, "imports_s": clock.take() if imports is None else imports}
 
     start = time.perf_counter()
     import formation_dfd.cli
@@ -133,186 +161,235 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
     argv = ["run", "paper", "--out", str(out)] + ([] if fault else ["--no-fault"])
     args = parser.parse_args(argv)
     scenario = run_cli.scenario_from_args(args)
-    record("imports and scenario", time.perf_counter() - start)
+    record("imports for run, the scenario", time.perf_counter() - start)
 
     start = time.perf_counter()
     result = engine.simulate(scenario)
-    flight = time.perf_counter() - start
-    record("flight", flight)
+    record("flight", time.perf_counter() - start)
     steps["flight"]["loop_s"] = result.wall_time_s
 
     start = time.perf_counter()
     result.summary()
-    record("summary (headline)", time.perf_counter() - start)
+    record("summary (the headline)", time.perf_counter() - start)
 
-    # save(), taken apart by wrapping what it calls (the code run is the command's own)
-    from formation_dfd.results import result as result_module
+    from formation_dfd.results.result import SimulationResult
 
-    cls = result_module.SimulationResult
-    marks: dict[str, float] = {}
+    spent: dict[str, float] = {"summary": 0.0, "plot": 0.0}
     figures: dict[str, dict[str, float]] = {}
+    original_summary, original_plot = SimulationResult.summary, SimulationResult.plot
 
-    def wrap_method(name: str):
-        original = getattr(cls, name)
+    def summary(self):
+        begin = time.perf_counter()
+        try:
+            return original_summary(self)
+        finally:
+            spent["summary"] += time.perf_counter() - begin
 
-        @functools.wraps(original)
-        def wrapper(self, *a, **k):
+    def timed_draw(draw, name: str):
+        @functools.wraps(draw)
+        def wrapper(*a, **k):
+            clock.take()
             begin = time.perf_counter()
             try:
-                return original(self, *a, **k)
+                return draw(*a, **k)
             finally:
-                marks[name] = marks.get(name, 0.0) + time.perf_counter() - begin
+                entry = figures.setdefault(name, {})
+                entry["draw_s"] = time.perf_counter() - begin
+                entry["draw_imports_s"] = clock.take()
 
-        setattr(cls, name, wrapper)
+        return wrapper
 
-    for name in ("summary", "plot"):
-        wrap_method(name)
-
-    def wrap_plot_module(module):
+    def timed_figures(module) -> None:
         for name in dir(module):
             if name.startswith("plot_"):
-                original = getattr(module, name)
-
-                def wrapper(*a, _original=original, _name=name[5:], **k):
-                    begin = time.perf_counter()
-                    try:
-                        return _original(*a, **k)
-                    finally:
-                        figures.setdefault(_name, {})["draw_s"] = time.perf_counter() - begin
-                        figures[_name]["draw_imports_s"] = clock.take()
-
-                setattr(module, name, wrapper)
-
-    class _Figures:
-        """Imports the plot modules on first use (as plot() does), then wraps them."""
-
-        wrapped = False
-
-    original_plot = cls.plot
+                setattr(module, name, timed_draw(getattr(module, name), name[5:]))
 
     def plot(self, *a, **k):
-        _Figures.before_plot_imports_s = clock.take()
-        if not _Figures.wrapped:
+        spent["before_plot_imports"] = clock.take()
+        begin = time.perf_counter()
+        import matplotlib.figure
+
+        from formation_dfd.plots import detection, formation
+
+        spent["plot_imports"] = time.perf_counter() - begin
+        spent["plot_imports_clock"] = clock.take()
+        savefig = matplotlib.figure.Figure.savefig
+
+        def timed_savefig(fig, fname, *sa, **sk):
+            clock.take()
             begin = time.perf_counter()
-            from formation_dfd.plots import detection, formation
+            try:
+                return savefig(fig, fname, *sa, **sk)
+            finally:
+                entry = figures.setdefault(Path(fname).stem, {})
+                entry["save_s"] = time.perf_counter() - begin
+                entry["save_imports_s"] = clock.take()
 
-            _Figures.import_s = time.perf_counter() - begin
-            _Figures.import_clock_s = clock.take()
-            import matplotlib.figure
+        matplotlib.figure.Figure.savefig = timed_savefig
+        timed_figures(formation)
+        timed_figures(detection)
+        begin = time.perf_counter()
+        try:
+            return original_plot(self, *a, **k)
+        finally:
+            spent["plot"] = time.perf_counter() - begin
 
-            savefig = matplotlib.figure.Figure.savefig
-
-            def timed_savefig(fig, fname, *sa, **sk):
-                begin = time.perf_counter()
-                try:
-                    return savefig(fig, fname, *sa, **sk)
-                finally:
-                    entry = figures.setdefault(Path(fname).stem, {})
-                    entry["save_s"] = time.perf_counter() - begin
-                    entry["save_imports_s"] = clock.take()
-
-            matplotlib.figure.Figure.savefig = timed_savefig
-            wrap_plot_module(formation)
-            wrap_plot_module(detection)
-            _Figures.wrapped = True
-        return original_plot(self, *a, **k)
-
-    cls.plot = plot
+    SimulationResult.summary, SimulationResult.plot = summary, plot
     clock.take()
     start = time.perf_counter()
     result.save(out)
     total = time.perf_counter() - start
     clock.take()
-    save_imports = getattr(_Figures, "before_plot_imports_s", 0.0)
-    figures_s = marks.get("plot", 0.0)
-    record_summary = marks.get("summary", 0.0)
-    steps["summary (summary.json)"] = {"s": record_summary, "imports_s": 0.0}
-    steps["json files and traces.nc"] = {
-        "s": total - figures_s - record_summary,
-        "imports_s": save_imports,
-    }
-    steps["figures: plot modules and Matplotlib"] = {
-        "s": getattr(_Figures, "import_s", 0.0),
-        "imports_s": getattr(_Figures, "import_clock_s", 0.0),
-    }
-    steps["figures (all, in plot())"] = {"s": figures_s, "imports_s": 0.0}
-    steps["save() total"] = {"s": total, "imports_s": 0.0}
+    steps["_clock"] = {"started": STARTED, "ended": time.time()}
+    imports = spent.get("plot_imports", 0.0)
+    rest = total - spent["summary"] - imports - spent["plot"]
+    record("save(): summary.json", spent["summary"], 0.0)
+    record("save(): scenario.json, traces.nc", rest, spent.get("before_plot_imports", 0.0))
+    record("save(): plot modules, Matplotlib", imports, spent.get("plot_imports_clock", 0.0))
+    record("save(): the figures", spent["plot"], 0.0)
+    record("save() in all", total, 0.0)
     return {"steps": steps, "figures": figures}
 
 
-def breakdown(fault: bool, repeats: int) -> dict[str, Any]:
-    """Best of ``repeats`` fresh processes, step by step."""
-    env = _env()
-    runs = []
+def breakdown(fault: bool, repeats: int, sources: dict[str, Path]) -> dict[str, Any]:
+    """Per source: each step's best over ``repeats`` fresh processes (sources interleaved)."""
+    runs: dict[str, list[dict[str, Any]]] = {label: [] for label in sources}
     with tempfile.TemporaryDirectory(prefix="run-out-steps-") as tmp:
         for k in range(repeats):
-            out = Path(tmp) / f"out{k}"
-            argv = [sys.executable, __file__, "--child", "fault" if fault else "no-fault"]
-            proc = subprocess.run(
-                [*argv, str(out)], env=env, capture_output=True, text=True, check=True
-            )
-            runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-    start = min(_measure([sys.executable, "-c", "pass"], Path.cwd(), env) for _ in range(3))
-    steps = {"python start (python -c pass)": {"s": start, "imports_s": 0.0}}
-    for name in runs[0]["steps"]:
-        best = min(runs, key=lambda r: r["steps"][name]["s"])["steps"][name]
-        steps[name] = best
-    figures = {}
-    for name in runs[0]["figures"]:
-        figures[name] = {
-            key: min(r["figures"][name].get(key, 0.0) for r in runs)
-            for key in ("draw_s", "draw_imports_s", "save_s", "save_imports_s")
+            for j, (label, src) in enumerate(sources.items()):
+                argv = [sys.executable, __file__, "--child", "fault" if fault else "no-fault"]
+                launched = time.time()
+                proc = subprocess.run(
+                    [*argv, str(Path(tmp) / f"out-{j}-{k}")],
+                    env=_env(src),
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                done = time.time()
+                run = json.loads(proc.stdout.strip().splitlines()[-1])
+                clock = run["steps"].pop("_clock")
+                run["steps"] = {
+                    "interpreter start (to the first line)": {
+                        "s": clock["started"] - launched,
+                        "imports_s": 0.0,
+                    },
+                    **run["steps"],
+                    "interpreter exit (after save())": {
+                        "s": done - clock["ended"],
+                        "imports_s": 0.0,
+                    },
+                    "the process in all": {"s": done - launched, "imports_s": 0.0},
+                }
+                runs[label].append(run)
+    out = {}
+    for label in sources:
+        steps = {}
+        first = runs[label][0]
+        for name in first["steps"]:
+            steps[name] = min(runs[label], key=lambda r, n=name: r["steps"][n]["s"])["steps"][name]
+        figures = {
+            name: {
+                key: min(r["figures"][name].get(key, 0.0) for r in runs[label])
+                for key in ("draw_s", "draw_imports_s", "save_s", "save_imports_s")
+            }
+            for name in first["figures"]
         }
-    return {"steps": steps, "figures": figures}
+        out[label] = {"steps": steps, "figures": figures}
+    return out
 
 
 # ---------------------------------------------------------------------------- report
-def report(variant: str, timing: dict[str, Any], parts: dict[str, Any]) -> str:
-    lines = [f"run paper{' --no-fault' if variant == 'no-fault' else ''}"]
-    lines.append(f"  whole command (fresh processes)  {'best':>7s} {'median':>7s}")
-    for name, t in timing.items():
-        lines.append(f"    {name:30s} {t['best_s']:6.2f}s {t['median_s']:6.2f}s")
-    ratio = timing["--out"]["best_s"] / timing["no --out"]["best_s"]
-    bare = timing["--out --no-figures"]["best_s"] / timing["no --out"]["best_s"]
-    lines.append(f"    --out / no --out: {ratio:.2f}x  (--no-figures: {bare:.2f}x)")
-    lines.append("  steps of --out (best of fresh processes)   s   of which imports")
-    for name, t in parts["steps"].items():
-        extra = f"   loop {t['loop_s']:.3f} s" if "loop_s" in t else ""
-        lines.append(f"    {name:38s} {t['s']:6.2f}   {t['imports_s']:5.2f}{extra}")
-    lines.append(f"  figures{'':27s} draw    save   (imports in them)")
-    total = 0.0
-    for name, t in parts["figures"].items():
-        total += t["draw_s"] + t["save_s"]
-        imports = t["draw_imports_s"] + t["save_imports_s"]
-        lines.append(f"    {name:30s} {t['draw_s']:6.2f}  {t['save_s']:6.2f}   ({imports:.2f})")
-    lines.append(f"    {'sum of the figures':30s} {total:6.2f}")
+def report(variant: str, timing: dict[str, Any], parts: dict[str, Any], repeats: int) -> str:
+    labels = list(timing)
+    width = 10
+    head = "".join(f"{label[:width]:>{2 * width + 2}s}" for label in labels)
+    lines = [f"run paper{' --no-fault' if variant == 'no-fault' else ''}", f"{'':42s}{head}"]
+    lines.append(
+        f"  whole command, {repeats} fresh processes{'':5s}"
+        + "".join(f"{'best':>{width}s}  {'median':>{width}s}" for _ in labels)
+    )
+    for name in timing[labels[0]]:
+        cells = "".join(
+            f"{timing[lb][name]['best_s']:{width}.2f}  {timing[lb][name]['median_s']:{width}.2f}"
+            for lb in labels
+        )
+        lines.append(f"    {name:38s}{cells}")
+    for name in ("--out DIR", "--out DIR --no-figures"):
+        cells = "".join(
+            f"{timing[lb][name]['best_s'] / timing[lb]['no --out']['best_s']:{width}.2f}x"
+            + " " * (width + 1)
+            for lb in labels
+        )
+        lines.append(f"    {name + ' / no --out':38s}{cells}")
+    lines.append(
+        f"  steps of --out DIR, best of {repeats}{'':10s}"
+        + "".join(f"{'s':>{width}s}  {'imports':>{width}s}" for _ in labels)
+    )
+    for name in parts[labels[0]]["steps"]:
+        cells = ""
+        for lb in labels:
+            t = parts[lb]["steps"].get(name, {"s": float("nan"), "imports_s": float("nan")})
+            cells += f"{t['s']:{width}.2f}  {t['imports_s']:{width}.2f}"
+        lines.append(f"    {name:38s}{cells}")
+        if name == "flight":
+            cells = "".join(
+                f"{parts[lb]['steps']['flight']['loop_s']:{width}.2f}" + " " * (width + 2)
+                for lb in labels
+            )
+            lines.append(f"      {'of which the compiled loop':36s}{cells}")
+    cells = "".join(f"{'draw':>{width}s}  {'save':>{width}s}" for _ in labels)
+    lines.append(f"  the figures{'':31s}{cells}")
+    names = list(dict.fromkeys(n for lb in labels for n in parts[lb]["figures"]))
+    for name in names:
+        cells = ""
+        for lb in labels:
+            t = parts[lb]["figures"].get(name)
+            cells += (
+                f"{t['draw_s']:{width}.2f}  {t['save_s']:{width}.2f}"
+                if t
+                else f"{'-':>{width}s}  {'-':>{width}s}"
+            )
+        lines.append(f"      {name:36s}{cells}")
+    cells = "".join(
+        f"{sum(t['draw_s'] + t['save_s'] for t in parts[lb]['figures'].values()):{width}.2f}"
+        + " " * (width + 2)
+        for lb in labels
+    )
+    lines.append(f"      {'sum':36s}{cells}")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3, metavar="N", help="runs per process")
-    parser.add_argument("--json", type=Path, metavar="PATH", help="also write them as JSON")
+    parser.add_argument("--rev", metavar="REV", help="also time git revision REV's sources")
     parser.add_argument("--no-fault-only", action="store_true", help="the fault-free run only")
-    parser.add_argument(
-        "--src", type=Path, metavar="DIR", help="time these sources (default: this checkout's src)"
-    )
+    parser.add_argument("--json", type=Path, metavar="PATH", help="also write them as JSON")
     parser.add_argument("--child", nargs=2, metavar=("VARIANT", "OUT"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         print(json.dumps(_child(args.child[0] == "fault", Path(args.child[1]))))
         return 0
-    if args.src is not None:
-        SRC[0] = args.src.resolve()
+    sources = {}
+    if args.rev:
+        sources[args.rev] = export_revision(args.rev)
+    sources["this checkout"] = HERE / "src"
     repeats = max(1, args.repeats)
-    figures: dict[str, Any] = {"python": sys.version.split()[0], "repeats": repeats}
-    print(f"sources: {SRC[0]}")
+    figures: dict[str, Any] = {
+        "python": sys.version.split()[0],
+        "repeats": repeats,
+        "sources": {label: str(src) for label, src in sources.items()},
+    }
+    for label, src in sources.items():
+        print(f"{label}: {src}")
+    print(f"load average at the start: {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     variants = ["no-fault"] if args.no_fault_only else ["no-fault", "fault"]
     for variant in variants:
-        timing = whole(variant == "fault", repeats)
-        parts = breakdown(variant == "fault", repeats)
-        figures[variant] = {"whole": timing, **parts}
-        print(report(variant, timing, parts), flush=True)
+        timing = whole(variant == "fault", repeats, sources)
+        parts = breakdown(variant == "fault", repeats, sources)
+        figures[variant] = {"whole": timing, "steps": parts}
+        print(report(variant, timing, parts, repeats), flush=True)
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     print(f"load average at the end: {load} ({os.cpu_count()} cores)")
     if args.json is not None:
