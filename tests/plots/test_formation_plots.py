@@ -15,6 +15,7 @@ from formation_dfd.plots.formation import (
     FAULT_COLOUR,
     FAULT_MARK,
     PAPER_SNAPSHOT_TIMES,
+    median_nearest,
     plot_snapshots,
 )
 from formation_dfd.scenarios import load_scenario
@@ -144,3 +145,17 @@ def test_a_large_fleet_gets_a_colour_bar_not_a_legend_row_each():
     finally:
         for fig in figs.values():
             plt.close(fig)
+
+
+@pytest.mark.parametrize("n", [2, 3, 9, 60, 500])
+def test_nearest_neighbours_from_all_pairs_are_the_k_d_trees(n):
+    # The snapshots' arrow length: all pairs for a small fleet (no SciPy import), the same
+    # distances as the k-d tree that draws the large ones.
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(n)
+    for scale in (1e-3, 1.0, 1e4):
+        points = rng.normal(size=(n, 2)) * scale + rng.normal(size=2) * 1e3
+        points[-1] = points[0]  # two vehicles at one place: 0 m apart
+        tree = float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
+        assert median_nearest(points) == tree

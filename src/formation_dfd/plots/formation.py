@@ -327,6 +327,26 @@ def _corner_box(k: int, size: float) -> list[float]:
     return [x0, y0, size, size]
 
 
+_PAIRWISE = 500  # up to this many points, nearest neighbours from all pairs (no k-d tree)
+
+
+def median_nearest(points: np.ndarray) -> float:
+    """Median over ``points`` (n, 2), n >= 2, of the distance to the nearest other point.
+
+    All pairs up to :data:`_PAIRWISE` points (the paper's fleet: no SciPy import, 0.1 s), a
+    k-d tree beyond (O(n log n): fleets of thousands are drawn too); the same distances either
+    way, the root of the summed squared differences.
+    """
+    if len(points) <= _PAIRWISE:
+        diff = points[:, None, :] - points[None, :, :]
+        dist = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
+        np.fill_diagonal(dist, np.inf)
+        return float(np.median(dist.min(axis=1)))
+    from scipy.spatial import cKDTree
+
+    return float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
+
+
 def _draw_vehicles(
     ax: Axes,
     xy: np.ndarray,
@@ -352,11 +372,7 @@ def _draw_vehicles(
     if segments:
         ax.add_collection(LineCollection(segments, colors="0.75", linewidths=0.8, zorder=1))
     # Arrows shorter than the gaps between vehicles, so that none runs into the next one.
-    nearest = np.inf
-    if len(shown) > 1:
-        from scipy.spatial import cKDTree  # O(n log n): fleets of thousands are drawn too
-
-        nearest = float(np.median(cKDTree(xy[shown]).query(xy[shown], k=2)[0][:, 1]))
+    nearest = median_nearest(xy[shown]) if len(shown) > 1 else np.inf
     arrow = float(np.clip(0.55 * nearest, 0.05 * half, 0.12 * half))
     tips = [xy[shown]]
     if len(shown) > _ONE_BY_ONE:
