@@ -15,6 +15,7 @@ import numpy as np
 from formation_dfd.formation.graph import marked_upstream
 from formation_dfd.interrupts import deferred
 from formation_dfd.results.folder import staged_folder
+from formation_dfd.sensors.suite import MEASURED_NAMES, MEASURED_UNITS
 from formation_dfd.vehicle.dynamics import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
@@ -23,8 +24,6 @@ if TYPE_CHECKING:
     from formation_dfd.results.detection import DetectionEvents
     from formation_dfd.scenarios.schema import Scenario
 
-MEASURED_NAMES = ("gps_x", "gps_y", "sonar_z", "tilt_pitch", "tilt_roll", "compass_yaw")
-MEASURED_UNITS = ("m", "m", "m", "rad", "rad", "rad")
 SETTLE_TIME_S = 60.0  # spacing statistics start after the start-up transient (issue #2)
 FLY_AWAY_M = 10.0  # a vehicle this far from where its law puts it is said to have left
 NON_FINITE_LISTED = 20  # the summary names at most this many of the figures it gives as null

@@ -83,7 +83,7 @@ def _data(result: SimulationResult) -> dict[str, np.ndarray]:
 
 def _coordinates(result: SimulationResult) -> list[tuple[str, str, Any, dict[str, str]]]:
     """Name, dimension, values and attributes of each coordinate, in the Dataset's order."""
-    from formation_dfd.results.result import MEASURED_NAMES, MEASURED_UNITS
+    from formation_dfd.sensors.suite import MEASURED_NAMES, MEASURED_UNITS
     from formation_dfd.vehicle.dynamics import STATE_NAMES, STATE_UNITS
 
     tr = result.traces

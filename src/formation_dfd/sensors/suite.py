@@ -37,6 +37,9 @@ class SensorSpec:
             raise ValueError(f"sensor period must be finite and > 0 s, got {self.period!r}")
 
 
+MEASURED_NAMES = ("gps_x", "gps_y", "sonar_z", "tilt_pitch", "tilt_roll", "compass_yaw")
+"""The held sensor outputs a run records (``traces.measured``), in their order."""
+MEASURED_UNITS = ("m", "m", "m", "rad", "rad", "rad")
 _SONAR_SIGMA = math.sqrt(2.0) * 0.01  # m: Table 1's variance of 2 cm²
 
 
