@@ -16,9 +16,10 @@ the figures work. It prints, for the paper run without its faults (``--no-fault`
   script's first line), the imports the command needs before it flies, the flight (of which
   the compiled loop), the headline's summary, then ``save()``: ``summary.json``,
   ``scenario.json`` with ``traces.nc``, the plot modules with Matplotlib, and every figure, its
-  drawing (the ``plot_*`` function) and its saving (``savefig``); last the interpreter's exit
-  (module teardown: about 0.5 s with or without ``--out``). Each step is the best of the
-  repeats; the time its imports took (first imports only, the outermost) is shown apart.
+  drawing (the ``plot_*`` function) and its saving (``savefig``, or ``plots.canvas.save_png``
+  where ``plot()`` calls it); last the interpreter's exit (module teardown: about 0.5 s with
+  or without ``--out``). Each step is the best of the repeats; the time its imports took
+  (first imports only, the outermost) is shown apart.
 
 Times are wall-clock seconds on whatever else the machine runs: the load average is printed
 with them. Every source's Numba cache is filled by one run before any clock starts. A
@@ -209,23 +210,32 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
         begin = time.perf_counter()
         import matplotlib.figure
 
-        from formation_dfd.plots import detection, formation
+        from formation_dfd.plots import canvas, detection, formation
 
         spent["plot_imports"] = time.perf_counter() - begin
         spent["plot_imports_clock"] = clock.take()
-        savefig = matplotlib.figure.Figure.savefig
+        saving = []  # the outermost of canvas.save_png and savefig is timed
 
-        def timed_savefig(fig, fname, *sa, **sk):
-            clock.take()
-            begin = time.perf_counter()
-            try:
-                return savefig(fig, fname, *sa, **sk)
-            finally:
-                entry = figures.setdefault(Path(fname).stem, {})
-                entry["save_s"] = time.perf_counter() - begin
-                entry["save_imports_s"] = clock.take()
+        def timed_save(save):
+            @functools.wraps(save)
+            def wrapper(fig, fname, *sa, **sk):
+                if saving:
+                    return save(fig, fname, *sa, **sk)
+                saving.append(fname)
+                clock.take()
+                begin = time.perf_counter()
+                try:
+                    return save(fig, fname, *sa, **sk)
+                finally:
+                    saving.pop()
+                    entry = figures.setdefault(Path(fname).stem, {})
+                    entry["save_s"] = time.perf_counter() - begin
+                    entry["save_imports_s"] = clock.take()
 
-        matplotlib.figure.Figure.savefig = timed_savefig
+            return wrapper
+
+        matplotlib.figure.Figure.savefig = timed_save(matplotlib.figure.Figure.savefig)
+        canvas.save_png = timed_save(canvas.save_png)
         timed_figures(formation)
         timed_figures(detection)
         begin = time.perf_counter()

@@ -1,5 +1,6 @@
-"""A figure laid out once for its labels keeps that layout when saved, unless a label reached
-past the room the layout made: then it is laid out again around it, as savefig would."""
+"""Figures laid out once: save_png writes savefig's bytes in one pass over the figure, and a
+figure laid out for its labels keeps that layout when saved, unless a label reached past the
+room the layout made: then it is laid out again around it, as savefig would."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import io
 import numpy as np
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 
-from formation_dfd.plots.canvas import RESULTS_DPI, keep_layout, laid_out, new_figure
+from formation_dfd.plots.canvas import RESULTS_DPI, keep_layout, laid_out, new_figure, save_png
 
 
 def _figure():
@@ -49,8 +50,9 @@ def test_a_label_past_the_frame_gets_the_figure_laid_out_around_it():
         "a long label right of the axes", (1.0, 0.5), xytext=(40, 0), textcoords="offset points"
     )
     keep_layout(fig, [note], renderer)
-    after = ax.get_position().get_points()
-    assert after[1, 0] < before[1, 0]  # the axes made room on the right
+    assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)  # laid out when saved
+    image = _png(fig)
+    assert ax.get_position().get_points()[1, 0] < before[1, 0]  # the axes made room on the right
     assert note.get_window_extent(renderer).x1 <= fig.bbox.x1
     # What the plot functions did before: laid out, labelled, then laid out again by savefig.
     reference, ref_ax = _figure()
@@ -58,4 +60,40 @@ def test_a_label_past_the_frame_gets_the_figure_laid_out_around_it():
     ref_ax.annotate(
         "a long label right of the axes", (1.0, 0.5), xytext=(40, 0), textcoords="offset points"
     )
-    assert _png(fig) == _png(reference)
+    assert image == _png(reference)
+
+
+def _busy_figure():
+    # Constrained layout with what it must make room for: tick labels, a title, a legend
+    # beside the axes, a figure legend and a suptitle.
+    fig = new_figure(6.0, 3.5)
+    axes = fig.subplots(1, 2)
+    for k, ax in enumerate(axes):
+        ax.plot(np.linspace(0, 300, 3001), np.sin(np.linspace(0, 30, 3001)) * 10**k, label="a")
+        ax.set_yscale("log" if k else "linear")
+        ax.set_title(f"panel {k}")
+        ax.set_xlabel("t (s)")
+    axes[1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.legend(handles=axes[0].get_lines(), loc="outside lower center")
+    fig.suptitle("a figure")
+    return fig
+
+
+def test_save_png_writes_savefigs_bytes_in_one_pass(tmp_path):
+    ours, theirs = _busy_figure(), _busy_figure()
+    engine = ours.get_layout_engine()
+    save_png(ours, tmp_path / "ours.png", dpi=RESULTS_DPI)
+    theirs.savefig(tmp_path / "theirs.png", dpi=RESULTS_DPI)
+    assert (tmp_path / "ours.png").read_bytes() == (tmp_path / "theirs.png").read_bytes()
+    # The figure keeps its layout engine and its dpi.
+    assert ours.get_layout_engine() is engine
+    assert ours.dpi == theirs.dpi == 100
+
+
+def test_save_png_of_a_figure_without_layout_engine(tmp_path):
+    ours, theirs = _busy_figure(), _busy_figure()
+    for fig in (ours, theirs):
+        fig.set_layout_engine("none")
+    save_png(ours, tmp_path / "ours.png", dpi=90)
+    theirs.savefig(tmp_path / "theirs.png", dpi=90)
+    assert (tmp_path / "ours.png").read_bytes() == (tmp_path / "theirs.png").read_bytes()

@@ -1,8 +1,14 @@
 """One Matplotlib figure on the Agg canvas, without pyplot state: what the plot modules draw on.
 
-A figure whose labels are placed by measuring it (:func:`laid_out`, then
-:func:`keep_layout`) is laid out once for them and keeps that layout: saving it renders it
-without laying it out again, unless a label reached past the room the layout had made.
+Laying a figure out (constrained layout: every axes' ticks, tick labels and texts measured,
+twice) costs about as much as rendering it, and ``savefig`` does it in a pass of its own over
+the figure, drawing nothing, before the pass that renders. Here a figure is laid out once:
+
+* :func:`save_png` lays it out at the resolution it saves it at, then renders it in one pass
+  (the same pixels as ``savefig``);
+* a figure whose labels are placed by measuring it (:func:`laid_out`, then
+  :func:`keep_layout`) keeps the layout they were placed on when none of them reaches past
+  its axes' frame: saving it only renders it.
 """
 
 from __future__ import annotations
@@ -61,15 +67,15 @@ def laid_out(fig: Figure) -> RendererBase:
 
 
 def keep_layout(fig: Figure, added: Iterable[Artist], renderer: RendererBase) -> None:
-    """Fix the layout of ``fig``, laid out by :func:`laid_out` before ``added`` were drawn on it.
+    """Keep the layout of ``fig``, laid out by :func:`laid_out` before ``added`` were drawn on it,
+    if they change nothing it depends on.
 
-    If every added artist lies inside the frame of its axes, the layout has its room already
-    (an axes' frame is inside what the layout keeps clear for it): it stays. Otherwise the
-    figure is laid out again, around them, as ``savefig`` would have done. Either way the
-    layout engine is then switched off, so that saving renders the figure as it is laid out
-    now (the labels were placed for this layout; a resize would not move them either).
+    An artist inside the frame of its axes cannot (the frame is inside what the layout keeps
+    clear for the axes): if every added one is, the layout engine is switched off and saving
+    renders the figure as it is laid out now (its labels were placed for this layout; a resize
+    would not move them either). If one reaches past, the engine stays: saving lays the figure
+    out again, around them, as it did before they were measured.
     """
-    inside = True
     for artist in added:
         ax = artist.axes
         box = artist.get_window_extent(renderer)
@@ -77,15 +83,39 @@ def keep_layout(fig: Figure, added: Iterable[Artist], renderer: RendererBase) ->
         if not (
             frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
         ):
-            inside = False
-            break
-    if not inside:
-        fig.draw_without_rendering()
-    fig.set_layout_engine("none")
+            return
+    _drop_layout_engine(fig)
+
+
+def _drop_layout_engine(fig: Figure) -> None:
+    """No layout engine at all (not a placeholder, for which ``savefig`` makes its extra pass),
+    whatever the rcParams would choose for a figure without one."""
+    import matplotlib
+
+    with matplotlib.rc_context(
+        {"figure.autolayout": False, "figure.constrained_layout.use": False}
+    ):
+        fig.set_layout_engine(None)
 
 
 def save_png(fig: Figure, path: Path | str, dpi: int = 120) -> Path:
-    """Write the figure as PNG; returns the path."""
+    """Write the figure as PNG at ``dpi``; returns the path.
+
+    The pixels of ``fig.savefig(path, dpi=dpi)``, in one pass over the figure instead of two: its
+    layout engine, if any, lays it out at ``dpi`` (as ``savefig`` does in its first pass), then
+    the figure is rendered without it. The figure keeps its engine and dpi afterwards.
+    """
     out = Path(path)
-    fig.savefig(out, dpi=dpi)
+    engine = fig.get_layout_engine()
+    dpi_before = fig.dpi
+    try:
+        if engine is not None:
+            fig.dpi = dpi
+            engine.execute(fig)
+            _drop_layout_engine(fig)
+        fig.savefig(out, dpi=dpi)
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
+            fig.dpi = dpi_before
     return out

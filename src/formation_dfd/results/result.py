@@ -506,6 +506,7 @@ class SimulationResult:
         import matplotlib.pyplot as plt
 
         from formation_dfd.plots import formation as fplots
+        from formation_dfd.plots.canvas import save_png
 
         figs = {
             "paths": fplots.plot_paths(self),
@@ -532,7 +533,7 @@ class SimulationResult:
         paths = {}
         for name, fig in figs.items():
             paths[name] = Path(out_dir) / f"{name}.png"
-            fig.savefig(paths[name], dpi=110)
+            save_png(fig, paths[name], dpi=110)  # savefig's pixels, laid out in one pass
             plt.close(fig)
         return paths
 
