@@ -420,8 +420,9 @@ def plot_residue_rms(
     Returns
     -------
     matplotlib.figure.Figure
-        At :data:`~formation_dfd.plots.canvas.RESULTS_DPI`, laid out once for its labels and
-        kept so (:func:`~formation_dfd.plots.canvas.keep_layout`).
+        At :data:`~formation_dfd.plots.canvas.RESULTS_DPI`, laid out once for its labels; that
+        layout is kept if they stay inside their axes
+        (:func:`~formation_dfd.plots.canvas.keep_layout`).
 
     Raises
     ------
@@ -717,8 +718,9 @@ def plot_recovery_paths(
     then on. What a faulty vehicle's own detectors did (alarms about its healthy predecessors,
     re-links as it flies off) is counted in a note, not drawn: it is no part of the recovery.
     The frame holds the healthy vehicles and the faulty ones up to 2 s after their detection;
-    a faulty vehicle beyond it is listed with where it is at the end of the window. Like
-    :func:`plot_residue_rms`'s, the figure is laid out once for its labels and kept so.
+    a faulty vehicle beyond it is listed with where it is at the end of the window. As in
+    :func:`plot_residue_rms`, the labels are placed on the figure laid out once, whose layout
+    is kept if they stay inside the axes.
 
     Raises
     ------

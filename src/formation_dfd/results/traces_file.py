@@ -3,13 +3,15 @@
 ``SimulationResult.dataset.to_netcdf(path, engine="netcdf4")`` spends most of its time on
 imports, not on the file: xarray itself and pandas, then dask (installed for the campaigns),
 which xarray imports to ask whether the data are dask arrays and which dask scheduler runs, and
-dask's distributed package with it. The paper run's 11 MB take 0.07 s to write and about 2 s
-(a loaded 2-core machine) to import for (``benchmarks/run_out.py``). :func:`write_traces` writes
-the same file with netCDF4 alone: the same dimensions in the same order, the same variables (order,
-type, dimensions, contiguous storage, no compression, native byte order), the same attributes
-(order and types, the NaN ``_FillValue`` xarray gives floating-point variables, the
-``coordinates`` attribute naming ``state_units`` and ``sensor_units``) and the data bit for bit;
-``tests/results/test_traces_file.py`` holds it to what ``to_netcdf`` writes.
+dask's distributed package with it. For the paper run's 11 MB (``benchmarks/run_out.py``, a
+loaded 2-core machine): 0.1 s of writing, 1.3-1.6 s of imports, and about 0.8 s more when the
+interpreter exits and tears those modules down. :func:`write_traces` writes the same file with
+netCDF4 alone: the same dimensions in the same order, the same variables (order, type,
+dimensions, contiguous storage, no compression, native byte order), the same attributes (order
+and types, the NaN ``_FillValue`` xarray gives floating-point variables, the ``coordinates``
+attribute naming ``state_units`` and ``sensor_units``) and the data bit for bit: the same
+bytes (``tests/results/test_traces_file.py``). Compression would not pay: zlib (level 1 to 4,
+with or without shuffle) takes 0.6 s more for a file 20 % smaller.
 
 :data:`LAYOUT` must follow ``SimulationResult._build_dataset``, which builds the Dataset
 (that test fails if one changes without the other).
@@ -102,7 +104,7 @@ def _coordinates(result: SimulationResult) -> list[tuple[str, str, Any, dict[str
     ]
 
 
-def global_attributes(result: SimulationResult) -> dict[str, Any]:
+def _global_attributes(result: SimulationResult) -> dict[str, Any]:
     """The file's (and the Dataset's) attributes."""
     return {
         "title": f"formation-dfd run of scenario {result.scenario.name}",
@@ -142,7 +144,7 @@ def write_traces(result: SimulationResult, path: str | Path) -> Path:
     with netCDF4.Dataset(
         str(out), mode="w", format="NETCDF4", clobber=True, diskless=False, persist=False
     ) as nc:
-        for key, value in global_attributes(result).items():
+        for key, value in _global_attributes(result).items():
             nc.setncattr(key, value)
         for dim, size in sizes.items():
             nc.createDimension(dim, size=size)
