@@ -97,6 +97,38 @@ def test_fly_reports_progress_between_chunks_and_checks_its_chunk():
         engine.simulate(scenario, chunk_steps=0)
 
 
+def test_a_signal_during_a_call_of_the_compiled_loop_acts_after_it_returns(monkeypatch):
+    # Numba's wrapper runs Python while it unboxes the loop's arguments (the first-class
+    # function of a user fault); a handler raising there crashed the process (SIGSEGV). The
+    # stand-in loop signals itself, then runs Python: the handler must wait for its return.
+    import os
+    import signal
+
+    from formation_dfd.interrupts import Interrupted, handled
+
+    real = engine.kernel.simulate_kernel
+    calls: list[str] = []
+
+    class LoopThatIsSignalled:
+        def __getattr__(self, name):  # compiling and the cache check: the real dispatcher's
+            return getattr(real, name)
+
+        def __call__(self, k_start, k_end, *args):
+            calls.append("entered")
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # bytecodes: where a handler that is not held would raise
+                pass
+            calls.append("returned")
+            return real(k_start, k_end, *args)
+
+    monkeypatch.setattr(engine.kernel, "simulate_kernel", LoopThatIsSignalled())
+    scenario = load_scenario("paper").override(n_vehicles=2, duration=1.0, faults=[])
+    with handled(), pytest.raises(Interrupted) as stopped:
+        engine.simulate(scenario, chunk_steps=30)
+    assert calls == ["entered", "returned"]  # the first call ended whole, no second began
+    assert stopped.value.exit_status == 143
+
+
 def test_chunks_are_sized_by_wall_time():
     target = engine.CHUNK_WALL_S
     assert engine._next_chunk(1000, target) == 1000  # on target: kept

@@ -19,6 +19,7 @@ from formation_dfd.faults.kinds import (
     no_user_fault,
 )
 from formation_dfd.guidance.laws import kappa_for, plan_velocity_table
+from formation_dfd.interrupts import deferred
 from formation_dfd.navigation.filters import kalman_gains
 from formation_dfd.onboard.detector import (
     ORPHAN_HOVER,
@@ -552,7 +553,13 @@ def fly(
     while True:
         k_end = min(k + steps, end)
         tic = time.perf_counter()
-        out = kernel.simulate_kernel(k, k_end, *args)
+        # A signal's handler raises where the interpreter is, and during this call that can be
+        # inside Numba's C wrapper as it unboxes the arguments (it runs Python to read the
+        # random Generator): an exception there crashed the process (SIGSEGV, about 1 in 10
+        # SIGTERMs sent as a chunk began). Held until the call returns, a signal acts within
+        # one chunk (CHUNK_WALL_S) all the same.
+        with deferred():
+            out = kernel.simulate_kernel(k, k_end, *args)
         took = time.perf_counter() - tic
         k = k_end
         if out[0] != kernel.STATUS_COMPLETE or k == end:
