@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numba
 import numpy as np
+import pytest
+from numba.core.caching import NullCache
 
 from formation_dfd import compiled
 from formation_dfd.simulation import kernel
@@ -44,6 +46,44 @@ def test_package_kernels_use_the_package_stamp_and_others_do_not():
         return x + 1
 
     assert not isinstance(outside._cache._impl._locator, compiled._PackageStamp)
+
+
+def test_loop_functions_without_a_python_entry_refuse_a_python_call_and_serve_compiled_code():
+    # jit_stage and jit_internal functions have no CPython wrapper (no_cpython_wrapper): a
+    # Python call would jump to no code, so it must raise instead, naming the function.
+    @compiled.jit_internal
+    def twice(x):
+        return 2.0 * x
+
+    @compiled.jit_inline
+    def plus_one(x):
+        return x + 1.0
+
+    @compiled.jit_stage
+    def stage(x):
+        return plus_one(twice(x))
+
+    @numba.njit
+    def caller(x):
+        return stage(x)
+
+    assert caller(3.0) == 7.0  # compiled callers reach all three
+    assert plus_one(3.0) == 4.0  # a jit_inline helper keeps its Python entry
+    for refusing, name in ((twice, "twice"), (stage, "stage")):
+        with pytest.raises(TypeError, match=rf"\.{name} is compiled for the fleet loop only"):
+            refusing(3.0)
+    # Only what Python calls is cached: the loop's entry holds its callees' machine code.
+    assert isinstance(stage._cache, NullCache) and isinstance(twice._cache, NullCache)
+    assert not isinstance(kernel.simulate_kernel._cache, NullCache)
+
+
+def test_the_loop_stages_have_no_python_entry():
+    from formation_dfd.onboard import detector
+
+    stages = [kernel._control_all, kernel._sense_all, kernel._advance_all, kernel._record]
+    for f in [*stages, kernel._guidance, detector.detect_all, detector.recover]:
+        assert isinstance(f, compiled._CompiledCodeOnly), f
+        assert f.targetoptions["no_cpython_wrapper"] and not f.targetoptions["_nrt"]
 
 
 PROBE_A = """

@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from formation_dfd.compiled import jit
+from formation_dfd.compiled import jit_inline
 from formation_dfd.strict_types import SECTION_CONFIG, Flag, Int, Real  # noqa: F401
 
 
@@ -58,7 +58,7 @@ class AutopilotGains:
             raise ValueError("autopilot.tilt_limit must lie in (0, pi/2) rad")
 
 
-@jit(inline="always")
+@jit_inline
 def saturate(value, low, high):
     """Sat_{a,b}(x) of Eq. (A2): x clipped to [low, high]."""
     if value > high:
@@ -68,7 +68,7 @@ def saturate(value, low, high):
     return value
 
 
-@jit(inline="always")
+@jit_inline
 def mix_motors(f, g, h, lam, motor_max, out):
     """Motor mixing of Eq. (A2), each force saturated to [0, S_F]; writes F1..F4 into ``out``."""
     out[0] = saturate(f + g + lam, 0.0, motor_max)

@@ -23,7 +23,7 @@ from typing import Literal
 import numba
 import numpy as np
 
-from formation_dfd.compiled import jit
+from formation_dfd.compiled import jit_inline
 from formation_dfd.strict_types import SECTION_CONFIG, Flag, Int, Real, Reals  # noqa: F401
 
 FaultKind = Literal[
@@ -193,7 +193,7 @@ def no_user_fault(t, nominal, vehicle, motor):
     return nominal
 
 
-@jit(inline="always")
+@jit_inline
 def apply_fault(code, coef, locked, nominal, motor_max):
     """K_i of Eq. (2) after t_f for the codes that need no user function; force in N."""
     if code == CODE_POLYNOMIAL:

@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from formation_dfd.compiled import jit
+from formation_dfd.compiled import jit, jit_inline
 from formation_dfd.strict_types import SECTION_CONFIG, Flag, Int, Real, Reals  # noqa: F401
 
 # Appendix A: κ_1 = 0.4, κ_2 = κ_3 = 0.3, κ_4 = 0.25, κ_5 = κ_6 = 0.23, κ_7 = κ_8 = 0.21, κ_9 = 0.2.
@@ -78,7 +78,7 @@ def kappa_for(params: GuidanceParams, n_vehicles: int) -> np.ndarray:
     return np.asarray(k, dtype=np.float64)
 
 
-@jit(inline="always")
+@jit_inline
 def formation_offset(spacing, cos_angle, sin_angle, cos_heading, sin_heading):
     """p*_ij of Eq. (A4): ρ* [cos(λ* + ψ_i), sin(λ* + ψ_i)], m.
 
@@ -220,7 +220,7 @@ def plan_velocity(velocity_table, cumulative, closed, segment, s, window):
     )
 
 
-@jit(inline="always")
+@jit_inline
 def tilt_for_force(fx, fy):
     """Pitch and roll (rad) whose thrust, holding altitude, gives horizontal forces fx, fy.
 
@@ -239,7 +239,7 @@ def tilt_for_force(fx, fy):
     return math.asin(min(max(fx * k, -1.0), 1.0)), math.asin(min(max(fy * k, -1.0), 1.0))
 
 
-@jit(inline="always")
+@jit_inline
 def plan_tilt(vx, vy, ax, ay, drag_x, drag_y, mass, net_weight):
     """The attitude that flies the plan: balances drag at velocity (vx, vy) and gives the
     acceleration (ax, ay), at constant altitude (Eq. A1 with ż = z̈ = 0), rad."""

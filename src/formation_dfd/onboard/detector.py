@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-from formation_dfd.compiled import jit, jit_stage
+from formation_dfd.compiled import jit_inline, jit_internal, jit_stage
 
 ROLE_LEADER = 0
 ROLE_FOLLOWER = 1
@@ -97,7 +97,7 @@ Mission = namedtuple(
 )
 
 
-@jit(inline="always")
+@jit_inline
 def chain_start(m0, m1, s, y, vel):
     """Start one axis of a chain on the ramp through position ``y`` (m) and velocity ``vel``
     (m/s): ``s = M0 y + M1 v`` (:func:`formation_dfd.onboard.chain.ramp_start`)."""
@@ -105,7 +105,7 @@ def chain_start(m0, m1, s, y, vel):
         s[i] = m0[i] * y + m1[i] * vel
 
 
-@jit(inline="always")
+@jit_inline
 def chain_step(phi, gam, cout, dout, s, y, work):
     """One step of one axis of the discrete chain: ``r = C s + D y``, then ``s ← Φ s + Γ y``.
 
@@ -127,7 +127,7 @@ def chain_step(phi, gam, cout, dout, s, y, work):
     return r
 
 
-@jit(inline="always")
+@jit_inline
 def window_push(ring, rsum, a, pos, r):
     """Put r² into the rms window at ring position ``pos``; returns the window's rms (m).
 
@@ -148,7 +148,7 @@ def window_push(ring, rsum, a, pos, r):
     return math.sqrt(ms) if ms > 0.0 else 0.0
 
 
-@jit(inline="always")
+@jit_inline
 def crossing(rms_x, rms_y, thr):
     """The axis whose rms has reached J_th (0 for x, 1 for y, the larger if both), or −1."""
     if rms_x >= thr or rms_y >= thr:
@@ -156,7 +156,7 @@ def crossing(rms_x, rms_y, thr):
     return -1
 
 
-@jit(inline="always")
+@jit_internal
 def _start_detector(v, m, k, est, rel, det, warmup_steps):
     """Start slot m of vehicle v in the steady state of a ramp through its current estimate."""
     c = det.dclass[v, m]
@@ -174,7 +174,7 @@ def _start_detector(v, m, k, est, rel, det, warmup_steps):
     det.ok[v, m] = True
 
 
-@jit(inline="always")
+@jit_internal
 def _step_axis(v, m, a, y, pos, det):
     """One step of the chain on axis a: residue, window, state update; returns the rms."""
     c = det.dclass[v, m]
@@ -185,7 +185,7 @@ def _step_axis(v, m, a, y, pos, det):
     return rms
 
 
-@jit(inline="always")
+@jit_inline
 def pair_threshold(v, j, det):
     """J_th of watcher v for watched j: the listed pair's, else the watcher's class value."""
     for q in range(det.pair_ptr[v], det.pair_ptr[v + 1]):
@@ -194,7 +194,7 @@ def pair_threshold(v, j, det):
     return det.thr_class[v, det.vclass[j]]
 
 
-@jit(inline="always")
+@jit_internal
 def _log_alarm(log, v, j, k, axis, rms, thr):
     i = log.count[0]
     if i < log.watcher.shape[0]:
@@ -207,7 +207,7 @@ def _log_alarm(log, v, j, k, axis, rms, thr):
     log.count[0] = i + 1  # counts past the capacity: the engine reports the overflow
 
 
-@jit(inline="always")
+@jit_internal
 def _is_suspect(v, j, det):
     for q in range(det.suspects.shape[1]):
         if det.suspects[v, q] == j:
@@ -215,7 +215,7 @@ def _is_suspect(v, j, det):
     return False
 
 
-@jit(inline="always")
+@jit_internal
 def _add_suspect(v, j, det):
     for q in range(det.suspects.shape[1]):
         if det.suspects[v, q] == j:
@@ -225,7 +225,7 @@ def _add_suspect(v, j, det):
             return
 
 
-@jit(inline="always")
+@jit_internal
 def _depends_on(c, v, links, link_gains, mission, stamp):
     """Whether vehicle c follows v through a chain of followed links (a link v <- c would close
     a cycle). Depth-first over the current graph, marking visits with ``stamp``."""
@@ -248,7 +248,7 @@ def _depends_on(c, v, links, link_gains, mission, stamp):
     return False
 
 
-@jit
+@jit_stage
 def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
     """Vehicle v stops following j (an alarm about it) and follows j's mission predecessors.
 

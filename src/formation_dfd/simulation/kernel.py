@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation_dfd.autopilot.pid import mix_motors, saturate
-from formation_dfd.compiled import jit, jit_stage
+from formation_dfd.compiled import jit, jit_inline, jit_internal, jit_stage
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
 from formation_dfd.guidance.laws import formation_offset, plan_tilt, plan_velocity
 from formation_dfd.onboard.detector import (
@@ -209,7 +209,7 @@ Recorder = namedtuple(
 )
 
 
-@jit(inline="always")
+@jit_inline
 def wrap_angle(a):
     """Angle wrapped to [−π, π), rad (a branch for the usual one-turn case, else a modulo)."""
     if -math.pi <= a < math.pi:
@@ -221,13 +221,13 @@ def wrap_angle(a):
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@jit(inline="always")
+@jit_internal
 def _correct(est, v, i_val, i_rate, innovation, k0, k1):
     est[v, i_val] += k0 * innovation
     est[v, i_rate] += k1 * innovation
 
 
-@jit(inline="always")
+@jit_internal
 def _sense_and_correct(v, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng):
     """Step 2 for vehicle v: sample the sensors that are ``due`` now, correct the estimates."""
     if due[S_GPS]:
@@ -293,7 +293,7 @@ def _sense_and_correct(v, due, state, est, meas, rel, rel_ok, relmeas, links, cf
                 rel[v, m, 3] += k1 * iy
 
 
-@jit(inline="always")
+@jit_internal
 def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
     """Ideal sensors: the vehicle sees its true state and true relative positions."""
     for c in range(12):
@@ -319,7 +319,7 @@ def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
         relmeas[v, m, 3] = rel[v, m, 1]
 
 
-@jit(inline="always")
+@jit_internal
 def _predict(v, est, rel, links, commanded, c, dt, att_trig):
     """Step 4 for vehicle v: propagate the estimates one step with the onboard model of (A1)."""
     f1 = commanded[v, 0]
@@ -357,7 +357,7 @@ def _predict(v, est, rel, links, commanded, c, dt, att_trig):
             rel[v, m, 1] += rel[v, m, 3] * dt
 
 
-@jit(inline="always")
+@jit_internal
 def _guidance(
     v, t, ob, plan, kappa, cfg, p, project_now, cos_angle, sin_angle, lag_coef, role, ref_lag
 ):
@@ -470,7 +470,7 @@ def _guidance(
     cmd[v, 1] = saturate(uy + ffy, -limit, limit)
 
 
-@jit(inline="always")
+@jit_inline
 def _autopilot(v, est, integ, cmd, cfg, p, dt, att_trig, exact, out):
     """Step 3b for vehicle v: the four PID loops and the motor mixing of Eq. (A2).
 
@@ -519,7 +519,7 @@ _R6, _R12, _R20, _R30, _R42, _R56, _R72 = (1.0 / k for k in (6, 12, 20, 30, 42, 
 SMALL_ANGLE = 0.05  # rad: below this, sin/cos of a stage's angle come from the step's start
 
 
-@jit(inline="always")
+@jit_inline
 def _shifted_trig(s0, c0, a0, a1):
     """sin a1 and cos a1 given s0 = sin a0 and c0 = cos a0.
 
@@ -541,7 +541,7 @@ def _shifted_trig(s0, c0, a0, a1):
 TRIG_RESYNC_STEPS = 100  # every this many steps the carried sin/cos are recomputed by libm
 
 
-@jit(inline="always")
+@jit_inline
 def _rk4_step(x, forces, coef, dt, trig, exact, k1, k2, k3, k4, tmp):
     """One classical RK4 step of Eq. (A1), forces held; x updated in place.
 
@@ -793,7 +793,7 @@ N_STAMP = 2  # the next free DFS stamp of the recovery (detectors.recover)
 N_COUNTERS = 3
 
 
-@jit(inline="always")
+@jit_internal
 def _start_run(state, heading, ob):
     """Step 0 of a run: the filters start aligned, estimates at the true initial state, links
     seen at t = 0; the course ψ_i, kept as the unit vector (cos ψ_i, sin ψ_i), from ``heading``.

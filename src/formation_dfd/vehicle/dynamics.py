@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from formation_dfd.compiled import jit
+from formation_dfd.compiled import jit, jit_inline
 from formation_dfd.vehicle.params import VEHICLE_FIELDS, VehicleParams
 
 STATE_NAMES: tuple[str, ...] = (
@@ -70,7 +70,7 @@ K_ROLL_DRAG = 12
 N_COEFFICIENTS = 13
 
 
-@jit(inline="always")
+@jit_inline
 def derivative_coefficients(p, out):
     """Eq. (A1)'s coefficients per unit mass or inertia, from ``VehicleParams.as_array()``.
 
@@ -92,7 +92,7 @@ def derivative_coefficients(p, out):
     out[K_ROLL_DRAG] = p[P_CROLL] / p[P_J_ROLL]
 
 
-@jit(inline="always")
+@jit_inline
 def derivative_with_trig(state, forces, c, sp, cp, sr, cr, out):
     """Eq. (A1) given its coefficients ``c`` (:func:`derivative_coefficients`) and the sines and
     cosines of pitch and roll (sin γ, cos γ, sin φ, cos φ), which the RK4 step reuses.
@@ -118,7 +118,7 @@ def derivative_with_trig(state, forces, c, sp, cp, sr, cr, out):
     out[11] = (f4 - f2) * c[K_ROLL_ARM] - c[K_ROLL_BUOY] * sr - c[K_ROLL_DRAG] * state[11]
 
 
-@jit(inline="always")
+@jit
 def rigid_body_derivative(state, forces, p, out):
     """Write d(state)/dt of Eq. (A1) into ``out``.
 
