@@ -156,12 +156,17 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
 
     start = time.perf_counter()
     import formation_dfd.cli
-    from formation_dfd.simulation import engine, run_cli
+    from formation_dfd.simulation import engine
+
+    try:
+        from formation_dfd.cli.scenario_options import scenario_from_args
+    except ImportError:  # sources from before the cli package (--rev of an older revision)
+        from formation_dfd.simulation.run_cli import scenario_from_args
 
     parser = formation_dfd.cli.build_parser(("run",))  # as main() builds it for "run"
     argv = ["run", "paper", "--out", str(out)] + ([] if fault else ["--no-fault"])
     args = parser.parse_args(argv)
-    scenario = run_cli.scenario_from_args(args)
+    scenario = scenario_from_args(args)
     record("imports for run, the scenario", time.perf_counter() - start)
 
     start = time.perf_counter()
@@ -177,7 +182,14 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
 
     spent: dict[str, float] = {"summary": 0.0, "plot": 0.0}
     figures: dict[str, dict[str, float]] = {}
-    original_summary, original_plot = SimulationResult.summary, SimulationResult.plot
+    original_summary = SimulationResult.summary
+    # The figures: drawn by save()'s draw callback (plots.run.plot_run, what save_run passes),
+    # or, in sources from before the layers, by the SimulationResult.plot method it called.
+    old_layout = hasattr(SimulationResult, "plot")
+    if old_layout:
+        original_plot = SimulationResult.plot
+    else:
+        from formation_dfd.plots.run import plot_run as original_plot
 
     def summary(self):
         begin = time.perf_counter()
@@ -244,10 +256,14 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
         finally:
             spent["plot"] = time.perf_counter() - begin
 
-    SimulationResult.summary, SimulationResult.plot = summary, plot
+    SimulationResult.summary = summary
     clock.take()
     start = time.perf_counter()
-    result.save(out)
+    if old_layout:
+        SimulationResult.plot = plot
+        result.save(out)
+    else:
+        result.save(out, draw=plot)
     total = time.perf_counter() - start
     clock.take()
     steps["_clock"] = {"started": STARTED, "ended": time.time()}

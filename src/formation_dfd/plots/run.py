@@ -7,6 +7,8 @@ the paper's Fig. 6 and Fig. 7 (:mod:`formation_dfd.plots.detection`).
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,36 +30,40 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
     and alarms), ``fig6`` (the paper's Fig. 6, when vehicles 3 and 7 both watch someone)
     and ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
     """
-    import matplotlib.pyplot as plt
-
-    from formation_dfd.plots import formation as fplots
-    from formation_dfd.plots.canvas import save_png
-
-    figs = {
-        "paths": fplots.plot_paths(result),
-        "spacing_error": fplots.plot_spacing_error(result),
-        "altitude": fplots.plot_altitude(result),
-        "spacing_along_string": fplots.plot_spacing_along_string(result),
-        "snapshots": fplots.plot_snapshots(result),
-    }
+    # Each figure with the time it usually takes to draw and save (s, the README's machine),
+    # by which two processes share the work (plots.two_processes). The plot modules, and
+    # Matplotlib with them, are imported by the first figure each process draws.
+    jobs: list[tuple[str, Any, float]] = [
+        ("paths", _figure("formation", "plot_paths", result), 0.15),
+        ("spacing_error", _figure("formation", "plot_spacing_error", result), 0.35),
+        ("altitude", _figure("formation", "plot_altitude", result), 0.3),
+        ("spacing_along_string", _figure("formation", "plot_spacing_along_string", result), 0.1),
+        ("snapshots", _figure("formation", "plot_snapshots", result), 0.4),
+    ]
     if result.detection is not None and len(result.time):
-        from formation_dfd.plots import detection as dplots
-
         watchers = set(np.flatnonzero(np.any(result.traces.watched >= 0, axis=(0, 2))) + 1)
         if watchers:
-            figs["residue_rms"] = dplots.plot_residue_rms(result)
+            jobs.append(("residue_rms", _figure("detection", "plot_residue_rms", result), 1.1))
         if {3, 7} <= watchers:
-            figs["fig6"] = dplots.plot_fig6(result)
+            jobs.append(("fig6", _figure("detection", "plot_fig6", result), 0.25))
         if result.detection.recoveries or any(
             f.time <= result.time[-1] for f in result.scenario.faults
         ):
-            figs["recovery_paths"] = dplots.plot_recovery_paths(result)
+            jobs.append(
+                ("recovery_paths", _figure("detection", "plot_recovery_paths", result), 0.3)
+            )
     if out_dir is None:
-        return figs
+        return {name: draw() for name, draw, _ in jobs}
+    from formation_dfd.plots.two_processes import save_figures
+
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    paths = {}
-    for name, fig in figs.items():
-        paths[name] = Path(out_dir) / f"{name}.png"
-        save_png(fig, paths[name], dpi=110)  # savefig's pixels, laid out in one pass
-        plt.close(fig)
-    return paths
+    return save_figures(jobs, out_dir, dpi=110)  # savefig's pixels, laid out in one pass
+
+
+def _figure(module: str, function: str, result: SimulationResult) -> Callable[[], Any]:
+    """A function that draws ``formation_dfd.plots.MODULE.FUNCTION(result)``, importing it then."""
+
+    def draw() -> Any:
+        return getattr(importlib.import_module(f"formation_dfd.plots.{module}"), function)(result)
+
+    return draw
