@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import os
-import threading
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from formation_dfd.plots import two_processes
 from formation_dfd.plots.canvas import new_figure
-from formation_dfd.plots.two_processes import can_fork, save_figures, shares
+from formation_dfd.plots.two_processes import can_fork, shares
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX fork")
 
@@ -38,47 +40,62 @@ def test_shares_split_the_work_evenly_and_cover_every_job():
     assert shares(JOBS[:1]) == ([0], [])
 
 
-def test_two_processes_write_the_same_files_as_one(tmp_path):
-    (tmp_path / "one").mkdir()
-    (tmp_path / "two").mkdir()
-    one = save_figures(JOBS, tmp_path / "one", dpi=60, fork=False)
-    two = save_figures(JOBS, tmp_path / "two", dpi=60, fork=True)
-    assert list(one) == list(two) == [name for name, _, _ in JOBS]
-    for name in one:
-        assert one[name].read_bytes() == two[name].read_bytes(), name
+# The forks run in a fresh interpreter: in the test process, threads left by other tests (a
+# lock one holds at the fork stays held in the child) are why save_figures would not fork.
+IN_FRESH_PROCESS = r"""
+import os, sys, threading
+from pathlib import Path
+sys.path.insert(0, sys.argv[2])
+from test_two_processes import JOBS, line
+from formation_dfd.plots.two_processes import save_figures
+
+assert threading.active_count() == 1
+root = Path(sys.argv[1])
+(root / "one").mkdir()
+(root / "two").mkdir()
+(root / "fails").mkdir()
+one = save_figures(JOBS, root / "one", dpi=60, fork=False)
+two = save_figures(JOBS, root / "two", dpi=60, fork=True)
+assert list(one) == list(two) == [name for name, _, _ in JOBS]
+for name in one:
+    assert one[name].read_bytes() == two[name].read_bytes(), name
+
+# Every figure raises in the child (a child that dies mid-way is the same to the parent: it
+# reports only what it saved whole): the parent draws all of them.
+parent, drawn_here = os.getpid(), []
+
+def only_here(name, k):
+    def draw():
+        if os.getpid() != parent:
+            raise RuntimeError("the child fails")
+        drawn_here.append(name)
+        return line(k)()
+    return draw
+
+jobs = [(name, only_here(name, k), w) for k, (name, _, w) in enumerate(JOBS)]
+paths = save_figures(jobs, root / "fails", dpi=60, fork=True)
+assert sorted(drawn_here) == sorted(paths), drawn_here
+assert all(p.stat().st_size > 0 for p in paths.values())
+print("ok")
+"""
 
 
-def test_what_the_child_does_not_save_the_parent_draws(tmp_path):
-    # Every figure raises in the child (and a child that dies mid-way is the same to the
-    # parent: it reports only what it saved whole): the parent draws all of them.
-    parent = os.getpid()
-    drawn_here: list[str] = []
-
-    def only_here(name: str, k: int):
-        def draw():
-            if os.getpid() != parent:
-                raise RuntimeError("the child fails")
-            drawn_here.append(name)
-            return line(k)()
-
-        return draw
-
-    jobs = [(name, only_here(name, k), w) for k, (name, _, w) in enumerate(JOBS)]
-    paths = save_figures(jobs, tmp_path, dpi=60, fork=True)
-    assert sorted(drawn_here) == sorted(paths)
-    assert all(p.stat().st_size > 0 for p in paths.values())
+def test_two_processes_write_the_same_files_as_one_and_cover_a_failing_child(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-c", IN_FRESH_PROCESS, str(tmp_path), str(Path(__file__).parent)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
 
 
-def test_no_fork_beside_another_thread(monkeypatch):
+def test_no_fork_beside_another_thread_or_on_one_core(monkeypatch):
     monkeypatch.setattr(two_processes.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(two_processes.threading, "active_count", lambda: 1)
     assert can_fork()
-    stop = threading.Event()
-    other = threading.Thread(target=stop.wait)
-    other.start()
-    try:
-        assert not can_fork()  # a lock it holds at the fork would stay held in the child
-    finally:
-        stop.set()
-        other.join()
+    monkeypatch.setattr(two_processes.threading, "active_count", lambda: 2)
+    assert not can_fork()  # a lock another thread holds at the fork stays held in the child
+    monkeypatch.setattr(two_processes.threading, "active_count", lambda: 1)
     monkeypatch.setattr(two_processes.os, "sched_getaffinity", lambda pid: {0})
     assert not can_fork()  # one core: nothing to gain
