@@ -37,7 +37,7 @@ pytestmark = pytest.mark.skipif(
     not sys.platform.startswith("linux"), reason="reads /proc/PID/status; POSIX signals"
 )
 
-# 30 vehicles for 120 s: a 12 MB traces.nc, written in about 0.3-0.7 s here, a 0.2 s loop.
+# 30 vehicles for 120 s: a 12 MB traces.nc, written in under 0.1 s on an idle machine, a 0.2 s loop.
 RUN = ["run", "paper", "--vehicles", "30", "--duration", "120", "--no-fault", "--no-figures"]
 FOLDER = [".formation-dfd.json", "scenario.json", "summary.json", "traces.nc"]
 SIGNALS = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -285,7 +285,10 @@ def interrupt_console_run(out: Path, moment: str, signum: int, seed: int) -> lis
             time.sleep(rng.uniform(0.0, 0.2))  # importing Numba, loading and running the loop
         else:
             wait_for_line(proc, "leader:", lines)  # the last line before the folder is written
-            time.sleep(rng.uniform(0.0, 0.3))  # the write lasts 0.3-0.7 s
+            # From that line to the exit: about 0.11 s on an idle machine (the 12 MB traces.nc,
+            # the swap, the summary), longer when loaded. A signal in the first 0.05 s lands
+            # in the write or just after the swap, never after main() has returned.
+            time.sleep(rng.uniform(0.0, 0.05))
         os.kill(proc.pid, signum)
         _, rest = proc.communicate(timeout=60)
     finally:

@@ -141,13 +141,15 @@ class _CompiledCodeOnly(CPUDispatcher):
         )
 
 
-def loop_jit(*, inline: bool, python: bool) -> Callable[[Callable], Any]:
+def loop_jit(*, inline: bool, python: bool, cache: bool | None = None) -> Callable[[Callable], Any]:
     """The decorator of the fleet loop's own compiled functions (the stages of
     ``simulation/kernel.py`` and ``onboard/detector.py``, and the helpers they call).
 
     ``inline``: a helper, inlined into each caller by LLVM; otherwise a stage, a function of
     its own. ``python``: callable from Python too (the engine, the tests, the onboard
-    ``PairDetector``); otherwise compiled code only.
+    ``PairDetector``); otherwise compiled code only. ``cache``: keep its machine code on disk
+    (default: what Python calls; also a stage that a second process compiles while this one
+    compiles the others, ``simulation.compile_loop``).
 
     What the first compilation of the loop costs is mostly Numba typing and lowering each
     function and LLVM optimising each library; the options below are what cut it from 34.7 s
@@ -176,7 +178,7 @@ def loop_jit(*, inline: bool, python: bool) -> Callable[[Callable], Any]:
         options["no_cpython_wrapper"] = True
 
     def decorate(func: Callable) -> Any:
-        dispatcher = numba.njit(cache=python, **options)(func)
+        dispatcher = numba.njit(cache=python if cache is None else cache, **options)(func)
         if not python:
             dispatcher.__class__ = _CompiledCodeOnly
         return dispatcher
@@ -187,6 +189,7 @@ def loop_jit(*, inline: bool, python: bool) -> Callable[[Callable], Any]:
 jit_stage = loop_jit(inline=False, python=False)  # a stage of the loop (all vehicles a step)
 jit_inline = loop_jit(inline=True, python=True)  # a helper of the loop that Python calls too
 jit_internal = loop_jit(inline=True, python=False)  # a helper of the loop's code only
+jit_stage_cached = loop_jit(inline=False, python=False, cache=True)  # see compile_loop
 
 
 COMPILE_MESSAGE = "compiling the simulation loop (first run only, 10–30 s)"

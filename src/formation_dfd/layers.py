@@ -60,6 +60,7 @@ LAYERS: tuple[Layer, ...] = (
             "lazy_exports": "public names imported on first use (PEP 562)",
             "interrupts": "SIGINT and SIGTERM as exceptions; sections that must not be cut",
             "compiled": "the one Numba decorator and its package-stamped cache",
+            "forking": "a share of a long job done by a forked child, on a second core",
             "layers": "this order of the rooms, and the import graph that must keep it",
         },
     ),

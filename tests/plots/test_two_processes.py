@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from formation_dfd.plots import two_processes
+from formation_dfd import forking
 from formation_dfd.plots.canvas import new_figure
 from formation_dfd.plots.two_processes import can_fork, shares
 
@@ -91,11 +91,20 @@ def test_two_processes_write_the_same_files_as_one_and_cover_a_failing_child(tmp
 
 
 def test_no_fork_beside_another_thread_or_on_one_core(monkeypatch):
-    monkeypatch.setattr(two_processes.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    monkeypatch.setattr(two_processes.threading, "active_count", lambda: 1)
+    import threading
+
+    class Other:
+        name = "a-worker"
+
+    main = threading.main_thread()
+    monkeypatch.setattr(forking.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(forking.threading, "active_count", lambda: 1)
+    monkeypatch.setattr(forking.threading, "enumerate", lambda: [main])
     assert can_fork()
-    monkeypatch.setattr(two_processes.threading, "active_count", lambda: 2)
+    monkeypatch.setattr(forking.threading, "active_count", lambda: 2)
+    monkeypatch.setattr(forking.threading, "enumerate", lambda: [main, Other()])
     assert not can_fork()  # a lock another thread holds at the fork stays held in the child
-    monkeypatch.setattr(two_processes.threading, "active_count", lambda: 1)
-    monkeypatch.setattr(two_processes.os, "sched_getaffinity", lambda pid: {0})
+    Other.name = "compile-notice"  # the spinner: writes to stderr only, the child to none
+    assert can_fork()
+    monkeypatch.setattr(forking.os, "sched_getaffinity", lambda pid: {0})
     assert not can_fork()  # one core: nothing to gain

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-from formation_dfd.compiled import jit_inline, jit_internal, jit_stage
+from formation_dfd.compiled import jit_inline, jit_internal, jit_stage, jit_stage_cached
 
 ROLE_LEADER = 0
 ROLE_FOLLOWER = 1
@@ -364,7 +364,7 @@ def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
     return stamp
 
 
-@jit_stage
+@jit_stage_cached
 def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     """Every watcher's detectors for step k; alarms, and the recoveries they trigger.
 

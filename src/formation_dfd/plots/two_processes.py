@@ -6,39 +6,28 @@ core, for 2-3 s in all (text measured for the layout, then the Agg rendering): m
 :func:`save_figures` forks once: the child draws and saves one share of the figures while this
 process draws the other, so the figures take about the time of the larger share.
 
-The fork is used only where it is safe and cheap: a POSIX ``fork``, at least two cores this
-process may run on, and no other thread in the process (a lock held by another thread at the
-fork, such as a stream's, would stay held forever in the child). Otherwise, and if the child
-fails for any reason (an exception, a signal, a crash), this process draws what the child did
-not report as saved, so the folder is the same either way: each figure is one PNG written by
-exactly one process, the same pixels as drawn in turn.
+The fork is made only where :func:`formation_dfd.forking.can_fork` says it is safe and pays.
+Otherwise, and if the child fails for any reason (an exception, a signal, a crash), this
+process draws what the child did not report as saved, so the folder is the same either way:
+the same pixels as drawn in turn.
 """
 
 from __future__ import annotations
 
-import os
-import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from formation_dfd.forking import Child, can_fork
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["FigureJob", "can_fork", "save_figures", "shares"]
+__all__ = ["FigureJob", "save_figures", "shares"]
 
 # A figure to save: its file name (no suffix), a function that draws it, and a weight (its
 # usual drawing and saving time, s, on the README's machine) by which the work is shared out.
 FigureJob = tuple[str, Callable[[], "Figure"], float]
-
-
-def can_fork() -> bool:
-    """Whether :func:`save_figures` may fork: POSIX fork, two or more usable cores, one thread."""
-    if not hasattr(os, "fork") or threading.active_count() != 1:
-        return False
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0)) >= 2
-    return (os.cpu_count() or 1) >= 2
 
 
 def shares(jobs: Sequence[FigureJob]) -> tuple[list[int], list[int]]:
@@ -73,54 +62,30 @@ def save_figures(
     """Draw every job's figure and save it as ``out_dir/NAME.png`` at ``dpi``; the paths by name,
     in the order of ``jobs``.
 
-    ``fork``: share the work with a forked child (default: :func:`can_fork`). The result does
-    not depend on it: the child reports each figure it saved, whole, through a pipe, and this
+    ``fork``: share the work with a forked child (default: :func:`formation_dfd.forking.can_fork`).
+    The result does not depend on it: the child reports each figure it saved, whole, and this
     process draws every figure it did not report.
     """
     out = Path(out_dir)
-    done: set[int] = set()
     if fork is None:
         fork = can_fork()
     mine, theirs = shares(jobs) if fork and len(jobs) > 1 else (list(range(len(jobs))), [])
-    child = read_end = None
+    missing = list(theirs)
     if theirs:
-        read_end, write_end = os.pipe()
-        child = os.fork()
-        if child == 0:  # the child: its share, one line per figure saved, then gone at once
-            os.close(read_end)
-            status = 1
-            try:
-                for k in theirs:
-                    _draw_and_save(jobs[k], out, dpi)
-                    os.write(write_end, f"{k}\n".encode())
-                status = 0
-            except BaseException:
-                pass
-            finally:
-                os._exit(status)  # no atexit, no flushing of the parent's buffered output
-        os.close(write_end)
-    try:
+
+        def child_share(report: Callable[[int], None]) -> None:
+            for k in theirs:
+                _draw_and_save(jobs[k], out, dpi)
+                report(k)
+
+        with Child(child_share) as child:
+            for k in mine:
+                _draw_and_save(jobs[k], out, dpi)
+        done = set(child.finished(theirs))
+        missing = [k for k in theirs if k not in done]
+    else:
         for k in mine:
             _draw_and_save(jobs[k], out, dpi)
-            done.add(k)
-        if child is not None:
-            with os.fdopen(read_end, "rb") as reports:
-                read_end = None
-                done.update(int(line) for line in reports.read().split())
-            os.waitpid(child, 0)
-            child = None
-        for k in range(len(jobs)):
-            if k not in done:  # the child's share where it did not finish: drawn here
-                _draw_and_save(jobs[k], out, dpi)
-    finally:
-        if read_end is not None:
-            os.close(read_end)
-        if child is not None:  # interrupted while the child draws: it is of no use now
-            import signal
-
-            try:
-                os.kill(child, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            os.waitpid(child, 0)
+    for k in missing:  # the child's share where it did not finish: drawn here
+        _draw_and_save(jobs[k], out, dpi)
     return {jobs[k][0]: out / f"{jobs[k][0]}.png" for k in range(len(jobs))}

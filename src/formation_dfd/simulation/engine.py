@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from formation_dfd.compiled import compile_for
 from formation_dfd.errors import ScenarioError
 from formation_dfd.faults.kinds import (
     CODE_USER,
@@ -42,6 +41,7 @@ from formation_dfd.scenarios.resources import check_memory, free_memory_bytes
 from formation_dfd.scenarios.schema import Scenario, n_steps, record_every
 from formation_dfd.sensors.suite import sample_periods
 from formation_dfd.simulation import kernel
+from formation_dfd.simulation.compile_loop import compile_loop
 from formation_dfd.simulation.detector_tables import DetectorTables, build_detectors
 from formation_dfd.simulation.kernel import CFG, CFG_INDEX
 from formation_dfd.vehicle.dynamics import (
@@ -674,7 +674,7 @@ def simulate(
         inputs.coef_onboard,
     )
     # The clock is the loop's: compilation (or the cache's load) excluded.
-    compile_for(kernel.simulate_kernel, (0, 0, *args))
+    compile_loop(args)
     start = time.perf_counter()
     status, bad_vehicle, bad_step, recorded = fly(args, inputs.n_steps, progress, chunk_steps)
     wall = time.perf_counter() - start

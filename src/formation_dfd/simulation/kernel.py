@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation_dfd.autopilot.pid import mix_motors, saturate
-from formation_dfd.compiled import jit, jit_inline, jit_internal, jit_stage
+from formation_dfd.compiled import jit, jit_inline, jit_internal, jit_stage, jit_stage_cached
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_USER, apply_fault
 from formation_dfd.guidance.laws import formation_offset, plan_tilt, plan_velocity
 from formation_dfd.onboard.detector import (
@@ -651,7 +651,7 @@ def _control_all(
                 applied[v, m] = nominal
 
 
-@jit_stage
+@jit_stage_cached
 def _sense_all(ideal, due, state, ob, cfg, gains, rng):
     """Step 2 for every vehicle."""
     est, meas, rel, rel_ok, relmeas, links = (
@@ -973,3 +973,47 @@ def simulate_kernel(
     for v in range(n):
         heading[v] = math.atan2(course[v, 1], course[v, 0])
     return status, bad, bad_step, n_rec
+
+
+# The stages whose machine code may come from Numba's disk cache, written there by a second
+# process while this one compiles the others (simulation.compile_loop).
+STAGES_CACHED = (detect_all, _sense_all)
+
+
+def stage_signatures(args: tuple) -> list[tuple[object, tuple]]:
+    """The stages :func:`simulate_kernel` calls, each with the argument types it calls it with,
+    for its arguments after ``k_start`` and ``k_end``: what ``simulation.compile_loop`` compiles
+    ahead of the loop (a share of it in a second process).
+
+    The types mirror the calls in :func:`simulate_kernel` (a local's type is what Numba infers
+    for it: ``k`` and the counters int64, ``t``, ``dt`` and the trig float64, ``k % n == 0`` a
+    boolean, the work arrays C-contiguous float64 or boolean); a test checks that compiling
+    them gives each stage the one overload the loop uses.
+    """
+    import inspect
+
+    import numba
+
+    names = list(inspect.signature(simulate_kernel.py_func).parameters)[2:]
+    if len(names) != len(args):
+        raise ValueError(f"simulate_kernel takes {len(names)} arguments after k_end: {len(args)}")
+    of = simulate_kernel.typeof_pyval
+    t = {name: of(value) for name, value in zip(names, args, strict=True)}
+    i64, f64, boolean = numba.int64, numba.float64, numba.boolean
+    vector, matrix = numba.float64[::1], numba.float64[:, ::1]
+    role, lag = of(args[names.index("mission")].role), of(args[names.index("mission")].lag)
+    sense = (boolean, numba.boolean[::1], t["state"], t["ob"], t["cfg"], t["gains"], t["rng"])
+    detect = (i64, t["ob"], t["det"], t["mission"], t["state"])
+    detect += (t["alarm_log"], t["recovery_log"], t["dcfg"], i64)
+    control = (f64, boolean, boolean, t["ob"], t["plan"], t["faults"], t["kappa"], t["cfg"])
+    control += (t["p"], f64, f64, f64, vector, t["user_fault_fn"], role, lag, t["p_onboard"])
+    record = (i64, f64, t["state"], t["ob"], t["plan"], t["cfg"], f64, f64, t["rec"], t["det"])
+    record += (role, lag)
+    advance = (boolean, t["state"], t["ob"], vector, t["coef_onboard"], f64, boolean, matrix)
+    return [
+        (_sense_all, sense),
+        (detect_all, detect),
+        (_control_all, control),
+        (_record, record),
+        (_advance_all, advance),
+    ]

@@ -1,0 +1,108 @@
+"""A share of the work done by a forked child, where the machine has a second core for it.
+
+Two jobs of a command are long, single-core and split in two well: the first compilation of
+the fleet loop (``simulation.compile_loop``) and the figures of a results folder
+(``plots.two_processes``). Each forks once: the child does its share and exits, this process
+does the rest, then waits for it. What the child produced reaches this process through a file
+(Numba's disk cache, a PNG) and a pipe saying what was finished, so a child that fails, or is
+killed, costs time, never a result: this process does what the child did not report done.
+
+A fork is made only where it is safe and pays: a POSIX ``fork``, two or more cores this process
+may run on, and no other thread, except those that promise to touch nothing but stderr (the
+compile notice's spinner, :data:`STDERR_ONLY_THREADS`): a lock that another thread held at the
+fork would stay held forever in the child. The child writes to no inherited stream either
+(its ``sys.stdout`` and ``sys.stderr`` are ``os.devnull``), and leaves with ``os._exit`` (no
+atexit handler, no flushing of what this process had buffered).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterable
+
+__all__ = ["STDERR_ONLY_THREADS", "Child", "can_fork"]
+
+# Threads (by name) that only ever write to stderr and wait on their own event.
+STDERR_ONLY_THREADS = frozenset({"compile-notice"})
+
+
+def can_fork() -> bool:
+    """Whether a share of the work may go to a forked child: POSIX fork, two or more usable
+    cores, and no thread other than the main one and :data:`STDERR_ONLY_THREADS`."""
+    if not hasattr(os, "fork"):
+        return False
+    main = threading.main_thread()
+    if threading.current_thread() is not main:
+        return False
+    if threading.active_count() > 1:
+        others = [t for t in threading.enumerate() if t is not main]
+        if any(t.name not in STDERR_ONLY_THREADS for t in others):
+            return False
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0)) >= 2
+    return (os.cpu_count() or 1) >= 2
+
+
+class Child:
+    """A forked child that runs ``work(report)`` and exits; ``report(key)`` tells this process
+    that the item ``key`` (an int) is finished, whole.
+
+    Use it as a context manager: on leaving, the child is waited for (after the block ended
+    normally) or killed (after an exception, a signal's included). :meth:`finished` gives the
+    keys it reported, once it has exited.
+    """
+
+    def __init__(self, work: Callable[[Callable[[int], None]], object]) -> None:
+        self._read, write = os.pipe()
+        self.pid = os.fork()
+        if self.pid == 0:  # the child
+            os.close(self._read)
+            status = 1
+            try:
+                sys.stdout = sys.stderr = open(os.devnull, "w")
+                work(lambda key: os.write(write, f"{int(key)}\n".encode()))
+                status = 0
+            except BaseException:
+                pass
+            finally:
+                os._exit(status)
+        os.close(write)
+        self._done: set[int] | None = None
+
+    def wait(self) -> set[int]:
+        """Wait for the child to exit; the keys it reported finished."""
+        if self._done is None:
+            with os.fdopen(self._read, "rb") as reports:
+                keys = reports.read().split()
+            os.waitpid(self.pid, 0)
+            self._done = {int(k) for k in keys}
+        return self._done
+
+    def kill(self) -> None:
+        """Stop the child (if it still runs) and reap it."""
+        if self._done is not None:
+            return
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.waitpid(self.pid, 0)
+        os.close(self._read)
+        self._done = set()
+
+    def finished(self, keys: Iterable[int]) -> list[int]:
+        """Those of ``keys`` the child reported (waits for it)."""
+        done = self.wait()
+        return [k for k in keys if k in done]
+
+    def __enter__(self) -> Child:
+        return self
+
+    def __exit__(self, kind: object, value: object, traceback: object) -> None:
+        if kind is None:
+            self.wait()
+        else:
+            self.kill()
