@@ -6,7 +6,8 @@ write the figures). It prints:
 * the kernel's compile time in a fresh process, with an empty Numba cache
   (``NUMBA_CACHE_DIR`` set to a new temporary folder: "cold"), and its load time from the
   cache that first process wrote ("cached"): the time ``simulate`` spends in
-  ``compiled.compile_for`` before it starts the loop's clock;
+  ``simulation.compile_loop`` before it starts the loop's clock (on two free cores, a forked
+  child compiles a share of the stages);
 * the wall time of the paper scenario without its detectors (the simulator alone: 9 vehicles,
   300 s, Table 1 noise, its faults) and with them, best of
   5 warm runs (``--quick``: 2), and ns per vehicle-step (vehicles × RK4 steps);
@@ -44,20 +45,25 @@ SEED = 0
 _COMPILE_PROBE = """
 import json, time
 t0 = time.perf_counter()
-from formation_dfd import compiled
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation import engine, kernel
 t1 = time.perf_counter()
 spent = []
 
 
-def timed_compile_for(dispatcher, args):
-    start = time.perf_counter()
-    compiled.compile_for(dispatcher, args)
-    spent.append(time.perf_counter() - start)
+def timed(compile_function):
+    def timed_compile(*args):
+        start = time.perf_counter()
+        compile_function(*args)
+        spent.append(time.perf_counter() - start)
+
+    return timed_compile
 
 
-engine.compile_for = timed_compile_for
+# engine.compile_loop (shared with a forked child where a core is free), or in sources from
+# before it, engine.compile_for
+name = "compile_loop" if hasattr(engine, "compile_loop") else "compile_for"
+setattr(engine, name, timed(getattr(engine, name)))
 scenario = load_scenario("paper").override(duration=1.0, faults=[])
 t2 = time.perf_counter()
 engine.simulate(scenario, seed=0)
