@@ -228,6 +228,8 @@ def test_a_scenario_naming_the_file_runs_with_its_thresholds(written, tmp_path):
         (["--margin", "-0.1"], "--margin: "),
         (["--margin", "nan"], "--margin: "),
         (["--rule", "quantile"], "--rule quantile needs --false-alarm-rate"),
+        (["--rule", "run-gumbel"], "--rule run-gumbel needs --false-alarm-rate"),
+        (["--rule", "run-gumbel", "--false-alarm-rate", "0", "--seeds", "9"], "strictly between"),
         (["--rule", "quantile", "--false-alarm-rate", "1.5"], "--false-alarm-rate: 1.5"),
         (["--false-alarm-rate", "0.01"], "--false-alarm-rate: only for --rule quantile"),
         (["--rule", "quantile", "--false-alarm-rate", "0.1", "--margin", "0.1"], "--margin"),

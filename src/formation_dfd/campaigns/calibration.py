@@ -97,8 +97,8 @@ SPAWN_WORTH_S = 5.0
 pays when the work left exceeds about 4/3 of the start-up (measured on 2 cores, ``paper``:
 20 seeds, 2.4 s of work, took 4.1-5.5 s with two spawned processes, 2.5-2.8 s without)."""
 
-RULES = ("max-margin", "quantile")
-Rule = Literal["max-margin", "quantile"]
+RULES = ("max-margin", "quantile", "run-gumbel")
+Rule = Literal["max-margin", "quantile", "run-gumbel"]
 
 Pair = tuple[int, int]  # (watcher, watched), 1-based
 
@@ -648,18 +648,31 @@ def thresholds_document(
 
     figures = _design_figures(cal.flight)
     graph = cal.scenario.formation_graph()
+    run_fit = None
+    if rule == "run-gumbel":
+        from formation_dfd.campaigns.run_level import fit_run_level
+
+        if false_alarm_rate is None:
+            raise ValueError("the run-gumbel rule needs a false-alarm rate per run")
+        try:
+            run_fit = fit_run_level(cal.peaks, false_alarm_rate)
+        except ValueError as exc:
+            raise CalibrationError(f"run-gumbel: {exc}") from None
     pairs, uncalibrated = [], []
     for q, (v, j) in enumerate(cal.pairs):
         x = cal.peaks[:, q]
         x = x[np.isfinite(x)]
-        if x.size == 0:
+        if x.size == 0 or (run_fit is not None and not np.isfinite(run_fit.scales_m[q])):
             uncalibrated.append({"watcher": v, "watched": j, "role": cal.roles[(v, j)]})
             continue
         cls = "leader" if not graph.predecessors_of(j) else "followers"
         sigma = figures[cls]["sigma_min_planar_s2"]
         analytic = figures[cls]["analytic_threshold_m"]
         paper = PAPER_THRESHOLDS.get(v) if cls == "followers" else None
-        j_th = rule_threshold(x, rule, margin, false_alarm_rate)
+        if run_fit is not None:
+            j_th = float(run_fit.factor * run_fit.scales_m[q])
+        else:
+            j_th = rule_threshold(x, rule, margin, false_alarm_rate)
 
         def d_min(value: float | None, sigma: float | None = sigma) -> float | None:
             return None if value is None or not sigma else value / sigma
@@ -696,14 +709,14 @@ def thresholds_document(
             "apart_from_false_alarm_seeds_0_999": not overlaps_false_alarm_seeds(cal.seeds),
         },
         "rule": rule,
-        "rule_description": (
-            f"largest fault-free peak x (1 + {margin:g})"
-            if rule == "max-margin"
-            else f"(1 - {false_alarm_rate:g}) empirical quantile of the per-run peaks "
-            "(numpy inverted_cdf)"
-        ),
+        "rule_description": _rule_description(rule, margin, false_alarm_rate),
         "margin": margin if rule == "max-margin" else None,
-        "false_alarm_rate": false_alarm_rate if rule == "quantile" else None,
+        "false_alarm_rate": false_alarm_rate if rule != "max-margin" else None,
+        "false_alarm_rate_is": {
+            "max-margin": None,
+            "quantile": "per pair (a run of n pairs: up to about n P)",
+            "run-gumbel": "per run (any of its pairs)",
+        }[rule],
         "peak": {
             "what": "max over the run of max(rms r_x, rms r_y) once the detector may alarm",
             "window_s": det.window,
@@ -719,7 +732,43 @@ def thresholds_document(
         },
         "pairs": pairs,
         "uncalibrated": uncalibrated,
-        "warnings": calibration_warnings(cal, rule, false_alarm_rate),
+        "warnings": calibration_warnings(cal, rule, false_alarm_rate)
+        + (run_fit.warnings() if run_fit is not None else []),
         "software": {"formation_dfd": __version__},
     }
+    if run_fit is not None:
+        n_fit = len(cal.seeds) - run_fit.validation_runs
+        doc["run_level"] = {
+            "what": "J_p = factor x s_p; s_p = the pair's median peak over the fit runs; a run "
+            "false-alarms iff max_p peak_p / s_p > factor",
+            "factor": run_fit.factor,
+            "law": "Gumbel (maximum likelihood, scipy.stats.gumbel_r) of max_p peak_p / s_p",
+            "gumbel_loc": run_fit.gumbel_loc,
+            "gumbel_scale": run_fit.gumbel_scale,
+            "gev_shape_xi": run_fit.gev_shape,
+            "fit_seeds": {"first": cal.seeds[0], "count": n_fit},
+            "fit_runs_above": run_fit.fit_exceed,
+            "fit_largest_relative_peak": run_fit.fit_largest,
+        }
+        doc["validation"] = {
+            "seeds": {"first": cal.seeds[0] + n_fit, "count": run_fit.validation_runs},
+            "runs_with_a_false_alarm": run_fit.validation_exceed,
+            "rate_per_run": run_fit.validation_rate,
+            "rate_95_interval": list(run_fit.validation_interval),
+            "interval": "exact (Clopper-Pearson), 95 %",
+        }
     return doc
+
+
+def _rule_description(rule: str, margin: float, false_alarm_rate: float | None) -> str:
+    if rule == "max-margin":
+        return f"largest fault-free peak x (1 + {margin:g})"
+    if rule == "quantile":
+        return (
+            f"(1 - {false_alarm_rate:g}) empirical quantile of the per-run peaks "
+            "(numpy inverted_cdf)"
+        )
+    return (
+        f"the pair's median peak x the Gumbel (1 - {false_alarm_rate:g}) quantile of each "
+        f"run's largest relative peak: {false_alarm_rate:g} false alarms per run"
+    )

@@ -65,10 +65,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--rule",
-        choices=("max-margin", "quantile"),
+        choices=("max-margin", "quantile", "run-gumbel"),
         default="max-margin",
         help="max-margin: the largest peak x (1 + margin) (default); quantile: the (1 - P) "
-        "empirical quantile of the per-run peaks",
+        "empirical quantile of each pair's per-run peaks (P per pair); run-gumbel: P per "
+        "run, from a Gumbel fit of each run's largest peak relative to its pair's median, "
+        "checked on the last third of the seeds",
     )
     parser.add_argument(
         "--margin",
@@ -82,8 +84,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="P",
-        help="target false-alarm probability per run of the quantile rule, 0 < P < 1 "
-        "(needs about 3/P seeds)",
+        help="target false-alarm probability, 0 < P < 1: per pair for quantile (needs about "
+        "3/P seeds), per run for run-gumbel (a few hundred seeds)",
     )
     parser.add_argument(
         "--workers",

@@ -191,7 +191,7 @@ def plot_thresholds(
     first, count = seeds.get("first"), seeds.get("count")
     span_text = f"seeds {first}..{first + count - 1}" if count else "no seeds"
     fig.suptitle(
-        f"Detector thresholds of {document.get('scenario', '?')!r}: {count} fault-free runs "
+        f"Thresholds of {document.get('scenario', '?')!r}: {count} fault-free runs "
         f"({span_text}), {document.get('duration_s', float('nan')):g} s each",
         fontsize=11,
     )
@@ -206,4 +206,6 @@ def _finite(values: Sequence[float]) -> np.ndarray:
 def _rule(document: Mapping[str, Any]) -> str:
     if document.get("rule") == "quantile":
         return f"{1 - document['false_alarm_rate']:g} quantile of the peaks"
-    return f"largest peak × {1 + document.get('margin', 0.0):g}"
+    if document.get("rule") == "run-gumbel":
+        return f"Gumbel, {document['false_alarm_rate']:g}/run"
+    return f"largest peak × {1 + (document.get('margin') or 0.0):g}"

@@ -69,19 +69,20 @@ def _check(
     if rule == "max-margin":
         if false_alarm_rate is not None:
             raise FormationDFDError(
-                "--false-alarm-rate: only for --rule quantile (max-margin takes --margin)"
+                "--false-alarm-rate: only for --rule quantile or run-gumbel (max-margin takes "
+                "--margin)"
             )
         margin = 0.2 if margin is None else margin
         if not (math.isfinite(margin) and 0.0 <= margin <= 10.0):
             raise FormationDFDError(f"--margin: {margin!r} must be a number in 0..10")
         return first, margin
-    if rule != "quantile":
-        raise FormationDFDError(f"--rule: {rule!r}; give max-margin or quantile")
+    if rule not in ("quantile", "run-gumbel"):
+        raise FormationDFDError(f"--rule: {rule!r}; give max-margin, quantile or run-gumbel")
     if margin is not None:
-        raise FormationDFDError("--margin: only for --rule max-margin (quantile takes P)")
+        raise FormationDFDError(f"--margin: only for --rule max-margin ({rule} takes P)")
     p = false_alarm_rate
     if p is None:
-        raise FormationDFDError("--rule quantile needs --false-alarm-rate P, 0 < P < 1")
+        raise FormationDFDError(f"--rule {rule} needs --false-alarm-rate P, 0 < P < 1")
     if not (math.isfinite(p) and 0.0 < p < 1.0):
         raise FormationDFDError(f"--false-alarm-rate: {p!r} must lie strictly between 0 and 1")
     return first, None
@@ -92,7 +93,7 @@ def calibrate_thresholds(
     *,
     seeds: int = 20,
     first_seed: int | None = None,
-    rule: Literal["max-margin", "quantile"] = "max-margin",
+    rule: Literal["max-margin", "quantile", "run-gumbel"] = "max-margin",
     margin: float | None = None,
     false_alarm_rate: float | None = None,
     workers: int | None = None,
@@ -112,9 +113,12 @@ def calibrate_thresholds(
     seeds : int
         Number of runs; seeds ``first_seed + k`` (default 1000000 + k, apart from the 0..999
         that false-alarm checks fly).
-    rule : {"max-margin", "quantile"}
-        J_th = the largest peak × (1 + ``margin``, default 0.2), or the (1 − P) quantile of
-        the peaks with ``false_alarm_rate`` = P.
+    rule : {"max-margin", "quantile", "run-gumbel"}
+        J_th = the largest peak × (1 + ``margin``, default 0.2); or the (1 − P) quantile of
+        the pair's peaks with ``false_alarm_rate`` = P (P per pair); or ``run-gumbel``: P per
+        run, each pair's median peak times the Gumbel (1 − P) quantile of each run's largest
+        relative peak, fitted on the first two thirds of the seeds and checked on the last
+        third (:mod:`formation_dfd.campaigns.run_level`).
     workers : int, optional
         Processes (default: one per core); ``scheduler`` a Dask scheduler's address or
         ``"local"`` instead.
@@ -222,11 +226,15 @@ def format_table(doc: dict[str, Any]) -> str:
         width = spec.split(".")[0]
         return format(x, spec) if x is not None else f"{'-':>{width}}"
 
-    rule = (
-        f"largest peak x {1 + doc['margin']:g}"
-        if doc["rule"] == "max-margin"
-        else f"{1 - doc['false_alarm_rate']:g} quantile of the peaks"
-    )
+    if doc["rule"] == "max-margin":
+        rule = f"largest peak x {1 + doc['margin']:g}"
+    elif doc["rule"] == "quantile":
+        rule = f"{1 - doc['false_alarm_rate']:g} quantile of the peaks"
+    else:
+        rule = (
+            f"median peak x {doc['run_level']['factor']:.3f} (Gumbel, "
+            f"{doc['false_alarm_rate']:g} false alarms per run)"
+        )
     seeds = doc["seeds"]
     lines = [
         f"thresholds of {doc['scenario']}: {seeds['count']} fault-free runs (seeds "
@@ -247,4 +255,15 @@ def format_table(doc: dict[str, Any]) -> str:
         )
     for p in doc["uncalibrated"]:
         lines.append(f"  {p['watcher']:>2}->{p['watched']:<2} {p['role']:<9} not calibrated")
+    if "validation" in doc:
+        val, fit = doc["validation"], doc["run_level"]
+        lo, hi = val["rate_95_interval"]
+        lines.append(
+            f"fit on seeds {fit['fit_seeds']['first']}.."
+            f"{fit['fit_seeds']['first'] + fit['fit_seeds']['count'] - 1} (GEV shape "
+            f"{fit['gev_shape_xi']:+.2f}); checked on seeds {val['seeds']['first']}.."
+            f"{val['seeds']['first'] + val['seeds']['count'] - 1}: "
+            f"{val['runs_with_a_false_alarm']} of {val['seeds']['count']} runs false-alarm "
+            f"(95 % interval {lo:.2g}-{hi:.2g} per run)"
+        )
     return "\n".join(lines)
