@@ -166,7 +166,9 @@ def test_the_gamma_rows_give_the_papers_box_at_mu_1_beside_the_detectors_design(
     ours = _row(rows, "γ, the followers' design")
     assert ours["our_value"] == 0.117 and "μ = 0.3" in ours["ours"]
     assert _row(rows, "γ, the leader's design")["verdict"] == "paper gives none"
-    assert _row(rows, "μ of the slack")["verdict"] == "differs"
+    mu = _row(rows, "μ, the slack LMI's scalar")
+    assert mu["verdict"] == "not comparable" and mu["difference"] == "—"
+    assert (mu["paper_value"], mu["our_value"]) == (1.0, 0.3)
 
 
 def test_the_recovery_claim_needs_the_spacing_to_shrink_below_a_tenth_of_rho():

@@ -31,6 +31,7 @@ VERDICTS = {
     "worse": ("\u25bc", "v-worse"),
     "paper gives none": ("\u2013", "v-none"),
     "differs": ("\u2260", "v-differs"),
+    "not comparable": ("\u2298", "v-none"),
 }
 TABLE_KEYS = ("group", "quantity", "paper", "ours", "difference", "verdict", "note")
 FIGURE_KEYS = ("id", "title", "caption", "png")

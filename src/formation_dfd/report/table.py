@@ -10,6 +10,9 @@ says so) and says "the paper gives none" where it does not, rather than invent o
     only where smaller is unambiguously better (a detection delay);
 ``differs``
     a different number from a different problem (γ, thresholds), with the reason in the note;
+``not comparable``
+    a parameter of the same name that plays another part in our formulation (the slack LMI's
+    μ), so that no difference of the two numbers means anything;
 ``paper gives none``
     ours alone.
 """
@@ -28,7 +31,7 @@ __all__ = [
     "table_markdown",
 ]
 
-VERDICTS = ("matches", "better", "worse", "differs", "paper gives none")
+VERDICTS = ("matches", "better", "worse", "differs", "not comparable", "paper gives none")
 
 # Relative difference within which an identified (ω, ξ) is said to match the paper's: half the
 # ±20 % the paper's own design box allows for the fleet's spread (Sec. IV).
@@ -163,12 +166,16 @@ def _design_rows(design: Mapping[str, Any]) -> list[dict[str, Any]]:
     rows.append(
         _row(
             "design (Prop. 1)",
-            "μ of the slack-variable LMI (Eq. (22)), followers",
-            f"{pmu:g}",
-            f"{mu:g}",
-            f"{mu - pmu:+.3g}",
-            "matches" if math.isclose(mu, pmu) else "differs",
-            "Searched over a grid with σ_n (S6); the γ(μ) curve is in the figures.",
+            "μ, the slack LMI's scalar (two different LMIs), followers",
+            f"{pmu:g} (Eq. (22): V scaled in −μ(V + Vᵀ) and in the column μVᵀ against −X)",
+            f"{mu:g} (the multiplier G = [Vᵀ; μEᵀVᵀ], docs/design.md)",
+            "—",
+            "not comparable",
+            "Both are the fixed scalar that makes a slack-variable LMI linear, in two different "
+            "LMIs: Eq. (22)'s μ weighs the slack V against the Lyapunov matrix X (a Schur "
+            "complement in μ²VᵀX⁻¹V), ours scales the slack's coupling of the state to its "
+            "derivative. Ours is searched over a grid with σ_n (S6); the γ(μ) curve is in the "
+            "figures.",
             pmu,
             mu,
         )
