@@ -23,16 +23,22 @@ import sys
 import threading
 from collections.abc import Callable, Iterable
 
-__all__ = ["STDERR_ONLY_THREADS", "Child", "can_fork"]
+__all__ = ["FORK_VARIABLE", "STDERR_ONLY_THREADS", "Child", "can_fork"]
 
 # Threads (by name) that only ever write to stderr and wait on their own event.
 STDERR_ONLY_THREADS = frozenset({"compile-notice"})
 
 
+# Set to "0" to keep every job in one process (a host where forking is unwelcome: MPI, a
+# debugger, a process that holds locks of its own).
+FORK_VARIABLE = "FORMATION_DFD_FORK"
+
+
 def can_fork() -> bool:
     """Whether a share of the work may go to a forked child: POSIX fork, two or more usable
-    cores, and no thread other than the main one and :data:`STDERR_ONLY_THREADS`."""
-    if not hasattr(os, "fork"):
+    cores, no thread other than the main one and :data:`STDERR_ONLY_THREADS`, and not
+    ``FORMATION_DFD_FORK=0`` in the environment."""
+    if not hasattr(os, "fork") or os.environ.get(FORK_VARIABLE, "1").strip() == "0":
         return False
     main = threading.main_thread()
     if threading.current_thread() is not main:

@@ -106,5 +106,8 @@ def test_no_fork_beside_another_thread_or_on_one_core(monkeypatch):
     assert not can_fork()  # a lock another thread holds at the fork stays held in the child
     Other.name = "compile-notice"  # the spinner: writes to stderr only, the child to none
     assert can_fork()
+    monkeypatch.setenv("FORMATION_DFD_FORK", "0")
+    assert not can_fork()  # the user said no
+    monkeypatch.delenv("FORMATION_DFD_FORK")
     monkeypatch.setattr(forking.os, "sched_getaffinity", lambda pid: {0})
     assert not can_fork()  # one core: nothing to gain
