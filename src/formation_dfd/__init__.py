@@ -53,6 +53,8 @@ _ORIGINS = {
     "simulate": "formation_dfd.simulation",
     "scenario_to_toml": "formation_dfd.scenarios.annotated_toml",
     "load_design": "formation_dfd.designs.design_file",
+    "PairDetector": "formation_dfd.onboard.pair",
+    "StreamingDetector": "formation_dfd.onboard.stream",
     "plot_run": "formation_dfd.plots.run",
     "save_run": "formation_dfd.workflows.run",
     "run_first_order": "formation_dfd.workflows.first_order",

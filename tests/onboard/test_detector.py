@@ -50,9 +50,13 @@ def design() -> LoadedDesign:
 
 @pytest.fixture(scope="module")
 def watched_run() -> SimulationResult:
+    return simulate(watched_scenario(), seed=SEED)
+
+
+def watched_scenario():
     """Three vehicles for 16 s, every step recorded; a hardover on vehicle 2 at 8 s, which the
     runaway carries out of 3's sensing range. Recovery off: 3 keeps watching 2 throughout."""
-    scenario = load_scenario("paper").override(
+    return load_scenario("paper").override(
         n_vehicles=3,
         duration=16.0,
         record_interval=0.01,
@@ -64,7 +68,6 @@ def watched_run() -> SimulationResult:
             "sensing_range": SENSING_RANGE,
         },
     )
-    return simulate(scenario, seed=SEED)
 
 
 def onboard_position_estimate(run: SimulationResult, watcher: int) -> np.ndarray:

@@ -8,7 +8,11 @@
   re-link past a vehicle it alarms about (Fig. 5), built from small array functions
   (``chain_start``, ``chain_step``, ``window_push``, ``crossing``);
 * ``pair``: :class:`~formation_dfd.onboard.pair.PairDetector`, one watcher's detector of one
-  vehicle as a plain Python object calling those same compiled functions, sample by sample.
+  vehicle as a plain Python object calling those same compiled functions, sample by sample;
+* ``stream``: :class:`~formation_dfd.onboard.stream.StreamingDetector`, one watcher's
+  detectors fed its own and relative positions at whatever times they arrive (held on the
+  loop's step, reordered within a horizon, a dropout held and restarted): the detector on
+  telemetry, the same code again.
 
 Nothing here loads a file, solves an LMI or knows a scenario: designs are read by
 :mod:`formation_dfd.designs`, synthesised by :mod:`formation_dfd.synthesis`, and turned into

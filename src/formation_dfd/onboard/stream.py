@@ -1,0 +1,261 @@
+"""One watcher's detectors fed samples as they arrive: the detector outside our simulator.
+
+:class:`StreamingDetector` is what a vehicle (or a ground station replaying its log) runs: it
+is given the watcher's own position and, per watched vehicle, the relative position, at
+whatever times they come, and runs the loop's detector (:class:`~formation_dfd.onboard.pair.
+PairDetector`, the loop's own compiled functions) on the loop's fixed step ``dt``, each step
+seeing the latest sample at or before it, held (the loop's sample-and-hold of its sensors).
+Fed the samples of one of our runs it gives that run's residues and alarms.
+
+Like filterpy's ``KalmanFilter`` its state is in attributes, samples go in and results come
+out, and it has no clock of its own: time advances only with the samples' times.
+
+The rules, for samples that are not a clean stream:
+
+* **Order.** A step is processed once a sample later than it has arrived for its streams, or
+  ``max_delay_s`` after it (a reorder horizon: samples up to that late are sorted in). A
+  sample for a time already processed is refused (:class:`StaleSample`), named with its time
+  and the time processed; nothing changes.
+* **Gaps.** A pair whose own or relative position is older than ``gap_s`` at a step holds its
+  evaluation: no chain step, no window sample, no alarm (``holding`` in its result). When
+  samples come again its chain restarts on them, its window empties and its warm-up runs again,
+  so a dropout alone never raises an alarm.
+* **A target that disappears** is a gap that does not end: its pair holds for good.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from formation_dfd.errors import FormationDFDError
+from formation_dfd.onboard.pair import PairDetector
+
+__all__ = ["StaleSample", "StreamAlarm", "StreamStep", "StreamingDetector"]
+
+# Samples within this fraction of a step of a step's time belong to that step (times read
+# from logs carry rounding: 1.0000000001 s is step 100 at dt = 0.01 s, not step 101).
+_ON_STEP = 1e-6
+
+
+class StaleSample(FormationDFDError, ValueError):
+    """A sample for a time the detector has already processed."""
+
+
+@dataclass(frozen=True)
+class StreamStep:
+    """One step of one pair: time (s), residue and its windowed rms per planar axis (m),
+    whether the evaluation held (a gap), and the alarm raised at this step, if any."""
+
+    time_s: float
+    target: int
+    residue: NDArray[np.float64]
+    rms: NDArray[np.float64]
+    holding: bool
+    alarm: bool
+    axis: int | None
+
+
+@dataclass(frozen=True)
+class StreamAlarm:
+    """An alarm: the watched vehicle, the time (s), the axis (0: x, 1: y) and its size, the
+    windowed rms that crossed J_th (m)."""
+
+    target: int
+    time_s: float
+    axis: int
+    rms_m: float
+    threshold_m: float
+
+
+@dataclass
+class _Samples:
+    """One stream's samples not yet consumed, sorted by time, and the value held now."""
+
+    times: list[float] = field(default_factory=list)
+    values: list[NDArray[np.float64]] = field(default_factory=list)
+    held: NDArray[np.float64] | None = None
+    held_time: float = -math.inf
+    latest: float = -math.inf
+
+    def add(self, t: float, value: NDArray[np.float64]) -> None:
+        k = bisect.bisect_right(self.times, t)
+        self.times.insert(k, t)
+        self.values.insert(k, value)
+        self.latest = max(self.latest, t)
+
+    def take_until(self, t: float) -> None:
+        """Hold the latest sample at or before ``t``."""
+        k = bisect.bisect_right(self.times, t)
+        if k:
+            self.held, self.held_time = self.values[k - 1], self.times[k - 1]
+            del self.times[:k], self.values[:k]
+
+
+class StreamingDetector:
+    """The detectors of one watcher, fed samples as they arrive.
+
+    Parameters
+    ----------
+    detectors : mapping of int to PairDetector
+        Per watched vehicle (its id), its detector (chain discretised for ``dt``, J_th,
+        window and warm-up in steps).
+    dt : float
+        The detectors' step, s (the step their chains were discretised for).
+    gap_s : float
+        A pair whose own or relative position is older than this (s) holds (default 0.5 s:
+        five GPS periods' worth of a 10 Hz relative sensor, half a 1 Hz GPS's period beyond
+        its own).
+    max_delay_s : float
+        Reorder horizon, s: a step waits this long past its time for late samples (0: a step
+        is processed as soon as a later sample arrives).
+    start_time : float
+        Time of step 0, s.
+
+    Attributes
+    ----------
+    time_s : float
+        Time of the last step processed (start_time − dt before the first).
+    alarms : list of StreamAlarm
+        Every alarm raised, in order.
+    """
+
+    def __init__(
+        self,
+        detectors: Mapping[int, PairDetector],
+        dt: float,
+        *,
+        gap_s: float = 0.5,
+        max_delay_s: float = 0.0,
+        start_time: float = 0.0,
+    ) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise FormationDFDError(f"dt must be a number of s > 0 (got {dt!r})")
+        if not (math.isfinite(gap_s) and gap_s > 0.0):
+            raise FormationDFDError(f"gap_s must be a number of s > 0 (got {gap_s!r})")
+        if not (math.isfinite(max_delay_s) and max_delay_s >= 0.0):
+            raise FormationDFDError(f"max_delay_s must be a number of s >= 0 (got {max_delay_s!r})")
+        self.detectors = dict(detectors)
+        self.dt = float(dt)
+        self.gap_s = float(gap_s)
+        self.max_delay_s = float(max_delay_s)
+        self.start_time = float(start_time)
+        self.step_index = -1  # last step processed
+        self.alarms: list[StreamAlarm] = []
+        self._own = _Samples()
+        self._own_velocity = _Samples()
+        self._relative = {j: _Samples() for j in self.detectors}
+        self._relative_velocity = {j: _Samples() for j in self.detectors}
+        self._holding = dict.fromkeys(self.detectors, True)  # not started yet: holding
+
+    @property
+    def time_s(self) -> float:
+        return self.start_time + self.step_index * self.dt
+
+    # ------------------------------------------------------------------ samples in
+    def update(
+        self, t: float, own_position: ArrayLike, own_velocity: ArrayLike | None = None
+    ) -> list[StreamStep]:
+        """The watcher's own position (m, world frame, (2,) east-north or more: the first two
+        are used) at time ``t`` (s), and optionally its velocity (m/s), used when a chain
+        (re)starts; the steps this sample let the detector process."""
+        t = self._check_time(t, "own position")
+        self._own.add(t, _planar(own_position, "own_position"))
+        if own_velocity is not None:
+            self._own_velocity.add(t, _planar(own_velocity, "own_velocity"))
+        return self._advance_to(t)
+
+    def update_relative(
+        self,
+        t: float,
+        target: int,
+        relative_position: ArrayLike,
+        relative_velocity: ArrayLike | None = None,
+    ) -> list[StreamStep]:
+        """The position of ``target`` relative to the watcher (m, world frame, target minus
+        self) at time ``t`` (s), and optionally its rate (m/s); the steps processed."""
+        if target not in self.detectors:
+            known = ", ".join(map(str, sorted(self.detectors))) or "none"
+            raise FormationDFDError(f"vehicle {target} is not watched here (watched: {known})")
+        t = self._check_time(t, f"relative position of {target}")
+        self._relative[target].add(t, _planar(relative_position, "relative_position"))
+        if relative_velocity is not None:
+            vel = _planar(relative_velocity, "relative_velocity")
+            self._relative_velocity[target].add(t, vel)
+        return self._advance_to(t)
+
+    def advance(self, t: float) -> list[StreamStep]:
+        """Process every step up to time ``t`` (s) with the samples held (the end of a log)."""
+        return self._process_until(self._step_at_or_before(float(t)))
+
+    # ------------------------------------------------------------------ the steps
+    def _check_time(self, t: float, what: str) -> float:
+        t = float(t)
+        if not math.isfinite(t):
+            raise FormationDFDError(f"{what}: time {t!r} is not a number of s")
+        if self.step_index >= 0 and t <= self.time_s + _ON_STEP * self.dt:
+            raise StaleSample(
+                f"{what} at t = {t:.6g} s: the detector has processed up to {self.time_s:.6g} s "
+                f"(samples may arrive up to max_delay_s = {self.max_delay_s:g} s late)"
+            )
+        return t
+
+    def _step_at_or_before(self, t: float) -> int:
+        return math.floor((t - self.start_time) / self.dt + _ON_STEP)
+
+    def _advance_to(self, t: float) -> list[StreamStep]:
+        # Steps strictly before this sample, and before the reorder horizon, are final.
+        k = math.ceil((t - self.max_delay_s - self.start_time) / self.dt - _ON_STEP) - 1
+        return self._process_until(k)
+
+    def _process_until(self, k_last: int) -> list[StreamStep]:
+        out: list[StreamStep] = []
+        for k in range(self.step_index + 1, k_last + 1):
+            t_k = self.start_time + k * self.dt
+            edge = t_k + _ON_STEP * self.dt
+            self._own.take_until(edge)
+            self._own_velocity.take_until(edge)
+            for j, detector in self.detectors.items():
+                self._relative[j].take_until(edge)
+                self._relative_velocity[j].take_until(edge)
+                out.append(self._step_pair(k, t_k, j, detector))
+            self.step_index = k
+        return out
+
+    def _step_pair(self, k: int, t_k: float, j: int, detector: PairDetector) -> StreamStep:
+        own, rel = self._own, self._relative[j]
+        fresh = (
+            own.held is not None
+            and rel.held is not None
+            and t_k - own.held_time <= self.gap_s + _ON_STEP * self.dt
+            and t_k - rel.held_time <= self.gap_s + _ON_STEP * self.dt
+        )
+        if not fresh:
+            self._holding[j] = True
+            nan = np.full(2, np.nan)
+            return StreamStep(t_k, j, nan, nan.copy(), True, False, None)
+        y = own.held + rel.held
+        if self._holding[j]:  # first samples, or back after a gap: restart on them
+            velocity = np.zeros(2)  # unknown rates: a ramp start at rest
+            for rate in (self._own_velocity.held, self._relative_velocity[j].held):
+                if rate is not None:
+                    velocity = velocity + rate
+            detector.start(k, y, velocity)
+            self._holding[j] = False
+        step = detector.step(k, y)
+        if step.alarm:
+            axis = int(step.axis)
+            self.alarms.append(StreamAlarm(j, t_k, axis, float(step.rms[axis]), detector.threshold))
+        return StreamStep(t_k, j, step.residue, step.rms, False, step.alarm, step.axis)
+
+
+def _planar(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    x = np.asarray(value, dtype=np.float64).ravel()
+    if x.size < 2 or not np.all(np.isfinite(x[:2])):
+        raise FormationDFDError(f"{name}: {value!r} is not a finite position of two or more axes")
+    return x[:2].copy()

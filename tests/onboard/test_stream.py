@@ -1,0 +1,139 @@
+"""The streaming detector: the loop's detector fed samples as they arrive, at any times.
+
+Fed the samples of one of our runs (the watcher's own estimate and its relative estimate of
+the watched vehicle, every step) it gives the run's residues and its alarm at the run's step;
+shuffled within its reorder horizon, the same; a sample older than what it processed is
+refused; a dropout of the relative sensor holds the pair and restarts it, and raises no alarm
+by itself; a target that disappears leaves its pair holding.
+"""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+from test_detector import SEED, WATCHED, WATCHER, onboard_position_estimate, watched_scenario
+
+from formation_dfd.errors import FormationDFDError
+from formation_dfd.onboard.pair import PairDetector
+from formation_dfd.onboard.stream import StaleSample, StreamingDetector
+from formation_dfd.onboard.thresholds import CLASS_FOLLOWER
+from formation_dfd.simulation.engine import simulate
+
+FAULT_TIME = 8.0  # s, as in test_detector's run
+
+
+@pytest.fixture(scope="module")
+def watched_run():
+    return simulate(watched_scenario(), seed=SEED)
+
+
+def samples(run):
+    """Per step: (t, own position, own velocity, relative position, relative velocity)."""
+    y, y_dot, _ = onboard_position_estimate(run, WATCHER)
+    est = run.traces.estimate[:, WATCHER - 1]
+    own, own_v = est[:, :2], est[:, 6:8]
+    rel, rel_v = y - own, y_dot - own_v
+    return [(run.time[k], own[k], own_v[k], rel[k], rel_v[k]) for k in range(len(run.time))]
+
+
+def detector_for(run, **options) -> StreamingDetector:
+    tables = run.detection.tables
+    row = int(tables.design_of[WATCHER - 1, CLASS_FOLLOWER])
+    pair = PairDetector(
+        tables.chains[row],
+        tables.threshold(WATCHER, WATCHED),
+        tables.window_steps,
+        tables.warmup_steps,
+    )
+    return StreamingDetector({WATCHED: pair}, run.scenario.dt, **options)
+
+
+def feed(detector, rows, skip_relative=lambda t: False):
+    steps = []
+    for t, own, own_v, rel, rel_v in rows:
+        steps += detector.update(t, own, own_v)
+        if not skip_relative(t):
+            steps += detector.update_relative(t, WATCHED, rel, rel_v)
+    steps += detector.advance(max(r[0] for r in rows))  # the end of the log
+    return steps
+
+
+def test_fed_a_runs_samples_it_gives_the_runs_residues_and_alarm(watched_run):
+    run, tr = watched_run, watched_run.traces
+    stream = detector_for(run)
+    steps = feed(stream, samples(run))
+    assert [s.time_s for s in steps] == list(run.time)  # one result per step, in order
+    residue = np.array([s.residue for s in steps])
+    rms = np.array([s.rms for s in steps])
+    # The same bound as PairDetector's test (test_detector.py): the input rebuilt to ~1e-14 m.
+    np.testing.assert_allclose(residue, tr.residue[:, WATCHER - 1, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rms, tr.rms[:, WATCHER - 1, 0], rtol=0, atol=1e-9)
+    (alarm,) = [a for a in run.detection.alarms if (a.watcher, a.watched) == (WATCHER, WATCHED)]
+    (streamed,) = stream.alarms
+    assert streamed.time_s == alarm.time_s and "xy"[streamed.axis] == alarm.axis
+    assert streamed.rms_m == pytest.approx(alarm.rms_m, abs=1e-9)
+
+
+def test_samples_shuffled_within_the_horizon_give_the_same_steps(watched_run):
+    rows = samples(watched_run)
+    in_order = feed(detector_for(watched_run), rows)
+    # Each sample up to 3 steps late: sorted back by a 0.05 s horizon.
+    rng = random.Random(4)
+    late = sorted(rows, key=lambda r: r[0] + rng.uniform(0.0, 0.03))
+    stream = detector_for(watched_run, max_delay_s=0.05)
+    shuffled = feed(stream, late)
+    assert len(shuffled) == len(in_order)
+    for a, b in zip(shuffled, in_order, strict=True):
+        assert a.time_s == b.time_s and a.alarm == b.alarm
+        assert a.residue.tobytes() == b.residue.tobytes()
+
+
+def test_a_sample_older_than_what_was_processed_is_refused(watched_run):
+    rows = samples(watched_run)
+    stream = detector_for(watched_run)
+    feed(stream, rows[:50])
+    t, own, *_ = rows[10]
+    before = stream.step_index
+    with pytest.raises(StaleSample, match=r"t = 0.1 s: the detector has processed up to 0.49 s"):
+        stream.update(t, own)
+    assert stream.step_index == before
+    with pytest.raises(FormationDFDError, match="vehicle 7 is not watched here"):
+        stream.update_relative(1.0, 7, (0.0, 0.0))
+    with pytest.raises(FormationDFDError, match="own_position"):
+        stream.update(1.0, (np.nan, 0.0))
+
+
+@pytest.mark.parametrize("gap", [0.6, 2.0, 5.0])
+def test_a_dropout_holds_the_pair_and_raises_no_alarm_by_itself(watched_run, gap):
+    rows = samples(watched_run)
+    start = 2.0
+    stream = detector_for(watched_run)
+    steps = feed(stream, rows, skip_relative=lambda t: start < t < start + gap)
+    holding = [s.time_s for s in steps if s.holding]
+    # Held from gap_s (0.5 s) after the last sample until samples come again.
+    assert holding[0] == pytest.approx(start + 0.51, abs=1e-9)
+    assert holding[-1] < start + gap + 1e-9 and holding == sorted(holding)
+    assert all(np.isnan(s.residue).all() for s in steps if s.holding)
+    # No alarm before the fault, gap or not; the fault is still seen after it.
+    assert [a.time_s for a in stream.alarms if a.time_s < FAULT_TIME] == []
+    assert len(stream.alarms) == 1 and stream.alarms[0].time_s > FAULT_TIME
+
+
+def test_a_target_that_disappears_leaves_its_pair_holding(watched_run):
+    rows = samples(watched_run)
+    stream = detector_for(watched_run)
+    steps = feed(stream, rows, skip_relative=lambda t: t > 5.0)
+    after = [s for s in steps if s.time_s > 5.5 + 1e-9]
+    assert after and all(s.holding for s in after)
+    assert stream.alarms == []
+
+
+def test_bad_settings_are_refused(watched_run):
+    for options, message in (
+        ({"gap_s": 0.0}, "gap_s"),
+        ({"max_delay_s": -1.0}, "max_delay_s"),
+    ):
+        with pytest.raises(FormationDFDError, match=message):
+            detector_for(watched_run, **options)
