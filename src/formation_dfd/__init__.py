@@ -55,6 +55,7 @@ _ORIGINS = {
     "load_design": "formation_dfd.designs.design_file",
     "PairDetector": "formation_dfd.onboard.pair",
     "StreamingDetector": "formation_dfd.onboard.stream",
+    "FleetDetector": "formation_dfd.onboard.stream",
     "plot_run": "formation_dfd.plots.run",
     "save_run": "formation_dfd.workflows.run",
     "run_first_order": "formation_dfd.workflows.first_order",

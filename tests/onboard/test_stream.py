@@ -17,8 +17,8 @@ from test_detector import SEED, WATCHED, WATCHER, onboard_position_estimate, wat
 
 from formation_dfd.errors import FormationDFDError
 from formation_dfd.onboard.pair import PairDetector
-from formation_dfd.onboard.stream import StaleSample, StreamingDetector
-from formation_dfd.onboard.thresholds import CLASS_FOLLOWER
+from formation_dfd.onboard.stream import FleetDetector, StaleSample, StreamingDetector
+from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER
 from formation_dfd.simulation.engine import simulate
 
 FAULT_TIME = 8.0  # s, as in test_detector's run
@@ -137,3 +137,49 @@ def test_bad_settings_are_refused(watched_run):
     ):
         with pytest.raises(FormationDFDError, match=message):
             detector_for(watched_run, **options)
+
+
+def fleet_for(run, **options) -> FleetDetector:
+    tables = run.detection.tables
+    watchers = {}
+    for w, j in ((2, 1), (3, 2)):
+        cls = CLASS_FOLLOWER if j != 1 else CLASS_LEADER
+        row = int(tables.design_of[w - 1, cls])
+        pair = PairDetector(
+            tables.chains[row], tables.threshold(w, j), tables.window_steps, tables.warmup_steps
+        )
+        watchers[w] = StreamingDetector({j: pair}, run.scenario.dt, **options)
+    return FleetDetector(watchers)
+
+
+def test_a_fleet_fed_every_vehicles_position_finds_the_faulty_one_and_only_it(watched_run):
+    # Without relative sensors: each watcher's estimate of its target is the target's own
+    # position (here the true one, every step), time-aligned on the step.
+    run, tr = watched_run, watched_run.traces
+    fleet = fleet_for(run)
+    steps = []
+    for k, t in enumerate(run.time):
+        for v in (1, 2, 3):
+            steps += fleet.update(t, v, tr.state[k, v - 1, :2], tr.state[k, v - 1, 6:8])
+    steps += fleet.advance(run.time[-1])
+    assert {w for w, _ in steps} == {2, 3}
+    assert len(steps) == 2 * len(run.time)
+    alarms = fleet.alarms
+    assert alarms and all(a.target == WATCHED and w == WATCHER for w, a in alarms)
+    assert FAULT_TIME < alarms[0][1].time_s < FAULT_TIME + 3.0  # the hardover, within seconds
+    with pytest.raises(FormationDFDError, match="vehicle 1 watches nobody here"):
+        fleet.update_relative(1.0, 1, 2, (0.0, 0.0))
+
+
+def test_a_fleet_passes_each_watchers_samples_to_it_alone(watched_run):
+    rows = samples(watched_run)
+    alone = feed(detector_for(watched_run), rows)
+    fleet = fleet_for(watched_run)
+    steps = []
+    for t, own, own_v, rel, rel_v in rows:
+        steps += fleet.update(t, WATCHER, own, own_v)  # 3's own position; 3 is nobody's target
+        steps += fleet.update_relative(t, WATCHER, WATCHED, rel, rel_v)
+    steps += fleet.advance(rows[-1][0])
+    mine = [s for w, s in steps if w == WATCHER]
+    assert [s.residue.tobytes() for s in mine] == [s.residue.tobytes() for s in alone]
+    assert all(s.holding for w, s in steps if w == 2)  # 2 was given nothing: it holds

@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from formation_dfd.errors import FormationDFDError
 from formation_dfd.onboard.pair import PairDetector
 
-__all__ = ["StaleSample", "StreamAlarm", "StreamStep", "StreamingDetector"]
+__all__ = ["FleetDetector", "StaleSample", "StreamAlarm", "StreamStep", "StreamingDetector"]
 
 # Samples within this fraction of a step of a step's time belong to that step (times read
 # from logs carry rounding: 1.0000000001 s is step 100 at dt = 0.01 s, not step 101).
@@ -151,6 +151,8 @@ class StreamingDetector:
         self._own_velocity = _Samples()
         self._relative = {j: _Samples() for j in self.detectors}
         self._relative_velocity = {j: _Samples() for j in self.detectors}
+        self._target = {j: _Samples() for j in self.detectors}  # absolute, when no relative
+        self._target_velocity = {j: _Samples() for j in self.detectors}
         self._holding = dict.fromkeys(self.detectors, True)  # not started yet: holding
 
     @property
@@ -179,9 +181,7 @@ class StreamingDetector:
     ) -> list[StreamStep]:
         """The position of ``target`` relative to the watcher (m, world frame, target minus
         self) at time ``t`` (s), and optionally its rate (m/s); the steps processed."""
-        if target not in self.detectors:
-            known = ", ".join(map(str, sorted(self.detectors))) or "none"
-            raise FormationDFDError(f"vehicle {target} is not watched here (watched: {known})")
+        self._known(target)
         t = self._check_time(t, f"relative position of {target}")
         self._relative[target].add(t, _planar(relative_position, "relative_position"))
         if relative_velocity is not None:
@@ -189,11 +189,34 @@ class StreamingDetector:
             self._relative_velocity[target].add(t, vel)
         return self._advance_to(t)
 
+    def update_target(
+        self,
+        t: float,
+        target: int,
+        position: ArrayLike,
+        velocity: ArrayLike | None = None,
+    ) -> list[StreamStep]:
+        """The position of ``target`` itself (m, world frame: its own GPS, say) at time ``t``
+        (s), for a pair with no relative sensor: the watcher's estimate of it is then this
+        position, time-aligned on the step (held like any sample). A pair given relative
+        positions uses those and ignores these."""
+        self._known(target)
+        t = self._check_time(t, f"position of {target}")
+        self._target[target].add(t, _planar(position, "position"))
+        if velocity is not None:
+            self._target_velocity[target].add(t, _planar(velocity, "velocity"))
+        return self._advance_to(t)
+
     def advance(self, t: float) -> list[StreamStep]:
         """Process every step up to time ``t`` (s) with the samples held (the end of a log)."""
         return self._process_until(self._step_at_or_before(float(t)))
 
     # ------------------------------------------------------------------ the steps
+    def _known(self, target: int) -> None:
+        if target not in self.detectors:
+            known = ", ".join(map(str, sorted(self.detectors))) or "none"
+            raise FormationDFDError(f"vehicle {target} is not watched here (watched: {known})")
+
     def _check_time(self, t: float, what: str) -> float:
         t = float(t)
         if not math.isfinite(t):
@@ -221,28 +244,37 @@ class StreamingDetector:
             self._own.take_until(edge)
             self._own_velocity.take_until(edge)
             for j, detector in self.detectors.items():
-                self._relative[j].take_until(edge)
-                self._relative_velocity[j].take_until(edge)
+                for stream in (
+                    self._relative[j],
+                    self._relative_velocity[j],
+                    self._target[j],
+                    self._target_velocity[j],
+                ):
+                    stream.take_until(edge)
                 out.append(self._step_pair(k, t_k, j, detector))
             self.step_index = k
         return out
 
     def _step_pair(self, k: int, t_k: float, j: int, detector: PairDetector) -> StreamStep:
-        own, rel = self._own, self._relative[j]
-        fresh = (
-            own.held is not None
-            and rel.held is not None
-            and t_k - own.held_time <= self.gap_s + _ON_STEP * self.dt
-            and t_k - rel.held_time <= self.gap_s + _ON_STEP * self.dt
-        )
-        if not fresh:
+        late = self.gap_s + _ON_STEP * self.dt
+        if self._relative[j].held is not None:  # own + relative, as the loop
+            own, rel = self._own, self._relative[j]
+            fresh = own.held is not None and t_k - own.held_time <= late
+            fresh = fresh and t_k - rel.held_time <= late
+            rates = (self._own_velocity.held, self._relative_velocity[j].held)
+            y = own.held + rel.held if fresh else None
+        else:  # the target's own position, where no relative sensor reports
+            target = self._target[j]
+            fresh = target.held is not None and t_k - target.held_time <= late
+            rates = (self._target_velocity[j].held,)
+            y = target.held if fresh else None
+        if y is None:
             self._holding[j] = True
             nan = np.full(2, np.nan)
             return StreamStep(t_k, j, nan, nan.copy(), True, False, None)
-        y = own.held + rel.held
         if self._holding[j]:  # first samples, or back after a gap: restart on them
             velocity = np.zeros(2)  # unknown rates: a ramp start at rest
-            for rate in (self._own_velocity.held, self._relative_velocity[j].held):
+            for rate in rates:
                 if rate is not None:
                     velocity = velocity + rate
             detector.start(k, y, velocity)
@@ -259,3 +291,60 @@ def _planar(value: ArrayLike, name: str) -> NDArray[np.float64]:
     if x.size < 2 or not np.all(np.isfinite(x[:2])):
         raise FormationDFDError(f"{name}: {value!r} is not a finite position of two or more axes")
     return x[:2].copy()
+
+
+class FleetDetector:
+    """Every watcher's :class:`StreamingDetector` of a fleet, fed the fleet's samples.
+
+    ``update(t, vehicle, position)`` gives a vehicle's own position to its own detectors and,
+    as the watched vehicle's position, to every watcher that watches it without a relative
+    sensor; ``update_relative`` gives a watcher's relative measurement of a target. Results
+    come as (watcher, :class:`StreamStep`) pairs; :attr:`alarms` as (watcher,
+    :class:`StreamAlarm`).
+    """
+
+    def __init__(self, watchers: Mapping[int, StreamingDetector]) -> None:
+        self.watchers = dict(watchers)
+        self._watched_by: dict[int, list[int]] = {}
+        for w, detector in self.watchers.items():
+            for j in detector.detectors:
+                self._watched_by.setdefault(j, []).append(w)
+
+    @property
+    def alarms(self) -> list[tuple[int, StreamAlarm]]:
+        out = [(w, a) for w, d in self.watchers.items() for a in d.alarms]
+        return sorted(out, key=lambda wa: (wa[1].time_s, wa[0], wa[1].target))
+
+    def update(
+        self, t: float, vehicle: int, position: ArrayLike, velocity: ArrayLike | None = None
+    ) -> list[tuple[int, StreamStep]]:
+        """Vehicle ``vehicle``'s own position (m, world) at ``t`` (s), and optionally its
+        velocity (m/s); the steps it let the detectors process."""
+        out: list[tuple[int, StreamStep]] = []
+        if vehicle in self.watchers:
+            out += [(vehicle, s) for s in self.watchers[vehicle].update(t, position, velocity)]
+        for w in self._watched_by.get(vehicle, ()):
+            steps = self.watchers[w].update_target(t, vehicle, position, velocity)
+            out += [(w, s) for s in steps]
+        return out
+
+    def update_relative(
+        self,
+        t: float,
+        watcher: int,
+        target: int,
+        relative_position: ArrayLike,
+        relative_velocity: ArrayLike | None = None,
+    ) -> list[tuple[int, StreamStep]]:
+        """Watcher ``watcher``'s measurement of ``target`` (m, world frame, target minus self)."""
+        if watcher not in self.watchers:
+            known = ", ".join(map(str, sorted(self.watchers))) or "none"
+            raise FormationDFDError(f"vehicle {watcher} watches nobody here (watchers: {known})")
+        steps = self.watchers[watcher].update_relative(
+            t, target, relative_position, relative_velocity
+        )
+        return [(watcher, s) for s in steps]
+
+    def advance(self, t: float) -> list[tuple[int, StreamStep]]:
+        """Process every watcher's steps up to ``t`` (s): the end of a log."""
+        return [(w, s) for w, d in self.watchers.items() for s in d.advance(t)]
