@@ -56,6 +56,7 @@ _ORIGINS = {
     "PairDetector": "formation_dfd.onboard.pair",
     "StreamingDetector": "formation_dfd.onboard.stream",
     "FleetDetector": "formation_dfd.onboard.stream",
+    "read_telemetry": "formation_dfd.telemetry.table",
     "plot_run": "formation_dfd.plots.run",
     "save_run": "formation_dfd.workflows.run",
     "run_first_order": "formation_dfd.workflows.first_order",

@@ -89,6 +89,8 @@ LAYERS: tuple[Layer, ...] = (
         {
             "designs": "design.json and thresholds.json: what a detector is given, read and "
             "written",
+            "telemetry": "flight logs in: the tidy table of samples, checked row by row, fed "
+            "to the streaming detectors",
         },
     ),
     Layer(

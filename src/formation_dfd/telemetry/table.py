@@ -1,0 +1,257 @@
+"""The tidy telemetry table: one row per sample, checked before a detector sees it.
+
+The table (CSV, or Parquet by its suffix ``.parquet``), one row per sample:
+
+========== ======================================================================
+``t``      time, s (any origin; increasing within each stream)
+``vehicle`` the vehicle that produced the sample, a positive integer id
+``kind``   ``gps``: its own position; ``relative``: its measurement of another
+``x, y, z`` for ``gps`` rows: the position, m, world frame, east-north-up
+``target`` for ``relative`` rows: the sensed vehicle's id
+``dx, dy, dz`` for ``relative`` rows: target minus self, m, world frame
+========== ======================================================================
+
+Columns it does not know are ignored; ``z`` and ``dz`` may be left out (the detectors are
+planar). A stream is the rows of one (vehicle, kind, target). What cannot be a flight log is
+refused with one line naming the row (its line in the file, the header being line 1) and what
+is wrong, as :class:`TelemetryError` (exit status 2 in a command): a missing column, a kind it
+does not know, an id that is not a positive integer, a value that is not a finite number, a
+stream whose times go back or repeat, a time jump of more than :data:`MAX_TIME_JUMP_S`, a
+position beyond :data:`MAX_POSITION_M` or a stream moving faster than :data:`MAX_SPEED_M_S`
+(a unit that cannot be metres and seconds: degrees ×1e7, millimetres, microseconds), and a
+vehicle the formation names but the log never mentions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from formation_dfd.errors import FormationDFDError
+
+if TYPE_CHECKING:
+    from formation_dfd.onboard.stream import FleetDetector, StreamStep
+
+__all__ = [
+    "KINDS",
+    "MAX_POSITION_M",
+    "MAX_SPEED_M_S",
+    "MAX_TIME_JUMP_S",
+    "Telemetry",
+    "TelemetryError",
+    "check_telemetry",
+    "feed",
+    "read_telemetry",
+]
+
+KINDS = ("gps", "relative")
+MAX_TIME_JUMP_S = 600.0  # s between two samples of a stream: a clock reset, or not seconds
+MAX_POSITION_M = 1.0e6  # m from the origin: a local frame, not degrees x 1e7 or millimetres
+MAX_SPEED_M_S = 150.0  # m/s between two samples of a stream: no small UAV flies faster
+_REQUIRED = {"gps": ("x", "y"), "relative": ("target", "dx", "dy")}
+_OPTIONAL = {"gps": "z", "relative": "dz"}
+_MISSING = ("", "nan", "NaN", "None", "<NA>")  # an optional cell left empty (CSV, Parquet)
+
+
+class TelemetryError(FormationDFDError, ValueError):
+    """A telemetry table that cannot be a flight log; the message names the row and the fix."""
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """A checked telemetry table, rows in file order.
+
+    ``t`` (s), ``vehicle`` (id), ``kind`` (index into :data:`KINDS`), ``target`` (id, −1 for
+    ``gps`` rows), ``position`` ((n, 3) m: x, y, z of a ``gps`` row, dx, dy, dz of a
+    ``relative`` row; NaN where z was not given), ``line`` (each row's line in the file).
+    """
+
+    source: str
+    t: np.ndarray
+    vehicle: np.ndarray
+    kind: np.ndarray
+    target: np.ndarray
+    position: np.ndarray
+    line: np.ndarray
+
+    @property
+    def vehicles(self) -> list[int]:
+        """Every vehicle that produced a sample or was sensed."""
+        ids = set(self.vehicle.tolist()) | set(self.target[self.target > 0].tolist())
+        return sorted(int(v) for v in ids)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+
+def read_telemetry(path: str | Path, vehicles: Iterable[int] | None = None) -> Telemetry:
+    """Read and check a telemetry table (CSV, or Parquet for a ``.parquet`` file).
+
+    ``vehicles``: ids that must appear (the formation's), else :class:`TelemetryError`.
+    """
+    import pandas as pd
+
+    source = Path(path)
+    if not source.is_file():
+        raise TelemetryError(f"{source}: no such file (give a CSV or Parquet telemetry table)")
+    try:
+        if source.suffix.lower() == ".parquet":
+            frame = pd.read_parquet(source)
+        else:
+            frame = pd.read_csv(source, dtype=str, keep_default_na=False)
+    except Exception as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TelemetryError(f"{source}: not a readable table ({reason})") from None
+    columns = {name: frame[name].astype(str).tolist() for name in frame.columns}
+    return check_telemetry(columns, str(source), vehicles)
+
+
+def check_telemetry(
+    columns: dict[str, Sequence[str]], source: str, vehicles: Iterable[int] | None = None
+) -> Telemetry:
+    """Check a table given as columns of text (or numbers); the :class:`Telemetry` or the first
+    :class:`TelemetryError`, naming ``source`` and the row."""
+    names = {str(k).strip(): k for k in columns}
+    for name in ("t", "vehicle", "kind"):
+        if name not in names:
+            raise TelemetryError(
+                f"{source}: no column {name!r} (a telemetry table has t, vehicle, kind, then "
+                "x, y, z for gps rows and target, dx, dy, dz for relative rows)"
+            )
+    n = len(columns[names["t"]])
+    text = {name: [str(v).strip() for v in columns[key]] for name, key in names.items()}
+    kinds = text["kind"]
+    t = np.empty(n)
+    vehicle = np.empty(n, dtype=np.int64)
+    kind = np.empty(n, dtype=np.int64)
+    target = np.full(n, -1, dtype=np.int64)
+    position = np.full((n, 3), np.nan)
+    line = np.arange(2, n + 2)
+    for i in range(n):
+        where = f"{source}, line {i + 2}"
+        if kinds[i] not in KINDS:
+            raise TelemetryError(f"{where}: kind {kinds[i]!r}; give gps or relative")
+        kind[i] = KINDS.index(kinds[i])
+        t[i] = _number(text["t"][i], f"{where}: t")
+        vehicle[i] = _identifier(text["vehicle"][i], f"{where}: vehicle")
+        wanted = _REQUIRED[kinds[i]]
+        for name in wanted:
+            if name not in text:
+                raise TelemetryError(
+                    f"{where}: a {kinds[i]} row needs column {name!r} ({', '.join(wanted)})"
+                )
+        if kinds[i] == "gps":
+            values = [text["x"][i], text["y"][i]]
+        else:
+            target[i] = _identifier(text["target"][i], f"{where}: target")
+            if target[i] == vehicle[i]:
+                raise TelemetryError(f"{where}: vehicle {vehicle[i]} senses itself (target)")
+            values = [text["dx"][i], text["dy"][i]]
+        axes = wanted[-2:]
+        optional = _OPTIONAL[kinds[i]]
+        if optional in text and text[optional][i] not in _MISSING:
+            values.append(text[optional][i])
+            axes = (*axes, optional)
+        for a, (value, name) in enumerate(zip(values, axes, strict=True)):
+            position[i, a] = _number(value, f"{where}: {name}")
+            if abs(position[i, a]) > MAX_POSITION_M:
+                raise TelemetryError(
+                    f"{where}: {name} = {position[i, a]:.6g} m is farther than "
+                    f"{MAX_POSITION_M:.0e} m: positions must be metres in a local frame "
+                    "(not degrees x 1e7, not millimetres); a mapping file converts them"
+                )
+    _check_streams(source, t, vehicle, kind, target, position)
+    if vehicles is not None:
+        seen = set(vehicle.tolist()) | set(target[target > 0].tolist())
+        missing = [v for v in vehicles if v not in seen]
+        if missing:
+            raise TelemetryError(
+                f"{source}: no row of vehicle {', '.join(map(str, missing))}, which the "
+                "formation names (a log of the whole fleet, or a formation of the vehicles "
+                "logged)"
+            )
+    return Telemetry(source, t, vehicle, kind, target, position, line)
+
+
+def _check_streams(
+    source: str,
+    t: np.ndarray,
+    vehicle: np.ndarray,
+    kind: np.ndarray,
+    target: np.ndarray,
+    position: np.ndarray,
+) -> None:
+    last: dict[tuple[int, int, int], int] = {}
+    for i in range(t.size):
+        key = (int(vehicle[i]), int(kind[i]), int(target[i]))
+        j = last.get(key)
+        last[key] = i
+        if j is None:
+            continue
+        what = f"vehicle {key[0]} {KINDS[key[1]]}" + (f" of {key[2]}" if key[1] == 1 else "")
+        where = f"{source}, line {i + 2}"
+        dt = t[i] - t[j]
+        if dt == 0.0:
+            raise TelemetryError(
+                f"{where}: duplicates line {j + 2} (the same stream, {what}, at t = {t[i]:.6g} "
+                "s): remove one"
+            )
+        if dt < 0.0:
+            raise TelemetryError(
+                f"{where}: t = {t[i]:.6g} s comes after {t[j]:.6g} s (line {j + 2}) in the same "
+                f"stream ({what}): sort the table by t"
+            )
+        if dt > MAX_TIME_JUMP_S:
+            raise TelemetryError(
+                f"{where}: a time jump of {dt:.6g} s after line {j + 2} ({what}): more than "
+                f"{MAX_TIME_JUMP_S:g} s, a clock reset or times not in seconds (µs?); split the "
+                "log or convert the times"
+            )
+        step = np.hypot(*(position[i, :2] - position[j, :2]))
+        if step / dt > MAX_SPEED_M_S:
+            raise TelemetryError(
+                f"{where}: {what} moved {step:.6g} m in {dt:.6g} s since line {j + 2}, "
+                f"faster than {MAX_SPEED_M_S:g} m/s: a unit that cannot be metres and seconds"
+            )
+
+
+def _number(text: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise TelemetryError(f"{where}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise TelemetryError(f"{where}: {text!r} is not a finite number")
+    return value
+
+
+def _identifier(text: str, where: str) -> int:
+    refused = TelemetryError(f"{where}: {text!r} is not a vehicle id (a positive integer)")
+    try:
+        value = float(text)
+    except ValueError:
+        raise refused from None
+    if not (math.isfinite(value) and value == int(value) and value >= 1):
+        raise refused
+    return int(value)
+
+
+def feed(fleet: FleetDetector, telemetry: Telemetry) -> list[tuple[int, StreamStep]]:
+    """Play ``telemetry`` into ``fleet`` in time order (rows of equal time in file order), then
+    process its last steps; every (watcher, step) the detectors gave."""
+    order = np.argsort(telemetry.t, kind="stable")
+    out: list[tuple[int, StreamStep]] = []
+    for i in order:
+        t, v = float(telemetry.t[i]), int(telemetry.vehicle[i])
+        if telemetry.kind[i] == 0:
+            out += fleet.update(t, v, telemetry.position[i, :2])
+        elif v in fleet.watchers and int(telemetry.target[i]) in fleet.watchers[v].detectors:
+            out += fleet.update_relative(t, v, int(telemetry.target[i]), telemetry.position[i, :2])
+    if len(telemetry):
+        out += fleet.advance(float(telemetry.t.max()))
+    return out
