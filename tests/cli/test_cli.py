@@ -277,6 +277,7 @@ def test_out_is_the_same_option_in_every_command():
             "design",
             "thresholds",
             "campaign",
+            "detect",
             "paper",
         )
     }

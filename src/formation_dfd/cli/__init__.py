@@ -88,6 +88,11 @@ COMMANDS = (
     ),
     Command("analyze", "formation_dfd.cli.analyze", "analyse a campaign's stored runs"),
     Command(
+        "detect",
+        "formation_dfd.cli.detect",
+        "run the detectors on flight logs (telemetry tables) of any formation",
+    ),
+    Command(
         "paper",
         "formation_dfd.cli.paper",
         "reproduce the paper end to end: stages, figures, table, report.html",

@@ -1,0 +1,86 @@
+"""``formation-dfd detect``: run the detectors on flight logs (tidy telemetry tables).
+
+The subcommand only parses; :func:`formation_dfd.workflows.detect.detect_telemetry` does the
+work. Without ``--out`` it prints the alarms; with ``--out DIR``, a folder written whole or not
+at all: ``alarms.json`` and ``residues.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["add_arguments", "run_from_args"]
+
+PROG = "formation-dfd detect"
+
+EPILOG = """\
+examples:
+  formation-dfd detect flight1.csv flight2.parquet --formation formation.toml --out results/d
+
+A telemetry table has one row per sample: t (s), vehicle, kind = gps (x, y, z: m, east-north-
+up) or relative (target, dx, dy, dz: m, target minus self); other columns are ignored. The
+formation file (TOML) says who follows whom, follows = { "2" = 1, "3" = 2 }, optionally
+watch = { "3" = [1] } and a [detection] table (thresholds = "analytic" or a thresholds.json).
+
+exit status: 0 detected (and written); 1 DIR could not be written; 2 bad log, formation file or
+option (one line naming the row or key, nothing written); 130 interrupted"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``formation-dfd detect`` and set its handler."""
+    parser.epilog = EPILOG
+    parser.add_argument("telemetry", nargs="+", help="telemetry tables, CSV or Parquet")
+    parser.add_argument("--formation", required=True, metavar="F", help="the formation file (TOML)")
+    parser.add_argument(
+        "--dt", type=float, default=0.01, metavar="S", help="the detectors' step (default 0.01 s)"
+    )
+    parser.add_argument(
+        "--gap",
+        type=float,
+        default=0.5,
+        metavar="S",
+        help="samples older than this hold a pair, which restarts after (default 0.5 s)",
+    )
+    parser.add_argument(
+        "--max-delay",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="reorder horizon: samples up to this late are sorted in (default 0)",
+    )
+    parser.add_argument("--out", default=None, metavar="DIR", help="write alarms.json, figure")
+    parser.set_defaults(handler=run_from_args)
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Handler: 0 on success; the package's errors are printed by ``main`` as one line."""
+    from formation_dfd.errors import FormationDFDError
+    from formation_dfd.results.folder import OutputFolderError
+    from formation_dfd.workflows.detect import detect_telemetry
+
+    for name in ("dt", "gap"):
+        value = getattr(args, name)
+        if not (value > 0.0 and value < float("inf")):
+            raise FormationDFDError(f"--{name}: {value!r} must be a number of s > 0")
+    try:
+        done = detect_telemetry(
+            args.telemetry,
+            args.formation,
+            dt=args.dt,
+            gap_s=args.gap,
+            max_delay_s=args.max_delay,
+            out=args.out,
+        )
+    except OutputFolderError as exc:
+        raise OutputFolderError(f"--out: {exc}") from None
+    for a in done.alarms:
+        print(
+            f"{a['log']}: {a['watcher']} alarms about {a['watched']} at {a['time_s']:.2f} s "
+            f"(rms r_{a['axis']} {a['size_m']:.3f} m > {a['threshold_m']:.3f} m)"
+        )
+    if not done.alarms:
+        print("no alarm")
+    if args.out is not None:
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0

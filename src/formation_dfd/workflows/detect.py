@@ -1,0 +1,168 @@
+"""The detectors on flight logs as a job: read, detect, write ``alarms.json`` and a figure.
+
+:func:`detect_telemetry` is what ``formation-dfd detect`` calls. It builds, from a formation
+file (:mod:`formation_dfd.telemetry.formation_file`), the same detector tables as the
+simulator (``simulation.detector_tables.build_detectors``: the design's chains discretised
+for ``dt``, its thresholds, window and warm-up), one
+:class:`~formation_dfd.onboard.stream.FleetDetector` per log, and plays each log into it
+(:func:`formation_dfd.telemetry.table.feed`). With an output folder, written whole or not at
+all::
+
+    DIR/alarms.json     every alarm: log, watcher, watched, time_s, channel, axis, size_m
+                        (the windowed rms that crossed), threshold_m
+    DIR/residues.png    per log and watcher, the rms of r_x and r_y against J_th, alarms marked
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formation_dfd.errors import CommandFailed
+from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
+
+__all__ = ["TelemetryDetection", "detect_telemetry"]
+
+WRITER = "formation-dfd detect"
+ALARMS_NAME = "alarms.json"
+FIGURE_NAME = "residues.png"
+ALARMS_FORMAT = "formation-dfd alarms 1"
+
+
+@dataclass(frozen=True)
+class TelemetryDetection:
+    """What :func:`detect_telemetry` found: the alarms (dicts, as in ``alarms.json``) and, per
+    log and watcher, the rms traces it evaluated (time s, rms (n, 2) m, J_th m)."""
+
+    alarms: list[dict[str, Any]]
+    traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]]
+
+
+def detect_telemetry(
+    telemetry: Sequence[str | Path],
+    formation: str | Path,
+    *,
+    dt: float = 0.01,
+    gap_s: float = 0.5,
+    max_delay_s: float = 0.0,
+    out: str | Path | None = None,
+) -> TelemetryDetection:
+    """Run the detectors of ``formation`` on each telemetry log.
+
+    Parameters
+    ----------
+    telemetry : sequence of paths
+        Tidy telemetry tables (:mod:`formation_dfd.telemetry.table`), one flight each.
+    formation : path
+        The formation file: who follows whom, extra watched pairs, detection settings.
+    dt : float
+        The detectors' step, s (default 0.01 s, the paper's).
+    gap_s, max_delay_s : float
+        Dropout and reorder horizon of :class:`~formation_dfd.onboard.stream.StreamingDetector`.
+    out : path, optional
+        Folder for ``alarms.json`` and ``residues.png``.
+
+    Raises
+    ------
+    TelemetryError
+        A log or the formation file that cannot be used (one line naming the row or key).
+    ScenarioError
+        Detection settings of the formation file that a scenario would refuse.
+    OutputFolderError, CommandFailed
+        ``out`` holds something else, or could not be written.
+    """
+    from formation_dfd.onboard.pair import PairDetector
+    from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
+    from formation_dfd.scenarios import load_scenario
+    from formation_dfd.simulation.detector_tables import build_detectors
+    from formation_dfd.telemetry.formation_file import read_formation
+    from formation_dfd.telemetry.table import feed, read_telemetry
+
+    plan = read_formation(formation)
+    if out is not None:
+        check_replaceable(out, ALARMS_NAME, WRITER)
+    links = {str(v): list(row) for v, row in plan.follows.items()}
+    detection = {"thresholds": "analytic", **plan.detection}
+    detection |= {"enabled": True, "recovery": False}
+    detection["watch"] = {
+        str(v): sorted(set(plan.follows.get(v, ())) | set(row)) for v, row in plan.watch.items()
+    }
+    scenario = load_scenario("paper").override(
+        n_vehicles=plan.n_vehicles,
+        dt=dt,
+        faults=[],
+        relinks=[],
+        graph={"links": links},
+        detection=detection,
+    )
+    tables = build_detectors(scenario, scenario.formation_graph())
+    alarms: list[dict[str, Any]] = []
+    traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]] = {}
+    for path in telemetry:
+        log = read_telemetry(path, vehicles=plan.vehicles)
+        watchers = {}
+        for w in range(1, plan.n_vehicles + 1):
+            pairs = {}
+            for j in tables.sensed[w - 1]:
+                row = int(tables.design_of[w - 1, tables.vclass[j - 1]])
+                pairs[j] = PairDetector(
+                    tables.chains[row],
+                    tables.threshold(w, j),
+                    tables.window_steps,
+                    tables.warmup_steps,
+                )
+            if pairs:
+                start = float(log.t.min()) if len(log) else 0.0
+                watchers[w] = StreamingDetector(
+                    pairs, dt, gap_s=gap_s, max_delay_s=max_delay_s, start_time=start
+                )
+        fleet = FleetDetector(watchers)
+        steps = feed(fleet, log)
+        by_pair: dict[tuple[int, int], list] = {}
+        for w, s in steps:
+            by_pair.setdefault((w, s.target), []).append(s)
+        for (w, j), rows in sorted(by_pair.items()):
+            t = np.array([s.time_s for s in rows])
+            rms = np.array([s.rms for s in rows])
+            traces[(str(path), w, j)] = (t, rms, fleet.watchers[w].detectors[j].threshold)
+        for w, a in fleet.alarms:
+            alarms.append(
+                {
+                    "log": str(path),
+                    "watcher": w,
+                    "watched": a.target,
+                    "time_s": a.time_s,
+                    "channel": "rms",
+                    "axis": "xy"[a.axis],
+                    "size_m": a.rms_m,
+                    "threshold_m": a.threshold_m,
+                }
+            )
+    result = TelemetryDetection(alarms=alarms, traces=traces)
+    if out is not None:
+        _write_folder(Path(out), result, plan, dt)
+    return result
+
+
+def _write_folder(out: Path, result: TelemetryDetection, plan: Any, dt: float) -> None:
+    from formation_dfd.plots.telemetry import plot_residues
+
+    doc = {
+        "format": ALARMS_FORMAT,
+        "formation": plan.source,
+        "dt_s": dt,
+        "alarms": result.alarms,
+    }
+    try:
+        with staged_folder(out, ALARMS_NAME, WRITER) as tmp:
+            (tmp / ALARMS_NAME).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+            plot_residues(result, tmp / FIGURE_NAME)
+    except OutputFolderError:
+        raise
+    except OSError as exc:
+        raise CommandFailed(f"could not write {out}: {exc.strerror or exc}") from None

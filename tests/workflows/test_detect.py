@@ -1,0 +1,98 @@
+"""``formation-dfd detect``: the detectors on flight logs, the same as in the loop.
+
+A run with ideal sensors (so the loop's detectors were fed every vehicle's true position) is
+written as a gps-only log of those positions: detect finds the loop's alarms, at the loop's
+times; bad logs and formation files end in one line naming the row or key, nothing written.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from formation_dfd.cli import main
+from formation_dfd.scenarios import load_scenario
+from formation_dfd.simulation.engine import simulate
+from formation_dfd.telemetry.formation_file import read_formation
+from formation_dfd.telemetry.table import TelemetryError
+
+FORMATION = 'follows = { "2" = 1, "3" = 2 }\n[detection]\nthresholds = "analytic"\n'
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    root = tmp_path_factory.mktemp("detect")
+    scenario = load_scenario("paper").override(
+        n_vehicles=3,
+        duration=14.0,
+        record_interval=0.01,
+        sensors={"ideal": True},
+        faults=[{"vehicle": 2, "time": 8.0, "kind": "hardover", "motor": 1}],
+        detection={"enabled": True, "thresholds": "analytic", "recovery": False},
+    )
+    run = simulate(scenario, seed=5)
+    log = root / "flight.csv"
+    with open(log, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "vehicle", "kind", "x", "y", "z", "battery"])
+        for k, t in enumerate(run.time):
+            for v in (1, 2, 3):
+                x, y, z = (repr(float(c)) for c in run.traces.state[k, v - 1, :3])
+                w.writerow([repr(float(t)), v, "gps", x, y, z, "12.1"])
+    formation = root / "formation.toml"
+    formation.write_text(FORMATION)
+    return run, log, formation
+
+
+def test_detect_on_a_log_of_a_run_finds_the_runs_alarms(flight, tmp_path, capsys):
+    run, log, formation = flight
+    out = tmp_path / "out"
+    assert main(["detect", str(log), "--formation", str(formation), "--out", str(out)]) == 0
+    doc = json.loads((out / "alarms.json").read_text())
+    assert doc["format"] == "formation-dfd alarms 1"
+    found = [(a["watcher"], a["watched"], a["time_s"], a["axis"]) for a in doc["alarms"]]
+    assert found == [(a.watcher, a.watched, a.time_s, a.axis) for a in run.detection.alarms]
+    assert found  # the hardover is seen
+    for a in doc["alarms"]:
+        assert a["channel"] == "rms" and a["size_m"] > a["threshold_m"]
+    assert (out / "residues.png").stat().st_size > 10_000
+    assert "3 alarms about 2 at 9.09 s" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("formation", "message"),
+    [
+        ("", "follows: give each follower's predecessor"),
+        ('follows = { "3" = 1 }', "vehicle 2 is in no pair"),
+        ('follows = { "2" = 1, "3" = 3 }', "vehicle 3 follows or watches itself"),
+        ('follows = { "2" = 1 }\ncolor = 1', "unknown key 'color'"),
+        ('follows = { "02" = 1 }', "key '02' is not a vehicle id"),
+        ('follows = { "2" = "one" }', "follows.2: 'one'; give a vehicle id"),
+        ('follows = { "1" = 2, "2" = 1 }', "vehicle 1 is the leader"),
+        ("follows = [", "not a TOML file"),
+    ],
+)
+def test_a_bad_formation_file_is_refused_in_one_line(tmp_path, formation, message):
+    path = tmp_path / "f.toml"
+    path.write_text(formation)
+    with pytest.raises(TelemetryError, match=message):
+        read_formation(path)
+
+
+def test_bad_input_ends_in_one_line_and_writes_nothing(flight, tmp_path, capsys):
+    _, log, formation = flight
+    bad_log = tmp_path / "bad.csv"
+    bad_log.write_text("t,vehicle,kind,x,y\n0.0,1,gps,0,0\n0.0,1,gps,0,0\n")
+    cases = [
+        ([str(bad_log), "--formation", str(formation)], "line 3: duplicates line 2"),
+        ([str(log), "--formation", str(tmp_path / "none.toml")], "no such formation file"),
+        ([str(log), "--formation", str(formation), "--dt", "0"], "--dt: 0.0 must be"),
+    ]
+    for argv, message in cases:
+        out = tmp_path / "out"
+        assert main(["detect", *argv, "--out", str(out)]) == 2
+        (line,) = capsys.readouterr().err.splitlines()
+        assert line.startswith("formation-dfd detect: error: ") and message in line, line
+        assert not out.exists()
