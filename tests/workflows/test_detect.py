@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import pytest
 
@@ -96,3 +97,53 @@ def test_bad_input_ends_in_one_line_and_writes_nothing(flight, tmp_path, capsys)
         (line,) = capsys.readouterr().err.splitlines()
         assert line.startswith("formation-dfd detect: error: ") and message in line, line
         assert not out.exists()
+
+
+def test_px4_logs_one_file_per_vehicle_give_the_same_alarms(flight, tmp_path):
+    # The same flight as PX4's ulog2csv writes vehicle_local_position: one file per vehicle,
+    # timestamp in µs, x north, y east, z down; read through the built-in mapping.
+    run, _, formation = flight
+    files = []
+    for v in (1, 2, 3):
+        path = tmp_path / f"uav{v}_vehicle_local_position_0.csv"
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["timestamp", "x", "y", "z", "vx", "vy", "vz", "heading"])
+            for k, t in enumerate(run.time):
+                east, north, up = (float(c) for c in run.traces.state[k, v - 1, :3])
+                w.writerow([round(t * 1e6), repr(north), repr(east), repr(-up), 0, 0, 0, 0])
+        files.append(f"{v}={path}")
+    out = tmp_path / "out"
+    argv = ["detect", *files, "--mapping", "px4-local-position", "--formation", str(formation)]
+    assert main([*argv, "--out", str(out)]) == 0
+    doc = json.loads((out / "alarms.json").read_text())
+    found = [(a["watcher"], a["watched"], a["time_s"], a["axis"]) for a in doc["alarms"]]
+    assert found == [(a.watcher, a.watched, a.time_s, a.axis) for a in run.detection.alarms]
+
+
+def test_a_mapping_file_renames_scales_and_turns(tmp_path):
+    from formation_dfd.telemetry.mapping import apply_mapping, load_mapping
+
+    path = tmp_path / "m.toml"
+    path.write_text(
+        'frame = "ned"\nkind = "gps"\nvehicle = 4\n[columns]\nt = "time_ms"\nx = "n"\ny = "e"\n'
+        'z = "d"\n[scale]\nt = 1e-3\n'
+    )
+    rule = load_mapping(path)
+    log = {"time_ms": ["1500"], "n": ["2.0"], "e": ["3.0"], "d": ["-1.0"]}
+    cols = apply_mapping(log, rule, "log")
+    assert cols["t"] == ["1.5"] and cols["vehicle"] == ["4"] and cols["kind"] == ["gps"]
+    assert (cols["x"], cols["y"], cols["z"]) == (["3.0"], ["2.0"], ["1.0"])  # east, north, up
+    for text, message in (
+        ('frame = "nwu"', "frame = 'nwu'; give enu or ned"),
+        ("[columns]\nspeed = 'v'", "columns.speed: not a column of the telemetry table"),
+        ("[scale]\nt = 0", "scale.t = 0.0; give a finite factor"),
+        ("units = 1", "unknown key 'units'"),
+    ):
+        path.write_text(text)
+        with pytest.raises(TelemetryError, match=re.escape(message)):
+            load_mapping(path)
+    with pytest.raises(TelemetryError, match="neither a built-in"):
+        load_mapping("px5")
+    with pytest.raises(TelemetryError, match="no column 'timestamp', which mapping px4"):
+        apply_mapping({"t": ["0"]}, load_mapping("px4-local-position"), "log.csv")

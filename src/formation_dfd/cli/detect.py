@@ -17,6 +17,8 @@ PROG = "formation-dfd detect"
 EPILOG = """\
 examples:
   formation-dfd detect flight1.csv flight2.parquet --formation formation.toml --out results/d
+  formation-dfd detect 1=uav1_vehicle_local_position_0.csv 2=uav2_vehicle_local_position_0.csv \
+      --mapping px4-local-position --formation formation.toml
 
 A telemetry table has one row per sample: t (s), vehicle, kind = gps (x, y, z: m, east-north-
 up) or relative (target, dx, dy, dz: m, target minus self); other columns are ignored. The
@@ -30,7 +32,12 @@ option (one line naming the row or key, nothing written); 130 interrupted"""
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``formation-dfd detect`` and set its handler."""
     parser.epilog = EPILOG
-    parser.add_argument("telemetry", nargs="+", help="telemetry tables, CSV or Parquet")
+    parser.add_argument(
+        "telemetry",
+        nargs="+",
+        help="telemetry tables, CSV or Parquet, a flight each; VEHICLE=PATH: one vehicle's "
+        "log, all such one flight",
+    )
     parser.add_argument("--formation", required=True, metavar="F", help="the formation file (TOML)")
     parser.add_argument(
         "--dt", type=float, default=0.01, metavar="S", help="the detectors' step (default 0.01 s)"
@@ -48,6 +55,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         metavar="S",
         help="reorder horizon: samples up to this late are sorted in (default 0)",
+    )
+    parser.add_argument(
+        "--mapping",
+        default=None,
+        metavar="M",
+        help="read the logs through a mapping: px4-local-position (PX4 ulog2csv's "
+        "vehicle_local_position, a file per vehicle given as VEHICLE=PATH) or a mapping TOML",
     )
     parser.add_argument("--out", default=None, metavar="DIR", help="write alarms.json, figure")
     parser.set_defaults(handler=run_from_args)
@@ -70,6 +84,7 @@ def run_from_args(args: argparse.Namespace) -> int:
             dt=args.dt,
             gap_s=args.gap,
             max_delay_s=args.max_delay,
+            mapping=args.mapping,
             out=args.out,
         )
     except OutputFolderError as exc:

@@ -45,7 +45,9 @@ __all__ = [
     "Telemetry",
     "TelemetryError",
     "check_telemetry",
+    "combine",
     "feed",
+    "read_columns",
     "read_telemetry",
 ]
 
@@ -92,8 +94,14 @@ class Telemetry:
 def read_telemetry(path: str | Path, vehicles: Iterable[int] | None = None) -> Telemetry:
     """Read and check a telemetry table (CSV, or Parquet for a ``.parquet`` file).
 
-    ``vehicles``: ids that must appear (the formation's), else :class:`TelemetryError`.
+    ``vehicles``: ids that must appear (the formation's), else :class:`TelemetryError`. A log
+    in another layout: :func:`formation_dfd.telemetry.mapping.read_mapped`.
     """
+    return check_telemetry(read_columns(path), str(path), vehicles)
+
+
+def read_columns(path: str | Path) -> dict[str, list[str]]:
+    """A table's columns as text (CSV, or Parquet for a ``.parquet`` file), unchecked."""
     import pandas as pd
 
     source = Path(path)
@@ -107,8 +115,7 @@ def read_telemetry(path: str | Path, vehicles: Iterable[int] | None = None) -> T
     except Exception as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise TelemetryError(f"{source}: not a readable table ({reason})") from None
-    columns = {name: frame[name].astype(str).tolist() for name in frame.columns}
-    return check_telemetry(columns, str(source), vehicles)
+    return {str(name): frame[name].astype(str).tolist() for name in frame.columns}
 
 
 def check_telemetry(
@@ -176,6 +183,40 @@ def check_telemetry(
                 "logged)"
             )
     return Telemetry(source, t, vehicle, kind, target, position, line)
+
+
+def combine(logs: Sequence[Telemetry], vehicles: Iterable[int] | None = None) -> Telemetry:
+    """One flight from several checked logs (one per vehicle, say); ``vehicles`` must appear.
+
+    Each log was checked on its own; a stream split across two logs is refused (its times
+    could not be checked as one)."""
+    streams: dict[tuple[int, int, int], str] = {}
+    for log in logs:
+        keys = zip(log.vehicle.tolist(), log.kind.tolist(), log.target.tolist(), strict=True)
+        for key in set(keys):
+            if key in streams and streams[key] != log.source:
+                what = f"vehicle {key[0]} {KINDS[key[1]]}"
+                raise TelemetryError(
+                    f"{log.source}: {what} is also in {streams[key]}: give each stream once"
+                )
+            streams[key] = log.source
+    source = " + ".join(log.source for log in logs)
+    joined = Telemetry(
+        source,
+        *(np.concatenate([getattr(log, f) for log in logs]) for f in _ARRAYS),
+    )
+    if vehicles is not None:
+        seen = set(joined.vehicles)
+        missing = [v for v in vehicles if v not in seen]
+        if missing:
+            raise TelemetryError(
+                f"{source}: no row of vehicle {', '.join(map(str, missing))}, which the "
+                "formation names"
+            )
+    return joined
+
+
+_ARRAYS = ("t", "vehicle", "kind", "target", "position", "line")
 
 
 def _check_streams(

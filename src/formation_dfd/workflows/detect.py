@@ -50,6 +50,7 @@ def detect_telemetry(
     dt: float = 0.01,
     gap_s: float = 0.5,
     max_delay_s: float = 0.0,
+    mapping: str | Path | None = None,
     out: str | Path | None = None,
 ) -> TelemetryDetection:
     """Run the detectors of ``formation`` on each telemetry log.
@@ -57,13 +58,18 @@ def detect_telemetry(
     Parameters
     ----------
     telemetry : sequence of paths
-        Tidy telemetry tables (:mod:`formation_dfd.telemetry.table`), one flight each.
+        Tidy telemetry tables (:mod:`formation_dfd.telemetry.table`), one flight each; entries
+        written ``VEHICLE=PATH`` are one vehicle's log each, all of them one flight (every row
+        of PATH is that vehicle's: PX4 writes a file per vehicle).
     formation : path
         The formation file: who follows whom, extra watched pairs, detection settings.
     dt : float
         The detectors' step, s (default 0.01 s, the paper's).
     gap_s, max_delay_s : float
         Dropout and reorder horizon of :class:`~formation_dfd.onboard.stream.StreamingDetector`.
+    mapping : str or path, optional
+        How the logs' columns become the table's (:mod:`formation_dfd.telemetry.mapping`: a
+        built-in name such as ``px4-local-position`` or a mapping file).
     out : path, optional
         Folder for ``alarms.json`` and ``residues.png``.
 
@@ -81,7 +87,8 @@ def detect_telemetry(
     from formation_dfd.scenarios import load_scenario
     from formation_dfd.simulation.detector_tables import build_detectors
     from formation_dfd.telemetry.formation_file import read_formation
-    from formation_dfd.telemetry.table import feed, read_telemetry
+    from formation_dfd.telemetry.mapping import read_mapped
+    from formation_dfd.telemetry.table import combine, feed
 
     plan = read_formation(formation)
     if out is not None:
@@ -103,8 +110,18 @@ def detect_telemetry(
     tables = build_detectors(scenario, scenario.formation_graph())
     alarms: list[dict[str, Any]] = []
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]] = {}
-    for path in telemetry:
-        log = read_telemetry(path, vehicles=plan.vehicles)
+    flights = []
+    per_vehicle = []
+    for entry in telemetry:
+        head, sep, tail = str(entry).partition("=")
+        if sep and head.isdigit() and int(head) >= 1:
+            per_vehicle.append(read_mapped(tail, mapping, vehicle=int(head)))
+        else:
+            flights.append(read_mapped(entry, mapping, vehicles=plan.vehicles))
+    if per_vehicle:
+        flights.append(combine(per_vehicle, vehicles=plan.vehicles))
+    for log in flights:
+        path = log.source
         watchers = {}
         for w in range(1, plan.n_vehicles + 1):
             pairs = {}
