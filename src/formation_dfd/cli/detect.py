@@ -17,7 +17,7 @@ PROG = "formation-dfd detect"
 EPILOG = """\
 examples:
   formation-dfd detect flight1.csv flight2.parquet --formation formation.toml --out results/d
-  formation-dfd detect 1=uav1_vehicle_local_position_0.csv 2=uav2_vehicle_local_position_0.csv \
+  formation-dfd detect 1=uav1_local_position.csv 2=uav2_local_position.csv \\
       --mapping px4-local-position --formation formation.toml
 
 A telemetry table has one row per sample: t (s), vehicle, kind = gps (x, y, z: m, east-north-
