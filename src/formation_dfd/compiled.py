@@ -152,8 +152,9 @@ def loop_jit(*, inline: bool, python: bool, cache: bool | None = None) -> Callab
     compiles the others, ``simulation.compile_loop``).
 
     What the first compilation of the loop costs is mostly Numba typing and lowering each
-    function and LLVM optimising each library; the options below are what cut it from 34.7 s
-    to about 19 s on the 2-core machine of the README, with the same bits and a faster loop:
+    function and LLVM optimising each library; the options below (with
+    ``simulation.compile_loop``'s second process) are what halved it on the README's 2-core
+    machine (20 s -> 9 s, measured interleaved), with the same bits and a faster loop:
 
     * No Numba reference counting (``_nrt=False``, a Numba compiler flag): the loop allocates
       nothing (the engine hands it every array), so the atomic incref/decref pairs that Numba

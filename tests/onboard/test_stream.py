@@ -16,9 +16,7 @@ import pytest
 from test_detector import SEED, WATCHED, WATCHER, onboard_position_estimate, watched_scenario
 
 from formation_dfd.errors import FormationDFDError
-from formation_dfd.onboard.pair import PairDetector
 from formation_dfd.onboard.stream import FleetDetector, StaleSample, StreamingDetector
-from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER
 from formation_dfd.simulation.engine import simulate
 
 FAULT_TIME = 8.0  # s, as in test_detector's run
@@ -39,14 +37,7 @@ def samples(run):
 
 
 def detector_for(run, **options) -> StreamingDetector:
-    tables = run.detection.tables
-    row = int(tables.design_of[WATCHER - 1, CLASS_FOLLOWER])
-    pair = PairDetector(
-        tables.chains[row],
-        tables.threshold(WATCHER, WATCHED),
-        tables.window_steps,
-        tables.warmup_steps,
-    )
+    pair = run.detection.tables.pair_detector(WATCHER, WATCHED)
     return StreamingDetector({WATCHED: pair}, run.scenario.dt, **options)
 
 
@@ -141,14 +132,10 @@ def test_bad_settings_are_refused(watched_run):
 
 def fleet_for(run, **options) -> FleetDetector:
     tables = run.detection.tables
-    watchers = {}
-    for w, j in ((2, 1), (3, 2)):
-        cls = CLASS_FOLLOWER if j != 1 else CLASS_LEADER
-        row = int(tables.design_of[w - 1, cls])
-        pair = PairDetector(
-            tables.chains[row], tables.threshold(w, j), tables.window_steps, tables.warmup_steps
-        )
-        watchers[w] = StreamingDetector({j: pair}, run.scenario.dt, **options)
+    watchers = {
+        w: StreamingDetector({j: tables.pair_detector(w, j)}, run.scenario.dt, **options)
+        for w, j in ((2, 1), (3, 2))
+    }
     return FleetDetector(watchers)
 
 

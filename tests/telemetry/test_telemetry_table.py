@@ -15,9 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from formation_dfd.onboard.pair import PairDetector
 from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
-from formation_dfd.onboard.thresholds import CLASS_FOLLOWER
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation.engine import simulate
 from formation_dfd.telemetry.table import TelemetryError, check_telemetry, feed, read_telemetry
@@ -57,10 +55,7 @@ def write_log(run, path, estimate_of_target):
 
 
 def fleet_of(run):
-    tables = run.detection.tables
-    row = int(tables.design_of[WATCHER - 1, CLASS_FOLLOWER])
-    threshold = tables.threshold(WATCHER, WATCHED)
-    pair = PairDetector(tables.chains[row], threshold, tables.window_steps, tables.warmup_steps)
+    pair = run.detection.tables.pair_detector(WATCHER, WATCHED)
     return FleetDetector({WATCHER: StreamingDetector({WATCHED: pair}, run.scenario.dt)})
 
 

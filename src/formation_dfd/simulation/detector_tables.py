@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from formation_dfd.designs.thresholds_file import load_threshold_file
 from formation_dfd.errors import DesignError, ScenarioError
 from formation_dfd.onboard.chain import DiscreteChain, discrete_chain
+from formation_dfd.onboard.pair import PairDetector
 from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER, PAPER_THRESHOLDS
 
 if TYPE_CHECKING:
@@ -83,6 +84,17 @@ class DetectorTables:
         if found is not None:
             return found
         return float(self.thr_class[watcher - 1, self.vclass[watched - 1]])
+
+    def pair_detector(self, watcher: int, watched: int) -> PairDetector:
+        """The loop's detector of one pair (1-based ids) as a plain Python object: the chain of
+        the watcher's design for the watched vehicle's class, its J_th, window and warm-up."""
+        row = int(self.design_of[watcher - 1, self.vclass[watched - 1]])
+        return PairDetector(
+            self.chains[row],
+            self.threshold(watcher, watched),
+            self.window_steps,
+            self.warmup_steps,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: every initial pair's J_th and how it was set."""

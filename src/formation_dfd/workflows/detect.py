@@ -82,7 +82,6 @@ def detect_telemetry(
     OutputFolderError, CommandFailed
         ``out`` holds something else, or could not be written.
     """
-    from formation_dfd.onboard.pair import PairDetector
     from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
     from formation_dfd.scenarios import load_scenario
     from formation_dfd.simulation.detector_tables import build_detectors
@@ -124,15 +123,7 @@ def detect_telemetry(
         path = log.source
         watchers = {}
         for w in range(1, plan.n_vehicles + 1):
-            pairs = {}
-            for j in tables.sensed[w - 1]:
-                row = int(tables.design_of[w - 1, tables.vclass[j - 1]])
-                pairs[j] = PairDetector(
-                    tables.chains[row],
-                    tables.threshold(w, j),
-                    tables.window_steps,
-                    tables.warmup_steps,
-                )
+            pairs = {j: tables.pair_detector(w, j) for j in tables.sensed[w - 1]}
             if pairs:
                 start = float(log.t.min()) if len(log) else 0.0
                 watchers[w] = StreamingDetector(
