@@ -29,7 +29,7 @@ from formation_dfd.results.result import SimulationResult
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.scenarios.schema import Scenario
 from formation_dfd.simulation.engine import prepare, simulate
-from formation_dfd.simulation.kernel import S_RELATIVE
+from formation_dfd.simulation.kernel import S_GPS, S_RELATIVE
 
 WATCHER, WATCHED = 3, 2  # 1-based: the last of three in a string watches the middle one
 SENSING_RANGE = 2.5  # m: the runaway leaves it ~1.4 s after its fault
@@ -70,6 +70,33 @@ def watched_scenario():
     )
 
 
+def released_own_position(run: SimulationResult, watcher: int) -> np.ndarray:
+    """(n_steps + 1, 2) m: the watcher's own position as its detectors read it, rebuilt from
+    its recorded estimate and GPS samples (every step recorded).
+
+    At a GPS sample m (a step at which the held sample changes) the filter moved its estimate
+    by Δ = k0 (m − x̂⁻) = k0 (m − x̂⁺) / (1 − k0), x̂⁺ = x̂⁻ + Δ being what was recorded; the
+    detectors read x̂⁺ − u with u ← e^{−dt/τ_r} u + Δ per step (u ← e^{−dt/τ_r} u otherwise).
+    """
+    scenario, tr = run.scenario, run.traces
+    v = watcher - 1
+    k0 = prepare(scenario).gains[S_GPS][0]
+    tau = scenario.detection.gps_release
+    decay = np.exp(-scenario.dt / tau) if tau > 0 else 0.0
+    gps = tr.measured[:, v, 0:2]
+    fresh = np.vstack([[False, False], gps[1:] != gps[:-1]]).any(axis=1)
+    fresh[0] = True  # the loop samples every sensor at step 0
+    est = tr.estimate[:, v, 0:2]
+    u = np.zeros(2)
+    out = np.empty_like(est)
+    for k in range(len(run.time)):
+        u = decay * u
+        if fresh[k] and tau > 0:
+            u = u + k0 * (gps[k] - est[k]) / (1.0 - k0)
+        out[k] = est[k] - u
+    return out
+
+
 def onboard_position_estimate(run: SimulationResult, watcher: int) -> np.ndarray:
     """(n_steps + 1, 2) m: the watcher's estimate of the position of its first sensed vehicle,
     own estimate plus relative estimate, rebuilt from its own records only.
@@ -90,6 +117,7 @@ def onboard_position_estimate(run: SimulationResult, watcher: int) -> np.ndarray
     before = np.vstack([[0.0, 0.0], measured[:-1]])
     sampled = (measured != before).any(axis=1)
     est = tr.estimate[:, v]
+    own = released_own_position(run, watcher)
     rel = tr.state[0, j, :2] - tr.state[0, v, :2]
     rel_vel = np.zeros(2)
     out = np.empty((len(run.time), 2))
@@ -100,7 +128,7 @@ def onboard_position_estimate(run: SimulationResult, watcher: int) -> np.ndarray
             innovation = measured[k, 0] * np.array([np.cos(world), np.sin(world)]) - rel
             rel = rel + k0 * innovation
             rel_vel = rel_vel + k1 * innovation
-        out[k] = est[k, :2] + rel
+        out[k] = own[k] + rel
         vel[k] = est[k, 6:8] + rel_vel
         rel = rel + rel_vel * scenario.dt
     return out, vel, sampled
@@ -149,6 +177,28 @@ def test_residue_is_the_chain_on_the_watchers_own_data(watched_run, design):
         r_true = offline_residue(design, label, run.scenario.detection.tau_d, run.time, true_y, 0.0)
         before = run.time < FAULT_TIME
         assert np.max(np.abs(tr.residue[before, v, 0, axis] - r_true[before])) > 1e-2
+
+
+def test_gps_corrections_reach_the_detectors_as_ramps(watched_run):
+    run, tr = watched_run, watched_run.traces
+    v = WATCHER - 1
+    own = released_own_position(run, WATCHER)
+    # The record against the rebuild from the estimate and GPS samples: both carry positions of
+    # ≲ 30 m, so rounding differs by ~1e-14 m; 1e-10 m is far below a step missed (~1e-2 m).
+    np.testing.assert_allclose(tr.detector_position[:, v], own, rtol=0, atol=1e-10)
+    # What the release buys: the estimate jumps by k0 × innovation at each 1 Hz GPS sample
+    # (≈ 4 cm here), the position the detectors read by 1/(τ_r / dt) of it at most.
+    steps = np.abs(np.diff(tr.estimate[:, v, 0:2], axis=0) - np.diff(tr.state[:, v, 0:2], axis=0))
+    smooth = np.abs(np.diff(own, axis=0) - np.diff(tr.state[:, v, 0:2], axis=0))
+    gps_step = np.arange(1, len(run.time)) % 100 == 0
+    assert steps[gps_step].max() > 0.02
+    assert smooth[gps_step].max() < 0.1 * steps[gps_step].max()
+
+
+def test_without_a_release_the_detectors_read_the_navigation_estimate():
+    run = simulate(watched_scenario().override(detection={"gps_release": 0.0}), seed=SEED)
+    tr = run.traces
+    np.testing.assert_array_equal(tr.detector_position, tr.estimate[..., 0:2])
 
 
 def test_rms_is_the_sliding_window_of_the_residue(watched_run):

@@ -720,6 +720,7 @@ def thresholds_document(
         "peak": {
             "what": "max over the run of max(rms r_x, rms r_y) once the detector may alarm",
             "window_s": det.window,
+            "gps_release_s": det.gps_release,
             "warmup_s": max(det.warmup, det.window),
             "sampled_every_s": cal.flight.record_interval,
         },

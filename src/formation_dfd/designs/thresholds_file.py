@@ -13,13 +13,11 @@ from pathlib import Path
 
 from formation_dfd.errors import ScenarioError
 
-__all__ = ["THRESHOLDS_FORMAT", "load_threshold_file"]
+__all__ = ["THRESHOLDS_FORMAT", "check_calibrated_settings", "load_threshold_file"]
 THRESHOLDS_FORMAT = "formation-dfd thresholds 1"
 
 
-def load_threshold_file(path: str | Path) -> dict[tuple[int, int], float]:
-    """The calibrated J_th of a thresholds file, keyed by (watcher, watched), 1-based, m."""
-    p = Path(path)
+def _read(p: Path) -> dict:
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -31,6 +29,44 @@ def load_threshold_file(path: str | Path) -> dict[tuple[int, int], float]:
             f"detection.thresholds: {p} is not a thresholds file (no {THRESHOLDS_FORMAT!r} "
             "marker); write one with formation-dfd thresholds SCENARIO --out DIR"
         )
+    return doc
+
+
+def check_calibrated_settings(path: str | Path, window: float, gps_release: float) -> None:
+    """Refuse a thresholds file calibrated on residues of another kind than the scenario's.
+
+    A J_th is a level of the windowed rms of one residue: the rms window τ (s) and the release
+    time τ_r of the own GPS corrections (s, ``detection.gps_release``) change that residue's
+    fault-free level, so a file calibrated with other values would set the false-alarm rate
+    at random. A file without ``peak.gps_release_s`` was calibrated before the release
+    existed, on the navigation estimate itself (τ_r = 0).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the file, both settings and the command that calibrates for the scenario.
+    """
+    p = Path(path)
+    peak = _read(p).get("peak") or {}
+    calibrated = {
+        "window": float(peak.get("window_s", window)),
+        "gps_release": float(peak.get("gps_release_s", 0.0)),
+    }
+    flown = {"window": float(window), "gps_release": float(gps_release)}
+    differ = [k for k in flown if not math.isclose(calibrated[k], flown[k], abs_tol=1e-12)]
+    if differ:
+        said = ", ".join(f"detection.{k} = {calibrated[k]:g} s" for k in differ)
+        asked = ", ".join(f"{flown[k]:g} s" for k in differ)
+        raise ScenarioError(
+            f"detection.thresholds: {p} was calibrated with {said}; this scenario flies {asked}: "
+            "calibrate for it (formation-dfd thresholds SCENARIO --out DIR) or set it back"
+        )
+
+
+def load_threshold_file(path: str | Path) -> dict[tuple[int, int], float]:
+    """The calibrated J_th of a thresholds file, keyed by (watcher, watched), 1-based, m."""
+    p = Path(path)
+    doc = _read(p)
     out: dict[tuple[int, int], float] = {}
     for i, pair in enumerate(doc.get("pairs") or []):
         try:

@@ -2,8 +2,14 @@
 
 Per follower and per vehicle it watches (Sec. III.B, Eqs. (13)-(15)), per planar axis, the
 watcher runs the LTI chain of :func:`formation_dfd.onboard.observer.chain_matrices` on its
-*estimate* of the watched vehicle's position, ``est[v] + rel[v, m]`` (its own navigation
-estimate plus its filtered relative measurement, never the true state):
+*estimate* of the watched vehicle's position, ``(est[v] − unreleased[v]) + rel[v, m]`` (its
+own navigation estimate plus its filtered relative measurement, never the true state). The
+own part is the navigation estimate with each GPS correction released over τ_r
+(``detection.gps_release``, 5 s by default; ``unreleased`` is what is left of the corrections,
+:func:`formation_dfd.simulation.kernel._sense_and_correct`): a correction step of the own
+estimate (k0 × innovation, about 4 cm at 1 Hz) would otherwise pass into r with gain 1 at high
+frequency, where nothing the watched vehicle does can be told from it. With τ_r = 0 the
+detectors read the navigation estimate itself, as in the paper (``paper-original``):
 
 * the low-passed derivative of Eq. (15) (τ_d),
 * the filtered inversion of the nominal model, Eq. (14) (τ_f, type-1 or type-2 filter),
@@ -157,11 +163,11 @@ def crossing(rms_x, rms_y, thr):
 
 
 @jit_internal
-def _start_detector(v, m, k, est, rel, det, warmup_steps):
+def _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps):
     """Start slot m of vehicle v in the steady state of a ramp through its current estimate."""
     c = det.dclass[v, m]
     for a in range(2):
-        y = est[v, a] + rel[v, m, a]
+        y = (est[v, a] - unreleased[v, a]) + rel[v, m, a]
         vel = est[v, 6 + a] + rel[v, m, 2 + a]
         chain_start(det.m0[c], det.m1[c], det.s[v, m, a], y, vel)
         for i in range(det.ring.shape[3]):
@@ -372,6 +378,7 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     Returns the next free DFS stamp.
     """
     est, rel, rel_ok, links, link_gains = ob.est, ob.rel, ob.rel_ok, ob.links, ob.link_gains
+    unreleased = ob.unreleased
     n_window = det.ring.shape[3]
     pos = k % n_window
     warmup_steps = int(dcfg[0])
@@ -385,9 +392,11 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
             if j < 0 or not det.watch[v, m] or not rel_ok[v, m]:
                 continue
             if not det.ok[v, m]:
-                _start_detector(v, m, k, est, rel, det, warmup_steps)
-            rms_x = _step_axis(v, m, 0, est[v, 0] + rel[v, m, 0], pos, det)
-            rms_y = _step_axis(v, m, 1, est[v, 1] + rel[v, m, 1], pos, det)
+                _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps)
+            own_x = est[v, 0] - unreleased[v, 0]
+            own_y = est[v, 1] - unreleased[v, 1]
+            rms_x = _step_axis(v, m, 0, own_x + rel[v, m, 0], pos, det)
+            rms_y = _step_axis(v, m, 1, own_y + rel[v, m, 1], pos, det)
             thr = det.thr[v, m]
             if det.alarmed[v, m] or k < det.ready[v, m]:
                 continue

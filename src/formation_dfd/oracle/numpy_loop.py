@@ -82,6 +82,7 @@ from formation_dfd.simulation.kernel import (
     C_FF_ACC,
     C_FF_LOOKAHEAD,
     C_FF_WINDOW,
+    C_GPS_RELEASE,
     C_HEADING_MIN_SPEED,
     C_HOVER_TRIM,
     C_IDEAL,
@@ -394,6 +395,7 @@ class _Fleet:
 
     state: np.ndarray  # (n, 12) true state
     est: np.ndarray  # (n, 12) onboard estimate
+    unreleased: np.ndarray  # (n, 2) GPS corrections of est[:, :2] not yet released, m
     meas: np.ndarray  # (n, 6) held own-sensor samples
     rel: np.ndarray  # (n, L, 4) relative position and velocity estimate of each link, m, m/s
     rel_ok: np.ndarray  # (n, L) bool: the link's relative estimate is initialised
@@ -427,6 +429,7 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
     return _Fleet(
         state=state,
         est=state.copy(),
+        unreleased=np.zeros((n, 2)),
         meas=np.zeros((n, 6)),
         rel=rel,
         rel_ok=valid.copy(),
@@ -608,11 +611,19 @@ def _sense_and_correct(
     the bearing is turned into the world frame with the vehicle's own yaw estimate.
     """
     state, est, meas = fleet.state, fleet.est, fleet.meas
+    # The release of GPS corrections to the detectors: what is left of each decays by
+    # exp(−dt/τ_r) per step; a new correction's position step joins it (0: none kept).
+    release = cfg[C_GPS_RELEASE]
+    if release > 0.0:
+        fleet.unreleased *= release
     if due[S_GPS]:
         meas[:, 0] = state[:, 0] + cfg[C_SIGMA_GPS] * noise[:, 0]
         meas[:, 1] = state[:, 1] + cfg[C_SIGMA_GPS] * noise[:, 1]
-        _correct(est, 0, 6, meas[:, 0] - est[:, 0], gains[S_GPS])
-        _correct(est, 1, 7, meas[:, 1] - est[:, 1], gains[S_GPS])
+        innovation = meas[:, 0:2] - est[:, 0:2]
+        _correct(est, 0, 6, innovation[:, 0], gains[S_GPS])
+        _correct(est, 1, 7, innovation[:, 1], gains[S_GPS])
+        if release > 0.0:
+            fleet.unreleased += gains[S_GPS][0] * innovation
     if due[S_SONAR]:
         meas[:, 2] = state[:, 2] + cfg[C_SIGMA_SONAR] * noise[:, 2]
         _correct(est, 2, 8, meas[:, 2] - est[:, 2], gains[S_SONAR])
@@ -684,7 +695,8 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
 
     A slot runs when it watches a vehicle whose relative estimate has had a sample. Its
     chain input per axis is the watcher's *estimate* of the watched vehicle's position,
-    ``y = p̂_v + p̂_vj`` (own navigation estimate plus relative estimate: no true state). A
+    ``y = (p̂_v − u_v) + p̂_vj`` (own navigation estimate, less the GPS corrections not yet
+    released to the detectors, plus relative estimate: no true state). A
     chain that starts now is put where a ramp through (y, its estimated velocity) would have
     brought it, ``s = M0 y + M1 ẏ``. Then, for all running slots at once,
     ``r = C s + D y`` and ``s ← Φ s + Γ y`` as matrix products over the (slot, axis) stack,
@@ -694,7 +706,7 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
     """
     links, est, rel = fleet.links, fleet.est, fleet.rel
     run = (links >= 0) & det.watch & fleet.rel_ok  # (n, L)
-    y = est[:, None, 0:2] + rel[..., 0:2]  # (n, L, 2) m
+    y = (est[:, None, 0:2] - fleet.unreleased[:, None, :]) + rel[..., 0:2]  # (n, L, 2) m
     start = run & ~det.ok
     if start.any():
         ydot = est[:, None, 6:8] + rel[..., 2:4]  # m/s
@@ -1190,6 +1202,7 @@ def _record(
     followed = (links >= 0) & (fleet.link_gains > 0.0)
     traces.state[r] = state
     traces.estimate[r] = fleet.est
+    traces.detector_position[r] = fleet.est[:, 0:2] - fleet.unreleased
     traces.measured[r] = fleet.meas
     traces.relative[r] = fleet.relmeas[:, 0, :]
     traces.forces[r] = fleet.applied

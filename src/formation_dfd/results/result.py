@@ -102,12 +102,18 @@ def _constant_link_spans(links: np.ndarray) -> list[tuple[int, int]]:
     return list(itertools.pairwise(edges))
 
 
+DETECTOR_POSITION_NAME = "own position the detectors read (GPS corrections released)"
+
+
 @dataclass(frozen=True)
 class Traces:
     """Recorded signals, each shaped (n_samples, n_vehicles, ...)."""
 
     state: np.ndarray  # (.., 12) true state
     estimate: np.ndarray  # (.., 12) onboard navigation estimate
+    # (.., 2) m: the own position (x, y) the detectors read: the estimate with each GPS
+    # correction released over detection.gps_release (equal to estimate[..., :2] when 0)
+    detector_position: np.ndarray
     measured: np.ndarray  # (.., 6) held sensor outputs
     relative: np.ndarray  # (.., 2) held range (m) and bearing (rad) to the first sensed vehicle
     forces: np.ndarray  # (.., 4) motor forces produced, N
@@ -136,6 +142,7 @@ class Traces:
             role=np.zeros(shape, dtype=np.int64),
             state=np.full((*shape, 12), np.nan),
             estimate=np.full((*shape, 12), np.nan),
+            detector_position=np.full((*shape, 2), np.nan),
             measured=np.full((*shape, 6), np.nan),
             relative=np.full((*shape, 2), np.nan),
             forces=np.full((*shape, 4), np.nan),
@@ -432,6 +439,9 @@ class SimulationResult:
                 "state": var(tr.state, (*tv, "state_channel"), "see state_units", "true state"),
                 "estimate": var(
                     tr.estimate, (*tv, "state_channel"), "see state_units", "onboard estimate"
+                ),
+                "detector_position": var(
+                    tr.detector_position, (*tv, "axis_xy"), "m", DETECTOR_POSITION_NAME
                 ),
                 "measured": var(
                     tr.measured, (*tv, "sensor_channel"), "see sensor_units", "held sensor output"

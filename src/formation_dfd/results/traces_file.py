@@ -36,6 +36,13 @@ LAYOUT: tuple[tuple[str, tuple[str, ...], str, str, str | None], ...] = (
     ("state", (*_TV, "state_channel"), "see state_units", "true state", "state_units"),
     ("estimate", (*_TV, "state_channel"), "see state_units", "onboard estimate", "state_units"),
     (
+        "detector_position",
+        (*_TV, "axis_xy"),
+        "m",
+        "own position the detectors read (GPS corrections released)",
+        None,
+    ),
+    (
         "measured",
         (*_TV, "sensor_channel"),
         "see sensor_units",
@@ -65,6 +72,7 @@ def _data(result: SimulationResult) -> dict[str, np.ndarray]:
     return {
         "state": tr.state,
         "estimate": tr.estimate,
+        "detector_position": tr.detector_position,
         "measured": tr.measured,
         "relative_range": tr.relative[..., 0],
         "relative_bearing": tr.relative[..., 1],

@@ -178,6 +178,9 @@ class DetectionSpec(_Section):
     window: PositiveReal = 1.0  # s, tau of the rms (Sec. IV: 1 s)
     tau_d: PositiveReal = 0.05  # s, derivative filter of Eq. (15) (Sec. IV)
     warmup: NonNegativeReal = 2.0  # s a detector runs, after it starts, before it may alarm
+    # Each GPS correction of the watcher's own position estimate reaches its detectors as a
+    # first-order ramp, not a step (onboard/detector.py; docs/detection.md, D7).
+    gps_release: NonNegativeReal = 5.0  # s, τ_r of that ramp (0: at once, as in the paper)
     watch: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [3, 2]}
     recovery: bool = True  # on an alarm about a followed vehicle, re-link past it (Fig. 5)
     orphan: Literal["lead", "hover"] = "lead"  # nobody left to follow: fly its slot, or stop
@@ -433,7 +436,11 @@ def _key_path(loc: tuple) -> str:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            out += f".{part}" if out else str(part)
+            # A key that is not a plain word ("a\nb", a tab, a quote) is quoted as Python
+            # would, so that the one-line message stays one line and shows what was typed.
+            name = str(part)
+            name = name if name.isprintable() and name.strip() == name else repr(name)
+            out += f".{name}" if out else name
     return out
 
 

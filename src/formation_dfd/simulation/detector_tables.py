@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_dfd.designs.thresholds_file import load_threshold_file
+from formation_dfd.designs.thresholds_file import check_calibrated_settings, load_threshold_file
 from formation_dfd.errors import DesignError, ScenarioError
 from formation_dfd.onboard.chain import DiscreteChain, discrete_chain
 from formation_dfd.onboard.pair import PairDetector
@@ -192,6 +192,7 @@ def resolve_thresholds(
     pairs: dict[tuple[int, int], float] = {}
     source = {"rule": det.thresholds, "scale": f"{scale:g}"}
     if det.thresholds not in ("paper", "analytic"):
+        check_calibrated_settings(det.thresholds, det.window, det.gps_release)
         pairs = {k: value * scale for k, value in load_threshold_file(det.thresholds).items()}
         source["file"] = str(Path(det.thresholds).resolve())
     for v in range(1, n + 1):

@@ -98,7 +98,15 @@ def config_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
         ("ff_window", gd.feedforward_window),
         ("ff_acc", float(gd.feedforward_acceleration)),
         ("sensing_range", scenario.detection.sensing_range),
+        ("gps_release", gps_release_factor(scenario)),
     )
+
+
+def gps_release_factor(scenario: Scenario) -> float:
+    """exp(−dt/τ_r) for ``detection.gps_release`` = τ_r > 0 (s), else 0: what is left, after
+    one step, of a GPS correction not yet released to the detectors' own position."""
+    tau = scenario.detection.gps_release
+    return math.exp(-scenario.dt / tau) if tau > 0.0 else 0.0
 
 
 def pack_fields(named: Iterable[tuple[str, float]]) -> np.ndarray:
@@ -650,6 +658,7 @@ def simulate(
         kernel.Recorder(
             traces.state,
             traces.estimate,
+            traces.detector_position,
             traces.measured,
             traces.relative,
             traces.forces,

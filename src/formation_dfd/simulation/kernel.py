@@ -133,6 +133,9 @@ C_IDEAL = _cfg("ideal", "1", "ideal sensors: the loops see the true state")
 C_FF_WINDOW = _cfg("ff_window", "m", "arc over which the plan's velocity is averaged")
 C_FF_ACC = _cfg("ff_acc", "1", "the feed-forward includes the plan's acceleration")
 C_SENSING_RANGE = _cfg("sensing_range", "m", "relative sensors see this far (inf: unlimited)")
+C_GPS_RELEASE = _cfg(
+    "gps_release", "1", "exp(−dt/τ_r): per step, what is left of a GPS correction to release"
+)
 
 CFG: tuple[CfgField, ...] = tuple(_declared)
 CFG_FIELDS: tuple[str, ...] = tuple(f.name for f in CFG)
@@ -166,6 +169,7 @@ Onboard = namedtuple(
     "Onboard",
     (
         "est",  # (n, 12) navigation estimate of the vehicle's own state
+        "unreleased",  # (n, 2) m: GPS corrections of est[:, :2] not yet passed to the detectors
         "meas",  # (n, 6) held sensor samples (MEAS_NAMES)
         "rel",  # (n, L, 4) relative position and velocity estimate of each sensed vehicle
         "rel_ok",  # (n, L) the link's estimate has had a sample
@@ -192,6 +196,7 @@ Recorder = namedtuple(
     (
         "state",
         "est",
+        "own_detect",  # (n_samples, n, 2) m: the own position the detectors read
         "meas",
         "rel",
         "forces",
@@ -228,13 +233,31 @@ def _correct(est, v, i_val, i_rate, innovation, k0, k1):
 
 
 @jit_internal
-def _sense_and_correct(v, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng):
-    """Step 2 for vehicle v: sample the sensors that are ``due`` now, correct the estimates."""
+def _sense_and_correct(
+    v, due, state, est, unreleased, meas, rel, rel_ok, relmeas, links, cfg, gains, rng
+):
+    """Step 2 for vehicle v: sample the sensors that are ``due`` now, correct the estimates.
+
+    With a release time τ_r (``cfg[C_GPS_RELEASE]`` = exp(−dt/τ_r) > 0) the position step a GPS
+    correction makes in the navigation estimate is also added to ``unreleased``, which decays by
+    that factor every step: the detectors read ``est − unreleased``, an own position through
+    which each correction passes as a first-order ramp of time constant τ_r instead of a step
+    (see :func:`formation_dfd.onboard.detector.detect_all`).
+    """
+    release = cfg[C_GPS_RELEASE]
+    if release > 0.0:
+        unreleased[v, 0] *= release
+        unreleased[v, 1] *= release
     if due[S_GPS]:
         meas[v, 0] = state[v, 0] + cfg[C_SIGMA_GPS] * rng.standard_normal()
         meas[v, 1] = state[v, 1] + cfg[C_SIGMA_GPS] * rng.standard_normal()
-        _correct(est, v, 0, 6, meas[v, 0] - est[v, 0], gains[S_GPS, 0], gains[S_GPS, 1])
-        _correct(est, v, 1, 7, meas[v, 1] - est[v, 1], gains[S_GPS, 0], gains[S_GPS, 1])
+        ix = meas[v, 0] - est[v, 0]
+        iy = meas[v, 1] - est[v, 1]
+        _correct(est, v, 0, 6, ix, gains[S_GPS, 0], gains[S_GPS, 1])
+        _correct(est, v, 1, 7, iy, gains[S_GPS, 0], gains[S_GPS, 1])
+        if release > 0.0:
+            unreleased[v, 0] += gains[S_GPS, 0] * ix
+            unreleased[v, 1] += gains[S_GPS, 0] * iy
     if due[S_SONAR]:
         meas[v, 2] = state[v, 2] + cfg[C_SIGMA_SONAR] * rng.standard_normal()
         _correct(est, v, 2, 8, meas[v, 2] - est[v, 2], gains[S_SONAR, 0], gains[S_SONAR, 1])
@@ -667,8 +690,9 @@ def _sense_all(ideal, due, state, ob, cfg, gains, rng):
             _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links)
         else:
             _sense_and_correct(
-                v, due, state, est, meas, rel, rel_ok, relmeas, links, cfg, gains, rng
-            )
+                v, due, state, est, ob.unreleased, meas, rel, rel_ok, relmeas, links, cfg, gains,
+                rng,
+            )  # fmt: skip
 
 
 @jit_stage
@@ -711,6 +735,8 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role, re
         for c in range(12):
             rec_state[r, v, c] = state[v, c]
             rec_est[r, v, c] = est[v, c]
+        rec.own_detect[r, v, 0] = est[v, 0] - ob.unreleased[v, 0]
+        rec.own_detect[r, v, 1] = est[v, 1] - ob.unreleased[v, 1]
         for c in range(6):
             rec_meas[r, v, c] = meas[v, c]
         rec_rel[r, v, 0] = relmeas[v, 0, 0]
@@ -766,6 +792,7 @@ def new_onboard(n: int, n_links: int, links: np.ndarray, link_gains: np.ndarray)
     """
     return Onboard(
         est=np.zeros((n, 12)),
+        unreleased=np.zeros((n, 2)),
         meas=np.zeros((n, 6)),
         rel=np.zeros((n, n_links, 4)),
         rel_ok=np.zeros((n, n_links), dtype=np.bool_),
@@ -804,6 +831,8 @@ def _start_run(state, heading, ob):
         course[v, 1] = math.sin(heading[v])
         for c in range(12):
             est[v, c] = state[v, c]
+        ob.unreleased[v, 0] = 0.0
+        ob.unreleased[v, 1] = 0.0
         for m in range(links.shape[1]):
             j = links[v, m]
             if j >= 0:
