@@ -442,3 +442,11 @@ def test_a_watcher_with_its_own_design_agrees(paper):
     assert tables.threshold(3, 2) == tables.analytic[2] != tables.threshold(4, 3)
     by_3 = next(r for r in fast.detection.recoveries if r.vehicle == 3)
     assert by_3.follows == (1,)
+
+
+def test_self_check_agrees(paper):
+    # The faulty 2 of a five-vehicle string suspects itself ~5 s after its hardover (its GPS
+    # innovations grow): it stops following and flies the plan; both loops log it at one step.
+    scenario = string_with_fault(paper, 2, self_check_limit=4.0).override(duration=30.0)
+    fast, _ = assert_same_detection(scenario)
+    assert [r.vehicle for r in fast.detection.recoveries if r.outcome == "self_suspect"] == [2]

@@ -53,6 +53,7 @@ ORPHAN_NONE_LEFT = 1  # every candidate was suspected or the faulty vehicle has 
 ORPHAN_OUT_OF_RANGE = 2  # candidates remained, all out of sensing range
 ORPHAN_CYCLE = 3  # candidates in range would have closed a cycle
 SLOTS_FULL = 4  # a candidate found no free slot (max_links too small); others kept
+SELF_SUSPECT = 5  # the vehicle's own-consistency check failed: it suspects itself
 
 Detector = namedtuple(
     "Detector",
@@ -81,6 +82,7 @@ Detector = namedtuple(
         "vclass",  # (n,) design class of each vehicle when watched
         "design_of",  # (n, 2) the design row watcher v runs on a watched vehicle of class c
         "suspects",  # (n, K) 0-based vehicles each vehicle has raised an alarm about, −1 pad
+        "self_suspect",  # (n,) bool: the vehicle's own-consistency check has failed
         "work",  # (S,) scratch for the state update
     ),
 )
@@ -370,12 +372,43 @@ def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
     return stamp
 
 
+@jit_internal
+def _check_self(v, k, ob, det, mission, rlog, limit, recovery, orphan):
+    """Vehicle v's own-consistency check (issue 16, item 5): a vehicle whose sensors disagree
+    with its own model of itself (the largest of its NIS statistics above ``limit``, see
+    :func:`formation_dfd.simulation.kernel._consistency`) suspects itself, once. With recovery
+    on it stops following (its alarms about others then trigger no re-link: they are kept as
+    the alarms of a suspect) and flies the safe action; the event is logged as a recovery with
+    outcome SELF_SUSPECT (dropped: itself)."""
+    worst = 0.0
+    for g in range(ob.consistency.shape[1]):
+        worst = max(worst, ob.consistency[v, g])
+    if worst <= limit:
+        return
+    det.self_suspect[v] = True
+    links, link_gains = ob.links, ob.link_gains
+    if recovery:
+        for m in range(links.shape[1]):
+            link_gains[v, m] = 0.0
+        mission.role[v] = ROLE_LEADER if orphan == ORPHAN_LEAD else ROLE_HOVER
+        ob.gf_ok[v] = False
+    i = rlog.count[0]
+    if i < rlog.vehicle.shape[0]:
+        rlog.vehicle[i] = v
+        rlog.step[i] = k
+        rlog.dropped[i] = v
+        rlog.outcome[i] = SELF_SUSPECT
+        for m in range(links.shape[1]):
+            rlog.links[i, m] = links[v, m] if link_gains[v, m] > 0.0 else -1
+    rlog.count[0] = i + 1
+
+
 @jit_stage_cached
 def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     """Every watcher's detectors for step k; alarms, and the recoveries they trigger.
 
-    ``dcfg`` = (warm-up steps, recovery on, orphan rule, sensing range m) as floats.
-    Returns the next free DFS stamp.
+    ``dcfg`` = (warm-up steps, recovery on, orphan rule, sensing range m, own-consistency
+    limit: 0 for none) as floats. Returns the next free DFS stamp.
     """
     est, rel, rel_ok, links, link_gains = ob.est, ob.rel, ob.rel_ok, ob.links, ob.link_gains
     unreleased = ob.unreleased
@@ -385,7 +418,10 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     recovery = dcfg[1] > 0.0
     orphan = int(dcfg[2])
     pending = mission.pending
+    self_limit = dcfg[4]
     for v in range(est.shape[0]):
+        if self_limit > 0.0 and not det.self_suspect[v]:
+            _check_self(v, k, ob, det, mission, rlog, self_limit, recovery, orphan)
         n_pending = 0
         for m in range(links.shape[1]):
             j = links[v, m]

@@ -88,6 +88,11 @@ from formation_dfd.simulation.kernel import (
     C_IDEAL,
     C_KD,
     C_KP,
+    C_SELF_COMPASS,
+    C_SELF_GPS,
+    C_SELF_LIMIT,
+    C_SELF_SONAR,
+    C_SELF_TILT,
     C_SENSING_RANGE,
     C_SIGMA_BEARING,
     C_SIGMA_COMPASS,
@@ -396,6 +401,7 @@ class _Fleet:
     state: np.ndarray  # (n, 12) true state
     est: np.ndarray  # (n, 12) onboard estimate
     unreleased: np.ndarray  # (n, 2) GPS corrections of est[:, :2] not yet released, m
+    consistency: np.ndarray  # (n, 4) exponential mean of the NIS: gps, sonar, tilt, compass
     meas: np.ndarray  # (n, 6) held own-sensor samples
     rel: np.ndarray  # (n, L, 4) relative position and velocity estimate of each link, m, m/s
     rel_ok: np.ndarray  # (n, L) bool: the link's relative estimate is initialised
@@ -430,6 +436,7 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         state=state,
         est=state.copy(),
         unreleased=np.zeros((n, 2)),
+        consistency=np.zeros((n, 4)),
         meas=np.zeros((n, 6)),
         rel=rel,
         rel_ok=valid.copy(),
@@ -487,6 +494,8 @@ class _Detectors:
     warmup: int  # steps
     recovery: bool
     orphan_role: int  # ROLE_HOVER or ROLE_LEADER
+    self_limit: float  # mean NIS above which a vehicle suspects itself (0: no check)
+    self_suspect: np.ndarray  # (n,) bool
     sensing_range: float  # m
     alarms: list[Alarm]
     recoveries: list[Recovery]
@@ -545,6 +554,8 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
         warmup=tables.warmup_steps,
         recovery=bool(inputs.recovery),
         orphan_role=ROLE_LEADER if inputs.orphan == "lead" else ROLE_HOVER,
+        self_limit=float(inputs.cfg[C_SELF_LIMIT]),
+        self_suspect=np.zeros(n, bool),
         sensing_range=float(inputs.cfg[C_SENSING_RANGE]),
         alarms=[],
         recoveries=[],
@@ -594,6 +605,18 @@ def _correct(
     est[:, i_rate] += gain[1] * innovation
 
 
+def _fold_nis(
+    fleet: _Fleet, g: int, factor: float, innovation: np.ndarray, sigma: float, k0: float
+) -> None:
+    """The own-consistency statistic ``g`` after a sample: the exponential mean (``factor`` per
+    sample) of the normalised innovation squared, Σ ν² (1 − k0) / (σ² dof), whose mean is 1
+    while the vehicle's model of itself holds (the innovation's variance is σ²/(1 − k0))."""
+    if factor > 0.0:
+        dof = innovation.shape[1]
+        nis = (innovation**2).sum(axis=1) * (1.0 - k0) / (sigma * sigma * dof)
+        fleet.consistency[:, g] = factor * fleet.consistency[:, g] + (1.0 - factor) * nis
+
+
 def _sense_and_correct(
     fleet: _Fleet,
     due: np.ndarray,
@@ -624,18 +647,27 @@ def _sense_and_correct(
         _correct(est, 1, 7, innovation[:, 1], gains[S_GPS])
         if release > 0.0:
             fleet.unreleased += gains[S_GPS][0] * innovation
+        _fold_nis(fleet, 0, cfg[C_SELF_GPS], innovation, cfg[C_SIGMA_GPS], gains[S_GPS][0])
     if due[S_SONAR]:
         meas[:, 2] = state[:, 2] + cfg[C_SIGMA_SONAR] * noise[:, 2]
-        _correct(est, 2, 8, meas[:, 2] - est[:, 2], gains[S_SONAR])
+        innovation = meas[:, 2:3] - est[:, 2:3]
+        _correct(est, 2, 8, innovation[:, 0], gains[S_SONAR])
+        _fold_nis(fleet, 1, cfg[C_SELF_SONAR], innovation, cfg[C_SIGMA_SONAR], gains[S_SONAR][0])
     if due[S_TILT]:
         meas[:, 3] = state[:, 4] + cfg[C_SIGMA_TILT] * noise[:, 3]
         meas[:, 4] = state[:, 5] + cfg[C_SIGMA_TILT] * noise[:, 4]
-        _correct(est, 4, 10, meas[:, 3] - est[:, 4], gains[S_TILT])
-        _correct(est, 5, 11, meas[:, 4] - est[:, 5], gains[S_TILT])
+        innovation = meas[:, 3:5] - est[:, 4:6]
+        _correct(est, 4, 10, innovation[:, 0], gains[S_TILT])
+        _correct(est, 5, 11, innovation[:, 1], gains[S_TILT])
+        _fold_nis(fleet, 2, cfg[C_SELF_TILT], innovation, cfg[C_SIGMA_TILT], gains[S_TILT][0])
     if due[S_COMPASS]:
         meas[:, 5] = wrap_angle(state[:, 3] + cfg[C_SIGMA_COMPASS] * noise[:, 5])
-        _correct(est, 3, 9, wrap_angle(meas[:, 5] - est[:, 3]), gains[S_COMPASS])
+        innovation = wrap_angle(meas[:, 5:6] - est[:, 3:4])
+        _correct(est, 3, 9, innovation[:, 0], gains[S_COMPASS])
         est[:, 3] = wrap_angle(est[:, 3])
+        _fold_nis(
+            fleet, 3, cfg[C_SELF_COMPASS], innovation, cfg[C_SIGMA_COMPASS], gains[S_COMPASS][0]
+        )
     if due[S_RELATIVE]:
         valid = (fleet.links >= 0) & in_range
         j = np.where(valid, fleet.links, 0)
@@ -705,6 +737,16 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
     vehicles trigger a recovery (:func:`_recover`), per watcher in vehicle order.
     """
     links, est, rel = fleet.links, fleet.est, fleet.rel
+    suspects_now = []
+    if det.self_limit > 0.0:
+        fails = ~det.self_suspect & (fleet.consistency.max(axis=1) > det.self_limit)
+        suspects_now = [int(v) for v in np.flatnonzero(fails)]
+        for v in suspects_now:
+            det.self_suspect[v] = True
+            if det.recovery:
+                fleet.link_gains[v] = 0.0
+                fleet.role[v] = det.orphan_role
+                fleet.gf_ok[v] = False
     run = (links >= 0) & det.watch & fleet.rel_ok  # (n, L)
     y = (est[:, None, 0:2] - fleet.unreleased[:, None, :]) + rel[..., 0:2]  # (n, L, 2) m
     start = run & ~det.ok
@@ -723,6 +765,7 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
         det.alarmed[start] = False
         det.ok[start] = True
     if not run.any():
+        _log_and_recover(fleet, det, suspects_now, {}, k, dt)
         return
     c = det.dclass[run]  # (R,)
     s = det.s[run]  # (R, 2, S)
@@ -764,12 +807,36 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
             pending.setdefault(v, []).append(j)
         elif j not in det.suspects[v]:
             det.suspects[v].append(j)  # watched only: nothing to drop, but not a candidate
-    if not det.recovery:
-        return
-    for v, dropped in pending.items():
-        if fleet.role[v] != ROLE_FOLLOWER:
+    _log_and_recover(fleet, det, suspects_now, pending, k, dt)
+
+
+def _log_and_recover(
+    fleet: _Fleet,
+    det: _Detectors,
+    suspects_now: list[int],
+    pending: dict[int, list[int]],
+    k: int,
+    dt: float,
+) -> None:
+    """Log the vehicles that suspect themselves now and run the recoveries of the alarms.
+
+    The loop runs each vehicle's own check, then its detectors and recoveries, vehicle by
+    vehicle: the log interleaves the two kinds in that order."""
+    for v in sorted(set(suspects_now) | set(pending)):
+        if v in suspects_now:
+            followed = (fleet.links[v] >= 0) & (fleet.link_gains[v] > 0.0)
+            det.recoveries.append(
+                Recovery(
+                    vehicle=v + 1,
+                    time_s=k * dt,
+                    dropped=v + 1,
+                    outcome="self_suspect",
+                    follows=tuple(int(i) + 1 for i in fleet.links[v][followed]),
+                )
+            )
+        if not det.recovery or fleet.role[v] != ROLE_FOLLOWER:
             continue
-        for j in dropped:
+        for j in pending.get(v, []):
             _recover(fleet, det, v, j, k, dt)
 
 
@@ -1203,6 +1270,7 @@ def _record(
     traces.state[r] = state
     traces.estimate[r] = fleet.est
     traces.detector_position[r] = fleet.est[:, 0:2] - fleet.unreleased
+    traces.consistency[r] = fleet.consistency
     traces.measured[r] = fleet.meas
     traces.relative[r] = fleet.relmeas[:, 0, :]
     traces.forces[r] = fleet.applied

@@ -36,6 +36,7 @@ RECOVERY_OUTCOMES = (
     "orphan_out_of_range",
     "orphan_cycle",
     "slots_full",
+    "self_suspect",  # its own-consistency check failed: dropped is the vehicle itself
 )
 ROLE_NAMES = ("leader", "follower", "hovering")
 HOVERING = ROLE_NAMES.index("hovering")  # the code in traces.role (onboard.detector)

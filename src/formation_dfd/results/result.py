@@ -103,6 +103,8 @@ def _constant_link_spans(links: np.ndarray) -> list[tuple[int, int]]:
 
 
 DETECTOR_POSITION_NAME = "own position the detectors read (GPS corrections released)"
+CONSISTENCY_NAME = "own-consistency: mean normalised innovation squared"
+CONSISTENCY_SENSORS = ("gps", "sonar", "tilt", "compass")
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,9 @@ class Traces:
     # (.., 2) m: the own position (x, y) the detectors read: the estimate with each GPS
     # correction released over detection.gps_release (equal to estimate[..., :2] when 0)
     detector_position: np.ndarray
+    # (.., 4) own-consistency: exponential mean of the normalised innovation squared of the
+    # GPS, sonar, tilt and compass (1 while the vehicle's model of itself holds)
+    consistency: np.ndarray
     measured: np.ndarray  # (.., 6) held sensor outputs
     relative: np.ndarray  # (.., 2) held range (m) and bearing (rad) to the first sensed vehicle
     forces: np.ndarray  # (.., 4) motor forces produced, N
@@ -143,6 +148,7 @@ class Traces:
             state=np.full((*shape, 12), np.nan),
             estimate=np.full((*shape, 12), np.nan),
             detector_position=np.full((*shape, 2), np.nan),
+            consistency=np.full((*shape, 4), np.nan),
             measured=np.full((*shape, 6), np.nan),
             relative=np.full((*shape, 2), np.nan),
             forces=np.full((*shape, 4), np.nan),
@@ -443,6 +449,9 @@ class SimulationResult:
                 "detector_position": var(
                     tr.detector_position, (*tv, "axis_xy"), "m", DETECTOR_POSITION_NAME
                 ),
+                "consistency": var(
+                    tr.consistency, (*tv, "consistency_sensor"), "1", CONSISTENCY_NAME
+                ),
                 "measured": var(
                     tr.measured, (*tv, "sensor_channel"), "see sensor_units", "held sensor output"
                 ),
@@ -487,6 +496,7 @@ class SimulationResult:
                 "motor": ("motor", [1, 2, 3, 4]),
                 "axis_pr": ("axis_pr", ["pitch", "roll"]),
                 "axis_xy": ("axis_xy", ["x", "y"]),
+                "consistency_sensor": ("consistency_sensor", list(CONSISTENCY_SENSORS)),
                 "link": ("link", np.arange(tr.links.shape[2])),
                 "slot": ("slot", np.arange(tr.residue.shape[2])),
             },

@@ -43,6 +43,13 @@ LAYOUT: tuple[tuple[str, tuple[str, ...], str, str, str | None], ...] = (
         None,
     ),
     (
+        "consistency",
+        (*_TV, "consistency_sensor"),
+        "1",
+        "own-consistency: mean normalised innovation squared",
+        None,
+    ),
+    (
         "measured",
         (*_TV, "sensor_channel"),
         "see sensor_units",
@@ -73,6 +80,7 @@ def _data(result: SimulationResult) -> dict[str, np.ndarray]:
         "state": tr.state,
         "estimate": tr.estimate,
         "detector_position": tr.detector_position,
+        "consistency": tr.consistency,
         "measured": tr.measured,
         "relative_range": tr.relative[..., 0],
         "relative_bearing": tr.relative[..., 1],
@@ -107,6 +115,7 @@ def _coordinates(result: SimulationResult) -> list[tuple[str, str, Any, dict[str
         ("motor", "motor", [1, 2, 3, 4], {}),
         ("axis_pr", "axis_pr", ["pitch", "roll"], {}),
         ("axis_xy", "axis_xy", ["x", "y"], {}),
+        ("consistency_sensor", "consistency_sensor", ["gps", "sonar", "tilt", "compass"], {}),
         ("link", "link", np.arange(tr.links.shape[2]), {}),
         ("slot", "slot", np.arange(tr.residue.shape[2]), {}),
     ]

@@ -181,6 +181,10 @@ class DetectionSpec(_Section):
     # Each GPS correction of the watcher's own position estimate reaches its detectors as a
     # first-order ramp, not a step (onboard/detector.py; docs/detection.md, D7).
     gps_release: NonNegativeReal = 5.0  # s, τ_r of that ramp (0: at once, as in the paper)
+    # A vehicle whose sensors disagree with its own model of itself suspects itself: its alarms
+    # then re-link nobody and it flies `orphan` (onboard/detector.py; docs/detection.md, D11).
+    self_check_limit: NonNegativeReal = 0.0  # mean NIS that makes it suspect (0: no check)
+    self_check_window: PositiveReal = 1.0  # s, τ_c of the NIS's exponential mean
     watch: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [3, 2]}
     recovery: bool = True  # on an alarm about a followed vehicle, re-link past it (Fig. 5)
     orphan: Literal["lead", "hover"] = "lead"  # nobody left to follow: fly its slot, or stop

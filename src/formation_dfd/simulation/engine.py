@@ -99,6 +99,27 @@ def config_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
         ("ff_acc", float(gd.feedforward_acceleration)),
         ("sensing_range", scenario.detection.sensing_range),
         ("gps_release", gps_release_factor(scenario)),
+        *self_check_fields(scenario),
+    )
+
+
+def self_check_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
+    """The own-consistency check's fields: per sensor the EWMA factor e^{−h/τ_c} of its
+    period h (τ_c = ``detection.self_check_window``, at least ten GPS periods for the GPS,
+    whose 1 Hz samples would otherwise leave a mean of two), and the limit (0: no check)."""
+    det, suite = scenario.detection, scenario.sensors
+    limit = det.self_check_limit
+    tau = det.self_check_window
+
+    def factor(period: float, at_least: float = 0.0) -> float:
+        return math.exp(-period / max(tau, at_least)) if limit > 0.0 else 0.0
+
+    return (
+        ("self_gps", factor(suite.gps.period, 10.0 * suite.gps.period)),
+        ("self_sonar", factor(suite.sonar.period)),
+        ("self_tilt", factor(suite.tilt.period)),
+        ("self_compass", factor(suite.compass.period)),
+        ("self_limit", limit),
     )
 
 
@@ -397,6 +418,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         # A vehicle suspects each one it alarms about: room for a cascade through the string
         # (the faulty 6 of the paper alarms about all five ahead of it).
         suspects=np.full((n, max(4 * width, 16)), -1, dtype=np.int64),
+        self_suspect=np.zeros(n, dtype=np.bool_),
         work=np.zeros(n_state),
     )
     mission = Mission(
@@ -434,6 +456,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
             1.0 if inputs.recovery else 0.0,
             float(ORPHAN_LEAD if sc_orphan == "lead" else ORPHAN_HOVER),
             inputs.cfg[kernel.C_SENSING_RANGE],
+            inputs.cfg[kernel.C_SELF_LIMIT],
         ]
     )
     return det, mission, alarms, recoveries, dcfg, on
@@ -659,6 +682,7 @@ def simulate(
             traces.state,
             traces.estimate,
             traces.detector_position,
+            traces.consistency,
             traces.measured,
             traces.relative,
             traces.forces,

@@ -136,6 +136,11 @@ C_SENSING_RANGE = _cfg("sensing_range", "m", "relative sensors see this far (inf
 C_GPS_RELEASE = _cfg(
     "gps_release", "1", "exp(−dt/τ_r): per step, what is left of a GPS correction to release"
 )
+C_SELF_GPS = _cfg("self_gps", "1", "own-consistency EWMA factor per GPS sample (0: off)")
+C_SELF_SONAR = _cfg("self_sonar", "1", "own-consistency EWMA factor per sonar sample")
+C_SELF_TILT = _cfg("self_tilt", "1", "own-consistency EWMA factor per tilt sample")
+C_SELF_COMPASS = _cfg("self_compass", "1", "own-consistency EWMA factor per compass sample")
+C_SELF_LIMIT = _cfg("self_limit", "1", "a vehicle suspects itself above this mean NIS (0: never)")
 
 CFG: tuple[CfgField, ...] = tuple(_declared)
 CFG_FIELDS: tuple[str, ...] = tuple(f.name for f in CFG)
@@ -170,6 +175,7 @@ Onboard = namedtuple(
     (
         "est",  # (n, 12) navigation estimate of the vehicle's own state
         "unreleased",  # (n, 2) m: GPS corrections of est[:, :2] not yet passed to the detectors
+        "consistency",  # (n, 4) own-consistency: EWMA of the NIS of gps, sonar, tilt, compass
         "meas",  # (n, 6) held sensor samples (MEAS_NAMES)
         "rel",  # (n, L, 4) relative position and velocity estimate of each sensed vehicle
         "rel_ok",  # (n, L) the link's estimate has had a sample
@@ -197,6 +203,7 @@ Recorder = namedtuple(
         "state",
         "est",
         "own_detect",  # (n_samples, n, 2) m: the own position the detectors read
+        "consistency",  # (n_samples, n, 4) the own-consistency statistics
         "meas",
         "rel",
         "forces",
@@ -232,10 +239,26 @@ def _correct(est, v, i_val, i_rate, innovation, k0, k1):
     est[v, i_rate] += k1 * innovation
 
 
+@jit_inline
+def _consistency(consistency, v, g, factor, a, b, dof, sigma, k0):
+    """Fold one sample's normalised innovation squared into vehicle v's statistic ``g``.
+
+    The steady-state filter of a (value, rate) channel with gain k0 = P/(P + σ²) predicts its
+    innovation ν = y − x̂⁻ with variance S = P + σ² = σ²/(1 − k0); NIS = Σ ν²/S per component,
+    divided by ``dof`` (1 or 2), has mean 1 while the vehicle's own model of itself holds (a
+    fault breaks it: the navigation predicts from the forces commanded, not those produced).
+    The statistic is its exponentially weighted mean, ``factor`` = e^{−h/τ_c} per sample.
+    """
+    if factor > 0.0:
+        nis = (a * a + b * b) * (1.0 - k0) / (sigma * sigma * dof)
+        consistency[v, g] = factor * consistency[v, g] + (1.0 - factor) * nis
+
+
 @jit_internal
 def _sense_and_correct(
-    v, due, state, est, unreleased, meas, rel, rel_ok, relmeas, links, cfg, gains, rng
-):
+    v, due, state, est, unreleased, consistency, meas, rel, rel_ok, relmeas, links, cfg, gains,
+    rng,
+):  # fmt: skip
     """Step 2 for vehicle v: sample the sensors that are ``due`` now, correct the estimates.
 
     With a release time τ_r (``cfg[C_GPS_RELEASE]`` = exp(−dt/τ_r) > 0) the position step a GPS
@@ -258,19 +281,30 @@ def _sense_and_correct(
         if release > 0.0:
             unreleased[v, 0] += gains[S_GPS, 0] * ix
             unreleased[v, 1] += gains[S_GPS, 0] * iy
+        _consistency(consistency, v, 0, cfg[C_SELF_GPS], ix, iy, 2, cfg[C_SIGMA_GPS],
+                     gains[S_GPS, 0])  # fmt: skip
     if due[S_SONAR]:
         meas[v, 2] = state[v, 2] + cfg[C_SIGMA_SONAR] * rng.standard_normal()
-        _correct(est, v, 2, 8, meas[v, 2] - est[v, 2], gains[S_SONAR, 0], gains[S_SONAR, 1])
+        iz = meas[v, 2] - est[v, 2]
+        _correct(est, v, 2, 8, iz, gains[S_SONAR, 0], gains[S_SONAR, 1])
+        _consistency(consistency, v, 1, cfg[C_SELF_SONAR], iz, 0.0, 1, cfg[C_SIGMA_SONAR],
+                     gains[S_SONAR, 0])  # fmt: skip
     if due[S_TILT]:
         meas[v, 3] = state[v, 4] + cfg[C_SIGMA_TILT] * rng.standard_normal()
         meas[v, 4] = state[v, 5] + cfg[C_SIGMA_TILT] * rng.standard_normal()
-        _correct(est, v, 4, 10, meas[v, 3] - est[v, 4], gains[S_TILT, 0], gains[S_TILT, 1])
-        _correct(est, v, 5, 11, meas[v, 4] - est[v, 5], gains[S_TILT, 0], gains[S_TILT, 1])
+        ip = meas[v, 3] - est[v, 4]
+        ir = meas[v, 4] - est[v, 5]
+        _correct(est, v, 4, 10, ip, gains[S_TILT, 0], gains[S_TILT, 1])
+        _correct(est, v, 5, 11, ir, gains[S_TILT, 0], gains[S_TILT, 1])
+        _consistency(consistency, v, 2, cfg[C_SELF_TILT], ip, ir, 2, cfg[C_SIGMA_TILT],
+                     gains[S_TILT, 0])  # fmt: skip
     if due[S_COMPASS]:
         meas[v, 5] = wrap_angle(state[v, 3] + cfg[C_SIGMA_COMPASS] * rng.standard_normal())
         innovation = wrap_angle(meas[v, 5] - est[v, 3])
         _correct(est, v, 3, 9, innovation, gains[S_COMPASS, 0], gains[S_COMPASS, 1])
         est[v, 3] = wrap_angle(est[v, 3])
+        _consistency(consistency, v, 3, cfg[C_SELF_COMPASS], innovation, 0.0, 1,
+                     cfg[C_SIGMA_COMPASS], gains[S_COMPASS, 0])  # fmt: skip
     if due[S_RELATIVE]:
         k0 = gains[S_RELATIVE, 0]
         k1 = gains[S_RELATIVE, 1]
@@ -690,8 +724,8 @@ def _sense_all(ideal, due, state, ob, cfg, gains, rng):
             _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links)
         else:
             _sense_and_correct(
-                v, due, state, est, ob.unreleased, meas, rel, rel_ok, relmeas, links, cfg, gains,
-                rng,
+                v, due, state, est, ob.unreleased, ob.consistency, meas, rel, rel_ok, relmeas,
+                links, cfg, gains, rng,
             )  # fmt: skip
 
 
@@ -737,6 +771,8 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role, re
             rec_est[r, v, c] = est[v, c]
         rec.own_detect[r, v, 0] = est[v, 0] - ob.unreleased[v, 0]
         rec.own_detect[r, v, 1] = est[v, 1] - ob.unreleased[v, 1]
+        for g in range(4):
+            rec.consistency[r, v, g] = ob.consistency[v, g]
         for c in range(6):
             rec_meas[r, v, c] = meas[v, c]
         rec_rel[r, v, 0] = relmeas[v, 0, 0]
@@ -793,6 +829,7 @@ def new_onboard(n: int, n_links: int, links: np.ndarray, link_gains: np.ndarray)
     return Onboard(
         est=np.zeros((n, 12)),
         unreleased=np.zeros((n, 2)),
+        consistency=np.zeros((n, 4)),
         meas=np.zeros((n, 6)),
         rel=np.zeros((n, n_links, 4)),
         rel_ok=np.zeros((n, n_links), dtype=np.bool_),
@@ -833,6 +870,8 @@ def _start_run(state, heading, ob):
             est[v, c] = state[v, c]
         ob.unreleased[v, 0] = 0.0
         ob.unreleased[v, 1] = 0.0
+        for g in range(4):
+            ob.consistency[v, g] = 0.0
         for m in range(links.shape[1]):
             j = links[v, m]
             if j >= 0:
