@@ -43,7 +43,13 @@ def test_the_factor_is_the_gumbel_quantile_of_the_run_maxima():
     from scipy import stats
 
     loc, scale = stats.gumbel_r.fit(m)
-    assert fit.factor == pytest.approx(loc - scale * math.log(-math.log(1 - 1e-3)), rel=1e-12)
+    gumbel_quantile = loc - scale * math.log(-math.log(1 - 1e-3))
+    c, gev_loc, gev_scale = stats.genextreme.fit(m)
+    gev_quantile = stats.genextreme.ppf(1 - 1e-3, c, gev_loc, gev_scale)
+    expected = max(gumbel_quantile, gev_quantile) if -c > 0 else gumbel_quantile
+    assert fit.factor == pytest.approx(expected, rel=1e-12)
+    # A Gumbel sample: whichever law sets it, the two quantiles agree closely.
+    assert fit.factor == pytest.approx(gumbel_quantile, rel=0.01)
     # And the fitted law is the one drawn: its location and scale within 5 standard errors
     # (MLE of 20000 samples: about 0.0004 and 0.0003 here).
     s_true = 1.0 / np.median(peaks[fit_rows] / scales, axis=0)  # how the medians rescaled M
@@ -51,6 +57,28 @@ def test_the_factor_is_the_gumbel_quantile_of_the_run_maxima():
     assert fit.gumbel_loc == pytest.approx(s_true[0] * 1.0, abs=0.003)
     assert fit.gumbel_scale == pytest.approx(s_true[0] * 0.05, abs=0.0015)
     assert abs(fit.gev_shape) < 0.05  # a Gumbel sample: the free shape near 0
+
+
+def test_a_heavier_tail_than_gumbels_sets_the_factor_by_the_gev_quantile():
+    # Run maxima from a GEV law of shape ξ = 0.2 (scipy's c = −0.2): the Gumbel quantile
+    # would be too low; the rule takes the GEV's, and the validation rate holds the target.
+    from scipy import stats
+
+    rng = np.random.default_rng(5)
+    scales = np.array([0.12, 0.15])
+    n_runs = 30000
+    m = stats.genextreme.rvs(-0.2, loc=1.0, scale=0.05, size=n_runs, random_state=rng)
+    rel = m[:, None] * rng.uniform(0.5, 1.0, size=(n_runs, scales.size))
+    rel[np.arange(n_runs), rng.integers(0, scales.size, n_runs)] = m
+    fit = rl.fit_run_level(rel * scales, 0.01)
+    assert fit.gev_shape == pytest.approx(0.2, abs=0.03)  # 3 standard errors of the MLE
+    fit_rows, _ = rl.validation_split(n_runs)
+    maxima = rl.run_maxima((rel * scales)[fit_rows], fit.scales_m)
+    loc, scale = stats.gumbel_r.fit(maxima)
+    assert fit.factor > stats.gumbel_r.ppf(0.99, loc, scale) * 1.01
+    # 10000 validation runs at 1 %: 100 expected, σ = 10 (measured 0.94 %); the Gumbel factor
+    # would give 2.8 % here.
+    assert fit.validation_rate == pytest.approx(0.01, abs=0.003)
 
 
 def test_a_run_false_alarms_exactly_when_its_largest_relative_peak_passes_the_factor():

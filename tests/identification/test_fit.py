@@ -220,9 +220,10 @@ def test_fault_ends_the_default_window() -> None:
 
 def test_identification_flies_without_detectors() -> None:
     # Eq. (1) is the closed loop of a vehicle; an alarm would re-link the string mid-run. The
-    # paper scenario's detectors are tuned for the plan law: flown with the printed law and
-    # Table 1's noise, they alarm (seed 2: vehicle 8 about 7 at 39 s, then about each vehicle
-    # up the string as it re-links) and the fits of 7 and 8 end on their bounds.
+    # paper's own detection chain (paper-original: the own GPS corrections unreleased) is
+    # tuned for the plan law: flown with the printed law and Table 1's noise, it alarms (seed
+    # 2: vehicle 8 about 7 at 39 s, then about each vehicle up the string as it re-links) and
+    # the fits of 7 and 8 end on their bounds.
     from formation_dfd.identification import identification_scenario
     from formation_dfd.simulation import simulate
 
@@ -230,7 +231,8 @@ def test_identification_flies_without_detectors() -> None:
     assert paper.detection.enabled
     flown = identification_scenario(paper, feedforward="none", ideal=False)
     assert not flown.detection.enabled
-    with_detectors = simulate(flown.override(detection={"enabled": True}), seed=2)
+    chain = {"enabled": True, "gps_release": 0.0}
+    with_detectors = simulate(flown.override(detection=chain), seed=2)
     assert with_detectors.detection.alarms  # what the identification must not fly
     assert [f.vehicle for f in identify_fleet(with_detectors) if f.at_bound] == [7, 8]
     fits = identify_fleet(simulate(flown, seed=2))

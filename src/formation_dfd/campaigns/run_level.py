@@ -15,8 +15,11 @@ of the run instead (issue 16, item 4):
    hence the Gumbel law (the generalised extreme-value law with shape 0). c is the Gumbel
    (1 − P) quantile, by maximum likelihood on the calibration runs (scipy.stats.gumbel_r):
    1e-3 per run from a few hundred runs, where the empirical quantile would need about 3000.
-   The free-shape GEV fit is reported beside it (its shape ξ near 0 supports the choice; a
-   clearly positive ξ, a heavier tail, is a warning).
+   The free-shape GEV fit is made beside it: its shape ξ near 0 supports the choice; where
+   ξ > 0 (a heavier tail than Gumbel's) c is the GEV's (1 − P) quantile if that is higher, so
+   that the rule errs towards fewer false alarms (measured: ξ = −0.07 for the 1 s window of
+   ``paper``, +0.07 for a 0.5 s window, whose GEV quantile is 2 % higher), and a clearly
+   positive ξ is a warning.
 4. Validation: the rule is fitted on the first runs and checked on the others, seeds disjoint
    from the fit: the number of validation runs with M_r > c, their rate and its exact 95 %
    (Clopper–Pearson) interval. With n validation runs and a rate of 1e-3, the interval can
@@ -96,7 +99,7 @@ class RunLevelFit:
     scales_m: np.ndarray  # s_p per pair (m), NaN for a pair without peaks
     gumbel_loc: float
     gumbel_scale: float
-    gev_shape: float  # ξ of the free-shape GEV fit (scipy's c = −ξ), reported, not used
+    gev_shape: float  # ξ of the free-shape GEV fit (scipy's c = −ξ); ξ > 0 may raise c
     fit_runs: int
     fit_largest: float  # max M_r over the fit runs
     fit_exceed: int  # fit runs with M_r > c
@@ -152,7 +155,9 @@ def fit_run_level(
         raise ValueError(f"{m_fit.size} runs with a peak to fit: give at least 3")
     loc, scale = stats.gumbel_r.fit(m_fit)
     factor = float(stats.gumbel_r.ppf(1.0 - rate, loc, scale))
-    shape_c, _, _ = stats.genextreme.fit(m_fit)
+    shape_c, gev_loc, gev_scale = stats.genextreme.fit(m_fit)
+    if -shape_c > 0.0:  # scipy's c = −ξ: a heavier tail than Gumbel's
+        factor = max(factor, float(stats.genextreme.ppf(1.0 - rate, shape_c, gev_loc, gev_scale)))
     m_val = run_maxima(x[val_rows], scales)
     m_val = m_val[np.isfinite(m_val)]
     k = int(np.sum(m_val > factor))

@@ -13,8 +13,16 @@ from pathlib import Path
 
 from formation_dfd.errors import ScenarioError
 
-__all__ = ["THRESHOLDS_FORMAT", "check_calibrated_settings", "load_threshold_file"]
+__all__ = [
+    "PACKAGED_THRESHOLDS",
+    "THRESHOLDS_FORMAT",
+    "check_calibrated_settings",
+    "load_threshold_file",
+]
 THRESHOLDS_FORMAT = "formation-dfd thresholds 1"
+PACKAGED_THRESHOLDS = Path(__file__).resolve().parents[1] / "data" / "thresholds_paper.json"
+"""``detection.thresholds = "calibrated"``: the packaged design's thresholds, calibrated by
+``formation-dfd thresholds paper --rule run-gumbel --false-alarm-rate 0.001`` (see the file)."""
 
 
 def _read(p: Path) -> dict:

@@ -154,6 +154,9 @@ class OnboardModelSpec(ModelErrorSpec):
         return self.vehicles.get(str(vehicle), self)
 
 
+THRESHOLD_RULES = ("paper", "analytic", "calibrated")  # detection.thresholds, besides a file
+
+
 class DetectionSpec(_Section):
     """The onboard detectors and the recovery (Secs. III.B-C, IV; docs/detection.md).
 
@@ -162,7 +165,9 @@ class DetectionSpec(_Section):
     is ready to take it over). Thresholds: ``"paper"`` (Sec. IV's 0.12 / 0.125 / 0.13 m for
     watchers 3-9 of a follower; the analytic value where the paper gives none), ``"analytic"``
     (Eqs. (24)-(27) for the design, per design class), or the path of a file written by
-    ``formation-dfd thresholds`` (calibrated; pairs it does not list take the analytic value).
+    ``formation-dfd thresholds`` (calibrated; pairs it does not list take the analytic value),
+    or ``"calibrated"``: the packaged design's file, calibrated on ``paper`` at 1e-3 false
+    alarms per run (what ``paper`` flies).
     ``threshold = { "3" = 0.2 }`` sets one watcher's J_th for every vehicle it watches.
     """
 
@@ -172,7 +177,7 @@ class DetectionSpec(_Section):
     watcher_design: dict[str, Literal["followers", "followers_type2"]] = Field(
         default_factory=dict
     )  # {"5" = "followers_type2"}: the design watcher 5 runs on the followers it watches
-    thresholds: str = "paper"  # "paper" | "analytic" | path of a thresholds file
+    thresholds: str = "paper"  # "paper" | "analytic" | "calibrated" | a thresholds file
     threshold_scale: PositiveReal = 1.0  # every J_th multiplied by this
     threshold: dict[str, PositiveReal] = Field(default_factory=dict)  # {"3" = 0.2}: m
     window: PositiveReal = 1.0  # s, tau of the rms (Sec. IV: 1 s)
@@ -324,10 +329,17 @@ class Scenario(_Section):
                         raise ValueError(
                             f"detection.watch.{key}: a vehicle is listed twice; list each once"
                         )
-        if d.thresholds not in ("paper", "analytic") and not Path(d.thresholds).is_file():
+        if d.thresholds not in THRESHOLD_RULES and not Path(d.thresholds).is_file():
             raise ValueError(
-                f"detection.thresholds: {d.thresholds!r} is neither 'paper', 'analytic' nor a "
-                "thresholds file; write one with formation-dfd thresholds SCENARIO --out DIR"
+                f"detection.thresholds: {d.thresholds!r} is neither 'paper', 'analytic', "
+                "'calibrated' nor a thresholds file; write one with formation-dfd thresholds "
+                "SCENARIO --out DIR"
+            )
+        if d.thresholds == "calibrated" and d.design != "packaged":
+            raise ValueError(
+                "detection.thresholds: 'calibrated' are the packaged design's thresholds, and "
+                f"detection.design is {d.design!r}: calibrate yours (formation-dfd thresholds "
+                "SCENARIO --out DIR) and name the file"
             )
         if d.design != "packaged":
             p = Path(d.design)

@@ -23,7 +23,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_dfd.designs.thresholds_file import check_calibrated_settings, load_threshold_file
+from formation_dfd.designs.thresholds_file import (
+    PACKAGED_THRESHOLDS,
+    check_calibrated_settings,
+    load_threshold_file,
+)
 from formation_dfd.errors import DesignError, ScenarioError
 from formation_dfd.onboard.chain import DiscreteChain, discrete_chain
 from formation_dfd.onboard.pair import PairDetector
@@ -192,9 +196,10 @@ def resolve_thresholds(
     pairs: dict[tuple[int, int], float] = {}
     source = {"rule": det.thresholds, "scale": f"{scale:g}"}
     if det.thresholds not in ("paper", "analytic"):
-        check_calibrated_settings(det.thresholds, det.window, det.gps_release)
-        pairs = {k: value * scale for k, value in load_threshold_file(det.thresholds).items()}
-        source["file"] = str(Path(det.thresholds).resolve())
+        path = PACKAGED_THRESHOLDS if det.thresholds == "calibrated" else Path(det.thresholds)
+        check_calibrated_settings(path, det.window, det.gps_release)
+        pairs = {k: value * scale for k, value in load_threshold_file(path).items()}
+        source["file"] = str(path.resolve())
     for v in range(1, n + 1):
         for c in (CLASS_LEADER, CLASS_FOLLOWER):
             value = analytic[design_of[v - 1, c]]
