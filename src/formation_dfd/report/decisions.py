@@ -45,15 +45,27 @@ class DocsMissing(FileNotFoundError):
 
 
 def docs_folder() -> Path:
-    """The repository's ``docs/`` (src layout: three levels above this file)."""
+    """The folder of the doc pages the report quotes.
+
+    A wheel carries them in ``formation_dfd/report/docs/`` (``setup.py`` copies them there);
+    a checkout has them in the repository's ``docs/`` (src layout: three levels above this
+    file).
+
+    Raises
+    ------
+    DocsMissing
+        Neither holds every one of :data:`DOC_FILES`.
+    """
     here = Path(__file__).resolve()
-    docs = here.parents[3] / "docs"
-    if not all((docs / name).is_file() for name in DOC_FILES):
-        raise DocsMissing(
-            f"the docs ({', '.join(DOC_FILES)}) are not at {docs}: install the package from a "
-            "checkout of the repository (python -m pip install -e .) to quote its decisions"
-        )
-    return docs
+    places = (here.parent / "docs", here.parents[3] / "docs")
+    for docs in places:
+        if all((docs / name).is_file() for name in DOC_FILES):
+            return docs
+    raise DocsMissing(
+        f"the docs ({', '.join(DOC_FILES)}) are neither at {places[0]} nor at {places[1]}: "
+        "install the package from its wheel or from a checkout of the repository to quote "
+        "its decisions"
+    )
 
 
 def decision_sources() -> dict[str, str]:
