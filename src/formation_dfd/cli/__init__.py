@@ -13,9 +13,9 @@ libraries (Numba, python-control, matplotlib, xarray) inside its handler. ``form
 --help`` therefore imports none of them.
 
 One voice: every error of every command is one line, ``formation-dfd <command>: error:
-<message>``, on stderr. Handlers raise the package's :class:`~formation_dfd.errors.
-FormationDFDError` and :func:`main` prints it and returns its ``exit_status``; argparse's own
-usage errors take the same form.
+<message>``, on stderr. Handlers raise the package's
+:class:`~formation_dfd.errors.FormationDFDError` and :func:`main` prints it and returns its
+``exit_status``; argparse's own usage errors take the same form.
 """
 
 from __future__ import annotations

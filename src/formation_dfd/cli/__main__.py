@@ -4,4 +4,6 @@ import sys
 
 from formation_dfd.cli import main
 
-sys.exit(main())
+# Guarded: a tool that imports every module (the site's autosummary) must not run the command.
+if __name__ == "__main__":
+    sys.exit(main())

@@ -126,8 +126,9 @@ def _squared_up(sys: control.StateSpace) -> control.StateSpace:
 def hinf_norm_first_order(a: float, lo: float, tau_f: float) -> float:
     """Closed form of ||H||_inf for the first-order example with a~ = 0 (Eq. (7)).
 
-    |H(jw)|^2 = a^2 tau_f^2 w^2 / ((1 + tau_f^2 w^2)(w^2 + b^2)) with b = a + L_o peaks at
-    w^2 = b / tau_f, where it equals (a tau_f / (1 + tau_f b))^2 (docs/detectability.md).
+    ``|H(jw)|^2 = a^2 tau_f^2 w^2 / ((1 + tau_f^2 w^2)(w^2 + b^2))`` with ``b = a + L_o``
+    peaks at ``w^2 = b / tau_f``, where it equals ``(a tau_f / (1 + tau_f b))^2``
+    (docs/detectability.md).
 
     Parameters
     ----------
@@ -160,7 +161,7 @@ def threshold(e_bar: float, hinf: float) -> float:
 
 
 def min_detectable_fault(e_bar: float, hinf: float, lambda_h: float) -> float:
-    """The minimum detectable fault amplitude of Eq. (11): |D| >= 2 e_bar ||H||_inf / Lambda_H.
+    """The minimum detectable fault amplitude of Eq. (11): ``|D| >= 2 e_bar ||H||_inf / Lambda_H``.
 
     Parameters
     ----------

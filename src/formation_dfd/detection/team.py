@@ -209,7 +209,7 @@ def ramp_bias(system: control.StateSpace, slope: float = 1.0) -> float:
 
 
 def detectable_fault_bound(j_th: float, sigma_min: float) -> float:
-    """Eq. (27): |D_i| >= J_th,i / sigma_min(Lambda_G(tau - t_f)), unit of delta."""
+    """Eq. (27): ``|D_i| >= J_th,i / sigma_min(Lambda_G(tau - t_f))``, unit of delta."""
     return j_th / sigma_min
 
 

@@ -1,9 +1,11 @@
 """Eqs. (A3) and (A4): the leader's tracking law and the followers' distributed law.
 
-Leader (A3)::   u = k_p (p* − p) − k_d ṗ
-Follower (A4):: u_i = h_i( Σ_{j∈N_i} k_ij [p_j − p_i − p*_ij] ),
-                h_i(s) = κ_i (k_p + k_d s) / (1 + τ_I s),
-                p*_ij = ρ*_ij [cos(λ*_ij + ψ_i), sin(λ*_ij + ψ_i)]
+Leader (A3) and follower (A4)::
+
+    u   = k_p (p* − p) − k_d ṗ                                   (A3)
+    u_i = h_i( Σ_{j∈N_i} k_ij [p_j − p_i − p*_ij] ),             (A4)
+          h_i(s) = κ_i (k_p + k_d s) / (1 + τ_I s),
+          p*_ij = ρ*_ij [cos(λ*_ij + ψ_i), sin(λ*_ij + ψ_i)]
 
 u is the pair of pitch and roll commands (rad) handed to the autopilot of Eq. (A2).
 

@@ -2,10 +2,11 @@
 
 :class:`StreamingDetector` is what a vehicle (or a ground station replaying its log) runs: it
 is given the watcher's own position and, per watched vehicle, the relative position, at
-whatever times they come, and runs the loop's detector (:class:`~formation_dfd.onboard.pair.
-PairDetector`, the loop's own compiled functions) on the loop's fixed step ``dt``, each step
-seeing the latest sample at or before it, held (the loop's sample-and-hold of its sensors).
-Fed the samples of one of our runs it gives that run's residues and alarms.
+whatever times they come, and runs the loop's detector
+(:class:`~formation_dfd.onboard.pair.PairDetector`, the loop's own compiled functions) on the
+loop's fixed step ``dt``, each step seeing the latest sample at or before it, held (the
+loop's sample-and-hold of its sensors). Fed the samples of one of our runs it gives that
+run's residues and alarms.
 
 Like filterpy's ``KalmanFilter`` its state is in attributes, samples go in and results come
 out, and it has no clock of its own: time advances only with the samples' times.

@@ -12,7 +12,8 @@ Per step ``k`` (time ``t = k dt``):
 2. the sensors due at step ``k`` sample the true state with white Gaussian noise (Table 1) and
    the navigation filters correct (or, with ideal sensors, the estimates are the true state);
    a vehicle beyond the sensing range gives no relative sample (and costs no random number);
-2b. with detection on, every watcher's detectors (Eqs. (13)-(15), exact at dt with the input
+
+   (2b) with detection on, every watcher's detectors (Eqs. (13)-(15), exact at dt with the input
    held, on its estimate ``p̂_v + p̂_vj`` of each watched vehicle), the rms windows, the alarms
    and the recoveries they trigger (``onboard/detector.py``);
 3. guidance, Eq. (A3) for the leader and Eq. (A4) for followers (hovering vehicles brake),

@@ -1,17 +1,17 @@
 """The chain of ``formation-dfd paper``, stage by stage (issue 9).
 
-=================  ==============================================================  ==========
-stage              what it writes under DIR                                        reads
-=================  ==============================================================  ==========
-identification     ``identify`` on the paper scenario: (ω, ξ) per vehicle, 6 cases  —
-design             ``design`` with its defaults: the detectors' observers (Prop. 1)  —
-first-order        ``first-order``: the example of Sec. III.A (Fig. 3)              —
-experiment         the paper run (Sec. IV) flown with *this* design: ``run/``       design
-                   (summary, traces), ``figures/``, ``checks.json``, animation data
-figures            the set the report shows, PNG and SVG, named after the paper     all above
-table              our figures beside the paper's (Markdown and JSON)              all above
-report             ``DIR/report.html``, one self-contained file                    all above
-=================  ==============================================================  ==========
+==============  ================================================================  =========
+stage           what it writes under DIR                                          reads
+==============  ================================================================  =========
+identification  ``identify`` on the paper scenario: (ω, ξ) per vehicle, 6 cases   —
+design          ``design`` with its defaults: the detectors' observers (Prop. 1)  —
+first-order     ``first-order``: the example of Sec. III.A (Fig. 3)               —
+experiment      the paper run (Sec. IV) flown with *this* design: ``run/``        design
+                (summary, traces), ``figures/``, ``checks.json``, animation data
+figures         the set the report shows, PNG and SVG, named after the paper      all above
+table           our figures beside the paper's (Markdown and JSON)                all above
+report          ``DIR/report.html``, one self-contained file                      all above
+==============  ================================================================  =========
 
 The experiment flies the design of the design stage (``detection.design`` = that folder), not
 the packaged copy: the chain is one computation from the LMIs to the alarms. With the

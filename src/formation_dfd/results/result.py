@@ -184,7 +184,7 @@ class SimulationResult:
     def spacing_error(self) -> np.ndarray:
         """Distance between each vehicle and where its law puts it, m, shape (n_samples, n).
 
-        For a follower: |Σ_j k_ij (p_j − p*_ij) − p_i| with true positions and the course ψ_i
+        For a follower: ``|Σ_j k_ij (p_j − p*_ij) − p_i|`` with true positions and the course ψ_i
         it flies on (Eq. A4 at equilibrium). For the leader: the distance to the reference.
         """
         return np.hypot(

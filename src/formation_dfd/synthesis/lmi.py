@@ -18,7 +18,7 @@ Two sufficient LMI conditions are offered (docs/design.md, section 2, derives bo
   linear by the change of variables K̂ = P22 K under the structure P21 = P22 Φ.
 * ``slack``: a Lyapunov matrix X_j per vertex and one slack matrix V shared by all (Tuan,
   Apkarian and Nguyen 2003, App. B): Finsler's lemma applied to Eq. (21) with the multiplier
-  G = [V^T; μ E^T V^T] gives, per vertex,
+  G = [V^T; μ E^T V^T] gives, per vertex::
 
       [[-(V + V^T),  V^T 𝒜_j + X_j E - μ V E],
        [     *,      R_j + μ (E^T V^T 𝒜_j + 𝒜_j^T V E)]]  < 0,        X_j > 0,

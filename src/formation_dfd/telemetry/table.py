@@ -2,14 +2,14 @@
 
 The table (CSV, or Parquet by its suffix ``.parquet``), one row per sample:
 
-========== ======================================================================
-``t``      time, s (any origin; increasing within each stream)
-``vehicle`` the vehicle that produced the sample, a positive integer id
-``kind``   ``gps``: its own position; ``relative``: its measurement of another
-``x, y, z`` for ``gps`` rows: the position, m, world frame, east-north-up
-``target`` for ``relative`` rows: the sensed vehicle's id
+============== ======================================================================
+``t``          time, s (any origin; increasing within each stream)
+``vehicle``    the vehicle that produced the sample, a positive integer id
+``kind``       ``gps``: its own position; ``relative``: its measurement of another
+``x, y, z``    for ``gps`` rows: the position, m, world frame, east-north-up
+``target``     for ``relative`` rows: the sensed vehicle's id
 ``dx, dy, dz`` for ``relative`` rows: target minus self, m, world frame
-========== ======================================================================
+============== ======================================================================
 
 Columns it does not know are ignored; ``z`` and ``dz`` may be left out (the detectors are
 planar). A stream is the rows of one (vehicle, kind, target). What cannot be a flight log is
