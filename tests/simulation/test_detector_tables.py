@@ -93,7 +93,9 @@ def test_paper_thresholds_where_the_paper_gives_them_analytic_elsewhere(paper, d
 
 
 def test_analytic_scaled_and_per_watcher_thresholds(paper, design):
-    sc = paper.override(detection={"threshold_scale": 1.5, "threshold": {"5": 0.4}})
+    sc = paper.override(
+        detection={"thresholds": "analytic", "threshold_scale": 1.5, "threshold": {"5": 0.4}}
+    )
     tables = build_detectors(sc, sc.formation_graph())
     assert tables.threshold(3, 2) == pytest.approx(1.5 * design.analytic_thresholds["followers"])
     assert tables.threshold(5, 4) == 0.4  # a given threshold is not scaled
@@ -148,7 +150,10 @@ def test_a_bad_thresholds_file_is_named(tmp_path, content, message):
         ({"watch": {"3": [3]}}, "vehicle 3 cannot watch 3"),
         ({"watch": {"3": [2, 2]}}, "listed twice"),
         ({"threshold": {"03": 0.1}}, "detection.threshold: key '03'"),
-        ({"thresholds": "/no/such/file.json"}, "neither 'paper', 'analytic' nor a thresholds"),
+        (
+            {"thresholds": "/no/such/file.json"},
+            "neither 'paper', 'analytic', 'calibrated' nor a thresholds",
+        ),
         ({"design": "/no/such/folder"}, "detection.design: no design.json"),
         ({"window": 1.005}, "detection.window"),
         ({"sensing_range": -1.0}, "detection.sensing_range"),
@@ -206,3 +211,48 @@ def test_onboard_model_errors_scale_what_the_vehicle_believes(paper):
     assert coef[2, K_PITCH_ARM] == pytest.approx(1.05 * plant.arm / plant.inertia_pitch)
     with pytest.raises(ScenarioError, match=r"onboard_model\.vehicles: key '10'"):
         paper.override(onboard_model={"vehicles": {"10": {}}})
+
+
+def test_calibrated_thresholds_are_the_packaged_files(paper):
+    from formation_dfd.designs.thresholds_file import PACKAGED_THRESHOLDS
+
+    assert paper.detection.thresholds == "calibrated"
+    tables = build_detectors(paper, paper.formation_graph())
+    packaged = load_threshold_file(PACKAGED_THRESHOLDS)
+    for (v, j), value in packaged.items():
+        assert tables.threshold(v, j) == value
+    doc = json.loads(PACKAGED_THRESHOLDS.read_text(encoding="utf-8"))
+    # What the file was calibrated for is what paper flies, and its rate was checked apart.
+    assert doc["peak"]["window_s"] == paper.detection.window == 1.0
+    assert doc["peak"]["gps_release_s"] == paper.detection.gps_release == 5.0
+    assert doc["false_alarm_rate"] == 0.001 and doc["seeds"]["apart_from_false_alarm_seeds_0_999"]
+
+
+@pytest.mark.parametrize(
+    ("detection", "message"),
+    [
+        ({"window": 0.5}, r"calibrated with detection.window = 1 s; this scenario flies 0.5 s"),
+        ({"gps_release": 0.0}, r"detection.gps_release = 5 s; this scenario flies 0 s"),
+    ],
+)
+def test_thresholds_calibrated_for_other_residues_are_refused(paper, detection, message):
+    sc = paper.override(detection=detection)
+    with pytest.raises(ScenarioError, match=message):
+        build_detectors(sc, sc.formation_graph())
+
+
+def test_calibrated_thresholds_need_the_packaged_observers(tmp_path, paper):
+    doc = json.loads(PACKAGED_DESIGN.read_text(encoding="utf-8"))
+    same = tmp_path / "same"
+    same.mkdir()
+    (same / "design.json").write_text(json.dumps(doc), encoding="utf-8")
+    sc = paper.override(detection={"design": str(same)})
+    build_detectors(sc, sc.formation_graph())  # the same observers: accepted
+    chosen = doc["designs"]["followers"]
+    chosen[chosen.get("chosen", "conditioned")]["filter"]["A_F"][0][0] *= 1.01
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "design.json").write_text(json.dumps(doc), encoding="utf-8")
+    sc = paper.override(detection={"design": str(other)})
+    with pytest.raises(ScenarioError, match="followers observer is another: calibrate for it"):
+        build_detectors(sc, sc.formation_graph())

@@ -46,8 +46,9 @@ def check_calibrated_settings(path: str | Path, window: float, gps_release: floa
     A J_th is a level of the windowed rms of one residue: the rms window τ (s) and the release
     time τ_r of the own GPS corrections (s, ``detection.gps_release``) change that residue's
     fault-free level, so a file calibrated with other values would set the false-alarm rate
-    at random. A file without ``peak.gps_release_s`` was calibrated before the release
-    existed, on the navigation estimate itself (τ_r = 0).
+    at random. A file written before the release existed (``peak.window_s`` without
+    ``peak.gps_release_s``) was calibrated on the navigation estimate itself (τ_r = 0); a file
+    without a ``peak`` section (made by hand) states no settings and is not checked.
 
     Raises
     ------
@@ -55,7 +56,9 @@ def check_calibrated_settings(path: str | Path, window: float, gps_release: floa
         Naming the file, both settings and the command that calibrates for the scenario.
     """
     p = Path(path)
-    peak = _read(p).get("peak") or {}
+    peak = _read(p).get("peak")
+    if not isinstance(peak, dict):
+        return
     calibrated = {
         "window": float(peak.get("window_s", window)),
         "gps_release": float(peak.get("gps_release_s", 0.0)),

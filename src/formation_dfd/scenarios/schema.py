@@ -335,12 +335,6 @@ class Scenario(_Section):
                 "'calibrated' nor a thresholds file; write one with formation-dfd thresholds "
                 "SCENARIO --out DIR"
             )
-        if d.thresholds == "calibrated" and d.design != "packaged":
-            raise ValueError(
-                "detection.thresholds: 'calibrated' are the packaged design's thresholds, and "
-                f"detection.design is {d.design!r}: calibrate yours (formation-dfd thresholds "
-                "SCENARIO --out DIR) and name the file"
-            )
         if d.design != "packaged":
             p = Path(d.design)
             if not (p.is_file() or (p / "design.json").is_file()):

@@ -160,6 +160,30 @@ def slot_width(followed: list[tuple[int, ...]], sensed: list[tuple[int, ...]]) -
     return width
 
 
+def _require_packaged_observers(scenario: Scenario) -> None:
+    """``"calibrated"`` thresholds belong to the packaged design: a design file of the same
+    observers (the paper pipeline designs its own, equal to the packaged one) may use them,
+    another may not (its residues have other levels)."""
+    from formation_dfd.designs.design_file import PACKAGED_DESIGN, load_design
+
+    ours, packaged = scenario_design(scenario), load_design(PACKAGED_DESIGN)
+    for label, ref in packaged.observers.items():
+        obs = ours.observers.get(label)
+        same = obs is not None and (obs.tau_f, obs.input_filter) == (ref.tau_f, ref.input_filter)
+        # Relative 1e-9: the same LMIs solved again agree to the solver's rounding, a design
+        # of other polytopes differs in the first digits.
+        same = same and all(
+            np.allclose(getattr(obs, m), getattr(ref, m), rtol=1e-9, atol=0.0)
+            for m in ("a_f", "b_f", "c_f")
+        )
+        if not same:
+            raise ScenarioError(
+                f"detection.thresholds: 'calibrated' are the packaged design's thresholds and "
+                f"{ours.path}'s {label} observer is another: calibrate for it (formation-dfd "
+                "thresholds SCENARIO --out DIR) and name the file"
+            )
+
+
 def resolve_thresholds(
     scenario: Scenario, analytic: tuple[float, ...], design_of: NDArray[np.int64]
 ) -> tuple[NDArray[np.float64], dict[tuple[int, int], float], dict[str, str]]:
@@ -195,6 +219,8 @@ def resolve_thresholds(
     thr_class = np.empty((n, 2))
     pairs: dict[tuple[int, int], float] = {}
     source = {"rule": det.thresholds, "scale": f"{scale:g}"}
+    if det.thresholds == "calibrated" and det.design != "packaged":
+        _require_packaged_observers(scenario)
     if det.thresholds not in ("paper", "analytic"):
         path = PACKAGED_THRESHOLDS if det.thresholds == "calibrated" else Path(det.thresholds)
         check_calibrated_settings(path, det.window, det.gps_release)
