@@ -126,6 +126,29 @@ def test_faster_detection_by_the_same_vehicle_is_better_slower_worse():
     assert (row["ours"], row["verdict"]) == ("not detected", "worse")
 
 
+def test_the_papers_chain_gets_its_own_rows_beside_ours():
+    checks = _checks()
+    assert not [r for r in _table(checks=checks) if "paper's chain" in r["quantity"]]
+    checks["paper_chain"] = {
+        "scenario": "paper-original",
+        "detections": {
+            "2": {"detected_by": 3, "time_s": 151.43, "delay_s": 1.43},
+            "6": {"detected_by": 5, "time_s": 155.0, "delay_s": 5.0},
+        },
+        "missed": [],
+        "alarm_counts": {},
+        "thresholds_m": {},
+    }
+    checks["detections"]["2"]["delay_s"] = 0.77
+    rows = _table(checks=checks)
+    (ours,) = [r for r in rows if r["quantity"] == "delay of the detection of vehicle 2's hardover"]
+    theirs = _row(rows, "delay of the detection of vehicle 2's hardover, paper's chain")
+    assert (ours["our_value"], theirs["our_value"]) == (0.77, 1.43)
+    assert "paper-original" in theirs["quantity"] and "D10" in theirs["note"]
+    other = _row(rows, "delay of the detection of vehicle 6's hardover, paper's chain")
+    assert other["verdict"] == "differs"  # found by 5, not the paper's 7
+
+
 def test_a_false_alarm_at_the_corner_or_in_4_5_8_9_is_worse_than_the_papers_none():
     assert _row(_table(), "false alarms at the corner")["verdict"] == "matches"
     checks = _checks()

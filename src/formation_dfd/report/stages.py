@@ -41,6 +41,7 @@ __all__ = [
 ]
 
 EXPERIMENT_SCENARIO = "paper"
+PAPER_CHAIN_SCENARIO = "paper-original"  # the same flight with the paper's chain and rule
 IDENTIFY_SEEDS = (0, 1, 2)  # the packaged identification's seeds (scripts/identified_fleet.py)
 SPACING_TIMES_S = (175.0, 260.0)  # the paper's Fig. 8 instants after the recovery
 CORNER_WINDOW_S = (95.0, 110.0)  # the first corner of the square is at t = 100 s (Fig. 6)
@@ -213,6 +214,7 @@ def _experiment_inputs(p: Pipeline) -> dict[str, Any]:
 
     return {
         "scenario": load_scenario(EXPERIMENT_SCENARIO).model_dump(mode="json"),
+        "paper_chain": load_scenario(PAPER_CHAIN_SCENARIO).model_dump(mode="json"),
         "design": "the design stage's design.json",
     }
 
@@ -237,6 +239,16 @@ def _experiment_build(p: Pipeline, folder: Path) -> dict[str, Any]:
             f"at t = {result.nan_time:g} s; nothing of this stage was written"
         )
     checks = paper_checks(result)
+    # The paper's own chain and rule on the same flight and seed: the table's second column.
+    original = simulate(
+        load_scenario(PAPER_CHAIN_SCENARIO).override(detection={"design": str(p.folder("design"))})
+    )
+    if original.status == "complete":
+        flown = paper_checks(original)
+        checks["paper_chain"] = {
+            "scenario": PAPER_CHAIN_SCENARIO,
+            **{k: flown[k] for k in ("detections", "missed", "alarm_counts", "thresholds_m")},
+        }
     with staged(folder) as tmp:
         result.save(tmp / "run")
         figs = tmp / "figures"

@@ -254,43 +254,53 @@ def _none_row(quantity: str, count: int, note: str = "", paper_says_none: bool =
     )
 
 
-def _detection_rows(checks: Mapping[str, Any]) -> list[dict[str, Any]]:
+def _delay_rows(
+    detections: Mapping[str, Any], fault_time_s: float, chain: str = ""
+) -> list[dict[str, Any]]:
+    """Per faulty vehicle of the paper, its detection's delay beside the paper's; ``chain``
+    names the detection chain when it is not ours (the paper's own, ``paper-original``)."""
     rows = []
     delays = PAPER_VALUES["detection_delay_s"]["value"]
     by = PAPER_VALUES["detected_by"]["value"]
     for v, p in delays.items():
-        det = checks["detections"].get(v)
+        quantity = f"delay of the detection of vehicle {v}'s hardover{chain}"
+        det = detections.get(v)
         if det is None:
-            rows.append(
-                _row(
-                    "detection",
-                    f"delay of the detection of vehicle {v}'s hardover",
-                    f"{p:g} s (by {by[v]})",
-                    "not detected",
-                    "—",
-                    "worse",
-                    "",
-                    p,
-                    None,
-                )
-            )
+            row = _row("detection", quantity, f"{p:g} s (by {by[v]})", "not detected", "—",
+                       "worse", "", p, None)  # fmt: skip
+            rows.append(row)
             continue
         d = det["delay_s"]
         same = det["detected_by"] == by[v]
+        note = (
+            f"After t_f = {fault_time_s:g} s, both faults at once, one motor at its maximum force."
+            if not chain
+            else "The same flight and seed with the paper's chain and rule: the own position "
+            "estimate read with its GPS correction steps and the analytic J_th of Eqs. "
+            "(24)-(27) (docs/detection.md, D10)."
+        )
         rows.append(
             _row(
                 "detection",
-                f"delay of the detection of vehicle {v}'s hardover",
+                quantity,
                 f"{p:g} s (by {by[v]})",
                 f"{d:.2f} s (by {det['detected_by']})",
                 f"{d - p:+.2f} s",
                 ("better" if d < p else "worse" if d > p else "matches") if same else "differs",
-                f"After t_f = {checks['fault_time_s']:g} s, both faults at once, one motor at "
-                "its maximum force."
-                + ("" if same else " Detected by another vehicle than the paper's."),
+                note + ("" if same else " Detected by another vehicle than the paper's."),
                 p,
                 d,
             )
+        )
+    return rows
+
+
+def _detection_rows(checks: Mapping[str, Any]) -> list[dict[str, Any]]:
+    rows = _delay_rows(checks["detections"], checks["fault_time_s"])
+    chain = checks.get("paper_chain")
+    if chain is not None:
+        rows += _delay_rows(
+            chain["detections"], checks["fault_time_s"], f", paper's chain ({chain['scenario']})"
         )
     lo, hi = checks["corner_window_s"]
     tf, tau = checks["fault_time_s"], checks["window_s"]
