@@ -6,8 +6,9 @@ is the front door (``api``). The rooms are stacked in :data:`LAYERS`, bottom fir
 module may import only from its own room, from a room of a lower layer, or from a room listed
 before its own in the same layer. In one sentence: the foundation, the physical parts of the
 system, what flies on board, the files a detector is given, what a run produced, what a run is
-asked, the simulator and its NumPy oracle, the offline analysis, campaigns, figures, one
-function per job, the paper's report, the command line, and the front door on top.
+asked, the simulator and its NumPy oracle, the offline analysis and a peer simulator's flights,
+campaigns, figures, one function per job, the paper's report, the command line, and the front
+door on top.
 
 :func:`import_graph` reads the graph from the code as a reader would: every ``import`` and
 ``from ... import``, function-level ones included, those under ``if TYPE_CHECKING:`` left out
@@ -115,6 +116,8 @@ LAYERS: tuple[Layer, ...] = (
             "team bounds, Eqs. (4)-(12), (19), (24)-(27)",
             "identification": "the fit of Eq. (1) per vehicle from fault-free flights",
             "synthesis": "robust observers by the LMIs of Prop. 1 (cvxpy, Clarabel), certified",
+            "peer": "a peer simulator's flights: strings of RotorPy quadrotors, rotor faults, "
+            "their telemetry and truth",
         },
     ),
     Layer(

@@ -1,0 +1,158 @@
+"""A peer flight's folder: what a research group would hand us, and the truth beside it.
+
+=================== ===========================================================================
+``telemetry.csv``   the tidy telemetry table of :mod:`formation_dfd.telemetry.table`: ``t``
+                    (s), ``vehicle``, ``kind`` = ``gps`` (``x, y, z``, m, ENU) or ``relative``
+                    (``target, dx, dy, dz``, m, world frame, target minus self)
+``formation.toml``  the formation file (:mod:`formation_dfd.telemetry.formation_file`): each
+                    follower's predecessor, ``follows = { "2" = 1, "3" = 2, ... }``
+``truth.csv``       the truth at every step of the loop: ``t``, ``vehicle``, position ``x, y,
+                    z`` (m), velocity ``vx, vy, vz`` (m/s), attitude quaternion ``qx, qy, qz,
+                    qw`` (body to world), ``tilt`` (rad from upright), rotor speeds ``w1..w4``
+                    (rad/s), the slot ``slot_x, slot_y`` and the distance from it
+                    ``slot_error`` (m; empty for the leader), ``down`` (1 once on the ground)
+``truth.json``      the flight asked (every parameter, the faults), what the faults did, the
+                    slot errors, RotorPy's version, the wall time
+=================== ===========================================================================
+
+The folder is written whole or not at all (:func:`formation_dfd.results.folder.staged_folder`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formation_dfd.peer.rotorpy_string import StringFlightResult
+
+__all__ = [
+    "FILES",
+    "TELEMETRY_COLUMNS",
+    "WRITER",
+    "formation_text",
+    "telemetry_columns",
+    "truth_document",
+    "write_flight",
+    "write_flight_files",
+]
+
+WRITER = "peer rotorpy-string"  # the folder's marker: what wrote it
+FILES = ("telemetry.csv", "formation.toml", "truth.csv", "truth.json")
+TELEMETRY_COLUMNS = ("t", "vehicle", "kind", "x", "y", "z", "target", "dx", "dy", "dz")
+_TRUTH_COLUMNS = (
+    "t",
+    "vehicle",
+    *("x", "y", "z", "vx", "vy", "vz", "qx", "qy", "qz", "qw", "tilt"),
+    *("w1", "w2", "w3", "w4", "slot_x", "slot_y", "slot_error", "down"),
+)
+
+
+def _time(t: float) -> str:
+    return repr(round(float(t), 9))  # the loop's k·dt, without its last-bit rounding
+
+
+def _number(x: float) -> str:
+    return repr(float(x))  # the shortest text that reads back to the same bits
+
+
+def telemetry_columns(result: StringFlightResult) -> dict[str, list[str]]:
+    """The flight's telemetry table as columns of text, rows in time order (at one time: by
+    vehicle, its gps row before its relative row), as ``check_telemetry`` takes them."""
+    rows: list[tuple[float, int, int, list[str]]] = []
+    for t, v, x, y, z in result.gps:
+        cells = [_time(t), str(int(v)), "gps", _number(x), _number(y), _number(z), "", "", "", ""]
+        rows.append((t, int(v), 0, cells))
+    for t, v, target, dx, dy, dz in result.relative:
+        cells = [_time(t), str(int(v)), "relative", "", "", "", str(int(target))]
+        rows.append((t, int(v), 1, [*cells, _number(dx), _number(dy), _number(dz)]))
+    rows.sort(key=lambda r: r[:3])
+    return {name: [r[3][j] for r in rows] for j, name in enumerate(TELEMETRY_COLUMNS)}
+
+
+def formation_text(result: StringFlightResult) -> str:
+    """The formation file of the flight (TOML): each follower's predecessor."""
+    import tomlkit
+
+    doc = tomlkit.document()
+    doc.add(tomlkit.comment("A string of RotorPy quadrotors, vehicle 1 leading (formation-dfd)"))
+    follows = tomlkit.inline_table()
+    follows.update({str(v): p for v, p in result.predecessor.items()})
+    doc["follows"] = follows
+    return tomlkit.dumps(doc)
+
+
+def _truth_rows(result: StringFlightResult) -> list[list[str]]:
+    slot, err, tilt = result.slot(), result.slot_error(), result.tilt()
+    rows = []
+    for k, t in enumerate(result.t):
+        for i in range(result.flight.n_vehicles):
+            down = result.down_at[i] is not None and t >= result.down_at[i] - 1e-12
+            values = [
+                *result.position[k, i],
+                *result.velocity[k, i],
+                *result.quaternion[k, i],
+                tilt[k, i],
+                *result.rotor_speeds[k, i],
+            ]
+            tail = ["", "", ""] if i == 0 else [_number(slot[k, i, 0]), _number(slot[k, i, 1])]
+            if i > 0:
+                tail.append(_number(err[k, i]))
+            rows.append([_time(t), str(i + 1), *map(_number, values), *tail, str(int(down))])
+    return rows
+
+
+def truth_document(result: StringFlightResult) -> dict[str, Any]:
+    """``truth.json``'s content: the flight asked, the headline figures, the frames."""
+    from formation_dfd.versions import __version__
+
+    return {
+        "simulator": "rotorpy",
+        "rotorpy_version": result.rotorpy_version,
+        "formation_dfd_version": __version__,
+        "frame": "world east-north-up (RotorPy's x, y, z), m, s, rad",
+        "flight": result.flight.as_dict(),
+        "summary": result.summary(),
+        "files": list(FILES),
+    }
+
+
+def write_flight_files(result: StringFlightResult, folder: str | Path) -> None:
+    """Write the flight's files (see the module docstring) into an existing ``folder``."""
+    folder = Path(folder)
+    columns = telemetry_columns(result)
+    with open(folder / "telemetry.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(TELEMETRY_COLUMNS)
+        writer.writerows(zip(*columns.values(), strict=True))
+    (folder / "formation.toml").write_text(formation_text(result), encoding="utf-8")
+    with open(folder / "truth.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(_TRUTH_COLUMNS)
+        writer.writerows(_truth_rows(result))
+    text = json.dumps(truth_document(result), indent=2, default=_plain) + "\n"
+    (folder / "truth.json").write_text(text, encoding="utf-8")
+
+
+def write_flight(result: StringFlightResult, out: str | Path) -> Path:
+    """Write the flight's folder (see the module docstring), whole or not at all; its path.
+
+    Raises
+    ------
+    formation_dfd.results.folder.OutputFolderError
+        If ``out`` cannot be written, or holds something this writer did not write.
+    """
+    from formation_dfd.results.folder import staged_folder
+
+    with staged_folder(out, WRITER, WRITER) as tmp:
+        write_flight_files(result, tmp)
+    return Path(out)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON")
