@@ -115,10 +115,11 @@ def main(argv: list[str] | None = None) -> int:
         if e is not None:
             print(f"vehicle {v}: slot error max {e['max_m']:.3f} m, rms {e['rms_m']:.3f} m")
     for f in summary["faults"]:
+        after = {k: "never" if f[k] is None else f"{f[k]:.2f} s" for k in f if k.endswith("_s")}
         print(
-            f"fault {f['kind']} on vehicle {f['vehicle']} at {f['time_s']:g} s: tilt 45° after "
-            f"{f['tilt_45_s']} s, tumbled after {f['tumble_s']} s, 1 m down after "
-            f"{f['drop_1m_s']} s, on the ground after {f['ground_s']} s"
+            f"fault {f['kind']} on vehicle {f['vehicle']} at {f['time_s']:g} s: tilt beyond 45° "
+            f"after {after['tilt_45_s']}, upside down after {after['tumble_s']}, 1 m down after "
+            f"{after['drop_1m_s']}, on the ground after {after['ground_s']}"
         )
     print(f"wall time {summary['wall_time_s']:.1f} s (RotorPy {summary['rotorpy_version']})")
     if args.out:
