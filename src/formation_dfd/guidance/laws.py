@@ -53,6 +53,7 @@ class GuidanceParams:
     feedforward_acceleration: Flag = True  # with the plan's acceleration, not drag alone
     heading_min_speed: Real = 0.2  # m/s: below this the course ψ_i is held, not recomputed
     altitude: Real = -10.0  # m, z_t (z positive down: −10 m is 10 m above the ground)
+    relink_blend: Real = 5.0  # s, τ_b: a re-link's new error acts as 1 − e^{−t/τ_b} (0: at once)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.feedforward_lookahead) and self.feedforward_lookahead >= 0):
@@ -67,6 +68,10 @@ class GuidanceParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"guidance.{name} must be a finite number > 0, got {value!r}")
+        if not (math.isfinite(self.relink_blend) and self.relink_blend >= 0):
+            raise ValueError(
+                f"guidance.relink_blend must be a finite number >= 0 (s), got {self.relink_blend!r}"
+            )
         if not self.kappa or any(not (math.isfinite(k) and k > 0) for k in self.kappa):
             raise ValueError("guidance.kappa must be a non-empty list of numbers > 0")
         if self.feedforward not in ("plan", "none"):

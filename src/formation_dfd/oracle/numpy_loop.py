@@ -89,6 +89,7 @@ from formation_dfd.simulation.kernel import (
     C_IDEAL,
     C_KD,
     C_KP,
+    C_RELINK_BLEND,
     C_SELF_COMPASS,
     C_SELF_GPS,
     C_SELF_LIMIT,
@@ -410,6 +411,7 @@ class _Fleet:
     integ: np.ndarray  # (n, 4) PID integrator contributions (pitch, roll, yaw, altitude), N
     gfilt: np.ndarray  # (n, 2) state w of the lag 1/(1 + τ_I s) of h_i(s), m
     gf_ok: np.ndarray  # (n,) bool: the lag is initialised
+    blend: np.ndarray  # (n, 2) m: the part of a re-link's formation error not yet acted on
     hint: np.ndarray  # (n,) int: last path segment found by the projection
     ff_hold: np.ndarray  # (n, 2) plan feed-forward held between plan look-ups, rad
     course: np.ndarray  # (n, 2) the course ψ_i as (cos ψ_i, sin ψ_i)
@@ -445,6 +447,7 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         integ=np.zeros((n, 4)),
         gfilt=np.zeros((n, 2)),
         gf_ok=np.zeros(n, dtype=bool),
+        blend=np.zeros((n, 2)),
         hint=np.full(n, -1, dtype=np.int64),  # every vehicle starts in the plan's lead-in
         ff_hold=np.zeros((n, 2)),
         course=np.column_stack((np.cos(heading), np.sin(heading))),
@@ -965,6 +968,7 @@ class _Guidance:
     ff_acceleration: float  # 1.0: the plan's acceleration is fed forward, 0.0: drag only
     feedforward: bool
     tilt_limit: float  # rad
+    relink_blend: float  # exp(−dt/τ_b) per step (0: a re-link's error acts at once)
 
 
 def _segment_velocity_at(
@@ -1124,6 +1128,14 @@ def _guidance(
     # Just re-linked with no sample of the new link yet: no feedback until one arrives.
     has = seen > 0
     error = np.column_stack((ex, ey))
+    # A re-link (not the start) holds its new error back and lets it in as e^{−t/τ_b}.
+    if g.relink_blend > 0.0 and t > 0.0:
+        starting = fol[has & ~fleet.gf_ok[fol]]
+        fleet.blend[starting] = error[has & ~fleet.gf_ok[fol]]
+    error = np.where(has[:, None], error - fleet.blend[fol], error)
+    ex, ey = error[:, 0], error[:, 1]
+    if g.relink_blend > 0.0:
+        fleet.blend[fol[has]] *= g.relink_blend
     # Bumpless start (and re-link): the lag starts at the current error.
     w = np.where((fleet.gf_ok[fol] | ~has)[:, None], fleet.gfilt[fol], error)
     fleet.gf_ok[fol] = fleet.gf_ok[fol] | has
@@ -1448,6 +1460,7 @@ def simulate_reference(
         ff_acceleration=float(cfg[C_FF_ACC]),
         feedforward=bool(cfg[C_FEEDFORWARD] > 0.0),
         tilt_limit=float(cfg[C_TILT_LIMIT]),
+        relink_blend=float(cfg[C_RELINK_BLEND]),
     )
     p_on, motor_gain = onboard_beliefs(inputs)
     refs, slot = _lagged_references(inputs.path, inputs.ref_lag, n_steps, dt)

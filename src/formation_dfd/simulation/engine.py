@@ -99,6 +99,7 @@ def config_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
         ("ff_acc", float(gd.feedforward_acceleration)),
         ("sensing_range", scenario.detection.sensing_range),
         ("gps_release", gps_release_factor(scenario)),
+        ("relink_blend", _decay(scenario.dt, scenario.guidance.relink_blend)),
         *self_check_fields(scenario),
     )
 
@@ -121,6 +122,11 @@ def self_check_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
         ("self_compass", factor(suite.compass.period)),
         ("self_limit", limit),
     )
+
+
+def _decay(dt: float, tau: float) -> float:
+    """exp(−dt/τ) for τ > 0 (s), else 0."""
+    return math.exp(-dt / tau) if tau > 0.0 else 0.0
 
 
 def gps_release_factor(scenario: Scenario) -> float:

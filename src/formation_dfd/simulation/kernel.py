@@ -136,6 +136,9 @@ C_SENSING_RANGE = _cfg("sensing_range", "m", "relative sensors see this far (inf
 C_GPS_RELEASE = _cfg(
     "gps_release", "1", "exp(−dt/τ_r): per step, what is left of a GPS correction to release"
 )
+C_RELINK_BLEND = _cfg(
+    "relink_blend", "1", "exp(−dt/τ_b): per step, what is left of a re-link's held-back error"
+)
 C_SELF_GPS = _cfg("self_gps", "1", "own-consistency EWMA factor per GPS sample (0: off)")
 C_SELF_SONAR = _cfg("self_sonar", "1", "own-consistency EWMA factor per sonar sample")
 C_SELF_TILT = _cfg("self_tilt", "1", "own-consistency EWMA factor per tilt sample")
@@ -183,6 +186,7 @@ Onboard = namedtuple(
         "integ",  # (n, 4) PID integrator contributions (pitch, roll, yaw, altitude), N
         "gfilt",  # (n, 2) lag state w of h_i(s), m
         "gf_ok",  # (n,) the lag is initialised
+        "blend",  # (n, 2) m: the part of a re-link's formation error not yet acted on
         "hint",  # (n,) the plan segment last found
         "course",  # (n, 2) ψ_i as (cos ψ_i, sin ψ_i)
         "cmd",  # (n, 2) pitch and roll commands, rad
@@ -464,15 +468,29 @@ def _guidance(
                 ex += link_gains[v, m] * (rel[v, m, 0] - ox)
                 ey += link_gains[v, m] * (rel[v, m, 1] - oy)
                 seen += 1
+        blend = ob.blend
+        release = cfg[C_RELINK_BLEND]
         if seen == 0:
             # Just re-linked, no sample of the new link yet: no feedback until one arrives.
             ex = 0.0
             ey = 0.0
-        elif not gf_ok[v]:
-            # Bumpless start (and re-link): the lag starts at the current error.
-            gfilt[v, 0] = ex
-            gfilt[v, 1] = ey
-            gf_ok[v] = True
+        else:
+            if not gf_ok[v]:
+                if release > 0.0 and t > 0.0:
+                    # A re-link (not the start): the new slot's error is held back and let in
+                    # as e^{−t/τ_b}, so the vehicle moves to its new slot without a step.
+                    blend[v, 0] = ex
+                    blend[v, 1] = ey
+            ex -= blend[v, 0]
+            ey -= blend[v, 1]
+            if release > 0.0:
+                blend[v, 0] *= release
+                blend[v, 1] *= release
+            if not gf_ok[v]:
+                # Bumpless start (and re-link): the lag starts at the current error.
+                gfilt[v, 0] = ex
+                gfilt[v, 1] = ey
+                gf_ok[v] = True
         # h_i(s) = κ (k_p + k_d s)/(1 + τ_I s) = κ [k_p w + k_d (e − w)/τ_I], τ_I ẇ = e − w.
         ux = 0.0
         uy = 0.0
@@ -837,6 +855,7 @@ def new_onboard(n: int, n_links: int, links: np.ndarray, link_gains: np.ndarray)
         integ=np.zeros((n, 4)),
         gfilt=np.zeros((n, 2)),
         gf_ok=np.zeros(n, dtype=np.bool_),
+        blend=np.zeros((n, 2)),
         hint=np.full(n, -1, dtype=np.int64),  # every vehicle starts in the plan's lead-in
         course=np.zeros((n, 2)),
         cmd=np.zeros((n, 2)),
