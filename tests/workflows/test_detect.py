@@ -14,7 +14,6 @@ import re
 import pytest
 
 from formation_dfd.cli import main
-from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation.engine import simulate
 from formation_dfd.telemetry.formation_file import read_formation
 from formation_dfd.telemetry.table import TelemetryError
@@ -23,16 +22,9 @@ FORMATION = 'follows = { "2" = 1, "3" = 2 }\n[detection]\nthresholds = "analytic
 
 
 @pytest.fixture(scope="module")
-def flight(tmp_path_factory):
+def flight(tmp_path_factory, hardover_scenario):
     root = tmp_path_factory.mktemp("detect")
-    scenario = load_scenario("paper").override(
-        n_vehicles=3,
-        duration=14.0,
-        record_interval=0.01,
-        sensors={"ideal": True},
-        faults=[{"vehicle": 2, "time": 8.0, "kind": "hardover", "motor": 1}],
-        detection={"enabled": True, "thresholds": "analytic", "recovery": False},
-    )
+    scenario = hardover_scenario(ideal=True)
     run = simulate(scenario, seed=5)
     log = root / "flight.csv"
     with open(log, "w", newline="") as f:

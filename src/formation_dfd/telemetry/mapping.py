@@ -157,7 +157,12 @@ def read_mapped(
 ) -> Telemetry:
     """Read a log through ``mapping`` (a :class:`LogMapping`, a built-in name or a mapping
     file; None: the tidy table as it is), every row of vehicle ``vehicle`` if given, and
-    check it (``vehicles``: ids that must appear)."""
+    check it (``vehicles``: ids that must appear). One of our runs (``traces.nc`` or its
+    folder, no mapping) is read by :func:`formation_dfd.telemetry.traces.read_traces`."""
+    from formation_dfd.telemetry.traces import is_traces, read_traces
+
+    if mapping is None and vehicle is None and is_traces(path):
+        return read_traces(path, vehicles=None if vehicles is None else list(vehicles))
     columns = read_columns(path)
     if mapping is not None or vehicle is not None:
         rule = mapping if isinstance(mapping, LogMapping) else None

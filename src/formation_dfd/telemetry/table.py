@@ -49,6 +49,7 @@ __all__ = [
     "feed",
     "read_columns",
     "read_telemetry",
+    "telemetry_from_arrays",
 ]
 
 KINDS = ("gps", "relative")
@@ -92,12 +93,59 @@ class Telemetry:
 
 
 def read_telemetry(path: str | Path, vehicles: Iterable[int] | None = None) -> Telemetry:
-    """Read and check a telemetry table (CSV, or Parquet for a ``.parquet`` file).
+    """Read and check a telemetry table (CSV, or Parquet for a ``.parquet`` file), or one of
+    our runs: its ``traces.nc`` or the folder holding it
+    (:func:`formation_dfd.telemetry.traces.read_traces`, navigation estimates as ``gps`` rows).
 
     ``vehicles``: ids that must appear (the formation's), else :class:`TelemetryError`. A log
     in another layout: :func:`formation_dfd.telemetry.mapping.read_mapped`.
     """
+    from formation_dfd.telemetry.traces import is_traces, read_traces
+
+    if is_traces(path):
+        return read_traces(path, vehicles=None if vehicles is None else list(vehicles))
     return check_telemetry(read_columns(path), str(path), vehicles)
+
+
+def telemetry_from_arrays(
+    source: str,
+    t: np.ndarray,
+    vehicle: np.ndarray,
+    kind: np.ndarray,
+    target: np.ndarray,
+    position: np.ndarray,
+    vehicles: Iterable[int] | None = None,
+) -> Telemetry:
+    """Checked telemetry from arrays (a simulator's samples, say), rows in the given order.
+
+    ``t`` (n,) s; ``vehicle`` (n,) ids; ``kind`` (n,) index into :data:`KINDS`; ``target`` (n,)
+    ids (−1 for ``gps`` rows); ``position`` (n, 3) m (NaN z allowed). The checks of
+    :func:`check_telemetry`, rows named as the lines of the same table written as CSV.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    vehicle = np.asarray(vehicle, dtype=np.int64)
+    kind = np.asarray(kind, dtype=np.int64)
+    target = np.asarray(target, dtype=np.int64)
+    position = np.asarray(position, dtype=np.float64).reshape(-1, 3)
+    n = t.size
+    if not all(a.shape[0] == n for a in (vehicle, kind, target, position)):
+        raise TelemetryError(f"{source}: columns of different lengths")
+    problems = (
+        (~np.isfinite(t), "t is not a finite number"),
+        (~np.all(np.isfinite(position[:, :2]), axis=1), "a position is not a finite number"),
+        (vehicle < 1, "vehicle is not a vehicle id (a positive integer)"),
+        ((kind < 0) | (kind >= len(KINDS)), "kind is neither gps nor relative"),
+        ((kind == 1) & ((target < 1) | (target == vehicle)), "target is not another vehicle"),
+        (
+            np.max(np.abs(np.nan_to_num(position, nan=0.0)), axis=1) > MAX_POSITION_M,
+            f"a position is farther than {MAX_POSITION_M:.0e} m: not metres in a local frame",
+        ),
+    )
+    for mask, what in problems:
+        if np.any(mask):
+            raise TelemetryError(f"{source}, line {int(np.argmax(mask)) + 2}: {what}")
+    joined = Telemetry(source, t, vehicle, kind, target, position, np.arange(2, n + 2))
+    return _require_vehicles(_check_streams(joined), vehicles)
 
 
 def read_columns(path: str | Path) -> dict[str, list[str]]:
@@ -172,17 +220,8 @@ def check_telemetry(
                     f"{MAX_POSITION_M:.0e} m: positions must be metres in a local frame "
                     "(not degrees x 1e7, not millimetres); a mapping file converts them"
                 )
-    _check_streams(source, t, vehicle, kind, target, position)
-    if vehicles is not None:
-        seen = set(vehicle.tolist()) | set(target[target > 0].tolist())
-        missing = [v for v in vehicles if v not in seen]
-        if missing:
-            raise TelemetryError(
-                f"{source}: no row of vehicle {', '.join(map(str, missing))}, which the "
-                "formation names (a log of the whole fleet, or a formation of the vehicles "
-                "logged)"
-            )
-    return Telemetry(source, t, vehicle, kind, target, position, line)
+    log = Telemetry(source, t, vehicle, kind, target, position, line)
+    return _require_vehicles(_check_streams(log), vehicles)
 
 
 def combine(logs: Sequence[Telemetry], vehicles: Iterable[int] | None = None) -> Telemetry:
@@ -205,28 +244,36 @@ def combine(logs: Sequence[Telemetry], vehicles: Iterable[int] | None = None) ->
         source,
         *(np.concatenate([getattr(log, f) for log in logs]) for f in _ARRAYS),
     )
+    return _require_vehicles(joined, vehicles)
+
+
+def _require_vehicles(log: Telemetry, vehicles: Iterable[int] | None) -> Telemetry:
+    """``log``, if every id of ``vehicles`` produced or was sensed in a row of it."""
     if vehicles is not None:
-        seen = set(joined.vehicles)
+        seen = set(log.vehicles)
         missing = [v for v in vehicles if v not in seen]
         if missing:
             raise TelemetryError(
-                f"{source}: no row of vehicle {', '.join(map(str, missing))}, which the "
-                "formation names"
+                f"{log.source}: no row of vehicle {', '.join(map(str, missing))}, which the "
+                "formation names (a log of the whole fleet, or a formation of the vehicles "
+                "logged)"
             )
-    return joined
+    return log
 
 
 _ARRAYS = ("t", "vehicle", "kind", "target", "position", "line")
 
 
-def _check_streams(
-    source: str,
-    t: np.ndarray,
-    vehicle: np.ndarray,
-    kind: np.ndarray,
-    target: np.ndarray,
-    position: np.ndarray,
-) -> None:
+def _check_streams(log: Telemetry) -> Telemetry:
+    """``log``, if each of its streams moves forward in time at a speed metres can have."""
+    source, t, vehicle, kind, target, position = (
+        log.source,
+        log.t,
+        log.vehicle,
+        log.kind,
+        log.target,
+        log.position,
+    )
     last: dict[tuple[int, int, int], int] = {}
     for i in range(t.size):
         key = (int(vehicle[i]), int(kind[i]), int(target[i]))
@@ -259,6 +306,7 @@ def _check_streams(
                 f"{where}: {what} moved {step:.6g} m in {dt:.6g} s since line {j + 2}, "
                 f"faster than {MAX_SPEED_M_S:g} m/s: a unit that cannot be metres and seconds"
             )
+    return log
 
 
 def _number(text: str, where: str) -> float:
