@@ -25,6 +25,7 @@ examples:
   formation-dfd design --out results/design              # paper's box: the detectors' design
   formation-dfd design --polytope identified --out results/design-fleet
   formation-dfd design --polytope my_box.toml --noise 0.1 --mu 1
+  formation-dfd design --polytope results/identify-logs --out results/design-logs
   formation-dfd design --plant my_plant.toml --out results/filter   # any polytopic LTI plant
 
 Without --noise and --mu, σ_n and μ are chosen for the largest fault-to-disturbance gap.
@@ -41,8 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--polytope",
         default="paper",
         metavar="SOURCE",
-        help="paper (Sec. IV box), identified (our fleet's box, plan-law fit) or a TOML file "
-        "with omega = [min, max], xi = [min, max] or vertices = [[w2, 2xw], ...] (default: paper)",
+        help="paper (Sec. IV box), identified (our fleet's box, plan-law fit), a TOML file "
+        "with omega = [min, max], xi = [min, max] or vertices = [[w2, 2xw], ...], or a folder "
+        "of formation-dfd identify --telemetry (default: paper)",
     )
     parser.add_argument(
         "--plant",

@@ -17,6 +17,8 @@ PROG = "formation-dfd detect"
 EPILOG = """\
 examples:
   formation-dfd detect flight1.csv flight2.parquet --formation formation.toml --out results/d
+  formation-dfd detect results/run/traces.nc --formation formation.toml \\
+      --design results/design --thresholds results/thresholds/thresholds.json
   formation-dfd detect 1=uav1_local_position.csv 2=uav2_local_position.csv \\
       --mapping px4-local-position --formation formation.toml
 
@@ -63,6 +65,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="read the logs through a mapping: px4-local-position (PX4 ulog2csv's "
         "vehicle_local_position, a file per vehicle given as VEHICLE=PATH) or a mapping TOML",
     )
+    parser.add_argument(
+        "--design",
+        default=None,
+        metavar="D",
+        help="the observers' design: a folder of formation-dfd design --out (default: the "
+        "formation file's [detection] design, else the packaged one)",
+    )
+    parser.add_argument(
+        "--thresholds",
+        default=None,
+        metavar="T",
+        help="a thresholds.json (formation-dfd thresholds --out) (default: the formation "
+        "file's [detection] thresholds, else analytic)",
+    )
     parser.add_argument("--out", default=None, metavar="DIR", help="write alarms.json, figure")
     parser.set_defaults(handler=run_from_args)
 
@@ -85,6 +101,8 @@ def run_from_args(args: argparse.Namespace) -> int:
             gap_s=args.gap,
             max_delay_s=args.max_delay,
             mapping=args.mapping,
+            design=args.design,
+            thresholds=args.thresholds,
             out=args.out,
         )
     except OutputFolderError as exc:

@@ -11,7 +11,7 @@ from formation_dfd.plots.detection import vehicle_colour
 if TYPE_CHECKING:
     from formation_dfd.workflows.detect import TelemetryDetection
 
-__all__ = ["plot_residues"]
+__all__ = ["plot_residues", "plot_telemetry_identification"]
 
 
 def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
@@ -48,4 +48,49 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
     if not panels:
         axes[0].text(0.5, 0.5, "no watcher had samples", ha="center", transform=axes[0].transAxes)
     fig.suptitle("Residue rms on the logs, against J_th (▼ alarm)", fontsize=10)
+    return save_png(fig, path, dpi=110)
+
+
+def plot_telemetry_identification(payload: dict, path: str | Path) -> Path:
+    """ω and ξ of each follower fitted to flight logs: every flight's fit (dots), their mean
+    (a bar), the polytope (shaded); and the (ω, ξ) plane with the polytope's box."""
+    from matplotlib.patches import Rectangle
+
+    fig = new_figure(10.0, 3.6)
+    ax_w, ax_z, ax_p = fig.subplots(1, 3)
+    box = payload["polytope"]
+    (w0, w1), (x0, x1) = box["omega"], box["xi"]
+    vehicles = [f["vehicle"] for f in payload["vehicles"]]
+    lo, hi = min(vehicles) - 0.5, max(vehicles) + 0.5
+    shade = {"color": "#0072B2", "alpha": 0.12, "lw": 0}
+    ax_w.fill_between([lo, hi], w0, w1, **shade, label="polytope")
+    ax_z.fill_between([lo, hi], x0, x1, **shade)
+    ax_p.add_patch(Rectangle((w0, x0), w1 - w0, x1 - x0, **shade))
+    for f in payload["vehicles"]:
+        v, colour = f["vehicle"], vehicle_colour(f["vehicle"])
+        flights = [g for g in f["flights"] if not g["at_bound"] and g["success"]]
+        for ax, key in ((ax_w, "omega"), (ax_z, "xi")):
+            ax.plot([v] * len(flights), [g[key] for g in flights], "o", color=colour, ms=3.5)
+            ax.plot([v - 0.25, v + 0.25], [f[key]] * 2, color=colour, lw=2.0)
+        ax_p.plot([g["omega"] for g in flights], [g["xi"] for g in flights], "o", color=colour)
+        ax_p.annotate(str(v), (f["omega"], f["xi"]), xytext=(4, 3), textcoords="offset points")
+    ax_p.plot(*box["nominal"], "+", color="k", ms=9, label="nominal")
+    for ax, label in ((ax_w, r"$\omega$ (rad/s)"), (ax_z, r"$\xi$")):
+        ax.set_xticks(vehicles)
+        ax.set_xlabel("follower", fontsize=8)
+        ax.set_ylabel(label, fontsize=8)
+    ax_w.legend(fontsize=7, loc="upper right")
+    ax_p.legend(fontsize=7, loc="best")
+    ax_p.set_xlabel(r"$\omega$ (rad/s)", fontsize=8)
+    ax_p.set_ylabel(r"$\xi$", fontsize=8)
+    ax_p.margins(0.15)
+    for ax in (ax_w, ax_z, ax_p):
+        ax.tick_params(labelsize=7.5)
+        ax.grid(True, color="0.92", lw=0.6)
+    n = len(payload["flights"])
+    fig.suptitle(
+        f"Eq. (1) fitted to {n} flight log{'s' if n > 1 else ''}: each flight (dots), their "
+        "mean (bar), the polytope (shaded)",
+        fontsize=9.5,
+    )
     return save_png(fig, path, dpi=110)

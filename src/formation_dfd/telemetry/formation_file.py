@@ -5,17 +5,24 @@ A TOML file::
     follows = { "2" = 1, "3" = 2, "4" = [2, 3] }   # each follower's predecessor(s)
     watch = { "4" = [1] }                          # optional: pairs watched, not followed
 
+    [slot]                                         # optional: where a follower's law puts it
+    spacing = 1.0                                  # m, rho* of Eq. (A4), behind along its course
+    angle = 0.0                                    # rad, lambda* of Eq. (A4)
+
     [detection]                                    # optional: the detectors' settings
     thresholds = "analytic"                        # or "paper", or a thresholds.json
     window = 1.0                                   # any key of a scenario's [detection]
 
 Vehicles are numbered 1..n; vehicle 1 is the leader (it follows nobody), every other vehicle
-follows one or more (the graph a DAG, as in a scenario's ``graph.links``). Bad files end in one
+follows one or more (the graph a DAG, as in a scenario's ``graph.links``). ``[slot]`` is what
+``identify --telemetry`` needs to form each follower's input (its predecessor's position less
+the slot, :mod:`formation_dfd.identification.telemetry_fit`). Bad files end in one
 line naming the key, as :class:`~formation_dfd.telemetry.table.TelemetryError`.
 """
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,9 +30,19 @@ from typing import Any
 
 from formation_dfd.telemetry.table import TelemetryError
 
-__all__ = ["Formation", "read_formation"]
+__all__ = ["Formation", "Slot", "read_formation"]
 
-_KEYS = {"follows", "watch", "detection"}
+_KEYS = {"follows", "watch", "slot", "detection"}
+
+
+@dataclass(frozen=True)
+class Slot:
+    """Where a follower's law puts it relative to a predecessor, Eq. (A4): ρ* (m) behind along
+    its course ψ, turned by λ* (rad): p* = ρ* [cos(λ* + ψ), sin(λ* + ψ)]; the vehicle is put at
+    the predecessor's position minus p*."""
+
+    spacing: float = 1.0  # m, ρ* (the guidance's default)
+    angle: float = 0.0  # rad, λ*
 
 
 @dataclass(frozen=True)
@@ -38,6 +55,7 @@ class Formation:
     follows: dict[int, tuple[int, ...]]
     watch: dict[int, tuple[int, ...]] = field(default_factory=dict)
     detection: dict[str, Any] = field(default_factory=dict)
+    slot: Slot = field(default_factory=Slot)
 
     @property
     def vehicles(self) -> list[int]:
@@ -56,7 +74,8 @@ def read_formation(path: str | Path) -> Formation:
     unknown = sorted(set(doc) - _KEYS)
     if unknown:
         raise TelemetryError(
-            f"{p}: unknown key {unknown[0]!r}; a formation file has follows, watch, [detection]"
+            f"{p}: unknown key {unknown[0]!r}; a formation file has follows, watch, [slot], "
+            "[detection]"
         )
     if not isinstance(doc.get("follows"), dict) or not doc["follows"]:
         raise TelemetryError(
@@ -86,7 +105,20 @@ def read_formation(path: str | Path) -> Formation:
     for v, row in {**follows, **watch}.items():
         if v in row:
             raise TelemetryError(f"{p}: vehicle {v} follows or watches itself")
-    return Formation(str(p), n, follows, watch, dict(detection))
+    return Formation(str(p), n, follows, watch, dict(detection), _slot(doc.get("slot", {}), p))
+
+
+def _slot(doc: object, p: Path) -> Slot:
+    if not isinstance(doc, dict) or set(doc) - {"spacing", "angle"}:
+        raise TelemetryError(f"{p}: [slot]: a table of spacing (m) and angle (rad)")
+    values = {}
+    for key, value in doc.items():
+        ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+        if not ok or (key == "spacing" and value < 0):
+            unit = "a distance of m >= 0" if key == "spacing" else "an angle in rad"
+            raise TelemetryError(f"{p}: slot.{key} = {value!r}; give {unit}")
+        values[key] = float(value)
+    return Slot(**values)
 
 
 def _id(key: object, p: Path, where: str) -> int:

@@ -29,10 +29,18 @@ from formation_dfd.telemetry.table import (
     Telemetry,
     TelemetryError,
     check_telemetry,
+    combine,
     read_columns,
 )
 
-__all__ = ["BUILTIN_MAPPINGS", "LogMapping", "apply_mapping", "load_mapping", "read_mapped"]
+__all__ = [
+    "BUILTIN_MAPPINGS",
+    "LogMapping",
+    "apply_mapping",
+    "load_mapping",
+    "read_flights",
+    "read_mapped",
+]
 
 OURS = ("t", "vehicle", "kind", "x", "y", "z", "target", "dx", "dy", "dz")
 
@@ -170,3 +178,26 @@ def read_mapped(
             rule = load_mapping(mapping) if mapping is not None else LogMapping("none")
         columns = apply_mapping(columns, rule, str(path), vehicle)
     return check_telemetry(columns, str(path), vehicles)
+
+
+def read_flights(
+    entries: Iterable[str | Path],
+    mapping: LogMapping | str | Path | None = None,
+    vehicles: Iterable[int] | None = None,
+) -> list[Telemetry]:
+    """The flights named on a command line: each entry a whole flight's log (a table, or one
+    of our runs' ``traces.nc`` or folder), except entries written ``VEHICLE=PATH``, one
+    vehicle's log each (every row of PATH is that vehicle's: PX4 writes a file per vehicle),
+    which together are one more flight (:func:`~formation_dfd.telemetry.table.combine`).
+    ``vehicles``: ids every flight must hold."""
+    wanted = None if vehicles is None else list(vehicles)
+    flights, per_vehicle = [], []
+    for entry in entries:
+        head, sep, tail = str(entry).partition("=")
+        if sep and head.isdigit() and int(head) >= 1:
+            per_vehicle.append(read_mapped(tail, mapping, vehicle=int(head)))
+        else:
+            flights.append(read_mapped(entry, mapping, vehicles=wanted))
+    if per_vehicle:
+        flights.append(combine(per_vehicle, vehicles=wanted))
+    return flights

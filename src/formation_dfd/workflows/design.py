@@ -25,7 +25,14 @@ from formation_dfd.results.folder import OutputFolderError, check_replaceable, s
 if TYPE_CHECKING:
     from formation_dfd.synthesis.report import DesignRun
 
-__all__ = ["design", "design_plant", "format_summary", "plant_summary", "write_design"]
+__all__ = [
+    "design",
+    "design_plant",
+    "format_summary",
+    "plant_summary",
+    "polytope_source",
+    "write_design",
+]
 
 WRITER = "formation-dfd design"
 
@@ -46,8 +53,10 @@ def design(
     Parameters
     ----------
     polytope : str or path
-        ``"paper"`` (Sec. IV's box), ``"identified"`` (our fleet's box) or a TOML file
-        (``omega = [min, max], xi = [min, max]`` or ``vertices``).
+        ``"paper"`` (Sec. IV's box), ``"identified"`` (our fleet's box), a TOML file
+        (``omega = [min, max], xi = [min, max]`` or ``vertices``), or a folder written by
+        ``formation-dfd identify --telemetry ... --out DIR`` (its ``polytope.toml``: the box
+        identified from flight logs).
     noise : float, optional
         σ_n of the measured position in the disturbance w, m. With ``mu`` unset too, σ_n and μ
         are chosen for the largest fault-to-disturbance gap (docs/design.md, S6).
@@ -77,6 +86,7 @@ def design(
             raise DesignError(f"--{name}: must be a finite number in [0, 1e6) (got {v!r})")
     if mu is not None and mu <= 0.0:
         raise DesignError("--mu: must be > 0")
+    polytope = polytope_source(polytope)
     if out is not None:
         check_replaceable(out, "design.json", WRITER)
     settings = DesignSettings(
@@ -100,6 +110,23 @@ def design(
         except OSError as exc:
             raise CommandFailed(f"could not write {out}: {exc.strerror or exc}") from None
     return run
+
+
+def polytope_source(polytope: str | Path) -> str:
+    """``polytope`` as :func:`formation_dfd.synthesis.report.run_design` takes it: a folder of
+    ``identify --telemetry`` becomes its ``polytope.toml``; anything else is passed on."""
+    from formation_dfd.workflows.identify import POLYTOPE_NAME
+
+    p = Path(polytope)
+    if str(polytope) not in ("paper", "identified") and p.is_dir():
+        if not (p / POLYTOPE_NAME).is_file():
+            raise DesignError(
+                f"--polytope: {p} holds no {POLYTOPE_NAME}; give a folder written by "
+                "formation-dfd identify --telemetry ... --out DIR, a TOML file, paper or "
+                "identified"
+            )
+        return str(p / POLYTOPE_NAME)
+    return str(polytope)
 
 
 def design_plant(

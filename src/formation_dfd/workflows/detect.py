@@ -19,14 +19,20 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formation_dfd.errors import CommandFailed
 from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
 
-__all__ = ["TelemetryDetection", "detect_telemetry"]
+if TYPE_CHECKING:
+    from formation_dfd.onboard.stream import FleetDetector, StreamStep
+    from formation_dfd.simulation.detector_tables import DetectorTables
+    from formation_dfd.telemetry.formation_file import Formation
+    from formation_dfd.telemetry.table import Telemetry
+
+__all__ = ["TelemetryDetection", "detect_telemetry", "formation_detectors", "stream_flight"]
 
 WRITER = "formation-dfd detect"
 ALARMS_NAME = "alarms.json"
@@ -51,6 +57,8 @@ def detect_telemetry(
     gap_s: float = 0.5,
     max_delay_s: float = 0.0,
     mapping: str | Path | None = None,
+    design: str | Path | None = None,
+    thresholds: str | Path | None = None,
     out: str | Path | None = None,
 ) -> TelemetryDetection:
     """Run the detectors of ``formation`` on each telemetry log.
@@ -70,6 +78,12 @@ def detect_telemetry(
     mapping : str or path, optional
         How the logs' columns become the table's (:mod:`formation_dfd.telemetry.mapping`: a
         built-in name such as ``px4-local-position`` or a mapping file).
+    design : path, optional
+        A design folder or ``design.json`` (``formation-dfd design --out``), instead of the
+        formation file's ``[detection] design`` (default: the packaged design).
+    thresholds : path, optional
+        A ``thresholds.json`` (``formation-dfd thresholds --out``), instead of the formation
+        file's ``[detection] thresholds`` (default: analytic).
     out : path, optional
         Folder for ``alarms.json`` and ``residues.png``.
 
@@ -82,58 +96,18 @@ def detect_telemetry(
     OutputFolderError, CommandFailed
         ``out`` holds something else, or could not be written.
     """
-    from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
-    from formation_dfd.scenarios import load_scenario
-    from formation_dfd.simulation.detector_tables import build_detectors
     from formation_dfd.telemetry.formation_file import read_formation
-    from formation_dfd.telemetry.mapping import read_mapped
-    from formation_dfd.telemetry.table import combine, feed
+    from formation_dfd.telemetry.mapping import read_flights
 
     plan = read_formation(formation)
     if out is not None:
         check_replaceable(out, ALARMS_NAME, WRITER)
-    links = {str(v): list(row) for v, row in plan.follows.items()}
-    detection = {"thresholds": "analytic", **plan.detection}
-    detection |= {"enabled": True, "recovery": False}
-    detection["watch"] = {
-        str(v): sorted(set(plan.follows.get(v, ())) | set(row)) for v, row in plan.watch.items()
-    }
-    scenario = load_scenario("paper").override(
-        n_vehicles=plan.n_vehicles,
-        dt=dt,
-        faults=[],
-        relinks=[],
-        graph={"links": links},
-        detection=detection,
-    )
-    tables = build_detectors(scenario, scenario.formation_graph())
+    tables = formation_detectors(plan, dt=dt, design=design, thresholds=thresholds)
     alarms: list[dict[str, Any]] = []
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]] = {}
-    flights = []
-    per_vehicle = []
-    for entry in telemetry:
-        head, sep, tail = str(entry).partition("=")
-        if sep and head.isdigit() and int(head) >= 1:
-            per_vehicle.append(read_mapped(tail, mapping, vehicle=int(head)))
-        else:
-            flights.append(read_mapped(entry, mapping, vehicles=plan.vehicles))
-    if per_vehicle:
-        flights.append(combine(per_vehicle, vehicles=plan.vehicles))
-    for log in flights:
+    for log in read_flights(telemetry, mapping, plan.vehicles):
         path = log.source
-        watchers = {}
-        for w in range(1, plan.n_vehicles + 1):
-            pairs = {j: tables.pair_detector(w, j) for j in tables.sensed[w - 1]}
-            if pairs:
-                start = float(log.t.min()) if len(log) else 0.0
-                watchers[w] = StreamingDetector(
-                    pairs, dt, gap_s=gap_s, max_delay_s=max_delay_s, start_time=start
-                )
-        fleet = FleetDetector(watchers)
-        steps = feed(fleet, log)
-        by_pair: dict[tuple[int, int], list] = {}
-        for w, s in steps:
-            by_pair.setdefault((w, s.target), []).append(s)
+        fleet, by_pair = stream_flight(log, plan, tables, dt, gap_s=gap_s, max_delay_s=max_delay_s)
         for (w, j), rows in sorted(by_pair.items()):
             t = np.array([s.time_s for s in rows])
             rms = np.array([s.rms for s in rows])
@@ -155,6 +129,85 @@ def detect_telemetry(
     if out is not None:
         _write_folder(Path(out), result, plan, dt)
     return result
+
+
+def formation_detectors(
+    plan: Formation,
+    *,
+    dt: float = 0.01,
+    design: str | Path | None = None,
+    thresholds: str | Path | None = None,
+    thresholds_off: bool = False,
+) -> DetectorTables:
+    """The simulator's detector tables for a formation file's pairs: the design's chains
+    discretised for ``dt``, thresholds, window and warm-up
+    (``simulation.detector_tables.build_detectors`` on the ``paper`` scenario with the
+    formation's graph and ``[detection]``; ``design`` and ``thresholds`` override its keys;
+    ``thresholds_off`` puts every J_th out of reach, for a calibration).
+
+    Raises
+    ------
+    ScenarioError
+        Detection settings, a design or a thresholds file a scenario would refuse.
+    """
+    from formation_dfd.scenarios import load_scenario
+    from formation_dfd.simulation.detector_tables import build_detectors
+
+    links = {str(v): list(row) for v, row in plan.follows.items()}
+    detection = {"thresholds": "analytic", **plan.detection}
+    detection |= {"enabled": True, "recovery": False}
+    if design is not None:
+        detection["design"] = str(design)
+    if thresholds is not None:
+        detection["thresholds"] = str(thresholds)
+    if thresholds_off:
+        detection["thresholds"] = "analytic"
+        detection["threshold"] = {str(v): UNREACHABLE_M for v in plan.vehicles}
+    detection["watch"] = {
+        str(v): sorted(set(plan.follows.get(v, ())) | set(row)) for v, row in plan.watch.items()
+    }
+    scenario = load_scenario("paper").override(
+        n_vehicles=plan.n_vehicles,
+        dt=dt,
+        faults=[],
+        relinks=[],
+        graph={"links": links},
+        detection=detection,
+    )
+    return build_detectors(scenario, scenario.formation_graph())
+
+
+UNREACHABLE_M = 1.0e9  # m: a J_th no residue reaches (a calibration watches, never alarms)
+
+
+def stream_flight(
+    log: Telemetry,
+    plan: Formation,
+    tables: DetectorTables,
+    dt: float,
+    *,
+    gap_s: float = 0.5,
+    max_delay_s: float = 0.0,
+) -> tuple[FleetDetector, dict[tuple[int, int], list[StreamStep]]]:
+    """One log played into one :class:`~formation_dfd.onboard.stream.FleetDetector` of the
+    formation's pairs (steps from the log's first time); the fleet and each (watcher, watched)
+    pair's steps in time order."""
+    from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
+    from formation_dfd.telemetry.table import feed
+
+    watchers = {}
+    start = float(log.t.min()) if len(log) else 0.0
+    for w in plan.vehicles:
+        pairs = {j: tables.pair_detector(w, j) for j in tables.sensed[w - 1]}
+        if pairs:
+            watchers[w] = StreamingDetector(
+                pairs, dt, gap_s=gap_s, max_delay_s=max_delay_s, start_time=start
+            )
+    fleet = FleetDetector(watchers)
+    by_pair: dict[tuple[int, int], list[StreamStep]] = {}
+    for w, step in feed(fleet, log):
+        by_pair.setdefault((w, step.target), []).append(step)
+    return fleet, by_pair
 
 
 def _write_folder(out: Path, result: TelemetryDetection, plan: Any, dt: float) -> None:
