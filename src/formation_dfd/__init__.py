@@ -16,8 +16,10 @@ A short tour::
 
 Each command of ``formation-dfd`` is a thin layer over one of these functions: ``run`` over
 :func:`simulate` and :func:`save_run`, ``show`` over :func:`scenario_to_toml`, ``first-order``
-over :func:`run_first_order`, ``identify`` over :func:`identify`, ``design`` over
-:func:`design` (:func:`design_plant`), ``thresholds`` over :func:`calibrate_thresholds`,
+over :func:`run_first_order`, ``identify`` over :func:`identify` (flight logs:
+:func:`identify_telemetry`), ``design`` over :func:`design` (:func:`design_plant`),
+``thresholds`` over :func:`calibrate_thresholds` (flight logs: :func:`calibrate_from_telemetry`),
+``detect`` over :func:`detect_telemetry`,
 ``campaign`` over :func:`run_campaign`, ``analyze`` over :func:`analyze_campaign` and
 ``paper`` over :func:`reproduce_paper`.
 
@@ -57,13 +59,17 @@ _ORIGINS = {
     "StreamingDetector": "formation_dfd.onboard.stream",
     "FleetDetector": "formation_dfd.onboard.stream",
     "read_telemetry": "formation_dfd.telemetry.table",
+    "read_traces": "formation_dfd.telemetry.traces",
     "plot_run": "formation_dfd.plots.run",
     "save_run": "formation_dfd.workflows.run",
     "run_first_order": "formation_dfd.workflows.first_order",
     "identify": "formation_dfd.workflows.identify",
+    "identify_telemetry": "formation_dfd.workflows.identify",
     "design": "formation_dfd.workflows.design",
     "design_plant": "formation_dfd.workflows.design",
     "calibrate_thresholds": "formation_dfd.workflows.thresholds",
+    "calibrate_from_telemetry": "formation_dfd.workflows.telemetry_thresholds",
+    "detect_telemetry": "formation_dfd.workflows.detect",
     "load_campaign": "formation_dfd.campaigns.spec",
     "run_campaign": "formation_dfd.campaigns.runner",
     "analyze_campaign": "formation_dfd.workflows.analyze",

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from formation_dfd.simulation.engine import simulate
-from formation_dfd.telemetry.table import KINDS, TelemetryError, read_telemetry
+from formation_dfd.telemetry.mapping import read_mapped
+from formation_dfd.telemetry.table import KINDS, TelemetryError
 from formation_dfd.telemetry.traces import read_traces
 from formation_dfd.workflows.detect import detect_telemetry
 
@@ -87,7 +88,7 @@ def test_bad_traces_end_in_one_line(tmp_path, runs):
         (lambda: read_traces(tmp_path / "x.nc"), "not a run's traces file"),
         (lambda: read_traces(tmp_path / "none.nc"), "no such file"),
         (lambda: read_traces(folder, positions="gnss"), "positions = 'gnss'; give one of"),
-        (lambda: read_telemetry(folder, vehicles=[1, 2, 3, 4]), "no row of vehicle 4"),
+        (lambda: read_mapped(folder, vehicles=[1, 2, 3, 4]), "no row of vehicle 4"),
     ):
         with pytest.raises(TelemetryError, match=message) as refused:
             call()

@@ -41,6 +41,13 @@ from the 0..999 that false-alarm checks fly. Then name the file in a scenario:
   [detection]
   thresholds = "results/thresholds/thresholds.json"
 
+From flight logs (two to four fault-free flights of two minutes, say):
+  formation-dfd thresholds --telemetry f1.csv f2.csv f3.csv --formation formation.toml \\
+      --design results/design --false-alarm-rate 0.01 --out results/thresholds-logs
+P is per flight (of the flights' mean length, or --flight-duration); each flight is cut into
+blocks (--block, 15 s), taken as independent, and the Gumbel law is fitted to the blocks' peaks
+and checked on the last third; it warns where the rate lies beyond what the blocks show.
+
 exit status: 0 calibrated (and written); 1 DIR could not be written; 2 bad scenario or option
 (one line naming it, nothing written); 3 a fault-free run's state stopped being finite; 130
 interrupted"""
@@ -51,7 +58,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = EPILOG
     parser.add_argument(
         "scenario",
-        help=f"a scenario TOML file or a built-in name ({', '.join(_builtin_names())})",
+        nargs="?",
+        default=None,
+        help=f"a scenario TOML file or a built-in name ({', '.join(_builtin_names())}); "
+        "or none, with --telemetry",
+    )
+    parser.add_argument(
+        "--telemetry",
+        nargs="+",
+        default=None,
+        metavar="FILE",
+        help="calibrate on fault-free flight logs instead (tables, traces.nc or run folders, "
+        "or VEHICLE=PATH): the Gumbel rule on blocks of flight; needs --formation and "
+        "--false-alarm-rate",
+    )
+    parser.add_argument(
+        "--formation", default=None, metavar="F", help="the formation file of --telemetry"
+    )
+    parser.add_argument(
+        "--design",
+        default=None,
+        metavar="D",
+        help="with --telemetry: the observers' design folder (default: the formation file's, "
+        "else the packaged one)",
+    )
+    parser.add_argument(
+        "--block",
+        type=float,
+        default=None,
+        metavar="S",
+        help="with --telemetry: the blocks' length, s (default 15)",
+    )
+    parser.add_argument(
+        "--flight-duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="with --telemetry: the flight length the rate is stated for, s (default: the "
+        "flights' mean)",
+    )
+    parser.add_argument(
+        "--mapping", default=None, metavar="M", help="read the logs through a mapping"
     )
     parser.add_argument(
         "--seeds", type=int, default=20, metavar="N", help="fault-free runs (default: 20)"
@@ -177,6 +224,13 @@ def run_from_args(args: argparse.Namespace) -> int:
     from formation_dfd.results.folder import OutputFolderError
     from formation_dfd.workflows.thresholds import calibrate_thresholds, format_table
 
+    if args.telemetry is not None or args.formation is not None:
+        return _from_telemetry(args)
+    if args.scenario is None:
+        raise FormationDFDError("give a scenario, or flight logs with --telemetry FILE...")
+    for name in ("design", "block", "flight_duration", "mapping"):
+        if getattr(args, name) is not None:
+            raise FormationDFDError(f"--{name.replace('_', '-')}: only with --telemetry")
     scenario = _scenario(args)
     try:
         done = calibrate_thresholds(
@@ -196,6 +250,51 @@ def run_from_args(args: argparse.Namespace) -> int:
     except OutputFolderError as exc:
         raise OutputFolderError(f"--out: {exc}") from None
     print(format_table(done.document))
+    if args.out is not None:
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _from_telemetry(args: argparse.Namespace) -> int:
+    """``thresholds --telemetry``: the logs streamed, blocked and fitted; the table printed."""
+    from formation_dfd.results.folder import OutputFolderError
+    from formation_dfd.workflows.telemetry_thresholds import (
+        calibrate_from_telemetry,
+        format_telemetry_thresholds,
+    )
+
+    if args.telemetry is None:
+        raise FormationDFDError("--formation: only with --telemetry FILE... (flight logs)")
+    if args.formation is None:
+        raise FormationDFDError("--telemetry: give the formation file too, --formation F")
+    if args.scenario is not None:
+        raise FormationDFDError(
+            f"--telemetry: calibrates on flight logs; drop the scenario {args.scenario!r}"
+        )
+    if args.false_alarm_rate is None:
+        raise FormationDFDError("--telemetry: give --false-alarm-rate P (per flight), 0 < P < 1")
+    simulated = {"rule": "max-margin", "margin": None, "seeds": 20, "first_seed": None}
+    simulated |= {"workers": None, "scheduler": None, "duration": None, "vehicles": None}
+    for name, default in {**simulated, "trajectory": None}.items():
+        if getattr(args, name) != default:
+            raise FormationDFDError(
+                f"--{name.replace('_', '-')}: not with --telemetry (it flies no scenario)"
+            )
+    try:
+        done = calibrate_from_telemetry(
+            args.telemetry,
+            args.formation,
+            false_alarm_rate=args.false_alarm_rate,
+            design=args.design,
+            block_s=args.block,
+            flight_s=args.flight_duration,
+            mapping=args.mapping,
+            out=args.out,
+            log=lambda line: print(f"{PROG}: {line}", file=sys.stderr, flush=True),
+        )
+    except OutputFolderError as exc:
+        raise OutputFolderError(f"--out: {exc}") from None
+    print(format_telemetry_thresholds(done.document))
     if args.out is not None:
         print(f"wrote {args.out}", file=sys.stderr)
     return 0

@@ -10,8 +10,9 @@ from formation_dfd.plots.detection import vehicle_colour
 
 if TYPE_CHECKING:
     from formation_dfd.workflows.detect import TelemetryDetection
+    from formation_dfd.workflows.telemetry_thresholds import TelemetryThresholds
 
-__all__ = ["plot_residues", "plot_telemetry_identification"]
+__all__ = ["plot_block_peaks", "plot_residues", "plot_telemetry_identification"]
 
 
 def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
@@ -91,6 +92,47 @@ def plot_telemetry_identification(payload: dict, path: str | Path) -> Path:
     fig.suptitle(
         f"Eq. (1) fitted to {n} flight log{'s' if n > 1 else ''}: each flight (dots), their "
         "mean (bar), the polytope (shaded)",
+        fontsize=9.5,
+    )
+    return save_png(fig, path, dpi=110)
+
+
+def plot_block_peaks(result: TelemetryThresholds, path: str | Path) -> Path:
+    """Each block's peak relative to its pair's scale (dots, a colour per watched vehicle),
+    the block's largest (line), the Gumbel factor c (J_th = c x scale), and where the fit's
+    blocks end and the held-out ones begin."""
+    import numpy as np
+
+    doc = result.document
+    scales = {(q["watcher"], q["watched"]): q["scale_m"] for q in doc["pairs"]}
+    fig = new_figure(8.0, 3.6)
+    ax = fig.subplots(1, 1)
+    blocks = np.arange(result.peaks.shape[0])
+    largest = np.full(blocks.size, np.nan)
+    for q, pair in enumerate(result.pairs):
+        if pair not in scales:
+            continue
+        rel = result.peaks[:, q] / scales[pair]
+        largest = np.fmax(largest, rel)
+        ax.plot(blocks, rel, "o", ms=3, color=vehicle_colour(pair[1]), alpha=0.7)
+    ax.plot([], [], "o", ms=3, color="0.5", label="a pair's peak (colour: the watched vehicle)")
+    ax.plot(blocks, largest, color="0.3", lw=1.0, label="largest of the block (M_b)")
+    factor = doc["run_level"]["factor"]
+    ax.axhline(factor, color="#0072B2", lw=2.0, label=f"Gumbel factor c = {factor:.3f}")
+    n_fit = doc["run_level"]["fit_blocks"]
+    ax.axvline(n_fit - 0.5, color="0.5", ls="--", lw=0.9)
+    ax.text(n_fit - 0.4, factor, " held out →", fontsize=7.5, va="bottom", color="0.35")
+    for b in np.flatnonzero(np.diff(result.block_flight)) + 1:
+        ax.axvline(b - 0.5, color="0.85", lw=0.6)
+    ax.set_xlabel(f"block of {doc['block_s']:g} s (flights in order, thin lines between)")
+    ax.set_ylabel("peak rms / pair's scale", fontsize=8)
+    ax.set_ylim(bottom=0.0, top=max(factor, float(np.nanmax(largest))) * 1.15)
+    ax.grid(True, color="0.92", lw=0.6)
+    ax.tick_params(labelsize=7.5)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(
+        f"Fault-free block peaks: {doc['false_alarm_rate']:g} per {doc['false_alarm_rate_per']}"
+        f" = {doc['rate_per_block']:.2g} per block",
         fontsize=9.5,
     )
     return save_png(fig, path, dpi=110)

@@ -18,6 +18,7 @@ is wrong, as :class:`TelemetryError` (exit status 2 in a command): a missing col
 does not know, an id that is not a positive integer, a value that is not a finite number, a
 stream whose times go back or repeat, a time jump of more than :data:`MAX_TIME_JUMP_S`, a
 position beyond :data:`MAX_POSITION_M` or a stream moving faster than :data:`MAX_SPEED_M_S`
+(a ``relative`` stream: :data:`MAX_RELATIVE_RATE_M_S`)
 (a unit that cannot be metres and seconds: degrees ×1e7, millimetres, microseconds), and a
 vehicle the formation names but the log never mentions.
 """
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
 __all__ = [
     "KINDS",
     "MAX_POSITION_M",
+    "MAX_RELATIVE_RATE_M_S",
     "MAX_SPEED_M_S",
     "MAX_TIME_JUMP_S",
     "Telemetry",
@@ -56,6 +58,10 @@ KINDS = ("gps", "relative")
 MAX_TIME_JUMP_S = 600.0  # s between two samples of a stream: a clock reset, or not seconds
 MAX_POSITION_M = 1.0e6  # m from the origin: a local frame, not degrees x 1e7 or millimetres
 MAX_SPEED_M_S = 150.0  # m/s between two samples of a stream: no small UAV flies faster
+# m/s between two relative samples: a measurement turned by its vehicle's attitude moves as
+# fast as that vehicle spins (a tumbling quadrotor, 50 rad/s at 20 m: 1000 m/s); millimetres
+# read as metres still move 1000 times faster than the vehicles
+MAX_RELATIVE_RATE_M_S = 1500.0
 _REQUIRED = {"gps": ("x", "y"), "relative": ("target", "dx", "dy")}
 _OPTIONAL = {"gps": "z", "relative": "dz"}
 _MISSING = ("", "nan", "NaN", "None", "<NA>")  # an optional cell left empty (CSV, Parquet)
@@ -93,17 +99,13 @@ class Telemetry:
 
 
 def read_telemetry(path: str | Path, vehicles: Iterable[int] | None = None) -> Telemetry:
-    """Read and check a telemetry table (CSV, or Parquet for a ``.parquet`` file), or one of
-    our runs: its ``traces.nc`` or the folder holding it
-    (:func:`formation_dfd.telemetry.traces.read_traces`, navigation estimates as ``gps`` rows).
+    """Read and check a telemetry table (CSV, or Parquet for a ``.parquet`` file).
 
     ``vehicles``: ids that must appear (the formation's), else :class:`TelemetryError`. A log
-    in another layout: :func:`formation_dfd.telemetry.mapping.read_mapped`.
+    in another layout: :func:`formation_dfd.telemetry.mapping.read_mapped`; one of our runs
+    (its ``traces.nc`` or folder): :func:`formation_dfd.telemetry.traces.read_traces` (and
+    ``read_mapped``, which the commands use, takes all three).
     """
-    from formation_dfd.telemetry.traces import is_traces, read_traces
-
-    if is_traces(path):
-        return read_traces(path, vehicles=None if vehicles is None else list(vehicles))
     return check_telemetry(read_columns(path), str(path), vehicles)
 
 
@@ -301,10 +303,11 @@ def _check_streams(log: Telemetry) -> Telemetry:
                 "log or convert the times"
             )
         step = np.hypot(*(position[i, :2] - position[j, :2]))
-        if step / dt > MAX_SPEED_M_S:
+        limit = MAX_RELATIVE_RATE_M_S if key[1] == 1 else MAX_SPEED_M_S
+        if step / dt > limit:
             raise TelemetryError(
                 f"{where}: {what} moved {step:.6g} m in {dt:.6g} s since line {j + 2}, "
-                f"faster than {MAX_SPEED_M_S:g} m/s: a unit that cannot be metres and seconds"
+                f"faster than {limit:g} m/s: a unit that cannot be metres and seconds"
             )
     return log
 

@@ -1,0 +1,273 @@
+"""Thresholds from a few fault-free flight logs as a job: streamed, blocked, fitted, written.
+
+:func:`calibrate_from_telemetry` is what ``formation-dfd thresholds --telemetry`` calls. The
+formation's detectors (:func:`formation_dfd.workflows.detect.formation_detectors`, thresholds
+out of reach) run over each flight (:func:`~formation_dfd.workflows.detect.stream_flight`);
+each pair's windowed rms is cut into blocks and the ``run-gumbel`` rule is fitted on the block
+peaks (:mod:`formation_dfd.campaigns.block_level`, which states the assumption: blocks
+independent and alike). With an output folder, written whole or not at all::
+
+    DIR/thresholds.json   format "formation-dfd thresholds 1" (``detect --thresholds`` reads
+                          it): per pair J_th, its scale and block peaks; the rate asked, per
+                          flight and per block; the fit, its check, what the data support,
+                          the warnings
+    DIR/peaks.csv         every block's peak per pair: flight, block, start_s, watcher,
+                          watched, peak_rms_m
+    DIR/thresholds.png    each block's largest relative peak against the Gumbel factor
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formation_dfd.errors import CommandFailed, FormationDFDError
+from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
+
+__all__ = ["TelemetryThresholds", "calibrate_from_telemetry", "format_telemetry_thresholds"]
+
+WRITER = "formation-dfd thresholds"
+JSON_NAME = "thresholds.json"
+PEAKS_NAME = "peaks.csv"
+FIGURE_NAME = "thresholds.png"
+
+
+@dataclass(frozen=True)
+class TelemetryThresholds:
+    """What :func:`calibrate_from_telemetry` computed: the thresholds document, the block
+    peaks ((n_blocks, n_pairs) m, blocks in flight order), the pairs (columns) and, per
+    block, its flight's index and its start (s)."""
+
+    document: dict[str, Any]
+    peaks: np.ndarray
+    pairs: list[tuple[int, int]]
+    block_flight: np.ndarray
+    block_start_s: np.ndarray
+
+
+def calibrate_from_telemetry(
+    telemetry: Sequence[str | Path],
+    formation: str | Path,
+    *,
+    false_alarm_rate: float,
+    design: str | Path | None = None,
+    block_s: float | None = None,
+    flight_s: float | None = None,
+    dt: float = 0.01,
+    gap_s: float = 0.5,
+    max_delay_s: float = 0.0,
+    mapping: str | Path | None = None,
+    out: str | Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> TelemetryThresholds:
+    """Each pair's J_th from fault-free flight logs, at a false-alarm rate per flight.
+
+    Parameters
+    ----------
+    telemetry : sequence of paths
+        Fault-free flights (tables, our runs' ``traces.nc`` or folders, ``VEHICLE=PATH``).
+    formation : path
+        The formation file (its ``[detection]`` keys: window, warm-up, design).
+    false_alarm_rate : float
+        P, 0 < P < 1: the probability that a flight of ``flight_s`` s raises any false alarm.
+    design : path, optional
+        The observers' design folder (``formation-dfd design --out``; default the formation
+        file's, else the packaged one).
+    block_s : float, optional
+        The blocks' length, s (default 15 s).
+    flight_s : float, optional
+        The flight length P is stated for, s (default: the mean of the flights given).
+    dt, gap_s, max_delay_s, mapping
+        As :func:`formation_dfd.workflows.detect.detect_telemetry`.
+    out : path, optional
+        Write ``thresholds.json``, ``peaks.csv`` and ``thresholds.png`` there.
+    log : callable, optional
+        Called with one line per step and per warning.
+
+    Raises
+    ------
+    FormationDFDError
+        A bad option, or too few blocks to fit (one line naming it).
+    TelemetryError, ScenarioError
+        A log, the formation file or the design that cannot be used.
+    OutputFolderError, CommandFailed
+        ``out`` holds something else, or could not be written.
+    """
+    from formation_dfd.campaigns.block_level import (
+        DEFAULT_BLOCK_S,
+        block_peaks,
+        fit_block_level,
+    )
+    from formation_dfd.designs.thresholds_file import THRESHOLDS_FORMAT
+    from formation_dfd.telemetry.formation_file import read_formation
+    from formation_dfd.telemetry.mapping import read_flights
+    from formation_dfd.workflows.detect import formation_detectors, stream_flight
+
+    say = log or (lambda _line: None)
+    p = false_alarm_rate
+    if not (isinstance(p, int | float) and math.isfinite(p) and 0.0 < p < 1.0):
+        raise FormationDFDError(f"--false-alarm-rate: {p!r} must lie strictly between 0 and 1")
+    block = DEFAULT_BLOCK_S if block_s is None else float(block_s)
+    if not (math.isfinite(block) and 2.0 <= block <= 3600.0):
+        raise FormationDFDError(f"--block: {block!r}; give a block of 2 to 3600 s")
+    if flight_s is not None and not (math.isfinite(flight_s) and flight_s >= block):
+        raise FormationDFDError(f"--flight-duration: {flight_s!r}; give s >= the block")
+    plan = read_formation(formation)
+    if out is not None:
+        check_replaceable(out, JSON_NAME, WRITER)
+    tables = formation_detectors(plan, dt=dt, design=design, thresholds_off=True)
+    flights = read_flights(telemetry, mapping, plan.vehicles)
+    pairs = sorted({(w, j) for w in plan.vehicles for j in tables.sensed[w - 1]})
+    rows, owner, starts, spans = [], [], [], []
+    for k, flight in enumerate(flights):
+        t0, t1 = float(flight.t.min()), float(flight.t.max())
+        spans.append(t1 - t0)
+        _, by_pair = stream_flight(flight, plan, tables, dt, gap_s=gap_s, max_delay_s=max_delay_s)
+        traces = {
+            pair: (
+                np.array([s.time_s for s in steps]),
+                np.array([s.rms for s in steps]),
+                np.array([s.holding for s in steps]),
+            )
+            for pair, steps in by_pair.items()
+        }
+        peaks = block_peaks(traces, pairs, t0, t1, block, dt, tables.warmup_steps)
+        say(f"{flight.source}: {t1 - t0:.1f} s, {peaks.shape[0]} blocks of {block:g} s")
+        rows.append(peaks)
+        owner += [k] * peaks.shape[0]
+        starts += [t0 + b * block for b in range(peaks.shape[0])]
+    all_peaks = np.concatenate(rows) if rows else np.empty((0, len(pairs)))
+    flight_len = float(np.mean(spans)) if flight_s is None else float(flight_s)
+    if flight_len < block:
+        raise FormationDFDError(
+            f"--block: {block:g} s is longer than the flights ({flight_len:.3g} s on average)"
+        )
+    try:
+        fit = fit_block_level(all_peaks, p, flight_len, block)
+    except ValueError as exc:
+        raise FormationDFDError(f"--telemetry: {exc}") from None
+    rl = fit.fit
+    n_fit = rl.fit_runs
+    pairs_doc, uncalibrated = [], []
+    for q, (w, j) in enumerate(pairs):
+        column = all_peaks[:, q][np.isfinite(all_peaks[:, q])]
+        scale = float(rl.scales_m[q])
+        if not (math.isfinite(scale) and scale > 0.0):
+            uncalibrated.append({"watcher": w, "watched": j, "reason": "no block evaluated"})
+            continue
+        pairs_doc.append(
+            {
+                "watcher": w,
+                "watched": j,
+                "role": "followed" if j in tables.followed[w - 1] else "watched",
+                "threshold_m": rl.factor * scale,
+                "scale_m": scale,
+                "blocks": int(column.size),
+                "peak_max_m": float(column.max()),
+                "analytic_threshold_m": float(
+                    tables.analytic[int(tables.design_of[w - 1, tables.vclass[j - 1]])]
+                ),
+            }
+        )
+    warnings = fit.warnings()
+    if uncalibrated:
+        warnings.append(
+            "pairs without an evaluated block keep the formation's thresholds: "
+            + ", ".join(f"{u['watcher']}->{u['watched']}" for u in uncalibrated)
+        )
+    for line in warnings:
+        say(f"warning: {line}")
+    document: dict[str, Any] = {
+        "format": THRESHOLDS_FORMAT,
+        "source": "telemetry",
+        "rule": "block-gumbel",
+        "flights": [f.source for f in flights],
+        "formation": plan.source,
+        "design": tables.design_names[0],
+        "false_alarm_rate": p,
+        "false_alarm_rate_per": f"flight of {flight_len:g} s",
+        "flight_s": flight_len,
+        "block_s": block,
+        "rate_per_block": fit.rate_per_block,
+        "assumption": "blocks of one flight and of different flights are independent and "
+        "alike: p_block = 1 - (1 - P)^(block_s / flight_s)",
+        "pairs": pairs_doc,
+        "uncalibrated": uncalibrated,
+        "run_level": {
+            "factor": rl.factor,
+            "gumbel_loc": rl.gumbel_loc,
+            "gumbel_scale": rl.gumbel_scale,
+            "gev_shape_xi": rl.gev_shape,
+            "fit_blocks": n_fit,
+            "fit_largest": rl.fit_largest,
+            "fit_exceed": rl.fit_exceed,
+        },
+        "validation": {
+            "blocks": rl.validation_runs,
+            "blocks_with_a_false_alarm": rl.validation_exceed,
+            "rate_95_interval": list(rl.validation_interval),
+        },
+        "support": {
+            "return_period_blocks": fit.return_period_blocks,
+            "extrapolation_beyond_fit": fit.extrapolation,
+            "confirmable_rate_per_block": 3.0 / rl.validation_runs if rl.validation_runs else 1.0,
+        },
+        "warnings": warnings,
+    }
+    result = TelemetryThresholds(
+        document, all_peaks, pairs, np.array(owner, dtype=np.int64), np.array(starts)
+    )
+    if out is not None:
+        _write_folder(Path(out), result)
+    return result
+
+
+def _write_folder(out: Path, result: TelemetryThresholds) -> None:
+    from formation_dfd.designs.design_file import to_json
+    from formation_dfd.plots.telemetry import plot_block_peaks
+
+    lines = ["flight,block,start_s,watcher,watched,peak_rms_m"]
+    for b in range(result.peaks.shape[0]):
+        for q, (w, j) in enumerate(result.pairs):
+            x = result.peaks[b, q]
+            lines.append(
+                f"{result.block_flight[b]},{b},{result.block_start_s[b]!r},{w},{j},"
+                + (repr(float(x)) if math.isfinite(x) else "")
+            )
+    try:
+        with staged_folder(out, JSON_NAME, WRITER) as tmp:
+            (tmp / JSON_NAME).write_text(to_json(result.document), encoding="utf-8")
+            (tmp / PEAKS_NAME).write_text("\n".join(lines) + "\n", encoding="utf-8")
+            plot_block_peaks(result, tmp / FIGURE_NAME)
+    except OutputFolderError:
+        raise
+    except OSError as exc:
+        raise CommandFailed(f"could not write {out}: {exc.strerror or exc}") from None
+
+
+def format_telemetry_thresholds(doc: dict[str, Any]) -> str:
+    """The thresholds for a reader: the rate asked and per block, the fit and its check, per
+    pair J_th against its scale and peaks (the warnings are the document's ``warnings``)."""
+    fit, val = doc["run_level"], doc["validation"]
+    lo, hi = val["rate_95_interval"]
+    lines = [
+        f"thresholds from {len(doc['flights'])} flight(s): {doc['false_alarm_rate']:g} false "
+        f"alarms per {doc['false_alarm_rate_per']} = {doc['rate_per_block']:.3g} per "
+        f"{doc['block_s']:g} s block; J_th = scale x {fit['factor']:.3f} (Gumbel on "
+        f"{fit['fit_blocks']} blocks, GEV shape {fit['gev_shape_xi']:+.2f}); checked on "
+        f"{val['blocks']} held-out blocks: {val['blocks_with_a_false_alarm']} false alarms "
+        f"(95 % interval {lo:.2g}-{hi:.2g} per block)",
+        "  pair   role      blocks  peak max  scale (m)  J_th (m)  analytic (m)",
+    ]
+    for q in doc["pairs"]:
+        lines.append(
+            f"  {q['watcher']:>2}->{q['watched']:<2} {q['role']:<9} {q['blocks']:6d}  "
+            f"{q['peak_max_m']:8.4f}  {q['scale_m']:9.4f}  {q['threshold_m']:8.4f}  "
+            f"{q['analytic_threshold_m']:12.4f}"
+        )
+    return "\n".join(lines)
