@@ -8,10 +8,15 @@ the loop's steps. Each position source gives the rows it says; bad files end in 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from formation_dfd.simulation.engine import simulate
+from formation_dfd.telemetry.formation_file import read_formation
 from formation_dfd.telemetry.mapping import read_mapped
 from formation_dfd.telemetry.table import KINDS, TelemetryError
 from formation_dfd.telemetry.traces import read_traces
@@ -93,3 +98,45 @@ def test_bad_traces_end_in_one_line(tmp_path, runs):
         with pytest.raises(TelemetryError, match=message) as refused:
             call()
         assert "\n" not in str(refused.value)
+
+
+SLOT_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-5, 5),
+    st.booleans(),
+    st.text(max_size=3),
+)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.dictionaries(st.sampled_from(["spacing", "angle", "offset"]), SLOT_VALUES, max_size=3))
+def test_fuzz_a_formation_files_slot_is_read_or_refused_in_one_line(tmp_path_factory, slot):
+    import json
+
+    path = tmp_path_factory.mktemp("slot") / "f.toml"
+    cells = ", ".join(
+        f"{k} = {json.dumps(v) if not isinstance(v, float) else _toml(v)}" for k, v in slot.items()
+    )
+    path.write_text(f'follows = {{ "2" = 1 }}\nslot = {{ {cells} }}\n')
+    good = (
+        set(slot) <= {"spacing", "angle"}
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in slot.values()
+        )
+        and slot.get("spacing", 1.0) >= 0
+    )
+    try:
+        plan = read_formation(path)
+    except TelemetryError as exc:
+        assert not good and "\n" not in str(exc) and "slot" in str(exc)
+        return
+    assert good
+    assert (plan.slot.spacing, plan.slot.angle) == (
+        float(slot.get("spacing", 1.0)),
+        float(slot.get("angle", 0.0)),
+    )
+
+
+def _toml(x: float) -> str:
+    return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf") if math.isinf(x) else repr(x)

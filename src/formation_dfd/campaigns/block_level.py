@@ -8,7 +8,11 @@ non-overlapping blocks of ``block_s`` seconds (default 15 s) and each block is o
 evaluates: not holding, past its warm-up); the pair's scale s_p the median of its block peaks;
 each block's largest relative peak M_b = max_p peak_{b,p} / s_p; the Gumbel law fitted to the
 first two thirds of the blocks (in flight order) and checked on the last third
-(:func:`~formation_dfd.campaigns.run_level.fit_run_level`, Clopper–Pearson interval).
+(:func:`~formation_dfd.campaigns.run_level.fit_run_level`, Clopper–Pearson interval): that
+check is of the method. The thresholds then come from every block (a few flights are too few
+to leave a third out): the scales and the Gumbel law refitted on all of them, the factor c
+never below the largest M_b seen (a threshold that the calibration flights themselves cross
+is no fault-free threshold; with eight blocks the fitted Gumbel (1 − p) quantile can be).
 
 **The assumption.** Blocks are taken as independent and alike: the residue's memory (the
 1 s rms window, the observer's poles of a few tenths of a second) is short beside a 10-20 s
@@ -32,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formation_dfd.campaigns.run_level import RunLevelFit, fit_run_level
+from formation_dfd.campaigns.run_level import RunLevelFit, fit_run_level, pair_scales, run_maxima
 
 __all__ = [
     "DEFAULT_BLOCK_S",
@@ -118,7 +122,17 @@ class BlockLevelFit:
     flight_s: float
     block_s: float
     rate_per_block: float
-    fit: RunLevelFit
+    fit: RunLevelFit  # the split: fitted on the first two thirds, checked on the last
+    factor: float  # c of the thresholds: from every block, at least the largest M_b
+    scales_m: np.ndarray  # s_p of the thresholds (m): medians over every block
+    gumbel_factor: float  # the Gumbel (1 − p) quantile of every block's M_b
+    largest: float  # the largest M_b of every block
+    n_blocks: int  # blocks with a peak
+
+    @property
+    def floored(self) -> bool:
+        """Whether c is the largest block seen rather than the Gumbel quantile."""
+        return self.largest > self.gumbel_factor
 
     @property
     def return_period_blocks(self) -> float:
@@ -128,7 +142,7 @@ class BlockLevelFit:
     @property
     def extrapolation(self) -> float:
         """How far beyond the fitted blocks the quantile lies: (1/p) / n_fit (≤ 1: within)."""
-        return self.return_period_blocks / self.fit.fit_runs
+        return self.return_period_blocks / self.n_blocks
 
     def warnings(self) -> list[str]:
         """What the data cannot support, one sentence each."""
@@ -143,8 +157,14 @@ class BlockLevelFit:
             out.append(
                 f"the rate asked, {self.rate_per_flight:g} per {self.flight_s:g} s flight, is "
                 f"{p:.2g} per {self.block_s:g} s block (one in {self.return_period_blocks:.0f}): "
-                f"{self.extrapolation:.0f} times beyond the {fit.fit_runs} blocks fitted, the "
+                f"{self.extrapolation:.0f} times beyond the {self.n_blocks} blocks, the "
                 "threshold is the Gumbel tail's extrapolation, not a rate the data show"
+            )
+        if self.floored:
+            out.append(
+                f"the Gumbel quantile ({self.gumbel_factor:.3f}) lies below the largest block "
+                f"seen ({self.largest:.3f}): the thresholds are set at that block, the data's "
+                "own fault-free peak (too few blocks for the tail)"
             )
         if fit.validation_runs and fit.validation_runs < 3.0 / p:
             out.append(
@@ -155,8 +175,9 @@ class BlockLevelFit:
             )
         if fit.validation_runs and fit.validation_interval[0] > p:
             out.append(
-                f"the held-out blocks false-alarm more often than {p:.2g} per block: "
-                f"{fit.validation_exceed} of {fit.validation_runs}"
+                f"the rule fitted on two thirds of the blocks false-alarms on the last third more "
+                f"often than {p:.2g} per block: {fit.validation_exceed} of "
+                f"{fit.validation_runs}"
             )
         if fit.gev_shape > 0.2:
             out.append(
@@ -187,6 +208,26 @@ def fit_block_level(
             f"{usable} blocks of {block_s:g} s with a peak, {n_fit} to fit: give at least "
             f"{math.ceil(1.5 * MIN_FIT_BLOCKS)} (more or longer flights, or shorter blocks)"
         )
+    from scipy import stats
+
     x = x[np.any(np.isfinite(x), axis=1)]
     p = rate_per_block(rate_per_flight, flight_s, block_s)
-    return BlockLevelFit(rate_per_flight, flight_s, block_s, p, fit_run_level(x, p))
+    split = fit_run_level(x, p)
+    scales = pair_scales(x)
+    m = run_maxima(x, scales)
+    m = m[np.isfinite(m)]
+    loc, scale = stats.gumbel_r.fit(m)
+    gumbel = float(stats.gumbel_r.ppf(1.0 - p, loc, scale))
+    largest = float(np.max(m))
+    return BlockLevelFit(
+        rate_per_flight,
+        flight_s,
+        block_s,
+        p,
+        split,
+        max(gumbel, largest),
+        scales,
+        gumbel,
+        largest,
+        int(m.size),
+    )

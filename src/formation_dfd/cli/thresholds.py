@@ -221,11 +221,21 @@ class _Progress:
 
 def run_from_args(args: argparse.Namespace) -> int:
     """Handler: 0 on success; raises the package's errors, which ``main`` prints as one line."""
+    if args.telemetry is not None or args.formation is not None:
+        table = _from_telemetry(args)
+    else:
+        table = _from_scenario(args)
+    print(table)
+    if args.out is not None:
+        print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _from_scenario(args: argparse.Namespace) -> str:
+    """``thresholds SCENARIO``: the scenario flown over the seeds; the table."""
     from formation_dfd.results.folder import OutputFolderError
     from formation_dfd.workflows.thresholds import calibrate_thresholds, format_table
 
-    if args.telemetry is not None or args.formation is not None:
-        return _from_telemetry(args)
     if args.scenario is None:
         raise FormationDFDError("give a scenario, or flight logs with --telemetry FILE...")
     for name in ("design", "block", "flight_duration", "mapping"):
@@ -249,14 +259,11 @@ def run_from_args(args: argparse.Namespace) -> int:
         )
     except OutputFolderError as exc:
         raise OutputFolderError(f"--out: {exc}") from None
-    print(format_table(done.document))
-    if args.out is not None:
-        print(f"wrote {args.out}", file=sys.stderr)
-    return 0
+    return format_table(done.document)
 
 
-def _from_telemetry(args: argparse.Namespace) -> int:
-    """``thresholds --telemetry``: the logs streamed, blocked and fitted; the table printed."""
+def _from_telemetry(args: argparse.Namespace) -> str:
+    """``thresholds --telemetry``: the logs streamed, blocked and fitted; the table."""
     from formation_dfd.results.folder import OutputFolderError
     from formation_dfd.workflows.telemetry_thresholds import (
         calibrate_from_telemetry,
@@ -294,7 +301,4 @@ def _from_telemetry(args: argparse.Namespace) -> int:
         )
     except OutputFolderError as exc:
         raise OutputFolderError(f"--out: {exc}") from None
-    print(format_telemetry_thresholds(done.document))
-    if args.out is not None:
-        print(f"wrote {args.out}", file=sys.stderr)
-    return 0
+    return format_telemetry_thresholds(done.document)

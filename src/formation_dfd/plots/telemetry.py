@@ -119,9 +119,9 @@ def plot_block_peaks(result: TelemetryThresholds, path: str | Path) -> Path:
     ax.plot(blocks, largest, color="0.3", lw=1.0, label="largest of the block (M_b)")
     factor = doc["run_level"]["factor"]
     ax.axhline(factor, color="#0072B2", lw=2.0, label=f"Gumbel factor c = {factor:.3f}")
-    n_fit = doc["run_level"]["fit_blocks"]
+    n_fit = doc["validation"]["fit_blocks"]
     ax.axvline(n_fit - 0.5, color="0.5", ls="--", lw=0.9)
-    ax.text(n_fit - 0.4, factor, " held out →", fontsize=7.5, va="bottom", color="0.35")
+    ax.text(n_fit - 0.4, 0.05, " the split's check →", fontsize=7.5, va="bottom", color="0.35")
     for b in np.flatnonzero(np.diff(result.block_flight)) + 1:
         ax.axvline(b - 0.5, color="0.85", lw=0.6)
     ax.set_xlabel(f"block of {doc['block_s']:g} s (flights in order, thin lines between)")

@@ -156,7 +156,7 @@ def calibrate_from_telemetry(
     pairs_doc, uncalibrated = [], []
     for q, (w, j) in enumerate(pairs):
         column = all_peaks[:, q][np.isfinite(all_peaks[:, q])]
-        scale = float(rl.scales_m[q])
+        scale = float(fit.scales_m[q])
         if not (math.isfinite(scale) and scale > 0.0):
             uncalibrated.append({"watcher": w, "watched": j, "reason": "no block evaluated"})
             continue
@@ -165,7 +165,7 @@ def calibrate_from_telemetry(
                 "watcher": w,
                 "watched": j,
                 "role": "followed" if j in tables.followed[w - 1] else "watched",
-                "threshold_m": rl.factor * scale,
+                "threshold_m": fit.factor * scale,
                 "scale_m": scale,
                 "blocks": int(column.size),
                 "peak_max_m": float(column.max()),
@@ -199,15 +199,20 @@ def calibrate_from_telemetry(
         "pairs": pairs_doc,
         "uncalibrated": uncalibrated,
         "run_level": {
-            "factor": rl.factor,
+            "factor": fit.factor,
+            "gumbel_factor": fit.gumbel_factor,
+            "largest_block": fit.largest,
+            "floored_at_largest_block": fit.floored,
+            "blocks": fit.n_blocks,
+        },
+        "validation": {
+            "method": "the rule fitted on the first two thirds of the blocks, checked on the "
+            "last third",
+            "fit_blocks": n_fit,
+            "split_factor": rl.factor,
             "gumbel_loc": rl.gumbel_loc,
             "gumbel_scale": rl.gumbel_scale,
             "gev_shape_xi": rl.gev_shape,
-            "fit_blocks": n_fit,
-            "fit_largest": rl.fit_largest,
-            "fit_exceed": rl.fit_exceed,
-        },
-        "validation": {
             "blocks": rl.validation_runs,
             "blocks_with_a_false_alarm": rl.validation_exceed,
             "rate_95_interval": list(rl.validation_interval),
@@ -258,10 +263,12 @@ def format_telemetry_thresholds(doc: dict[str, Any]) -> str:
     lines = [
         f"thresholds from {len(doc['flights'])} flight(s): {doc['false_alarm_rate']:g} false "
         f"alarms per {doc['false_alarm_rate_per']} = {doc['rate_per_block']:.3g} per "
-        f"{doc['block_s']:g} s block; J_th = scale x {fit['factor']:.3f} (Gumbel on "
-        f"{fit['fit_blocks']} blocks, GEV shape {fit['gev_shape_xi']:+.2f}); checked on "
-        f"{val['blocks']} held-out blocks: {val['blocks_with_a_false_alarm']} false alarms "
-        f"(95 % interval {lo:.2g}-{hi:.2g} per block)",
+        f"{doc['block_s']:g} s block; J_th = scale x {fit['factor']:.3f} ("
+        + ("the largest block seen" if fit["floored_at_largest_block"] else "Gumbel")
+        + f", {fit['blocks']} blocks); the rule fitted on {val['fit_blocks']} blocks (GEV "
+        f"shape {val['gev_shape_xi']:+.2f}) and checked on {val['blocks']} others: "
+        f"{val['blocks_with_a_false_alarm']} false alarms (95 % interval {lo:.2g}-{hi:.2g} "
+        "per block)",
         "  pair   role      blocks  peak max  scale (m)  J_th (m)  analytic (m)",
     ]
     for q in doc["pairs"]:

@@ -1,0 +1,186 @@
+"""The workflow on flight logs: identify, design, thresholds, detect, on our simulator's runs.
+
+Telemetry is made from our own runs (their traces.nc, navigation estimates as the gps rows,
+measured relative positions): fault-free printed-law runs with ideal sensors for the ground
+truth of the identification, fault-free runs of ``paper`` as flown (Table 1's noise) for the
+thresholds, held-out fault-free runs and a hardover for the detection.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from formation_dfd.cli import main
+from formation_dfd.identification.fleet import identification_scenario, identify_fleet
+from formation_dfd.scenarios import load_scenario
+from formation_dfd.simulation.engine import simulate
+from formation_dfd.workflows.detect import detect_telemetry
+from formation_dfd.workflows.identify import identify_telemetry
+from formation_dfd.workflows.telemetry_thresholds import calibrate_from_telemetry
+
+FORMATION = 'follows = { "2" = 1, "3" = 2 }\n[slot]\nspacing = 1.0\nangle = 0.0\n'
+
+
+def flight(folder, duration, seed, faults=(), ideal=False, feedforward=None):
+    """A run of three vehicles of ``paper`` saved as a results folder; its result."""
+    scenario = load_scenario("paper").override(
+        n_vehicles=3,
+        duration=duration,
+        record_interval=0.01 if feedforward is None else 0.05,
+        faults=list(faults),
+        relinks=[],
+        detection={"enabled": False},
+    )
+    if feedforward is not None:
+        scenario = identification_scenario(scenario, feedforward=feedforward, ideal=ideal)
+    run = simulate(scenario, seed=seed)
+    run.save(folder)
+    return run
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("logs")
+    (root / "formation.toml").write_text(FORMATION)
+    out = {"formation": root / "formation.toml", "root": root}
+    out["printed"] = flight(root / "printed", 60.0, 1, ideal=True, feedforward="none")
+    out["calibration"] = [root / f"cal{k}" for k in range(3)]
+    for k, folder in enumerate(out["calibration"]):
+        flight(folder, 40.0, 100 + k)
+    out["held_out"] = [root / f"held{k}" for k in range(2)]
+    for k, folder in enumerate(out["held_out"]):
+        flight(folder, 40.0, 200 + k)
+    hardover = [{"vehicle": 2, "time": 20.0, "kind": "hardover", "motor": 1}]
+    flight(root / "hardover", 30.0, 300, faults=hardover)
+    out["hardover"] = root / "hardover"
+    return out
+
+
+def test_identify_on_telemetry_of_our_runs_gives_the_simulators_fit(logs, tmp_path):
+    run = logs["printed"]
+    truth = identify_fleet(run)  # the simulator's own fit: true target and state as recorded
+    out = tmp_path / "identified"
+    payload = identify_telemetry([logs["root"] / "printed"], logs["formation"], out)
+    for f in payload["vehicles"]:
+        ref = truth[f["vehicle"] - 1]
+        # The log's fit differs from the simulator's in what it can know: the course
+        # differenced from positions (the loop's is its estimator's velocity), the initial
+        # velocity fitted (the loop's is recorded), the input formed from the relative
+        # measurement held at 0.02 s on a 0.05 s grid (the loop's from true positions). On
+        # these runs that moves ω and ξ by 0.1-1.4 %; 3 % holds it with room, while a wrong
+        # slot (3 m) sends them to the search bounds (the next test).
+        assert f["omega"] == pytest.approx(ref.omega, rel=0.03)
+        assert f["xi"] == pytest.approx(ref.xi, rel=0.03)
+        assert f["r2_tracking"] > 0.999 and not f["at_bound"] and f["in_polytope"]
+    assert [f["vehicle"] for f in payload["vehicles"]] == [2, 3] and not payload["warnings"]
+    box = payload["polytope"]
+    assert box["omega"][0] < min(f["omega"] for f in payload["vehicles"]) < box["omega"][1]
+    text = (out / "polytope.toml").read_text()
+    from formation_dfd.synthesis.polytope import load_polytope
+
+    poly = load_polytope(out / "polytope.toml")  # what design --polytope DIR reads
+    assert poly.omega_range == pytest.approx(box["omega"]) and "identified" in text
+    assert json.loads((out / "identification.json").read_text())["source"] == "telemetry"
+    assert (out / "identification.png").stat().st_size > 10_000
+
+
+def test_a_wrong_slot_is_refused_not_fitted(logs, tmp_path):
+    # 3 m instead of 1 m: Eq. (1) no longer explains the tracking error, the fits run to the
+    # search bounds, and identify says so in one line instead of writing a polytope
+    from formation_dfd.errors import DesignError
+
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text('follows = { "2" = 1, "3" = 2 }\n[slot]\nspacing = 3.0\n')
+    with pytest.raises(DesignError, match="no follower's fit determines") as refused:
+        identify_telemetry([logs["root"] / "printed"], wrong, tmp_path / "out")
+    assert "search bound" in str(refused.value) and not (tmp_path / "out").exists()
+
+
+def test_thresholds_from_fault_free_flights_hold_on_others_and_catch_a_hardover(logs, tmp_path):
+    out = tmp_path / "thresholds"
+    done = calibrate_from_telemetry(
+        logs["calibration"], logs["formation"], false_alarm_rate=0.01, block_s=10.0, out=out
+    )
+    doc = done.document
+    assert done.peaks.shape == (12, 2)  # 3 flights x 4 blocks of 10 s, pairs 2->1 and 3->2
+    assert doc["validation"]["fit_blocks"] == 8 and doc["validation"]["blocks"] == 4
+    for pair in doc["pairs"]:  # J_th = c x the pair's median block peak, at least every peak
+        column = done.peaks[:, done.pairs.index((pair["watcher"], pair["watched"]))]
+        assert pair["scale_m"] == pytest.approx(float(np.median(column)))
+        assert pair["threshold_m"] == pytest.approx(doc["run_level"]["factor"] * pair["scale_m"])
+        assert pair["threshold_m"] >= pair["peak_max_m"] == pytest.approx(column.max())
+    # 1e-2 per 40 s flight is 2.5e-3 per 10 s block, 50 times beyond 8 blocks: all said
+    assert doc["rate_per_block"] == pytest.approx(1 - 0.99 ** (10 / 40))
+    assert any("extrapolation" in w for w in doc["warnings"])
+    assert any("cannot confirm" in w for w in doc["warnings"])
+    thresholds = out / "thresholds.json"
+    quiet = detect_telemetry(logs["held_out"], logs["formation"], thresholds=thresholds)
+    assert quiet.alarms == []  # no false alarm on fault-free flights not used to calibrate
+    found = detect_telemetry([logs["hardover"]], logs["formation"], thresholds=thresholds)
+    first = found.alarms[0]
+    assert (first["watcher"], first["watched"]) == (3, 2)
+    # the hardover at 20 s: an ALTAV (thrust-to-weight about 2) drifts off its slot for a
+    # second before the 1 s rms crosses (the loop's own detectors: 1.4 s on paper, README;
+    # 1.05 s here); 1.5 s bounds it
+    assert 20.0 < first["time_s"] <= 21.5
+    assert (out / "thresholds.png").stat().st_size > 10_000
+    assert (out / "peaks.csv").read_text().count("\n") == 1 + 12 * 2
+
+
+def test_bad_input_ends_in_one_line_exit_2_and_writes_nothing(logs, tmp_path, capsys):
+    f, cal = str(logs["formation"]), [str(p) for p in logs["calibration"]]
+    rated = ["thresholds", "--telemetry", *cal, "--formation", f, "--false-alarm-rate", "0.1"]
+    short = tmp_path / "short.csv"
+    short.write_text("t,vehicle,kind,x,y\n" + "".join(f"{k},1,gps,0,0\n" for k in range(5)))
+    empty = tmp_path / "empty_dir"
+    empty.mkdir()
+    cases = [
+        (["identify", "--telemetry", *cal], "give the formation file too, --formation F"),
+        (["identify", "--formation", f], "--formation: only with --telemetry"),
+        (["identify", "--telemetry", *cal, "--formation", f, "--step", "0"], "--step: 0.0"),
+        (["identify", "--telemetry", *cal, "--formation", f, "--seeds", "4"], "do not apply"),
+        (["identify", "--telemetry", str(short), "--formation", f], "no row of vehicle 2"),
+        (["thresholds", "--telemetry", *cal, "--formation", f], "give --false-alarm-rate P"),
+        (
+            ["thresholds", "--telemetry", *cal, "--formation", f, "--false-alarm-rate", "2"],
+            "--false-alarm-rate: 2.0 must lie strictly between 0 and 1",
+        ),
+        (
+            ["thresholds", "--telemetry", cal[0], "--formation", f, "--false-alarm-rate", "0.1"],
+            "blocks of 15 s with a peak",
+        ),
+        (
+            [*rated, "--block", "1"],
+            "--block: 1.0; give a block of 2 to 3600 s",
+        ),
+        (["thresholds", "paper", "--block", "10"], "--block: only with --telemetry"),
+        (["design", "--polytope", str(empty)], "holds no polytope.toml"),
+    ]
+    for argv, message in cases:
+        out = tmp_path / "out"
+        assert main([*argv, "--out", str(out)]) == 2, argv
+        (line,) = capsys.readouterr().err.splitlines()[-1:]
+        assert ": error: " in line and message in line, line
+        assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_whole_workflow_on_logs_identify_design_thresholds_detect(logs, tmp_path, capsys):
+    # A minute and a half: the design's LMIs. Fault-free logs in, a design of their own, its
+    # thresholds, and the hardover found with them.
+    f = str(logs["formation"])
+    ident, design, thr = tmp_path / "identify", tmp_path / "design", tmp_path / "thresholds"
+    cal = [str(p) for p in logs["calibration"]]
+    assert main(["identify", "--telemetry", *cal, "--formation", f, "--out", str(ident)]) == 0
+    assert main(["design", "--polytope", str(ident), "--out", str(design)]) == 0
+    argv = ["thresholds", "--telemetry", *cal, "--formation", f, "--design", str(design)]
+    assert main([*argv, "--false-alarm-rate", "0.01", "--block", "10", "--out", str(thr)]) == 0
+    detect = ["detect", *map(str, logs["held_out"]), str(logs["hardover"]), "--formation", f]
+    detect += ["--design", str(design), "--thresholds", str(thr / "thresholds.json")]
+    assert main([*detect, "--out", str(tmp_path / "detect")]) == 0
+    alarms = json.loads((tmp_path / "detect" / "alarms.json").read_text())["alarms"]
+    assert alarms and all(a["log"].startswith(str(logs["hardover"])) for a in alarms)
+    assert alarms[0]["watched"] == 2 and 20.0 < alarms[0]["time_s"] <= 21.5
