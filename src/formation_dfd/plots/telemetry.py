@@ -39,7 +39,9 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
                     textcoords="offset points",
                     fontsize=7,
                 )
-        ax.set_title(f"{Path(log).name}: watcher {w}", fontsize=9, loc="left")
+        name = Path(log).name  # a run's traces.nc: named by its folder
+        name = f"{Path(log).parent.name}/{name}" if name == "traces.nc" else name
+        ax.set_title(f"{name}: watcher {w}", fontsize=9, loc="left")
         ax.set_ylabel("rms (m)", fontsize=8)
         ax.tick_params(labelsize=7.5)
         ax.grid(True, color="0.92", lw=0.6)
