@@ -24,18 +24,20 @@ from formation_dfd.workflows.telemetry_thresholds import calibrate_from_telemetr
 FORMATION = 'follows = { "2" = 1, "3" = 2 }\n[slot]\nspacing = 1.0\nangle = 0.0\n'
 
 
-def flight(folder, duration, seed, faults=(), ideal=False, feedforward=None):
+def flight(folder, duration, seed, faults=(), ideal=False, feedforward=None, record=0.01):
     """A run of three vehicles of ``paper`` saved as a results folder; its result."""
     scenario = load_scenario("paper").override(
         n_vehicles=3,
         duration=duration,
-        record_interval=0.01 if feedforward is None else 0.05,
+        record_interval=record,
         faults=list(faults),
         relinks=[],
         detection={"enabled": False},
     )
     if feedforward is not None:
         scenario = identification_scenario(scenario, feedforward=feedforward, ideal=ideal)
+        if faults:
+            scenario = scenario.override(faults=list(faults))
     run = simulate(scenario, seed=seed)
     run.save(folder)
     return run
@@ -46,7 +48,7 @@ def logs(tmp_path_factory):
     root = tmp_path_factory.mktemp("logs")
     (root / "formation.toml").write_text(FORMATION)
     out = {"formation": root / "formation.toml", "root": root}
-    out["printed"] = flight(root / "printed", 60.0, 1, ideal=True, feedforward="none")
+    out["printed"] = flight(root / "printed", 60.0, 1, ideal=True, feedforward="none", record=0.05)
     out["calibration"] = [root / f"cal{k}" for k in range(3)]
     for k, folder in enumerate(out["calibration"]):
         flight(folder, 40.0, 100 + k)
@@ -168,19 +170,31 @@ def test_bad_input_ends_in_one_line_exit_2_and_writes_nothing(logs, tmp_path, ca
 
 
 @pytest.mark.slow
-def test_the_whole_workflow_on_logs_identify_design_thresholds_detect(logs, tmp_path, capsys):
-    # A minute and a half: the design's LMIs. Fault-free logs in, a design of their own, its
-    # thresholds, and the hardover found with them.
-    f = str(logs["formation"])
+def test_the_whole_workflow_on_logs_identify_design_thresholds_detect(tmp_path, capsys):
+    # About two minutes, most of it the design's LMIs: printed-law flights with Table 1's noise
+    # (the law Eq. (1) with the slot as input describes, docs/telemetry.md), a design of their
+    # own, its thresholds, a held-out flight quiet and a hardover found with them.
+    formation = tmp_path / "formation.toml"
+    formation.write_text(FORMATION)
+    f = str(formation)
+    printed = {"feedforward": "none", "ideal": False}
+    cal = [str(tmp_path / f"cal{k}") for k in range(3)]
+    for k, folder in enumerate(cal):
+        flight(folder, 60.0, 400 + k, **printed)
+    flight(tmp_path / "held", 60.0, 410, **printed)
+    hardover = [{"vehicle": 2, "time": 30.0, "kind": "hardover", "motor": 1}]
+    flight(tmp_path / "hardover", 40.0, 420, faults=hardover, **printed)
     ident, design, thr = tmp_path / "identify", tmp_path / "design", tmp_path / "thresholds"
-    cal = [str(p) for p in logs["calibration"]]
     assert main(["identify", "--telemetry", *cal, "--formation", f, "--out", str(ident)]) == 0
+    assert not json.loads((ident / "identification.json").read_text())["warnings"]
     assert main(["design", "--polytope", str(ident), "--out", str(design)]) == 0
     argv = ["thresholds", "--telemetry", *cal, "--formation", f, "--design", str(design)]
     assert main([*argv, "--false-alarm-rate", "0.01", "--block", "10", "--out", str(thr)]) == 0
-    detect = ["detect", *map(str, logs["held_out"]), str(logs["hardover"]), "--formation", f]
-    detect += ["--design", str(design), "--thresholds", str(thr / "thresholds.json")]
+    logs = [str(tmp_path / "held"), str(tmp_path / "hardover")]
+    detect = ["detect", *logs, "--formation", f, "--design", str(design)]
+    detect += ["--thresholds", str(thr / "thresholds.json")]
     assert main([*detect, "--out", str(tmp_path / "detect")]) == 0
     alarms = json.loads((tmp_path / "detect" / "alarms.json").read_text())["alarms"]
-    assert alarms and all(a["log"].startswith(str(logs["hardover"])) for a in alarms)
-    assert alarms[0]["watched"] == 2 and 20.0 < alarms[0]["time_s"] <= 21.5
+    assert alarms and all(a["log"].startswith(str(tmp_path / "hardover")) for a in alarms)
+    assert (alarms[0]["watcher"], alarms[0]["watched"]) == (3, 2)
+    assert 30.0 < alarms[0]["time_s"] <= 31.5  # as the fast test's bound, same reason
