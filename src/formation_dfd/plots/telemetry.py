@@ -10,8 +10,9 @@ from formation_dfd.plots.detection import vehicle_colour
 
 if TYPE_CHECKING:
     from formation_dfd.workflows.detect import TelemetryDetection
+    from formation_dfd.workflows.telemetry_thresholds import TelemetryThresholds
 
-__all__ = ["plot_residues"]
+__all__ = ["plot_block_peaks", "plot_residues", "plot_telemetry_identification"]
 
 
 def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
@@ -38,7 +39,9 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
                     textcoords="offset points",
                     fontsize=7,
                 )
-        ax.set_title(f"{Path(log).name}: watcher {w}", fontsize=9, loc="left")
+        name = Path(log).name  # a run's traces.nc: named by its folder
+        name = f"{Path(log).parent.name}/{name}" if name == "traces.nc" else name
+        ax.set_title(f"{name}: watcher {w}", fontsize=9, loc="left")
         ax.set_ylabel("rms (m)", fontsize=8)
         ax.tick_params(labelsize=7.5)
         ax.grid(True, color="0.92", lw=0.6)
@@ -48,4 +51,90 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
     if not panels:
         axes[0].text(0.5, 0.5, "no watcher had samples", ha="center", transform=axes[0].transAxes)
     fig.suptitle("Residue rms on the logs, against J_th (▼ alarm)", fontsize=10)
+    return save_png(fig, path, dpi=110)
+
+
+def plot_telemetry_identification(payload: dict, path: str | Path) -> Path:
+    """ω and ξ of each follower fitted to flight logs: every flight's fit (dots), their mean
+    (a bar), the polytope (shaded); and the (ω, ξ) plane with the polytope's box."""
+    from matplotlib.patches import Rectangle
+
+    fig = new_figure(10.0, 3.6)
+    ax_w, ax_z, ax_p = fig.subplots(1, 3)
+    box = payload["polytope"]
+    (w0, w1), (x0, x1) = box["omega"], box["xi"]
+    vehicles = [f["vehicle"] for f in payload["vehicles"]]
+    lo, hi = min(vehicles) - 0.5, max(vehicles) + 0.5
+    shade = {"color": "#0072B2", "alpha": 0.12, "lw": 0}
+    ax_w.fill_between([lo, hi], w0, w1, **shade, label="polytope")
+    ax_z.fill_between([lo, hi], x0, x1, **shade)
+    ax_p.add_patch(Rectangle((w0, x0), w1 - w0, x1 - x0, **shade))
+    for f in payload["vehicles"]:
+        v, colour = f["vehicle"], vehicle_colour(f["vehicle"])
+        flights = [g for g in f["flights"] if not g["at_bound"] and g["success"]]
+        for ax, key in ((ax_w, "omega"), (ax_z, "xi")):
+            ax.plot([v] * len(flights), [g[key] for g in flights], "o", color=colour, ms=3.5)
+            ax.plot([v - 0.25, v + 0.25], [f[key]] * 2, color=colour, lw=2.0)
+        ax_p.plot([g["omega"] for g in flights], [g["xi"] for g in flights], "o", color=colour)
+        ax_p.annotate(str(v), (f["omega"], f["xi"]), xytext=(4, 3), textcoords="offset points")
+    ax_p.plot(*box["nominal"], "+", color="k", ms=9, label="nominal")
+    for ax, label in ((ax_w, r"$\omega$ (rad/s)"), (ax_z, r"$\xi$")):
+        ax.set_xticks(vehicles)
+        ax.set_xlabel("follower", fontsize=8)
+        ax.set_ylabel(label, fontsize=8)
+    ax_w.legend(fontsize=7, loc="upper right")
+    ax_p.legend(fontsize=7, loc="best")
+    ax_p.set_xlabel(r"$\omega$ (rad/s)", fontsize=8)
+    ax_p.set_ylabel(r"$\xi$", fontsize=8)
+    ax_p.margins(0.15)
+    for ax in (ax_w, ax_z, ax_p):
+        ax.tick_params(labelsize=7.5)
+        ax.grid(True, color="0.92", lw=0.6)
+    n = len(payload["flights"])
+    fig.suptitle(
+        f"Eq. (1) fitted to {n} flight log{'s' if n > 1 else ''}: each flight (dots), their "
+        "mean (bar), the polytope (shaded)",
+        fontsize=9.5,
+    )
+    return save_png(fig, path, dpi=110)
+
+
+def plot_block_peaks(result: TelemetryThresholds, path: str | Path) -> Path:
+    """Each block's peak relative to its pair's scale (dots, a colour per watched vehicle),
+    the block's largest (line), the Gumbel factor c (J_th = c x scale), and where the fit's
+    blocks end and the held-out ones begin."""
+    import numpy as np
+
+    doc = result.document
+    scales = {(q["watcher"], q["watched"]): q["scale_m"] for q in doc["pairs"]}
+    fig = new_figure(8.0, 3.6)
+    ax = fig.subplots(1, 1)
+    blocks = np.arange(result.peaks.shape[0])
+    largest = np.full(blocks.size, np.nan)
+    for q, pair in enumerate(result.pairs):
+        if pair not in scales:
+            continue
+        rel = result.peaks[:, q] / scales[pair]
+        largest = np.fmax(largest, rel)
+        ax.plot(blocks, rel, "o", ms=3, color=vehicle_colour(pair[1]), alpha=0.7)
+    ax.plot([], [], "o", ms=3, color="0.5", label="a pair's peak (colour: the watched vehicle)")
+    ax.plot(blocks, largest, color="0.3", lw=1.0, label="largest of the block (M_b)")
+    factor = doc["run_level"]["factor"]
+    ax.axhline(factor, color="#0072B2", lw=2.0, label=f"Gumbel factor c = {factor:.3f}")
+    n_fit = doc["validation"]["fit_blocks"]
+    ax.axvline(n_fit - 0.5, color="0.5", ls="--", lw=0.9)
+    ax.text(n_fit - 0.4, 0.05, " the split's check →", fontsize=7.5, va="bottom", color="0.35")
+    for b in np.flatnonzero(np.diff(result.block_flight)) + 1:
+        ax.axvline(b - 0.5, color="0.85", lw=0.6)
+    ax.set_xlabel(f"block of {doc['block_s']:g} s (flights in order, thin lines between)")
+    ax.set_ylabel("peak rms / pair's scale", fontsize=8)
+    ax.set_ylim(bottom=0.0, top=max(factor, float(np.nanmax(largest))) * 1.15)
+    ax.grid(True, color="0.92", lw=0.6)
+    ax.tick_params(labelsize=7.5)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(
+        f"Fault-free block peaks: {doc['false_alarm_rate']:g} per {doc['false_alarm_rate_per']}"
+        f" = {doc['rate_per_block']:.2g} per block",
+        fontsize=9.5,
+    )
     return save_png(fig, path, dpi=110)

@@ -29,10 +29,18 @@ from formation_dfd.telemetry.table import (
     Telemetry,
     TelemetryError,
     check_telemetry,
+    combine,
     read_columns,
 )
 
-__all__ = ["BUILTIN_MAPPINGS", "LogMapping", "apply_mapping", "load_mapping", "read_mapped"]
+__all__ = [
+    "BUILTIN_MAPPINGS",
+    "LogMapping",
+    "apply_mapping",
+    "load_mapping",
+    "read_flights",
+    "read_mapped",
+]
 
 OURS = ("t", "vehicle", "kind", "x", "y", "z", "target", "dx", "dy", "dz")
 
@@ -157,7 +165,12 @@ def read_mapped(
 ) -> Telemetry:
     """Read a log through ``mapping`` (a :class:`LogMapping`, a built-in name or a mapping
     file; None: the tidy table as it is), every row of vehicle ``vehicle`` if given, and
-    check it (``vehicles``: ids that must appear)."""
+    check it (``vehicles``: ids that must appear). One of our runs (``traces.nc`` or its
+    folder, no mapping) is read by :func:`formation_dfd.telemetry.traces.read_traces`."""
+    from formation_dfd.telemetry.traces import is_traces, read_traces
+
+    if mapping is None and vehicle is None and is_traces(path):
+        return read_traces(path, vehicles=None if vehicles is None else list(vehicles))
     columns = read_columns(path)
     if mapping is not None or vehicle is not None:
         rule = mapping if isinstance(mapping, LogMapping) else None
@@ -165,3 +178,26 @@ def read_mapped(
             rule = load_mapping(mapping) if mapping is not None else LogMapping("none")
         columns = apply_mapping(columns, rule, str(path), vehicle)
     return check_telemetry(columns, str(path), vehicles)
+
+
+def read_flights(
+    entries: Iterable[str | Path],
+    mapping: LogMapping | str | Path | None = None,
+    vehicles: Iterable[int] | None = None,
+) -> list[Telemetry]:
+    """The flights named on a command line: each entry a whole flight's log (a table, or one
+    of our runs' ``traces.nc`` or folder), except entries written ``VEHICLE=PATH``, one
+    vehicle's log each (every row of PATH is that vehicle's: PX4 writes a file per vehicle),
+    which together are one more flight (:func:`~formation_dfd.telemetry.table.combine`).
+    ``vehicles``: ids every flight must hold."""
+    wanted = None if vehicles is None else list(vehicles)
+    flights, per_vehicle = [], []
+    for entry in entries:
+        head, sep, tail = str(entry).partition("=")
+        if sep and head.isdigit() and int(head) >= 1:
+            per_vehicle.append(read_mapped(tail, mapping, vehicle=int(head)))
+        else:
+            flights.append(read_mapped(entry, mapping, vehicles=wanted))
+    if per_vehicle:
+        flights.append(combine(per_vehicle, vehicles=wanted))
+    return flights

@@ -18,6 +18,7 @@ is wrong, as :class:`TelemetryError` (exit status 2 in a command): a missing col
 does not know, an id that is not a positive integer, a value that is not a finite number, a
 stream whose times go back or repeat, a time jump of more than :data:`MAX_TIME_JUMP_S`, a
 position beyond :data:`MAX_POSITION_M` or a stream moving faster than :data:`MAX_SPEED_M_S`
+(a ``relative`` stream: :data:`MAX_RELATIVE_RATE_M_S`)
 (a unit that cannot be metres and seconds: degrees ×1e7, millimetres, microseconds), and a
 vehicle the formation names but the log never mentions.
 """
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
 __all__ = [
     "KINDS",
     "MAX_POSITION_M",
+    "MAX_RELATIVE_RATE_M_S",
     "MAX_SPEED_M_S",
     "MAX_TIME_JUMP_S",
     "Telemetry",
@@ -49,12 +51,17 @@ __all__ = [
     "feed",
     "read_columns",
     "read_telemetry",
+    "telemetry_from_arrays",
 ]
 
 KINDS = ("gps", "relative")
 MAX_TIME_JUMP_S = 600.0  # s between two samples of a stream: a clock reset, or not seconds
 MAX_POSITION_M = 1.0e6  # m from the origin: a local frame, not degrees x 1e7 or millimetres
 MAX_SPEED_M_S = 150.0  # m/s between two samples of a stream: no small UAV flies faster
+# m/s between two relative samples: a measurement turned by its vehicle's attitude moves as
+# fast as that vehicle spins (a tumbling quadrotor, 50 rad/s at 20 m: 1000 m/s); millimetres
+# read as metres still move 1000 times faster than the vehicles
+MAX_RELATIVE_RATE_M_S = 1500.0
 _REQUIRED = {"gps": ("x", "y"), "relative": ("target", "dx", "dy")}
 _OPTIONAL = {"gps": "z", "relative": "dz"}
 _MISSING = ("", "nan", "NaN", "None", "<NA>")  # an optional cell left empty (CSV, Parquet)
@@ -95,9 +102,52 @@ def read_telemetry(path: str | Path, vehicles: Iterable[int] | None = None) -> T
     """Read and check a telemetry table (CSV, or Parquet for a ``.parquet`` file).
 
     ``vehicles``: ids that must appear (the formation's), else :class:`TelemetryError`. A log
-    in another layout: :func:`formation_dfd.telemetry.mapping.read_mapped`.
+    in another layout: :func:`formation_dfd.telemetry.mapping.read_mapped`; one of our runs
+    (its ``traces.nc`` or folder): :func:`formation_dfd.telemetry.traces.read_traces` (and
+    ``read_mapped``, which the commands use, takes all three).
     """
     return check_telemetry(read_columns(path), str(path), vehicles)
+
+
+def telemetry_from_arrays(
+    source: str,
+    t: np.ndarray,
+    vehicle: np.ndarray,
+    kind: np.ndarray,
+    target: np.ndarray,
+    position: np.ndarray,
+    vehicles: Iterable[int] | None = None,
+) -> Telemetry:
+    """Checked telemetry from arrays (a simulator's samples, say), rows in the given order.
+
+    ``t`` (n,) s; ``vehicle`` (n,) ids; ``kind`` (n,) index into :data:`KINDS`; ``target`` (n,)
+    ids (−1 for ``gps`` rows); ``position`` (n, 3) m (NaN z allowed). The checks of
+    :func:`check_telemetry`, rows named as the lines of the same table written as CSV.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    vehicle = np.asarray(vehicle, dtype=np.int64)
+    kind = np.asarray(kind, dtype=np.int64)
+    target = np.asarray(target, dtype=np.int64)
+    position = np.asarray(position, dtype=np.float64).reshape(-1, 3)
+    n = t.size
+    if not all(a.shape[0] == n for a in (vehicle, kind, target, position)):
+        raise TelemetryError(f"{source}: columns of different lengths")
+    problems = (
+        (~np.isfinite(t), "t is not a finite number"),
+        (~np.all(np.isfinite(position[:, :2]), axis=1), "a position is not a finite number"),
+        (vehicle < 1, "vehicle is not a vehicle id (a positive integer)"),
+        ((kind < 0) | (kind >= len(KINDS)), "kind is neither gps nor relative"),
+        ((kind == 1) & ((target < 1) | (target == vehicle)), "target is not another vehicle"),
+        (
+            np.max(np.abs(np.nan_to_num(position, nan=0.0)), axis=1) > MAX_POSITION_M,
+            f"a position is farther than {MAX_POSITION_M:.0e} m: not metres in a local frame",
+        ),
+    )
+    for mask, what in problems:
+        if np.any(mask):
+            raise TelemetryError(f"{source}, line {int(np.argmax(mask)) + 2}: {what}")
+    joined = Telemetry(source, t, vehicle, kind, target, position, np.arange(2, n + 2))
+    return _require_vehicles(_check_streams(joined), vehicles)
 
 
 def read_columns(path: str | Path) -> dict[str, list[str]]:
@@ -172,17 +222,8 @@ def check_telemetry(
                     f"{MAX_POSITION_M:.0e} m: positions must be metres in a local frame "
                     "(not degrees x 1e7, not millimetres); a mapping file converts them"
                 )
-    _check_streams(source, t, vehicle, kind, target, position)
-    if vehicles is not None:
-        seen = set(vehicle.tolist()) | set(target[target > 0].tolist())
-        missing = [v for v in vehicles if v not in seen]
-        if missing:
-            raise TelemetryError(
-                f"{source}: no row of vehicle {', '.join(map(str, missing))}, which the "
-                "formation names (a log of the whole fleet, or a formation of the vehicles "
-                "logged)"
-            )
-    return Telemetry(source, t, vehicle, kind, target, position, line)
+    log = Telemetry(source, t, vehicle, kind, target, position, line)
+    return _require_vehicles(_check_streams(log), vehicles)
 
 
 def combine(logs: Sequence[Telemetry], vehicles: Iterable[int] | None = None) -> Telemetry:
@@ -205,28 +246,36 @@ def combine(logs: Sequence[Telemetry], vehicles: Iterable[int] | None = None) ->
         source,
         *(np.concatenate([getattr(log, f) for log in logs]) for f in _ARRAYS),
     )
+    return _require_vehicles(joined, vehicles)
+
+
+def _require_vehicles(log: Telemetry, vehicles: Iterable[int] | None) -> Telemetry:
+    """``log``, if every id of ``vehicles`` produced or was sensed in a row of it."""
     if vehicles is not None:
-        seen = set(joined.vehicles)
+        seen = set(log.vehicles)
         missing = [v for v in vehicles if v not in seen]
         if missing:
             raise TelemetryError(
-                f"{source}: no row of vehicle {', '.join(map(str, missing))}, which the "
-                "formation names"
+                f"{log.source}: no row of vehicle {', '.join(map(str, missing))}, which the "
+                "formation names (a log of the whole fleet, or a formation of the vehicles "
+                "logged)"
             )
-    return joined
+    return log
 
 
 _ARRAYS = ("t", "vehicle", "kind", "target", "position", "line")
 
 
-def _check_streams(
-    source: str,
-    t: np.ndarray,
-    vehicle: np.ndarray,
-    kind: np.ndarray,
-    target: np.ndarray,
-    position: np.ndarray,
-) -> None:
+def _check_streams(log: Telemetry) -> Telemetry:
+    """``log``, if each of its streams moves forward in time at a speed metres can have."""
+    source, t, vehicle, kind, target, position = (
+        log.source,
+        log.t,
+        log.vehicle,
+        log.kind,
+        log.target,
+        log.position,
+    )
     last: dict[tuple[int, int, int], int] = {}
     for i in range(t.size):
         key = (int(vehicle[i]), int(kind[i]), int(target[i]))
@@ -254,11 +303,13 @@ def _check_streams(
                 "log or convert the times"
             )
         step = np.hypot(*(position[i, :2] - position[j, :2]))
-        if step / dt > MAX_SPEED_M_S:
+        limit = MAX_RELATIVE_RATE_M_S if key[1] == 1 else MAX_SPEED_M_S
+        if step / dt > limit:
             raise TelemetryError(
                 f"{where}: {what} moved {step:.6g} m in {dt:.6g} s since line {j + 2}, "
-                f"faster than {MAX_SPEED_M_S:g} m/s: a unit that cannot be metres and seconds"
+                f"faster than {limit:g} m/s: a unit that cannot be metres and seconds"
             )
+    return log
 
 
 def _number(text: str, where: str) -> float:
