@@ -50,7 +50,8 @@ def test_detect_on_a_runs_folder_finds_the_runs_alarms(runs):
 
 def test_the_rows_are_the_runs_samples(runs):
     run, folder = runs[0][False]  # noisy sensors: the three sources differ
-    est = read_traces(folder)
+    est = read_traces(folder, positions="estimate")
+    detector = read_traces(folder)  # default: the own position the loop's detectors read
     gps = read_traces(folder, positions="gps", relative=False)
     true = read_traces(folder, positions="true")
     n_t, n_v = run.time.size, run.scenario.n_vehicles
@@ -59,6 +60,9 @@ def test_the_rows_are_the_runs_samples(runs):
     v3 = rows & (est.vehicle == 3)
     np.testing.assert_array_equal(est.position[v3, :2], run.traces.estimate[:, 2, :2])
     np.testing.assert_array_equal(est.position[v3, 2], -run.traces.estimate[:, 2, 2])  # up
+    d3 = (detector.kind == 0) & (detector.vehicle == 3)
+    np.testing.assert_array_equal(detector.position[d3, :2], run.traces.detector_position[:, 2])
+    np.testing.assert_array_equal(detector.position[d3, 2], -run.traces.estimate[:, 2, 2])
     t3 = (true.kind == 0) & (true.vehicle == 3)
     np.testing.assert_array_equal(true.position[t3, :2], run.traces.state[:, 2, :2])
     # GPS: one row per fix, 1 s apart (Table 1), the fix's value

@@ -7,9 +7,14 @@ it senses. :func:`read_traces` turns them into the rows a flight log would hold:
 
 * ``gps`` rows, one per vehicle and recorded sample, from ``positions``:
 
-  - ``"estimate"`` (default): the onboard navigation estimate (``traces.estimate``), the
-    position the vehicle's own guidance and detectors use, and what an autopilot logs as its
-    position (PX4's ``vehicle_local_position`` is its estimator's output, not the raw fixes);
+  - ``"detector"`` (default): the own position the loop's detectors read
+    (``traces.detector_position``: the navigation estimate with each GPS correction released
+    over ``detection.gps_release``, docs/detection.md D10; z from the estimate), so that the
+    detectors fed the log read what they read in flight; a run written before that variable
+    existed gives its estimate instead;
+  - ``"estimate"``: the onboard navigation estimate (``traces.estimate``), the position the
+    vehicle's own guidance uses, and what an autopilot logs as its position (PX4's
+    ``vehicle_local_position`` is its estimator's output, not the raw fixes);
   - ``"gps"``: the GPS fixes alone (``measured`` gps_x, gps_y), one row each time the held
     fix changes (every GPS period, 1 s in the paper's Table 1), z from the sonar;
   - ``"true"``: the simulated truth (``traces.state``), a check rather than a log.
@@ -37,7 +42,7 @@ from formation_dfd.telemetry.table import Telemetry, TelemetryError, telemetry_f
 __all__ = ["POSITION_SOURCES", "TRACES_NAME", "is_traces", "read_traces"]
 
 TRACES_NAME = "traces.nc"
-POSITION_SOURCES = ("estimate", "gps", "true")
+POSITION_SOURCES = ("detector", "estimate", "gps", "true")
 
 
 def is_traces(path: str | Path) -> bool:
@@ -49,7 +54,7 @@ def is_traces(path: str | Path) -> bool:
 def read_traces(
     path: str | Path,
     *,
-    positions: str = "estimate",
+    positions: str = "detector",
     relative: bool = True,
     vehicles: list[int] | None = None,
 ) -> Telemetry:
@@ -59,9 +64,9 @@ def read_traces(
     ----------
     path : path
         ``traces.nc``, or a folder written by ``formation-dfd run --out``.
-    positions : {"estimate", "gps", "true"}
-        The source of the ``gps`` rows (see the module's docstring; default the navigation
-        estimate).
+    positions : {"detector", "estimate", "gps", "true"}
+        The source of the ``gps`` rows (see the module's docstring; default the own position
+        the detectors read).
     relative : bool
         Add the ``relative`` rows of each vehicle's measurement of the first vehicle it senses.
     vehicles : list of int, optional
@@ -88,8 +93,13 @@ def read_traces(
             nc.set_auto_mask(False)
             t = np.asarray(nc["time"][:], dtype=np.float64)
             ids = np.asarray(nc["vehicle"][:], dtype=np.int64)
-            source = {"estimate": "estimate", "true": "state", "gps": "measured"}[positions]
-            pos = np.asarray(nc[source][:], dtype=np.float64)
+            source = {"estimate": "estimate", "true": "state", "gps": "measured"}.get(positions)
+            if positions == "detector":
+                pos = np.asarray(nc["estimate"][:, :, :3], dtype=np.float64)
+                if "detector_position" in nc.variables:
+                    pos[:, :, :2] = np.asarray(nc["detector_position"][:], dtype=np.float64)
+            else:
+                pos = np.asarray(nc[source][:], dtype=np.float64)
             yaw = np.asarray(nc["estimate"][:, :, 3], dtype=np.float64)
             rng = np.asarray(nc["relative_range"][:], dtype=np.float64)
             bearing = np.asarray(nc["relative_bearing"][:], dtype=np.float64)
