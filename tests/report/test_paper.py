@@ -82,9 +82,16 @@ def test_the_experiment_flies_the_design_of_the_design_stage(chain):
     checks = _json(out / "experiment" / "checks.json")
     fol = design["designs"]["followers"]["residue"]["required_threshold"]
     lead = design["designs"]["leader"]["residue"]["required_threshold"]
-    # analytic thresholds (scenario paper): the design's own Eqs. (24)-(27) figures
-    assert checks["thresholds_m"]["3"] == pytest.approx(fol, rel=1e-12)
-    assert checks["thresholds_m"]["2"] == pytest.approx(lead, rel=1e-12)
+    # paper flies the calibrated thresholds (the packaged file, for these same observers);
+    # the paper's chain beside it, the design's own Eqs. (24)-(27) figures
+    from formation_dfd.designs.thresholds_file import PACKAGED_THRESHOLDS, load_threshold_file
+
+    calibrated = load_threshold_file(PACKAGED_THRESHOLDS)
+    assert checks["thresholds_m"]["3"] == calibrated[(3, 2)]
+    assert checks["thresholds_m"]["2"] == calibrated[(2, 1)]
+    original = checks["paper_chain"]["thresholds_m"]
+    assert original["3"] == pytest.approx(fol, rel=1e-12)
+    assert original["2"] == pytest.approx(lead, rel=1e-12)
 
 
 def test_the_table_quotes_what_the_stages_wrote(chain):
@@ -94,7 +101,7 @@ def test_the_table_quotes_what_the_stages_wrote(chain):
     for v in ("2", "6"):
         row = rows[f"delay of the detection of vehicle {v}'s hardover"]
         assert row["our_value"] == detection[v]["delay_s"]
-        assert row["verdict"] == "better"  # 1.4 s against the paper's 4 s and 9 s
+        assert row["verdict"] == "better"  # 0.8 s against the paper's 4 s and 9 s
     design = _json(out / "design" / "design.json")
     printed = design["studies"]["prop1_as_printed_mu1"]
     assert (
