@@ -71,7 +71,36 @@ def _matrix(rows: Any, shape: tuple[int, int], where: str) -> np.ndarray:
 
 
 def load_design(path: str | Path) -> LoadedDesign:
-    """Read a ``design.json`` (or the folder holding one); the matrices are exactly as saved."""
+    """Read a ``design.json`` (or the folder holding one); the matrices are exactly as saved.
+
+    Parameters
+    ----------
+    path : path
+        A ``design.json`` written by ``formation-dfd design --out DIR`` (or
+        :func:`formation_dfd.design`), or its folder.
+
+    Returns
+    -------
+    LoadedDesign
+        Per class of watched vehicle (``"followers"``, ``"leader"``) the observer of Eq. (13)
+        (``A_F``, ``B_F``, ``C_F`` of Prop. 1), the nominal (ω* rad/s, ξ*) of Eq. (1), the
+        analytic threshold J_th (m) of Eqs. (24)-(27); γ and τ_f (s).
+
+    Raises
+    ------
+    DesignError
+        No such file, not JSON, not a formation-dfd design, or a matrix of the wrong shape.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> from formation_dfd.designs.design_file import PACKAGED_DESIGN
+    >>> design = fd.load_design(PACKAGED_DESIGN)
+    >>> sorted(design.observers), design.tau_f
+    (['followers', 'followers_type2', 'leader'], 5.0)
+    >>> design.observers["followers"].a_f.shape
+    (2, 2)
+    """
     from formation_dfd.onboard.observer import ObserverDesign
 
     p = Path(path)

@@ -29,6 +29,29 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
     With detectors, also ``residue_rms`` (every watcher's residue rms, thresholds, faults
     and alarms), ``fig6`` (the paper's Fig. 6, when vehicles 3 and 7 both watch someone)
     and ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of :func:`formation_dfd.simulate`.
+    out_dir : path, optional
+        Folder of the PNG files (created if missing).
+
+    Returns
+    -------
+    dict
+        Name -> :class:`matplotlib.figure.Figure` (no ``out_dir``), or name -> path of its
+        PNG file.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
+    >>> figures = fd.plot_run(fd.simulate(scenario, seed=1))
+    >>> sorted(figures)[:3]
+    ['altitude', 'paths', 'residue_rms']
+    >>> import matplotlib.pyplot as plt
+    >>> plt.close("all")
     """
     # Each figure with the time it usually takes to draw and save (s, the README's machine),
     # by which two processes share the work (plots.two_processes). The plot modules, and

@@ -107,7 +107,28 @@ def _item(value: Any, note: str | None) -> Any:
 
 def scenario_to_toml(scenario: Scenario) -> str:
     """The scenario as commented TOML that :func:`~formation_dfd.scenarios.load_scenario` reads
-    back to an equal scenario (tested for every built-in one)."""
+    back to an equal scenario (tested for every built-in one).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Any validated scenario.
+
+    Returns
+    -------
+    str
+        Every key written out, each with a comment giving its unit (SI, radians) and meaning.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> text = fd.scenario_to_toml(fd.load_scenario("paper"))
+    >>> text.startswith("# Scenario 'paper'")
+    True
+    >>> import tomllib
+    >>> fd.scenario_from_dict(tomllib.loads(text)) == fd.load_scenario("paper")
+    True
+    """
     doc = tomlkit.document()
     doc.add(tomlkit.comment(f"Scenario {scenario.name!r}, every key written out (formation-dfd"))
     doc.add(tomlkit.comment("show). Units are SI and radians; docs/model.md says where each"))

@@ -402,6 +402,17 @@ class Scenario(_Section):
         Nested sections take dicts, merged into the current section at every depth:
         ``guidance={"spacing": 2}``, ``sensors={"gps": {"sigma": 0.5}}``. ``source`` names
         the scenario in error messages (say its file); default: its ``name``.
+
+        Raises
+        ------
+        ScenarioError
+            An unknown key, or a value the scenario's schema refuses.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> fd.load_scenario("paper").override(guidance={"spacing": 2.0}).guidance.spacing
+        2.0
         """
         data = self.model_dump()
         for key in changes:
@@ -485,10 +496,33 @@ def _format_error(exc: pydantic.ValidationError, source: str) -> str:
 def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario:
     """Validate a scenario given as a dict (the parsed TOML).
 
+    Parameters
+    ----------
+    data : dict
+        The scenario's keys, as in its TOML file (SI units and radians: ``dt`` and
+        ``duration`` in s, distances in m).
+    source : str
+        Where the data came from, named in the error message.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario; keys left out take their defaults.
+
     Raises
     ------
     ScenarioError
         With one line naming each offending key.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> fd.scenario_from_dict({"n_vehicles": 3, "duration": 10.0}).n_vehicles
+    3
+    >>> fd.scenario_from_dict({"n_vehicles": 0})
+    Traceback (most recent call last):
+    ...
+    formation_dfd.errors.ScenarioError: invalid scenario <dict>: n_vehicles: ...
     """
     try:
         return Scenario.model_validate(data)
@@ -499,17 +533,50 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario
 
 
 def builtin_scenarios() -> tuple[str, ...]:
-    """Names of the scenarios shipped with the package."""
+    """Names of the scenarios shipped with the package.
+
+    Returns
+    -------
+    tuple of str
+        Sorted names, each of which :func:`formation_dfd.load_scenario` accepts.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> "paper" in fd.builtin_scenarios()
+    True
+    """
     return tuple(sorted(p.stem for p in BUILTIN_DIR.glob("*.toml")))
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a built-in scenario by name (``"paper"``) or a TOML file by path.
 
+    Parameters
+    ----------
+    name_or_path : str or path
+        One of :func:`formation_dfd.builtin_scenarios`, or a TOML file (SI units and radians,
+        ``formation-dfd show NAME`` writes every key with its unit).
+
+    Returns
+    -------
+    Scenario
+        The validated scenario; :meth:`~formation_dfd.scenarios.schema.Scenario.override` changes keys of a copy.
+
     Raises
     ------
     ScenarioError
         Unknown name, missing or unreadable file, bad TOML, or invalid content.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper")
+    >>> scenario.n_vehicles, scenario.dt
+    (9, 0.01)
+    >>> short = scenario.override(n_vehicles=2, duration=2.0, faults=[])
+    >>> short.duration
+    2.0
     """
     text_path = Path(name_or_path)
     if text_path.suffix != ".toml" and str(name_or_path) in builtin_scenarios():

@@ -637,6 +637,30 @@ def simulate(
     -------
     SimulationResult
         Traces, status (``complete`` or ``nan_value`` with the vehicle and time) and summary.
+        Times in s, positions in m (NED), angles in rad.
+
+    Raises
+    ------
+    ScenarioError
+        A seed outside 0..2**64-1, a fault of kind ``"user"`` without ``user_fault``, a
+        ``user_fault`` Numba cannot compile, or traces that would not fit in memory.
+
+    Notes
+    -----
+    Each vehicle flies the 6-DOF quadrotor model under the autopilot and the guidance law of
+    Eq. (A4) (docs/model.md); with detection on, each watcher runs the observer of Eq. (13) on
+    its predecessor and compares the residue's rms with its threshold (Eqs. (24)-(27),
+    docs/detection.md).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
+    >>> result = fd.simulate(scenario, seed=1)
+    >>> result.status, float(result.time[-1])
+    ('complete', 2.0)
+    >>> result.traces.state.shape  # (time, vehicle, state): 0.1 s samples
+    (21, 2, 12)
     """
     require_user_fault(scenario, user_fault)
     if seed is not None and (isinstance(seed, bool) or not 0 <= seed < 2**64):

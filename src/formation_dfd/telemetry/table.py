@@ -105,6 +105,43 @@ def read_telemetry(path: str | Path, vehicles: Iterable[int] | None = None) -> T
     in another layout: :func:`formation_dfd.telemetry.mapping.read_mapped`; one of our runs
     (its ``traces.nc`` or folder): :func:`formation_dfd.telemetry.traces.read_traces` (and
     ``read_mapped``, which the commands use, takes all three).
+
+    Parameters
+    ----------
+    path : path
+        A tidy table (the module's docstring): one row per sample, time in s, positions in
+        m, east-north-up.
+    vehicles : iterable of int, optional
+        Ids that must appear.
+
+    Returns
+    -------
+    Telemetry
+        The checked samples, sorted by time.
+
+    Raises
+    ------
+    TelemetryError
+        An unreadable file, a missing or bad column, or samples that cannot be a log; the
+        message names the row or column.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> from pathlib import Path
+    >>> _ = Path("log.csv").write_text(
+    ...     "t,vehicle,kind,x,y,target,dx,dy\\n"
+    ...     "0.0,1,gps,0.0,0.0,,,\\n"
+    ...     "0.1,1,gps,0.1,0.0,,,\\n"
+    ...     "0.0,2,relative,,,1,1.5,0.0\\n"
+    ... )
+    >>> log = fd.read_telemetry("log.csv")
+    >>> log.vehicles, len(log)
+    ([1, 2], 3)
+    >>> fd.read_telemetry("no-such-log.csv")
+    Traceback (most recent call last):
+    ...
+    formation_dfd.telemetry.table.TelemetryError: ...no-such-log.csv...
     """
     return check_telemetry(read_columns(path), str(path), vehicles)
 

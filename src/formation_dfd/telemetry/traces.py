@@ -72,10 +72,25 @@ def read_traces(
     vehicles : list of int, optional
         Ids that must appear (the formation's).
 
+    Returns
+    -------
+    Telemetry
+        ``gps`` rows (s, m, east-north-up) and, with ``relative``, the ``relative`` rows
+        (target minus self, m).
+
     Raises
     ------
     TelemetryError
         Not a readable traces file, a bad ``positions``, or samples that cannot be a log.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
+    >>> folder = fd.save_run(fd.simulate(scenario, seed=1), "run", figures=False)
+    >>> log = fd.read_traces(folder)
+    >>> log.vehicles, float(log.t.max())
+    ([1, 2], 2.0)
     """
     import netCDF4
 

@@ -17,6 +17,7 @@ def save_run(result: SimulationResult, out_dir: str | Path, *, figures: bool = T
     Parameters
     ----------
     result : SimulationResult
+        A run of :func:`formation_dfd.simulate`.
     out_dir : path
         Replaced only if it is empty or an earlier results folder; written whole or not at all.
     figures : bool
@@ -31,6 +32,14 @@ def save_run(result: SimulationResult, out_dir: str | Path, *, figures: bool = T
     ------
     OutputFolderError
         If ``out_dir`` is a file, holds other files, or cannot be created.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
+    >>> folder = fd.save_run(fd.simulate(scenario, seed=1), "run", figures=False)
+    >>> sorted(p.name for p in folder.iterdir())
+    [...'scenario.json', 'summary.json', 'traces.nc'...]
     """
     draw = None
     if figures:
