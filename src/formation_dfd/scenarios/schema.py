@@ -561,7 +561,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     Returns
     -------
     Scenario
-        The validated scenario; :meth:`~formation_dfd.scenarios.schema.Scenario.override` changes keys of a copy.
+        The validated scenario; its
+        :meth:`~formation_dfd.scenarios.schema.Scenario.override` changes keys of a copy.
 
     Raises
     ------
