@@ -30,7 +30,6 @@ COMMAND_FUNCTIONS = (
     "formation_dfd.workflows.telemetry_thresholds.calibrate_from_telemetry",
     "formation_dfd.workflows.detect.detect_telemetry",
     "formation_dfd.workflows.analyze.analyze_campaign",
-    "formation_dfd.workflows.peer.fly_peer_string",
 )
 
 

@@ -69,6 +69,14 @@ def design(
     progress : callable, optional
         Called with one line per step.
 
+    Returns
+    -------
+    DesignRun
+        Per class of watched vehicle (followers, leader), the observer of Eq. (13) (``A_F``,
+        ``B_F``, ``C_F``), its bound γ on the L2 gain from the disturbance to the residue (m
+        per unit of w) and its certificate
+        (:class:`formation_dfd.synthesis.report.DesignRun`).
+
     Raises
     ------
     DesignError
@@ -77,6 +85,17 @@ def design(
         ``out`` holds something this command did not write.
     CommandFailed
         ``out`` could not be written (nothing is left behind).
+
+    Examples
+    --------
+    The paper's design solves a family of LMIs (about a minute); options are checked first:
+
+    >>> import formation_dfd as fd
+    >>> run = fd.design("paper", out="design")  # doctest: +SKIP
+    >>> fd.design("paper", noise=-1.0)
+    Traceback (most recent call last):
+    ...
+    formation_dfd.errors.DesignError: --noise: must be a finite number in [0, 1e6) (got -1.0)
     """
     from formation_dfd.synthesis.design import DesignSettings
     from formation_dfd.synthesis.report import run_design
@@ -140,14 +159,40 @@ def design_plant(
     Parameters
     ----------
     plant : path
-        TOML file of ``[[vertex]]`` tables ``A B C D L`` (docs/design-plant.md).
+        TOML file of ``[[vertex]]`` tables ``A B C D L`` (docs/design-plant.md), in any
+        consistent units (A in 1/s).
     out : path, optional
         Write ``design.json`` there, whole or not at all.
+    progress : callable, optional
+        Called with one line per step.
+
+    Returns
+    -------
+    dict
+        The ``design.json`` document: the filter ``A_F``, ``B_F``, ``C_F`` of
+        ``dx̂/dt = A_F x̂ + B_F y``, ``ẑ = C_F x̂``, and γ, the certified bound on the L2 gain
+        from w to z − ẑ over the polytope (Prop. 1 and App. B's slack LMIs).
 
     Raises
     ------
     DesignError
         A bad file, an infeasible LMI or a failed certificate.
+    OutputFolderError
+        ``out`` holds something this command did not write.
+
+    Examples
+    --------
+    A first-order plant dx/dt = −x + w₁ measured with noise 0.1 w₂, z = x:
+
+    >>> from pathlib import Path
+    >>> import formation_dfd as fd
+    >>> _ = Path("plant.toml").write_text(
+    ...     "[[vertex]]\\nA = [[-1.0]]\\nB = [[1.0, 0.0]]\\nC = [[1.0]]\\n"
+    ...     "D = [[0.0, 0.1]]\\nL = [[1.0]]\\n"
+    ... )
+    >>> doc = fd.design_plant("plant.toml")
+    >>> sorted(doc["filter"])[:3], round(doc["gamma"], 2)
+    (['A_F', 'B_F', 'C_F'], 0.1)
     """
     from formation_dfd.designs.design_file import to_json
     from formation_dfd.synthesis.report import run_plant_design

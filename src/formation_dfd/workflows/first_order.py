@@ -62,19 +62,39 @@ def run_first_order(
 ) -> FirstOrderReport:
     """Compute the first-order (and team-level) figures and write the output folder.
 
+    The scalar example of Sec. III.A, Eqs. (4)-(11): the observer's H∞ norm, the threshold,
+    λ_H and the smallest detectable fault.
+
     Parameters
     ----------
     params : FirstOrderParams
+        Poles and gain in 1/s, τ_f and τ in s, ē in the unit of x
+        (:class:`formation_dfd.detection.first_order.FirstOrderParams`).
     out_dir : path, optional
         Created or replaced whole; an existing folder is replaced only if it is empty or holds
         a previous run (a ``first_order.json``). None: compute only, write nothing.
     with_team : bool
         Also compute the team-level figures (printed design and a Luenberger design).
 
+    Returns
+    -------
+    FirstOrderReport
+        The figures (norm, threshold in the unit of x, λ_H, smallest detectable fault in the
+        unit of x per s), the folder and its files (none without ``out_dir``).
+
     Raises
     ------
     OutputDirError
-        If out_dir exists and holds something else.
+        If out_dir exists and holds something else (an
+        :class:`~formation_dfd.results.folder.OutputFolderError`).
+
+    Examples
+    --------
+    >>> from formation_dfd.detection.first_order import FirstOrderParams
+    >>> from formation_dfd.workflows.first_order import run_first_order
+    >>> report = run_first_order(FirstOrderParams(a=1.0, lo=2.0), with_team=False)
+    >>> round(report.figures.hinf_norm, 4), round(report.figures.threshold, 4)
+    (0.3125, 0.0625)
     """
     out = None if out_dir is None else Path(out_dir)
     if out is not None:

@@ -49,7 +49,7 @@ def identify(
     Returns
     -------
     dict
-        The JSON payload: per case, per vehicle, the fit and the paper's values.
+        The JSON payload: per case, per vehicle, the fit (ω rad/s, ξ) and the paper's values.
 
     Raises
     ------
@@ -57,6 +57,18 @@ def identify(
         A bad scenario, or a run too short to identify.
     OutputFolderError
         ``out`` holds something this command did not write.
+
+    Examples
+    --------
+    The whole identification flies the string in four settings (about a minute); a run too
+    short to identify is refused before any flight:
+
+    >>> import formation_dfd as fd
+    >>> payload = fd.identify("paper", out="identification")  # doctest: +SKIP
+    >>> fd.identify("paper", duration=1.0)
+    Traceback (most recent call last):
+    ...
+    formation_dfd.errors.ScenarioError: duration: 1 s ... is too short to identify (ω, ξ): ...
     """
     from formation_dfd.identification.fleet import CASES, GUIDANCE_LAWS, identify_cases
     from formation_dfd.plots.identification import plot_identification
@@ -204,6 +216,18 @@ def identify_telemetry(
         No follower's fit can bound a polytope.
     OutputFolderError
         ``out`` holds something this command did not write.
+
+    Examples
+    --------
+    Fitting needs minutes of manoeuvring flight (docs/telemetry.md); options are checked
+    before any log is read:
+
+    >>> import formation_dfd as fd
+    >>> fd.identify_telemetry(["flight1.csv"], "formation.toml", margin=0.05)  # doctest: +SKIP
+    >>> fd.identify_telemetry(["flight1.csv"], "formation.toml", margin=1.5)
+    Traceback (most recent call last):
+    ...
+    formation_dfd.telemetry.table.TelemetryError: --margin: 1.5; give a fraction in [0, 1)
     """
     import math
 
