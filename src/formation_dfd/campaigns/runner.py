@@ -168,6 +168,32 @@ def run_campaign(
         the start, with the runs already recorded).
     export : bool
         Write ``DIR/runs.parquet`` and ``DIR/run_faults.parquet`` at the end.
+
+    Returns
+    -------
+    CampaignOutcome
+        Runs recorded, skipped (already in the store), failed and lost; the wall time (s).
+
+    Raises
+    ------
+    FormationDFDError
+        A bad option (``batch`` or ``workers`` below 1), named as the command's option.
+    StoreError
+        ``out`` is not a folder, is not a campaign store, or holds another campaign.
+    CommandFailed
+        ``out`` cannot be created or written.
+    SchedulerError
+        The Dask scheduler given cannot be reached.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> spec = fd.load_campaign("smoke")
+    >>> outcome = fd.run_campaign(spec, "campaign", workers=2)  # doctest: +SKIP
+    >>> fd.run_campaign(spec, "campaign", workers=0)
+    Traceback (most recent call last):
+    ...
+    formation_dfd.errors.FormationDFDError: --workers: 0; give at least 1
     """
     from formation_dfd.campaigns.spec import canonical_json, run_key, runs, spec_document
     from formation_dfd.campaigns.store import CampaignStore

@@ -449,10 +449,28 @@ def builtin_campaigns() -> tuple[str, ...]:
 def load_campaign(name_or_path: str | Path) -> CampaignSpec:
     """Load a built-in campaign (``"paper-mc"``, ``"smoke"``) or a campaign TOML file.
 
+    Parameters
+    ----------
+    name_or_path : str or path
+        A built-in name or a campaign TOML file (its base scenario, axes and seeds; SI units).
+
+    Returns
+    -------
+    CampaignSpec
+        The validated campaign, for :func:`formation_dfd.run_campaign`.
+
     Raises
     ------
     ScenarioError
         Unknown name, unreadable file, bad TOML, or invalid content (one line naming the key).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> from formation_dfd.campaigns.spec import runs
+    >>> spec = fd.load_campaign("smoke")
+    >>> spec.name, len(runs(spec))
+    ('smoke', 4)
     """
     path = Path(name_or_path)
     if path.suffix != ".toml" and str(name_or_path) in builtin_campaigns():

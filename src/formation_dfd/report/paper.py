@@ -62,6 +62,21 @@ def reproduce_paper(
         ``out`` holds files this command did not write.
     CommandFailed
         A stage failed, or ``out`` could not be created (the stages done before are kept).
+
+    Examples
+    --------
+    The whole chain takes about a minute (more while Numba compiles); a folder holding
+    someone's files is refused before any stage runs:
+
+    >>> import formation_dfd as fd
+    >>> from pathlib import Path
+    >>> outcomes = fd.reproduce_paper("paper-out")  # doctest: +SKIP
+    >>> Path("data").mkdir()
+    >>> _ = Path("data/mine.txt").write_text("keep me")
+    >>> fd.reproduce_paper("data")
+    Traceback (most recent call last):
+    ...
+    formation_dfd.results.folder.OutputFolderError: data holds files that are not ...
     """
     root = check_replaceable(out, "report.html", PAPER_WRITER)
     try:

@@ -67,6 +67,15 @@ def analyze_campaign(
         ``folder`` is not a campaign folder, or an option is out of range.
     formation_dfd.results.folder.OutputFolderError
         ``folder/analysis`` cannot be written (an earlier one is left as it was).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> doc = fd.analyze_campaign("campaign")  # doctest: +SKIP
+    >>> fd.analyze_campaign("no-campaign-here")
+    Traceback (most recent call last):
+    ...
+    formation_dfd.campaigns.analysis.CampaignError: no-campaign-here: no such folder; ...
     """
 
     check_options(target_rate, horizon_s)

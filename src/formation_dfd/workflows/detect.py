@@ -87,6 +87,13 @@ def detect_telemetry(
     out : path, optional
         Folder for ``alarms.json`` and ``residues.png``.
 
+    Returns
+    -------
+    TelemetryDetection
+        The alarms (time s, size and threshold m) and, per log and watched pair, the rms
+        traces the detectors evaluated: the observer of Eq. (13) on each watched vehicle, its
+        residue's rms over the window against J_th (Eqs. (24)-(27)).
+
     Raises
     ------
     TelemetryError
@@ -95,6 +102,19 @@ def detect_telemetry(
         Detection settings of the formation file that a scenario would refuse.
     OutputFolderError, CommandFailed
         ``out`` holds something else, or could not be written.
+
+    Examples
+    --------
+    One of our runs read back as telemetry, vehicle 2 following vehicle 1:
+
+    >>> import formation_dfd as fd
+    >>> from pathlib import Path
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
+    >>> folder = fd.save_run(fd.simulate(scenario, seed=1), "run", figures=False)
+    >>> _ = Path("formation.toml").write_text('follows = { "2" = 1 }\\n')
+    >>> found = fd.detect_telemetry([folder], "formation.toml")
+    >>> found.alarms, [(watcher, watched) for _, watcher, watched in found.traces]
+    ([], [(2, 1)])
     """
     from formation_dfd.telemetry.formation_file import read_formation
     from formation_dfd.telemetry.mapping import read_flights

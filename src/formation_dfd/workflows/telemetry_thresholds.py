@@ -89,6 +89,12 @@ def calibrate_from_telemetry(
     log : callable, optional
         Called with one line per step and per warning.
 
+    Returns
+    -------
+    TelemetryThresholds
+        The thresholds document (each pair's J_th, m, on its residue's windowed rms) and the
+        block peaks (m) it was fitted on.
+
     Raises
     ------
     FormationDFDError
@@ -97,6 +103,21 @@ def calibrate_from_telemetry(
         A log, the formation file or the design that cannot be used.
     OutputFolderError, CommandFailed
         ``out`` holds something else, or could not be written.
+
+    Examples
+    --------
+    A fit needs many blocks of ``block_s`` s of fault-free flight; a two-second run is
+    refused in one line:
+
+    >>> import formation_dfd as fd
+    >>> from pathlib import Path
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
+    >>> folder = fd.save_run(fd.simulate(scenario, seed=1), "run", figures=False)
+    >>> _ = Path("formation.toml").write_text('follows = { "2" = 1 }\\n')
+    >>> fd.calibrate_from_telemetry([folder], "formation.toml", false_alarm_rate=0.01)
+    Traceback (most recent call last):
+    ...
+    formation_dfd.errors.FormationDFDError: --block: 15 s is longer than the flights ...
     """
     from formation_dfd.campaigns.block_level import (
         DEFAULT_BLOCK_S,

@@ -132,12 +132,30 @@ def calibrate_thresholds(
     log : callable, optional
         Called with one line per step and one per warning.
 
+    Returns
+    -------
+    CalibratedThresholds
+        The thresholds document (each pair's J_th, m, on the rms of its residue over the
+        window τ of Eqs. (24)-(25)) and the per-seed peaks (m) it was set from.
+
     Raises
     ------
     FormationDFDError
         A bad option (named as the command's option).
     OutputFolderError, CommandFailed
         ``out`` holds something else, or could not be written.
+
+    Examples
+    --------
+    Twenty runs of the paper's string take minutes on two cores; options are checked before
+    any run:
+
+    >>> import formation_dfd as fd
+    >>> cal = fd.calibrate_thresholds(fd.load_scenario("paper"), seeds=20)  # doctest: +SKIP
+    >>> fd.calibrate_thresholds(fd.load_scenario("paper"), seeds=0)
+    Traceback (most recent call last):
+    ...
+    formation_dfd.errors.FormationDFDError: --seeds: 0 runs; give at least 1
     """
     from formation_dfd.campaigns.calibration import (
         calibration_seeds,
