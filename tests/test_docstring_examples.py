@@ -1,6 +1,6 @@
 """The ``Examples`` of the public API's docstrings run as written (issue 18, item 5).
 
-Each public function of ``formation_dfd.__all__`` and each command's Python function
+Each public function and class of ``formation_dfd.__all__`` and each command's Python function
 (:mod:`formation_dfd.workflows`) carries one short example; this module runs every example of
 the modules that define them with :mod:`doctest`, so an example that no longer matches the code
 fails the suite. Examples are short (a two-vehicle, two-second flight at most); the Numba loop's
@@ -33,11 +33,13 @@ COMMAND_FUNCTIONS = (
 )
 
 
-def _public_functions() -> dict[str, object]:
+def _public_objects() -> dict[str, object]:
+    """Every public function and class (errors aside) by the path users call it by."""
     out: dict[str, object] = {}
     for name in fd.__all__:
         obj = getattr(fd, name)
-        if inspect.isfunction(obj):
+        is_error = inspect.isclass(obj) and issubclass(obj, BaseException)
+        if inspect.isfunction(obj) or (inspect.isclass(obj) and not is_error):
             out[f"formation_dfd.{name}"] = obj
     for path in COMMAND_FUNCTIONS:
         module, _, name = path.rpartition(".")
@@ -45,12 +47,12 @@ def _public_functions() -> dict[str, object]:
     return out
 
 
-PUBLIC = _public_functions()
+PUBLIC = _public_objects()
 MODULES = sorted({obj.__module__ for obj in PUBLIC.values()})
 
 
 @pytest.mark.parametrize("path", sorted(PUBLIC))
-def test_public_function_has_an_example(path):
+def test_public_name_has_an_example(path):
     doc = inspect.getdoc(PUBLIC[path]) or ""
     assert "Examples\n--------" in doc and ">>> " in doc, f"{path}: no Examples section"
 

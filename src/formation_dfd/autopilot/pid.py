@@ -25,6 +25,13 @@ class AutopilotGains:
     d_θ = 3). The pitch/roll gains are printed garbled; docs/model.md says why P = 2, I = 0.5,
     D = 1.25 is used (soft enough to give the closed-loop (ω, ξ) of Sec. IV, stiff enough to
     hold the string; the buoyancy torque F_B l_B ≈ 2.1 N m/rad eats a weaker loop).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> gains = fd.AutopilotGains()
+    >>> gains.altitude_p, gains.altitude_i, gains.altitude_d
+    (0.6, 0.2, 5.0)
     """
 
     __pydantic_config__ = SECTION_CONFIG

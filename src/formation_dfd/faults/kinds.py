@@ -63,6 +63,17 @@ class Fault:
         For ``loss_of_effectiveness``: the fraction of the nominal force kept, in [0, 1].
     coefficients : tuple of float
         For ``polynomial``: c_0, c_1, ... (N, dimensionless, 1/N, ...), at most 4.
+
+    Raises
+    ------
+    ValueError
+        A field out of its range (a vehicle id below 1, say), naming it.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> fd.Fault(vehicle=2, time=8.0, kind="hardover", motor=1)
+    Fault(vehicle=2, time=8.0, kind='hardover', motor=1, effectiveness=0.5, coefficients=(0.0, 1.0))
     """
 
     __pydantic_config__ = SECTION_CONFIG

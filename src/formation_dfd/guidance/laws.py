@@ -37,7 +37,18 @@ Feedforward = Literal["plan", "none"]
 
 @dataclass(frozen=True)
 class GuidanceParams:
-    """Gains of Eqs. (A3)–(A4) and the formation geometry."""
+    """Gains of Eqs. (A3)–(A4) and the formation geometry.
+
+    ``spacing`` is ρ* (m) and ``angle`` λ* (rad) of Eq. (A4); ``altitude`` the NED z
+    reference, m (negative: above the ground).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> guidance = fd.GuidanceParams()
+    >>> guidance.spacing, guidance.angle, guidance.altitude
+    (1.0, 0.0, -10.0)
+    """
 
     __pydantic_config__ = SECTION_CONFIG
 

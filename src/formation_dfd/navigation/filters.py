@@ -29,6 +29,12 @@ class NavigationParams:
     They say how far each channel's model is trusted between samples: the acceleration that the
     vehicle's own model of Eq. (A1) does not predict (parameter error, an unseen fault) and, for
     the relative position, the predecessor's acceleration relative to one's own.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> fd.NavigationParams().altitude_q
+    0.04
     """
 
     __pydantic_config__ = SECTION_CONFIG

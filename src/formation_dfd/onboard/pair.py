@@ -64,6 +64,26 @@ class PairDetector:
         First step at which an alarm may be raised.
     alarm_step : int or None
         The step of the (latched) alarm.
+
+    Raises
+    ------
+    ModelError
+        A threshold that is not a number > 0, or a window or warm-up out of range; at
+        :meth:`step`, a detector not started.
+
+    Examples
+    --------
+    The loop's detector of vehicle 2 watching vehicle 1 (the packaged design and
+    thresholds), fed a watched vehicle at rest:
+
+    >>> import formation_dfd as fd
+    >>> from formation_dfd.simulation.detector_tables import build_detectors
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+    >>> pair = build_detectors(scenario, scenario.formation_graph()).pair_detector(2, 1)
+    >>> pair.start(0, position=[0.0, 0.0], velocity=[0.0, 0.0])
+    >>> step = pair.step(1, [0.0, 0.0])
+    >>> step.alarm, step.rms.shape
+    (False, (2,))
     """
 
     def __init__(

@@ -124,6 +124,23 @@ class StreamingDetector:
         Time of the last step processed (start_time − dt before the first).
     alarms : list of StreamAlarm
         Every alarm raised, in order.
+
+    Examples
+    --------
+    Vehicle 2's detector of vehicle 1, fed one second of samples of a vehicle at rest 1 m
+    away:
+
+    >>> import formation_dfd as fd
+    >>> from formation_dfd.simulation.detector_tables import build_detectors
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+    >>> tables = build_detectors(scenario, scenario.formation_graph())
+    >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+    >>> for k in range(101):
+    ...     _ = watcher.update(0.01 * k, [0.0, 0.0])
+    ...     _ = watcher.update_relative(0.01 * k, 1, [1.0, 0.0])
+    >>> _ = watcher.advance(1.0)
+    >>> round(watcher.time_s, 6), watcher.alarms
+    (1.0, [])
     """
 
     def __init__(
@@ -302,6 +319,19 @@ class FleetDetector:
     sensor; ``update_relative`` gives a watcher's relative measurement of a target. Results
     come as (watcher, :class:`StreamStep`) pairs; :attr:`alarms` as (watcher,
     :class:`StreamAlarm`).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> from formation_dfd.simulation.detector_tables import build_detectors
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+    >>> tables = build_detectors(scenario, scenario.formation_graph())
+    >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+    >>> fleet = fd.FleetDetector({2: watcher})
+    >>> steps = fleet.update(0.0, 2, [0.0, 0.0]) + fleet.update_relative(0.0, 2, 1, [1.0, 0.0])
+    >>> _ = fleet.advance(0.5)
+    >>> fleet.alarms
+    []
     """
 
     def __init__(self, watchers: Mapping[int, StreamingDetector]) -> None:

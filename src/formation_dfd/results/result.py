@@ -175,6 +175,17 @@ class SimulationResult:
 
     ``status`` is ``"complete"`` or ``"nan_value"``; for the latter ``nan_vehicle`` (1-based)
     and ``nan_time`` (s) say where the state stopped being finite, and the traces stop there.
+    ``time`` is in s; :attr:`dataset` gives every trace with its unit.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
+    >>> result = fd.simulate(scenario, seed=1)
+    >>> result.summary()["status"], result.summary()["n_vehicles"]
+    ('complete', 2)
+    >>> dict(result.dataset.sizes)["vehicle"]
+    2
     """
 
     scenario: Scenario

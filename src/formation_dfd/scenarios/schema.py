@@ -199,7 +199,18 @@ class DetectionSpec(_Section):
 
 class Scenario(_Section):
     """A complete, validated scenario. Build one with :func:`load_scenario` or
-    :func:`scenario_from_dict`; change one with :meth:`override`."""
+    :func:`scenario_from_dict`; change one with :meth:`override`.
+
+    SI units and radians throughout (``formation-dfd show NAME`` writes every key with its
+    unit).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper")
+    >>> scenario.name, scenario.duration
+    ('paper', 300.0)
+    """
 
     name: str = "custom"
     description: str = ""

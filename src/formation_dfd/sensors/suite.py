@@ -23,7 +23,14 @@ from formation_dfd.strict_types import SECTION_CONFIG, Flag, Int, Real  # noqa: 
 
 @dataclass(frozen=True)
 class SensorSpec:
-    """One sensor: noise standard deviation (the unit of the measured quantity) and period (s)."""
+    """One sensor: noise standard deviation (the unit of the measured quantity) and period (s).
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> fd.SensorSpec(sigma=0.1, period=0.1)
+    SensorSpec(sigma=0.1, period=0.1)
+    """
 
     __pydantic_config__ = SECTION_CONFIG
 
@@ -45,7 +52,17 @@ _SONAR_SIGMA = math.sqrt(2.0) * 0.01  # m: Table 1's variance of 2 cm²
 
 @dataclass(frozen=True)
 class SensorSuite:
-    """All sensors of one vehicle (every vehicle carries the same suite)."""
+    """All sensors of one vehicle (every vehicle carries the same suite).
+
+    Each a :class:`SensorSpec` (σ in the unit of its quantity: m, rad; period in s);
+    ``ideal`` flies noiseless sensors sampled every step.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> fd.load_scenario("paper").sensors.gps.period
+    1.0
+    """
 
     __pydantic_config__ = SECTION_CONFIG
 

@@ -117,6 +117,14 @@ class PlanarPath:
     -----
     Paths compare by identity (``eq=False``): they hold arrays. Use :func:`square`,
     :func:`circle` and :func:`waypoints` to build one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import formation_dfd as fd
+    >>> path = fd.PlanarPath(np.array([[0.0, 0.0], [10.0, 0.0]]), speed=2.0)
+    >>> float(path.length), float(path.duration)
+    (10.0, 5.0)
     """
 
     vertices: np.ndarray  # (m, 2), m

@@ -21,6 +21,17 @@ class VehicleParams:
 
     The translational drag ``drag_x``/``drag_y`` sets the cruise attitude and the top speed
     (``top_speed``) and decides string stability (docs/model.md, "Drag and the string").
+
+    Raises
+    ------
+    ValueError
+        A parameter out of its range, naming it.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> fd.VehicleParams().mass  # kg
+    1.618
     """
 
     __pydantic_config__ = SECTION_CONFIG
