@@ -8,9 +8,9 @@ drag, translational lift, parasitic drag, wind), its own controller (``SE3Contro
 ``simulate`` flies one vehicle alone, and a follower needs its predecessor's state of the same
 instant):
 
-* **the leader** (vehicle 1) flies a square (:meth:`~formation_dfd.trajectories.path.
-  PlanarPath.square`, constant speed, corners turned at once) at a fixed altitude with
-  RotorPy's ``SE3Control`` on its own state;
+* **the leader** (vehicle 1) flies a square
+  (:meth:`~formation_dfd.trajectories.path.PlanarPath.square`, constant speed, corners turned
+  at once) at a fixed altitude with RotorPy's ``SE3Control`` on its own state;
 * **each follower** i knows its predecessor only through a relative position sensor, sampled
   every ``relative_period`` with Gaussian noise of ``relative_sigma`` per axis and filtered by
   a (value, rate) steady-state Kalman filter per planar axis (the gain of

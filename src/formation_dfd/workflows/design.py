@@ -72,10 +72,10 @@ def design(
     Returns
     -------
     DesignRun
-        Per class of watched vehicle (followers, leader), the observer of Eq. (13) (``A_F``,
-        ``B_F``, ``C_F``), its bound γ on the L2 gain from the disturbance to the residue (m
-        per unit of w) and its certificate
-        (:class:`formation_dfd.synthesis.report.DesignRun`).
+        Its ``document`` is ``design.json``'s: per class of watched vehicle (followers,
+        leader), the observer of Eq. (13) (``A_F``, ``B_F``, ``C_F``), γ (the certified bound
+        on the L2 gain from the disturbance w to the residue) and the certificate; beside it
+        the syntheses behind the figures (:class:`formation_dfd.synthesis.report.DesignRun`).
 
     Raises
     ------
