@@ -9,9 +9,8 @@ drag, translational lift, parasitic drag, wind), its own controller (``SE3Contro
 instant):
 
 * **the leader** (vehicle 1) flies a square
-  (:meth:`~formation_dfd.trajectories.path.PlanarPath.square`, constant speed, corners
-  turned at once) at a fixed altitude with
-  RotorPy's ``SE3Control`` on its own state;
+  (:meth:`~formation_dfd.trajectories.path.PlanarPath.square`, constant speed, corners turned
+  at once) at a fixed altitude with RotorPy's ``SE3Control`` on its own state;
 * **each follower** i knows its predecessor only through a relative position sensor, sampled
   every ``relative_period`` with Gaussian noise of ``relative_sigma`` per axis and filtered by
   a (value, rate) steady-state Kalman filter per planar axis (the gain of
