@@ -2,13 +2,18 @@
 
 The subcommand only parses; :func:`formation_dfd.workflows.detect.detect_telemetry` does the
 work. Without ``--out`` it prints the alarms; with ``--out DIR``, a folder written whole or not
-at all: ``alarms.json`` and ``residues.png``.
+at all: ``alarms.json``, ``residues.png`` and ``report.html``. A log that takes more than a few
+seconds to play shows its progress on stderr (samples played of all, rate, time left), as
+``formation-dfd run`` does: redrawn in place on a terminal, else a line every 5 s.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
+
+from formation_dfd.cli.run import ProgressLine
 
 __all__ = ["add_arguments", "run_from_args"]
 
@@ -83,6 +88,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(handler=run_from_args)
 
 
+class SampleProgress(ProgressLine):
+    """The logs' rows played into the detectors, of all, their rate and the time left
+    (:class:`~formation_dfd.cli.run.ProgressLine`'s timing: nothing within its first seconds)."""
+
+    def __init__(self, stream: Any = None, **kwargs: Any) -> None:
+        super().__init__(0.0, stream, **kwargs)
+        self.first = 0  # the rows done at the first call, when the clock starts
+
+    def __call__(self, steps: int, total: int) -> None:
+        if self.start is None:
+            self.first = steps
+        super().__call__(steps, total)
+
+    def describe(self, steps: int, total: int, elapsed: float) -> str:
+        rate = (steps - self.first) / elapsed if elapsed > 0 else 0.0
+        left = f", about {(total - steps) / rate:.0f} s left" if rate > 0 else ""
+        return (
+            f"{PROG}: {steps}/{total} samples ({100.0 * steps / total:.1f} %), "
+            f"{rate:.0f} samples/s{left}"
+        )
+
+
 def run_from_args(args: argparse.Namespace) -> int:
     """Handler: 0 on success; the package's errors are printed by ``main`` as one line."""
     from formation_dfd.errors import FormationDFDError
@@ -94,17 +121,19 @@ def run_from_args(args: argparse.Namespace) -> int:
         if not (value > 0.0 and value < float("inf")):
             raise FormationDFDError(f"--{name}: {value!r} must be a number of s > 0")
     try:
-        done = detect_telemetry(
-            args.telemetry,
-            args.formation,
-            dt=args.dt,
-            gap_s=args.gap,
-            max_delay_s=args.max_delay,
-            mapping=args.mapping,
-            design=args.design,
-            thresholds=args.thresholds,
-            out=args.out,
-        )
+        with SampleProgress() as progress:
+            done = detect_telemetry(
+                args.telemetry,
+                args.formation,
+                dt=args.dt,
+                gap_s=args.gap,
+                max_delay_s=args.max_delay,
+                mapping=args.mapping,
+                design=args.design,
+                thresholds=args.thresholds,
+                out=args.out,
+                progress=progress,
+            )
     except OutputFolderError as exc:
         raise OutputFolderError(f"--out: {exc}") from None
     for a in done.alarms:

@@ -322,12 +322,7 @@ class ProgressLine:
         period = PROGRESS_REDRAW_S if self.tty else PROGRESS_EVERY_S
         if elapsed < PROGRESS_AFTER_S or now - self.shown < period or total <= 0:
             return
-        fraction = steps / total
-        left = f", about {elapsed * (1.0 - fraction) / fraction:.0f} s left" if steps else ""
-        line = (
-            f"simulated {fraction * self.duration_s:.1f} s of {self.duration_s:g} s "
-            f"({100.0 * fraction:.1f} %) in {elapsed:.0f} s{left}"
-        )
+        line = self.describe(steps, total, elapsed)
         if self.tty:
             self.stream.write(f"\r{line}\x1b[K")
         else:
@@ -335,6 +330,15 @@ class ProgressLine:
         self.stream.flush()
         self.shown = now
         self.drawn = True
+
+    def describe(self, steps: int, total: int, elapsed: float) -> str:
+        """The line for ``steps`` of ``total`` done in ``elapsed`` s of wall time."""
+        fraction = steps / total
+        left = f", about {elapsed * (1.0 - fraction) / fraction:.0f} s left" if steps else ""
+        return (
+            f"simulated {fraction * self.duration_s:.1f} s of {self.duration_s:g} s "
+            f"({100.0 * fraction:.1f} %) in {elapsed:.0f} s{left}"
+        )
 
     def __enter__(self) -> ProgressLine:
         return self

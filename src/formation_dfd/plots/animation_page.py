@@ -30,6 +30,7 @@ __all__ = [
 
 ANIMATION_KEYS = ("n_frames", "time", "vehicles", "x", "y", "state", "links", "watched")
 
+
 class _RefCollector(HTMLParser):
     """Collects every ``src``/``href``/``srcset``/``xlink:href``/``action`` value and CSS url()."""
 
@@ -257,17 +258,25 @@ def footer(meta: dict) -> str:
     return f'<footer id="meta"><h2>About this report</h2><dl>{items}</dl></footer>'
 
 
-def page(title: str, header_html: str, main_html: str, meta: dict, extra_css: str = "") -> str:
+def page(
+    title: str,
+    header_html: str,
+    main_html: str,
+    meta: dict,
+    extra_css: str = "",
+    extra_script: str = "",
+) -> str:
     """A whole page: ``title`` (escaped) as title and heading, ``header_html`` under it, then
     ``main_html`` (both HTML, the caller's), the footer of ``meta``, :data:`STYLE` (and
-    ``extra_css``) and :data:`SCRIPT` inline."""
+    ``extra_css``) and :data:`SCRIPT` (then ``extra_script``, run once the animation is set up)
+    inline."""
     return (
         "<!DOCTYPE html>\n"
         '<html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{escape(title)}</title><style>{STYLE}{extra_css}</style></head><body>"
         f'<div class="page"><header><h1>{escape(title)}</h1>{header_html}</header>'
-        f"{main_html}{footer(meta)}</div><script>{SCRIPT}</script></body></html>\n"
+        f"{main_html}{footer(meta)}</div><script>{SCRIPT}{extra_script}</script></body></html>\n"
     )
 
 

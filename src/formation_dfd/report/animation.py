@@ -31,6 +31,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from formation_dfd.plots.animation_frames import EPS_S as _EPS_S
+from formation_dfd.plots.animation_frames import changes as _changes
+from formation_dfd.plots.animation_frames import round_list as _round_list
+from formation_dfd.plots.animation_frames import sample_indices as _sample_indices
 from formation_dfd.plots.canvas import VEHICLE_COLOURS
 
 if TYPE_CHECKING:
@@ -43,30 +47,6 @@ FRAME_STATES = ("nominal", "faulty", "alarmed", "detected")
 alarmed about)."""
 
 FORMAT_VERSION = 1
-_EPS_S = 1e-9  # a time "at or after" another within float noise of the recorded clock
-
-
-def _round_list(values: np.ndarray, digits: int) -> list:
-    """``values`` as nested lists of Python floats rounded to ``digits``; NaN/inf -> None."""
-    rounded = np.round(np.asarray(values, dtype=float), digits)
-    return np.where(np.isfinite(rounded), rounded, None).tolist()
-
-
-def _sample_indices(time: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Per time in ``times``: the last recorded sample at or before it (within ``_EPS_S``)."""
-    idx = np.searchsorted(time, times + _EPS_S, side="right") - 1
-    return np.clip(idx, 0, len(time) - 1)
-
-
-def _changes(values: list) -> list[list]:
-    """``[[index, value], ...]`` at the start and wherever a piecewise-constant series changes."""
-    out: list[list] = []
-    previous: Any = object()
-    for k, v in enumerate(values):
-        if v != previous:
-            out.append([k, v])
-            previous = v
-    return out
 
 
 def _edge_sets(rows: np.ndarray) -> list[list[list[int]]]:

@@ -65,8 +65,8 @@ def _anchor_id(value: Any, what: str) -> str:
     return text
 
 
-
 # --------------------------------------------------------------------------- text
+
 
 def _link_equations(escaped: str, known: set[str]) -> str:
     """``escaped`` (already HTML-escaped text) with "Eq. (N)", "Eqs. (N)–(M)" linked to #eq-N.
@@ -136,7 +136,6 @@ def _markdown(body: str, known: set[str]) -> str:
     md.add_render_rule("image", image)
     md.add_render_rule("text", text)
     return md.render(body, {})
-
 
 
 def _png_data(path: Path) -> tuple[str, int, int]:
@@ -270,7 +269,6 @@ def _equations(equations: list[dict], known: set[str]) -> str:
     )
 
 
-
 # --------------------------------------------------------------------------- page
 def render_report(
     path: Path | str,
@@ -371,5 +369,3 @@ def _animation(animation: dict) -> str:
         "screen.</p>"
     )
     return animation_section(animation, description)
-
-

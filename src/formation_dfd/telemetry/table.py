@@ -26,7 +26,7 @@ vehicle the formation names but the log never mentions.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -333,12 +333,22 @@ def _identifier(text: str, where: str) -> int:
     return int(value)
 
 
-def feed(fleet: FleetDetector, telemetry: Telemetry) -> list[tuple[int, StreamStep]]:
+FEED_PROGRESS_ROWS = 2000  # feed reports its progress once per this many rows
+
+
+def feed(
+    fleet: FleetDetector,
+    telemetry: Telemetry,
+    progress: Callable[[int], None] | None = None,
+) -> list[tuple[int, StreamStep]]:
     """Play ``telemetry`` into ``fleet`` in time order (rows of equal time in file order), then
-    process its last steps; every (watcher, step) the detectors gave."""
+    process its last steps; every (watcher, step) the detectors gave. ``progress(rows_done)``
+    every :data:`FEED_PROGRESS_ROWS` rows and once at the end."""
     order = np.argsort(telemetry.t, kind="stable")
     out: list[tuple[int, StreamStep]] = []
-    for i in order:
+    for done, i in enumerate(order):
+        if progress is not None and done % FEED_PROGRESS_ROWS == 0 and done:
+            progress(done)
         t, v = float(telemetry.t[i]), int(telemetry.vehicle[i])
         if telemetry.kind[i] == 0:
             out += fleet.update(t, v, telemetry.position[i, :2])
@@ -346,4 +356,6 @@ def feed(fleet: FleetDetector, telemetry: Telemetry) -> list[tuple[int, StreamSt
             out += fleet.update_relative(t, v, int(telemetry.target[i]), telemetry.position[i, :2])
     if len(telemetry):
         out += fleet.advance(float(telemetry.t.max()))
+    if progress is not None:
+        progress(len(telemetry))
     return out

@@ -11,12 +11,15 @@ all::
     DIR/alarms.json     every alarm: log, watcher, watched, time_s, channel, axis, size_m
                         (the windowed rms that crossed), threshold_m
     DIR/residues.png    per log and watcher, the rms of r_x and r_y against J_th, alarms marked
+    DIR/report.html     the flight: the paper report's animation and residue panel on the
+                        log's gps positions, the alarms table, what was run (one file, offline;
+                        a second log's page is report-2.html, and so on)
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -60,6 +63,7 @@ def detect_telemetry(
     design: str | Path | None = None,
     thresholds: str | Path | None = None,
     out: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> TelemetryDetection:
     """Run the detectors of ``formation`` on each telemetry log.
 
@@ -85,7 +89,10 @@ def detect_telemetry(
         A ``thresholds.json`` (``formation-dfd thresholds --out``), instead of the formation
         file's ``[detection] thresholds`` (default: analytic).
     out : path, optional
-        Folder for ``alarms.json`` and ``residues.png``.
+        Folder for ``alarms.json``, ``residues.png`` and ``report.html``.
+    progress : callable, optional
+        ``progress(rows_done, rows_total)`` over all logs, as they are played in (every
+        :data:`~formation_dfd.telemetry.table.FEED_PROGRESS_ROWS` rows and at each log's end).
 
     Raises
     ------
@@ -105,9 +112,15 @@ def detect_telemetry(
     tables = formation_detectors(plan, dt=dt, design=design, thresholds=thresholds)
     alarms: list[dict[str, Any]] = []
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]] = {}
-    for log in read_flights(telemetry, mapping, plan.vehicles):
+    logs = read_flights(telemetry, mapping, plan.vehicles)
+    total, before = sum(len(log) for log in logs), 0
+    for log in logs:
         path = log.source
-        fleet, by_pair = stream_flight(log, plan, tables, dt, gap_s=gap_s, max_delay_s=max_delay_s)
+        step = None if progress is None else (lambda done, b=before: progress(b + done, total))
+        fleet, by_pair = stream_flight(
+            log, plan, tables, dt, gap_s=gap_s, max_delay_s=max_delay_s, progress=step
+        )
+        before += len(log)
         for (w, j), rows in sorted(by_pair.items()):
             t = np.array([s.time_s for s in rows])
             rms = np.array([s.rms for s in rows])
@@ -127,7 +140,8 @@ def detect_telemetry(
             )
     result = TelemetryDetection(alarms=alarms, traces=traces)
     if out is not None:
-        _write_folder(Path(out), result, plan, dt)
+        pages = _flight_pages(result, logs, plan, tables, dt, design, thresholds)
+        _write_folder(Path(out), result, plan, dt, pages)
     return result
 
 
@@ -188,10 +202,12 @@ def stream_flight(
     *,
     gap_s: float = 0.5,
     max_delay_s: float = 0.0,
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[FleetDetector, dict[tuple[int, int], list[StreamStep]]]:
     """One log played into one :class:`~formation_dfd.onboard.stream.FleetDetector` of the
     formation's pairs (steps from the log's first time); the fleet and each (watcher, watched)
-    pair's steps in time order."""
+    pair's steps in time order. ``progress(rows_done)``: as
+    :func:`~formation_dfd.telemetry.table.feed`."""
     from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
     from formation_dfd.telemetry.table import feed
 
@@ -205,12 +221,72 @@ def stream_flight(
             )
     fleet = FleetDetector(watchers)
     by_pair: dict[tuple[int, int], list[StreamStep]] = {}
-    for w, step in feed(fleet, log):
+    for w, step in feed(fleet, log, progress):
         by_pair.setdefault((w, step.target), []).append(step)
     return fleet, by_pair
 
 
-def _write_folder(out: Path, result: TelemetryDetection, plan: Any, dt: float) -> None:
+def _flight_pages(
+    result: TelemetryDetection,
+    logs: Sequence[Telemetry],
+    plan: Formation,
+    tables: DetectorTables,
+    dt: float,
+    design: str | Path | None,
+    thresholds: str | Path | None,
+) -> dict[str, str]:
+    """Each log's report page (:mod:`formation_dfd.plots.flight_report`), by file name."""
+    from formation_dfd.plots.flight_report import (
+        flight_animation_data,
+        flight_report_html,
+        report_name,
+    )
+    from formation_dfd.versions import package_version
+
+    links = [(v, j) for v, row in plan.follows.items() for j in row]
+    watched = [(w, j) for w in plan.vehicles for j in tables.sensed[w - 1]]
+    by_log = {
+        str(log.source): {
+            (w, j): trace for (lg, w, j), trace in result.traces.items() if lg == str(log.source)
+        }
+        for log in logs
+    }
+    pairs = ", ".join(
+        f"{w} watching {j}: {t[2]:.4f} m"
+        for (w, j), t in sorted(next(iter(by_log.values()), {}).items())
+    )
+    software = f"formation-dfd {package_version()}"
+    header = {
+        "logs": ", ".join(str(log.source) for log in logs),
+        "formation": str(plan.source),
+        "follows": ", ".join(
+            f"{v} follows {', '.join(map(str, row))}" for v, row in sorted(plan.follows.items())
+        ),
+        "design": str(design or plan.detection.get("design", "the packaged design")),
+        "thresholds": str(thresholds or plan.detection.get("thresholds", "analytic")),
+        "J_th": pairs or "no pair had samples",
+        "detectors' step": f"{dt:g} s",
+        "software": software,
+    }
+    pages = {}
+    for k, log in enumerate(logs):
+        mine = [a for a in result.alarms if a["log"] == str(log.source)]
+        animation = flight_animation_data(
+            log, plan.n_vehicles, links, watched, by_log[str(log.source)], mine
+        )
+        pages[report_name(k)] = flight_report_html(
+            title=f"formation-dfd detect: {Path(log.source).name}",
+            header=header,
+            alarms=result.alarms,
+            animation=animation,
+            meta={"written by": WRITER, "software": software},
+        )
+    return pages
+
+
+def _write_folder(
+    out: Path, result: TelemetryDetection, plan: Any, dt: float, pages: dict[str, str]
+) -> None:
     from formation_dfd.plots.telemetry import plot_residues
 
     doc = {
@@ -223,6 +299,8 @@ def _write_folder(out: Path, result: TelemetryDetection, plan: Any, dt: float) -
         with staged_folder(out, ALARMS_NAME, WRITER) as tmp:
             (tmp / ALARMS_NAME).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
             plot_residues(result, tmp / FIGURE_NAME)
+            for name, text in pages.items():
+                (tmp / name).write_text(text, encoding="utf-8")
     except OutputFolderError:
         raise
     except OSError as exc:
