@@ -139,3 +139,76 @@ def test_a_mapping_file_renames_scales_and_turns(tmp_path):
         load_mapping("px5")
     with pytest.raises(TelemetryError, match="no column 'timestamp', which mapping px4"):
         apply_mapping({"t": ["0"]}, load_mapping("px4-local-position"), "log.csv")
+
+
+def test_report_html_shows_the_flight_offline_with_its_alarms(flight, tmp_path):
+    from formation_dfd.plots.animation_page import external_references
+
+    run, log, formation = flight
+    out = tmp_path / "out"
+    assert main(["detect", str(log), "--formation", str(formation), "--out", str(out)]) == 0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert external_references(page) == []  # nothing fetched: it opens offline
+    alarms = json.loads((out / "alarms.json").read_text())["alarms"]
+    data = json.loads(re.search(r'id="anim-data">(.*?)</script>', page).group(1))
+    # the alarms table and the animation's alarms are alarms.json's
+    assert f"<h2>Alarms ({len(alarms)})</h2>" in page
+    for a in alarms:
+        assert f"{a['time_s']:.3f} s" in page and f"{a['size_m']:.4f} m" in page
+    assert [(a["watcher"], a["watched"], a["time_s"]) for a in data["alarms"]] == [
+        (a["watcher"], a["watched"], round(a["time_s"], 3)) for a in alarms
+    ]
+    # frames at 2 Hz of the 14 s log; each vehicle at the log's last gps row at or before the
+    # frame (the run's state at that time: the log was written from it), to the mm of rounding
+    assert data["n_frames"] == 29 and data["links"] == [[0, [[2, 1], [3, 2]]]]
+    for k in (0, 13, 28):
+        row = round(k * 0.5 / 0.01)
+        for v in (1, 2, 3):
+            assert abs(data["x"][k][v - 1] - run.traces.state[row, v - 1, 0]) <= 5e-4
+            assert abs(data["y"][k][v - 1] - run.traces.state[row, v - 1, 1]) <= 5e-4
+    # vehicle 2 is marked alarmed about from the first frame at or after its alarm on
+    first = min(a["time_s"] for a in alarms if a["watched"] == 2)
+    assert [s[1] for s in data["state"]] == [2 if t >= first else 0 for t in data["time"]]
+    # each pair's rms at 10 Hz against its J_th, as alarms.json's threshold
+    (slot,) = [s for s in data["residues"]["slots"] if s["watcher"] == 3]
+    assert slot["threshold"] == [[0, round(alarms[0]["threshold_m"], 4)]]
+    assert max(v for v in slot["rms_x"] if v is not None) > alarms[0]["threshold_m"]
+
+
+def test_progress_is_reported_over_the_rows_of_all_logs(flight):
+    from formation_dfd.telemetry.table import FEED_PROGRESS_ROWS
+    from formation_dfd.workflows.detect import detect_telemetry
+
+    _, log, formation = flight
+    calls = []
+    detect_telemetry(
+        [log, log], formation, progress=lambda done, total: calls.append((done, total))
+    )
+    rows = len(log.read_text().splitlines()) - 1  # the header line
+    total = 2 * rows
+    assert {t for _, t in calls} == {total}
+    done = [d for d, _ in calls]
+    assert done == sorted(done) and done[-1] == total and (rows, total) in calls
+    assert len(calls) >= total // FEED_PROGRESS_ROWS  # a call every FEED_PROGRESS_ROWS rows
+
+
+def test_the_progress_line_says_samples_rate_and_time_left():
+    import io
+
+    from formation_dfd.cli.detect import SampleProgress
+    from formation_dfd.cli.run import PROGRESS_AFTER_S, PROGRESS_EVERY_S
+
+    now = [0.0]
+    stream = io.StringIO()  # not a terminal: a kept line every PROGRESS_EVERY_S at most
+    with SampleProgress(stream, clock=lambda: now[0]) as progress:
+        for k in range(1, 101):
+            now[0] = 0.125 * k  # s, exact in binary: no rounding at the 3 s and 5 s edges
+            progress(1000 * k, 100_000)
+    # The clock starts at the first call (1000 rows done, 0.125 s); the first line once
+    # PROGRESS_AFTER_S have passed (k = 25): 24000 rows in 3 s, 8000 rows/s, 75000 left;
+    # the next PROGRESS_EVERY_S later (k = 65).
+    assert (PROGRESS_AFTER_S, PROGRESS_EVERY_S) == (3.0, 5.0)
+    assert stream.getvalue().splitlines() == [
+        "formation-dfd detect: 25000/100000 samples (25.0 %), 8000 samples/s, about 9 s left",
+        "formation-dfd detect: 65000/100000 samples (65.0 %), 8000 samples/s, about 4 s left",
+    ]
