@@ -84,7 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a thresholds.json (formation-dfd thresholds --out) (default: the formation "
         "file's [detection] thresholds, else analytic)",
     )
-    parser.add_argument("--out", default=None, metavar="DIR", help="write alarms.json, figure")
+    parser.add_argument(
+        "--out", default=None, metavar="DIR", help="write alarms.json, residues.png, report.html"
+    )
     parser.set_defaults(handler=run_from_args)
 
 

@@ -109,12 +109,15 @@ _LEGEND_ICONS = {
 }
 
 
-def _legend() -> str:
+def _legend(states: dict[str, str] | None = None) -> str:
+    """The views' legend: ``states`` (shown label -> label of :data:`_LEGEND_ICONS`, default
+    all of them) and the two kinds of edge."""
     dot = '<circle cx="13" cy="13" r="6" fill="#88a" stroke="#222" stroke-width="1"/>'
+    shown = {name: name for name in _LEGEND_ICONS} if states is None else states
     items = [
-        f'<span class="item"><svg width="26" height="26" aria-hidden="true">{icon}{dot}</svg>'
-        f"{escape(name)}</span>"
-        for name, icon in _LEGEND_ICONS.items()
+        f'<span class="item"><svg width="26" height="26" aria-hidden="true">'
+        f"{_LEGEND_ICONS[icon]}{dot}</svg>{escape(name)}</span>"
+        for name, icon in shown.items()
     ]
     items.append(
         '<span class="item"><svg width="40" height="14" aria-hidden="true"><line x1="2" y1="7" '
@@ -196,14 +199,18 @@ def _events(animation: dict) -> str:
 
 
 def animation_section(
-    animation: dict, description_html: str, map_caption: str = "Whole run (x right, y up, m)"
+    animation: dict,
+    description_html: str,
+    map_caption: str = "Whole run (x right, y up, m)",
+    states: dict[str, str] | None = None,
 ) -> str:
     """The ``#animation`` section: controls, the two views, legends, the residue panel, the
     events and ``animation`` embedded as JSON (read by :data:`SCRIPT`).
 
     ``animation`` is :func:`formation_dfd.report.animation.animation_data`'s dict or
     :func:`formation_dfd.plots.flight_report.flight_animation_data`'s; ``description_html``
-    (HTML, the caller's) goes under the heading; ``map_caption`` (escaped) under the left view.
+    (HTML, the caller's) goes under the heading; ``map_caption`` (escaped) under the left view;
+    ``states`` the vehicle states the legend shows (label -> the paper's label; default all).
 
     Raises
     ------
@@ -239,7 +246,7 @@ def animation_section(
         '<figure class="anim-view"><canvas id="anim-close" role="img" aria-label="close-up of '
         'the formation with its sensing links"></canvas><figcaption id="anim-close-caption">'
         "Close-up</figcaption></figure></div>"
-        f"{_legend()}"
+        f"{_legend(states)}"
         '<p id="anim-status" aria-live="polite"></p>'
         '<h3 id="anim-residue-title">Residue rms of the selected watcher</h3>'
         '<canvas id="anim-residue" role="img" aria-label="residue rms of the selected '

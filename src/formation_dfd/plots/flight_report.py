@@ -167,6 +167,8 @@ def flight_animation_data(
     }
 
 
+_MAP_CAPTION = "Whole flight (x east, y north, m)"
+_STATES = {"nominal": "nominal", "alarmed about": "alarmed about by a healthy watcher"}
 _EXTRA_CSS = """
 dl.flight { display: grid; grid-template-columns: max-content 1fr; gap: .15rem 1rem; }
 dl.flight dt { font-weight: 600; }
@@ -217,7 +219,7 @@ def flight_report_html(
     )
     main = (
         f'<main><section id="alarms"><h2>Alarms ({len(ordered)})</h2>{table}</section>'
-        f"{animation_section(animation, description, 'Whole flight (x east, y north, m)')}"
+        f"{animation_section(animation, description, _MAP_CAPTION, _STATES)}"
         "</main>"
     )
     first = next((a for a in animation["alarms"]), None)
