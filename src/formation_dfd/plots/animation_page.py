@@ -272,18 +272,20 @@ def page(
     meta: dict,
     extra_css: str = "",
     extra_script: str = "",
+    script: str | None = None,
 ) -> str:
     """A whole page: ``title`` (escaped) as title and heading, ``header_html`` under it, then
     ``main_html`` (both HTML, the caller's), the footer of ``meta``, :data:`STYLE` (and
-    ``extra_css``) and :data:`SCRIPT` (then ``extra_script``, run once the animation is set up)
-    inline."""
+    ``extra_css``) and ``script`` (:data:`SCRIPT`; then ``extra_script``, run once the
+    animation is set up) inline."""
     return (
         "<!DOCTYPE html>\n"
         '<html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{escape(title)}</title><style>{STYLE}{extra_css}</style></head><body>"
         f'<div class="page"><header><h1>{escape(title)}</h1>{header_html}</header>'
-        f"{main_html}{footer(meta)}</div><script>{SCRIPT}{extra_script}</script></body></html>\n"
+        f"{main_html}{footer(meta)}</div>"
+        f"<script>{SCRIPT if script is None else script}{extra_script}</script></body></html>\n"
     )
 
 

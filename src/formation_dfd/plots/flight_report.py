@@ -23,13 +23,20 @@ a 5-minute log of 9 vehicles makes a page of a few hundred kB.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formation_dfd.plots.animation_frames import EPS_S, changes, round_list, sample_indices
-from formation_dfd.plots.animation_page import animation_section, escape, page, script_json
+from formation_dfd.plots.animation_page import (
+    SCRIPT,
+    animation_section,
+    escape,
+    page,
+    script_json,
+)
 from formation_dfd.plots.canvas import VEHICLE_COLOURS
 
 if TYPE_CHECKING:
@@ -38,6 +45,53 @@ if TYPE_CHECKING:
 __all__ = ["flight_animation_data", "flight_report_html", "report_name"]
 
 ALARM_CAUSE = "alarm"  # a log's alarm: whether it is a detection or a false alarm is unknown
+
+
+# The paper's close-up follows the mean of the vehicles not known faulty and is sized by the
+# 95th percentile of their spread; a log knows no fault, so a vehicle that flies away would
+# drag the view off the formation and shrink it to a dot. The flight's page gives the script
+# its own view: the median position of the vehicles, sized by those near it (:func:`_close_up`).
+_CLOSE_UP_LINES = (
+    (
+        "var c = healthyCentre(k2), s = 0;",
+        "var c = D.centres ? D.centres[k2] : healthyCentre(k2), s = 0;",
+    ),
+    (
+        "var halfView = Math.max(",
+        "var halfView = D.half_view_m || Math.max(",
+    ),
+    ("centred on the healthy vehicles;", "centred on the formation's median position;"),
+)
+NEAR_FACTOR = 3.0  # a vehicle within 3 x the median distance (+ NEAR_MARGIN_M) is in view
+NEAR_MARGIN_M = 5.0  # m
+
+
+def flight_script() -> str:
+    """:data:`~formation_dfd.plots.animation_page.SCRIPT` with the close-up read from the
+    data's ``centres`` and ``half_view_m`` (:func:`_close_up`) where the data has them."""
+    text = SCRIPT
+    for old, new in _CLOSE_UP_LINES:
+        if text.count(old) != 1:
+            raise RuntimeError(f"animation script: {old!r} is not in it once; update flight_report")
+        text = text.replace(old, new)
+    return text
+
+
+def _close_up(xy: np.ndarray) -> tuple[np.ndarray, float]:
+    """Per frame the median position of the vehicles ((n_frames, 2) m, 0 where none is known)
+    and the close-up's half width (m): as the paper's (1.15 x the 95th percentile of the
+    spread + 1.5 m, at least 3 m), the spread taken over the vehicles within NEAR_FACTOR x
+    the median distance (+ NEAR_MARGIN_M) of that position, so a vehicle that flies away
+    leaves the view (drawn at its edge) rather than the view following it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # frames before any gps row: all NaN
+        centre = np.nan_to_num(np.nanmedian(xy, axis=1))
+        d = np.nanmax(np.abs(xy - centre[:, None, :]), axis=2)
+        typical = np.nanmedian(d, axis=1)
+        near = d <= NEAR_FACTOR * typical[:, None] + NEAR_MARGIN_M
+        spread = np.nanmax(np.where(near, d, 0.0), axis=1)
+        half = 1.15 * float(np.nanpercentile(spread, 95)) + 1.5
+    return centre, max(3.0, half) if math.isfinite(half) else 3.0
 
 
 def report_name(index: int) -> str:
@@ -130,6 +184,8 @@ def flight_animation_data(
     def frame_of(t: float) -> int:
         return min(math.ceil(t * rate_hz - 1e-6), n_frames)
 
+    centres, half_view = _close_up(xy)
+
     return {
         "version": 1,
         "scenario": log.source,
@@ -159,6 +215,8 @@ def flight_animation_data(
             for a in alarms
         ],
         "recoveries": [],
+        "centres": round_list(centres, 3),
+        "half_view_m": round(half_view, 3),
         "residues": {
             "rate_hz": float(residue_rate_hz),
             "time": round_list(res_time, 3),
@@ -236,5 +294,6 @@ def flight_report_html(
         main,
         dict(meta),
         extra_css=_EXTRA_CSS,
+        script=flight_script(),
         extra_script=select,
     )
