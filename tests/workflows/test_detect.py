@@ -212,3 +212,36 @@ def test_the_progress_line_says_samples_rate_and_time_left():
         "formation-dfd detect: 25000/100000 samples (25.0 %), 8000 samples/s, about 9 s left",
         "formation-dfd detect: 65000/100000 samples (65.0 %), 8000 samples/s, about 4 s left",
     ]
+
+
+def test_the_flight_close_up_follows_the_formation_not_a_vehicle_flying_away():
+    import numpy as np
+
+    from formation_dfd.plots.flight_report import flight_animation_data, flight_script
+    from formation_dfd.telemetry.table import telemetry_from_arrays
+
+    # A string of 5 vehicles 2 m apart flying east at 1 m/s for 10 s; vehicle 3 leaves at
+    # 5 s, north at 100 m/s. The close-up's centre is the median position per axis (the
+    # middle slot throughout), its half width 1.15 x the spread of the others + 1.5 m.
+    t = np.arange(0.0, 10.01, 0.5)
+    rows = []
+    for v in range(1, 6):
+        for tk in t:
+            y = 100.0 * (tk - 5.0) if v == 3 and tk > 5.0 else 0.0
+            rows.append((tk, v, tk - 2.0 * (v - 1), y))
+    tt, vv, xx, yy = (np.array(c) for c in zip(*sorted(rows), strict=True))
+    log = telemetry_from_arrays(
+        "string.csv",
+        tt,
+        vv,
+        np.zeros(tt.size, int),
+        np.full(tt.size, -1),
+        np.column_stack([xx, yy, np.zeros(tt.size)]),
+    )
+    links = [(v, v - 1) for v in range(2, 6)]
+    data = flight_animation_data(log, 5, links, links, {}, [])
+    assert data["half_view_m"] == round(1.15 * 4.0 + 1.5, 3)  # vehicles 1 and 5: 4 m off
+    for k, tk in enumerate(data["time"]):
+        assert data["centres"][k] == [round(tk - 4.0, 3), 0.0]
+    script = flight_script()
+    assert "D.centres ? D.centres[k2]" in script and "D.half_view_m ||" in script

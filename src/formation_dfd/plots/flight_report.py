@@ -50,8 +50,9 @@ ALARM_CAUSE = "alarm"  # a log's alarm: whether it is a detection or a false ala
 # The paper's close-up follows the mean of the vehicles not known faulty and is sized by the
 # 95th percentile of their spread; a log knows no fault, so a vehicle that flies away would
 # drag the view off the formation and shrink it to a dot. The flight's page gives the script
-# its own view: the median position of the vehicles, sized by those near it (:func:`_close_up`).
-_CLOSE_UP_LINES = (
+# its own view: the median position of the vehicles, sized by those near it (:func:`_close_up`);
+# and its state line does not call a vehicle alarmed about "healthy", which a log cannot say.
+_FLIGHT_LINES = (
     (
         "var c = healthyCentre(k2), s = 0;",
         "var c = D.centres ? D.centres[k2] : healthyCentre(k2), s = 0;",
@@ -61,6 +62,7 @@ _CLOSE_UP_LINES = (
         "var halfView = D.half_view_m || Math.max(",
     ),
     ("centred on the healthy vehicles;", "centred on the formation's median position;"),
+    ('"alarmed about (healthy): "', '"alarmed about: "'),
 )
 NEAR_FACTOR = 3.0  # a vehicle within 3 x the median distance (+ NEAR_MARGIN_M) is in view
 NEAR_MARGIN_M = 5.0  # m
@@ -68,9 +70,10 @@ NEAR_MARGIN_M = 5.0  # m
 
 def flight_script() -> str:
     """:data:`~formation_dfd.plots.animation_page.SCRIPT` with the close-up read from the
-    data's ``centres`` and ``half_view_m`` (:func:`_close_up`) where the data has them."""
+    data's ``centres`` and ``half_view_m`` (:func:`_close_up`) where the data has them, its
+    state line worded for a log."""
     text = SCRIPT
-    for old, new in _CLOSE_UP_LINES:
+    for old, new in _FLIGHT_LINES:
         if text.count(old) != 1:
             raise RuntimeError(f"animation script: {old!r} is not in it once; update flight_report")
         text = text.replace(old, new)
