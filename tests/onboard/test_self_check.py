@@ -66,9 +66,9 @@ def test_gps_statistic_is_the_mean_nis_of_the_recorded_samples(fault_free):
 def test_fault_free_flight_stays_far_below_the_limit(fault_free):
     tr = fault_free.traces
     settled = fault_free.time > 3.0
-    # While the model holds each statistic is a mean of NIS ≤ 1 on average (the filters' q
-    # covers more than the exact model's error): measured 0.2-1.2 on average here, peaks 2.2
-    # over 10 seeds of the paper, against the limit of 4.
+    # While the model holds each statistic is a mean of NIS of expectation ≤ 1 (the filters' q
+    # covers more than the exact model's error); the peaks over 10 fault-free seeds of the
+    # paper were 2.21 (GPS), 1.61 (sonar), 1.31 (tilt), 1.64 (compass), against the limit of 4.
     mean = np.nanmean(tr.consistency[settled], axis=0)
     assert (mean < 1.3).all()
     assert np.nanmax(tr.consistency[settled]) < 3.0

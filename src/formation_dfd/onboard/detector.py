@@ -216,6 +216,21 @@ def _log_alarm(log, v, j, k, axis, rms, thr):
 
 
 @jit_internal
+def _log_recovery(rlog, v, k, dropped, outcome, links, link_gains):
+    """Append vehicle v's recovery (or its suspicion of itself) at step k, with the links it
+    follows after it."""
+    i = rlog.count[0]
+    if i < rlog.vehicle.shape[0]:
+        rlog.vehicle[i] = v
+        rlog.step[i] = k
+        rlog.dropped[i] = dropped
+        rlog.outcome[i] = outcome
+        for m in range(links.shape[1]):
+            rlog.links[i, m] = links[v, m] if link_gains[v, m] > 0.0 else -1
+    rlog.count[0] = i + 1  # counts past the capacity: the engine reports the overflow
+
+
+@jit_internal
 def _is_suspect(v, j, det):
     for q in range(det.suspects.shape[1]):
         if det.suspects[v, q] == j:
@@ -360,15 +375,7 @@ def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
         if full:
             outcome = SLOTS_FULL
     gf_ok[v] = False  # bumpless restart of the guidance lag, as a scheduled re-link
-    i = rlog.count[0]
-    if i < rlog.vehicle.shape[0]:
-        rlog.vehicle[i] = v
-        rlog.step[i] = k
-        rlog.dropped[i] = j
-        rlog.outcome[i] = outcome
-        for m in range(n_links):
-            rlog.links[i, m] = links[v, m] if link_gains[v, m] > 0.0 else -1
-    rlog.count[0] = i + 1
+    _log_recovery(rlog, v, k, j, outcome, links, link_gains)
     return stamp
 
 
@@ -392,15 +399,7 @@ def _check_self(v, k, ob, det, mission, rlog, limit, recovery, orphan):
             link_gains[v, m] = 0.0
         mission.role[v] = ROLE_LEADER if orphan == ORPHAN_LEAD else ROLE_HOVER
         ob.gf_ok[v] = False
-    i = rlog.count[0]
-    if i < rlog.vehicle.shape[0]:
-        rlog.vehicle[i] = v
-        rlog.step[i] = k
-        rlog.dropped[i] = v
-        rlog.outcome[i] = SELF_SUSPECT
-        for m in range(links.shape[1]):
-            rlog.links[i, m] = links[v, m] if link_gains[v, m] > 0.0 else -1
-    rlog.count[0] = i + 1
+    _log_recovery(rlog, v, k, v, SELF_SUSPECT, links, link_gains)
 
 
 @jit_stage_cached

@@ -132,8 +132,7 @@ def _decay(dt: float, tau: float) -> float:
 def gps_release_factor(scenario: Scenario) -> float:
     """exp(−dt/τ_r) for ``detection.gps_release`` = τ_r > 0 (s), else 0: what is left, after
     one step, of a GPS correction not yet released to the detectors' own position."""
-    tau = scenario.detection.gps_release
-    return math.exp(-scenario.dt / tau) if tau > 0.0 else 0.0
+    return _decay(scenario.dt, scenario.detection.gps_release)
 
 
 def pack_fields(named: Iterable[tuple[str, float]]) -> np.ndarray:
