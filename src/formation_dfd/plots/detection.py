@@ -529,11 +529,8 @@ def plot_residue_rms(
         frameon=False,
     )
     # Labels (in the enlarged span, else over the run) are placed on the laid-out figure,
-    # measured by the renderer.
-    renderer = laid_out(fig)
-    up = [(dx, dy) for dy in (16, 30, 44, 58) for dx in (0, -0.6 * dy - 8, 0.6 * dy + 8)]
-    up += [(-45, -16), (45, -16)]
-    labels = []
+    # measured by the renderer; a figure without any is laid out only as it is saved.
+    to_label = []
     for _, w, axs in cell_axes:
         lo, hi = axs[-1].get_xlim()
         top = axs[-1].get_ylim()[1]
@@ -542,9 +539,18 @@ def plot_residue_rms(
             for a, k in kinds
             if a.watcher == w and lo <= a.time_s <= hi
         ]
-        legend = axs[-1].get_legend()
+        if items:
+            to_label.append((axs[-1], items))
+    if not to_label:
+        return fig
+    renderer = laid_out(fig)
+    up = [(dx, dy) for dy in (16, 30, 44, 58) for dx in (0, -0.6 * dy - 8, 0.6 * dy + 8)]
+    up += [(-45, -16), (45, -16)]
+    labels = []
+    for ax, items in to_label:
+        legend = ax.get_legend()
         avoid = [legend.get_window_extent(renderer)] if legend is not None else []
-        labels += _spread_labels(axs[-1], renderer, items, up, avoid)
+        labels += _spread_labels(ax, renderer, items, up, avoid)
     keep_layout(fig, labels, renderer)
     return fig
 
