@@ -39,6 +39,12 @@ import math
 from collections import namedtuple
 
 from formation_dfd.compiled import jit_inline, jit_internal, jit_stage, jit_stage_cached
+from formation_dfd.onboard.plan_check import (
+    corner_threshold,
+    plan_lookup,
+    plan_start,
+    plan_step,
+)
 
 ROLE_LEADER = 0
 ROLE_FOLLOWER = 1
@@ -84,8 +90,47 @@ Detector = namedtuple(
         "suspects",  # (n, K) 0-based vehicles each vehicle has raised an alarm about, −1 pad
         "self_suspect",  # (n,) bool: the vehicle's own-consistency check has failed
         "work",  # (S,) scratch for the state update
+        # The plan channel (onboard.plan_check), per slot:
+        "pw",  # (n, L, 2) m: low-pass of y
+        "pn1",  # (n, L, 2) m/s: the plan's velocity through the lag τ_n
+        "pn2",  # (n, L, 2) m/s: that through L(z), the nominal
+        "pd",  # (n, L, 2) m/s: the measured velocity
+        "pplan",  # (n, L, 2) m/s: the plan's velocity at the last look-up
+        "pcourse",  # (n, L, 2): the watched vehicle's course (unit vector)
+        "phint",  # (n, L) int: the plan segment last found
+        "pr",  # (n, L) m/s: |r| of the plan channel
+        "pthr",  # (n, L) m/s: the threshold it is held against now
+        "plan_vertices",  # (m, 2) m: the mission plan (Plan.vertices)
+        "plan_cum",  # (n_segments + 1,) m
+        "plan_table",  # (n_segments, 2) m/s: the plan's velocity per segment
+        "plan_closed",  # (1,) int: 1 for a closed plan
+        "corner_arc",  # (n_corners,) m: arcs of the plan's corners (plan_check.corner_arcs)
     ),
 )
+
+# The detectors' float configuration ``dcfg`` (simulation.engine.detector_state), by index.
+D_WARMUP = 0  # steps before a started slot may alarm
+D_RECOVERY = 1  # 1: an alarm about a followed vehicle re-links
+D_ORPHAN = 2  # ORPHAN_*
+D_RANGE = 3  # m, the relative sensors' range
+D_SELF_LIMIT = 4  # own-consistency limit (0: off)
+D_PLAN_ON = 5  # 1: the plan channel runs
+D_PLAN_ALPHA = 6  # 1 − exp(−dt/τ_v)
+D_PLAN_GAIN = 7  # (1 − exp(−dt/τ_v))/dt, 1/s
+D_PLAN_BETA = 8  # 1 − exp(−dt/τ_n)
+D_PLAN_LOOKAHEAD = 9  # m
+D_PLAN_WINDOW = 10  # m
+D_PLAN_THRESHOLD = 11  # m/s, J_v on the straight legs
+D_PLAN_CORNER_THRESHOLD = 12  # m/s, J_c near a corner
+D_PLAN_BEFORE = 13  # m ahead of a corner from which J_c holds
+D_PLAN_ARMED = 14  # first step of the mission at which the plan channel may alarm
+D_PLAN_LOOKUP = 15  # steps between two look-ups of the plan
+D_PLAN_MIN_SPEED = 16  # m/s: below it the watched vehicle's course is held
+D_PLAN_DECAY = 17  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
+N_DCFG = 18
+
+# AlarmLog.axis of an alarm of the plan channel (0 and 1: the x and y rms of Eq. (15)'s residue).
+AXIS_PLAN = 2
 AlarmLog = namedtuple(
     "AlarmLog", ("count", "watcher", "watched", "step", "axis", "rms", "threshold")
 )
@@ -165,18 +210,24 @@ def crossing(rms_x, rms_y, thr):
 
 
 @jit_internal
-def _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps):
-    """Start slot m of vehicle v in the steady state of a ramp through its current estimate."""
+def _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps, plan_gain):
+    """Start slot m of vehicle v in the steady state of a ramp through its current estimate
+    (its chain and, with ``plan_gain`` > 0, its plan channel)."""
     c = det.dclass[v, m]
     for a in range(2):
         y = (est[v, a] - unreleased[v, a]) + rel[v, m, a]
         vel = est[v, 6 + a] + rel[v, m, 2 + a]
         chain_start(det.m0[c], det.m1[c], det.s[v, m, a], y, vel)
+        if plan_gain > 0.0:
+            plan_start(det.pw[v, m], det.pn1[v, m], det.pn2[v, m], a, y, vel, plan_gain)
+            det.pd[v, m, a] = vel
+            det.pplan[v, m, a] = vel
         for i in range(det.ring.shape[3]):
             det.ring[v, m, a, i] = 0.0
         det.rsum[v, m, a] = 0.0
         det.r[v, m, a] = 0.0
         det.rms[v, m, a] = 0.0
+    det.pr[v, m] = 0.0
     det.ready[v, m] = k + warmup_steps
     det.alarmed[v, m] = False
     det.ok[v, m] = True
@@ -402,22 +453,67 @@ def _check_self(v, k, ob, det, mission, rlog, limit, recovery, orphan):
     _log_recovery(rlog, v, k, v, SELF_SUSPECT, links, link_gains)
 
 
+@jit_internal
+def _plan_channel(v, m, k, yx, yy, det, dcfg):
+    """Step slot m of watcher v's plan channel (onboard.plan_check) on the watched vehicle's
+    estimated position (yx, yy), m; returns |r| (m/s). At each look-up of the plan it also
+    sets the threshold |r| is held against (``det.pthr``, :func:`corner_threshold`)."""
+    closed = det.plan_closed[0] > 0
+    if k % int(dcfg[D_PLAN_LOOKUP]) == 0:
+        here, seg = plan_lookup(
+            det.plan_vertices,
+            det.plan_cum,
+            closed,
+            det.plan_table,
+            yx,
+            yy,
+            det.pd[v, m],
+            det.pcourse[v, m],
+            det.phint[v, m],
+            det.pplan[v, m],
+            dcfg[D_PLAN_LOOKAHEAD],
+            dcfg[D_PLAN_WINDOW],
+            dcfg[D_PLAN_MIN_SPEED],
+        )
+        det.phint[v, m] = seg
+        det.pthr[v, m] = corner_threshold(
+            det.corner_arc,
+            det.plan_cum[det.plan_cum.shape[0] - 1],
+            closed,
+            here,
+            dcfg[D_PLAN_THRESHOLD],
+            dcfg[D_PLAN_CORNER_THRESHOLD],
+            dcfg[D_PLAN_BEFORE],
+            dcfg[D_PLAN_DECAY],
+        )
+    alpha, gain, beta = dcfg[D_PLAN_ALPHA], dcfg[D_PLAN_GAIN], dcfg[D_PLAN_BETA]
+    w, n1, n2, d, plan = det.pw[v, m], det.pn1[v, m], det.pn2[v, m], det.pd[v, m], det.pplan[v, m]
+    rx = plan_step(w, n1, n2, d, plan, 0, yx, alpha, gain, beta)
+    ry = plan_step(w, n1, n2, d, plan, 1, yy, alpha, gain, beta)
+    size = math.hypot(rx, ry)
+    det.pr[v, m] = size
+    return size
+
+
 @jit_stage_cached
 def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     """Every watcher's detectors for step k; alarms, and the recoveries they trigger.
 
-    ``dcfg`` = (warm-up steps, recovery on, orphan rule, sensing range m, own-consistency
-    limit: 0 for none) as floats. Returns the next free DFS stamp.
+    ``dcfg``: the floats indexed by the ``D_*`` constants (warm-up, recovery, orphan rule,
+    sensing range, own-consistency limit, the plan channel's settings). Returns the next free
+    DFS stamp.
     """
     est, rel, rel_ok, links, link_gains = ob.est, ob.rel, ob.rel_ok, ob.links, ob.link_gains
     unreleased = ob.unreleased
     n_window = det.ring.shape[3]
     pos = k % n_window
-    warmup_steps = int(dcfg[0])
-    recovery = dcfg[1] > 0.0
-    orphan = int(dcfg[2])
+    warmup_steps = int(dcfg[D_WARMUP])
+    recovery = dcfg[D_RECOVERY] > 0.0
+    orphan = int(dcfg[D_ORPHAN])
     pending = mission.pending
-    self_limit = dcfg[4]
+    self_limit = dcfg[D_SELF_LIMIT]
+    plan_on = dcfg[D_PLAN_ON] > 0.0
+    plan_gain = dcfg[D_PLAN_GAIN] if plan_on else 0.0
     for v in range(est.shape[0]):
         if self_limit > 0.0 and not det.self_suspect[v]:
             _check_self(v, k, ob, det, mission, rlog, self_limit, recovery, orphan)
@@ -427,18 +523,24 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
             if j < 0 or not det.watch[v, m] or not rel_ok[v, m]:
                 continue
             if not det.ok[v, m]:
-                _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps)
-            own_x = est[v, 0] - unreleased[v, 0]
-            own_y = est[v, 1] - unreleased[v, 1]
-            rms_x = _step_axis(v, m, 0, own_x + rel[v, m, 0], pos, det)
-            rms_y = _step_axis(v, m, 1, own_y + rel[v, m, 1], pos, det)
+                _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps, plan_gain)
+            yx = (est[v, 0] - unreleased[v, 0]) + rel[v, m, 0]
+            yy = (est[v, 1] - unreleased[v, 1]) + rel[v, m, 1]
+            rms_x = _step_axis(v, m, 0, yx, pos, det)
+            rms_y = _step_axis(v, m, 1, yy, pos, det)
+            size = _plan_channel(v, m, k, yx, yy, det, dcfg) if plan_on else 0.0
             thr = det.thr[v, m]
             if det.alarmed[v, m] or k < det.ready[v, m]:
                 continue
             axis = crossing(rms_x, rms_y, thr)
+            value = max(rms_x, rms_y)
+            if axis < 0 and plan_on and k >= dcfg[D_PLAN_ARMED] and size >= det.pthr[v, m]:
+                axis = AXIS_PLAN
+                value = size
+                thr = det.pthr[v, m]
             if axis >= 0:
                 det.alarmed[v, m] = True
-                _log_alarm(log, v, j, k, axis, max(rms_x, rms_y), thr)
+                _log_alarm(log, v, j, k, axis, value, thr)
                 if link_gains[v, m] > 0.0:
                     pending[n_pending] = j
                     n_pending += 1

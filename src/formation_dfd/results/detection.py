@@ -49,9 +49,12 @@ class Alarm:
     watcher: int
     watched: int
     time_s: float
-    axis: str  # "x" or "y": the axis whose rms was the larger at the crossing
-    rms_m: float
-    threshold_m: float
+    axis: str  # "x" or "y": the axis whose rms was the larger at the crossing; "xy": plan
+    rms_m: float  # the evaluation at the crossing: m (acceleration), m/s (plan: |r|)
+    threshold_m: float  # what it crossed, in the same unit
+    # "acceleration": the rms of Eq. (13)'s residue (Sec. III.C); "plan": the plan channel's
+    # |r| (onboard.plan_check, docs/detection.md D13)
+    channel: str = "acceleration"
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -61,6 +64,7 @@ class Alarm:
             "axis": self.axis,
             "rms": self.rms_m,
             "threshold": self.threshold_m,
+            "channel": self.channel,
         }
 
 

@@ -104,6 +104,8 @@ def _constant_link_spans(links: np.ndarray) -> list[tuple[int, int]]:
 
 DETECTOR_POSITION_NAME = "own position the detectors read (GPS corrections released)"
 CONSISTENCY_NAME = "own-consistency: mean normalised innovation squared"
+PLAN_RESIDUE_NAME = "plan channel: |velocity - plan velocity| of the watched vehicle"
+PLAN_THRESHOLD_NAME = "plan channel: threshold (J_v, or J_c near a corner)"
 CONSISTENCY_SENSORS = ("gps", "sonar", "tilt", "compass")
 
 
@@ -133,6 +135,9 @@ class Traces:
     watched: np.ndarray  # (.., Ld) 0-based watched vehicle, −1 for none
     alarmed: np.ndarray  # (.., Ld) bool, the slot has raised its alarm
     role: np.ndarray  # (..,) 0 leader, 1 follower, 2 hovering (onboard/detector.py)
+    # The plan channel (onboard/plan_check.py), per slot; NaN where it does not run:
+    plan_residue: np.ndarray  # (.., Ld) m/s, |r|, the velocity against the plan's
+    plan_threshold: np.ndarray  # (.., Ld) m/s, the threshold it is held against there
 
     @classmethod
     def empty(cls, n_samples: int, n_vehicles: int, n_links: int, n_slots: int = 0) -> Traces:
@@ -145,6 +150,8 @@ class Traces:
             watched=np.full((*shape, n_slots), -1, dtype=np.int64),
             alarmed=np.zeros((*shape, n_slots), dtype=np.bool_),
             role=np.zeros(shape, dtype=np.int64),
+            plan_residue=np.full((*shape, n_slots), np.nan),
+            plan_threshold=np.full((*shape, n_slots), np.nan),
             state=np.full((*shape, 12), np.nan),
             estimate=np.full((*shape, 12), np.nan),
             detector_position=np.full((*shape, 2), np.nan),
@@ -496,6 +503,8 @@ class SimulationResult:
                 "alarm": var(
                     tr.alarmed.astype(np.int8), (*tv, "slot"), "1", "the slot has alarmed"
                 ),
+                "plan_residue": var(tr.plan_residue, (*tv, "slot"), "m/s", PLAN_RESIDUE_NAME),
+                "plan_threshold": var(tr.plan_threshold, (*tv, "slot"), "m/s", PLAN_THRESHOLD_NAME),
             },
             coords={
                 "time": ("time", self.time, {"units": "s"}),

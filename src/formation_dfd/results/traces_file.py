@@ -70,6 +70,20 @@ LAYOUT: tuple[tuple[str, tuple[str, ...], str, str, str | None], ...] = (
     ("threshold", (*_TV, "slot"), "m", "J_th of the slot", None),
     ("watched", (*_TV, "slot"), "1", "vehicle the slot watches (0: none)", None),
     ("alarm", (*_TV, "slot"), "1", "the slot has alarmed", None),
+    (
+        "plan_residue",
+        (*_TV, "slot"),
+        "m/s",
+        "plan channel: |velocity - plan velocity| of the watched vehicle",
+        None,
+    ),
+    (
+        "plan_threshold",
+        (*_TV, "slot"),
+        "m/s",
+        "plan channel: threshold (J_v, or J_c near a corner)",
+        None,
+    ),
 )
 
 
@@ -96,6 +110,8 @@ def _data(result: SimulationResult) -> dict[str, np.ndarray]:
         "threshold": tr.threshold,
         "watched": tr.watched + 1,
         "alarm": tr.alarmed.astype(np.int8),
+        "plan_residue": tr.plan_residue,
+        "plan_threshold": tr.plan_threshold,
     }
 
 

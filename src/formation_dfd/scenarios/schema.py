@@ -190,6 +190,16 @@ class DetectionSpec(_Section):
     # then re-link nobody and it flies `orphan` (onboard/detector.py; docs/detection.md, D11).
     self_check_limit: NonNegativeReal = 0.0  # mean NIS that makes it suspect (0: no check)
     self_check_window: PositiveReal = 1.0  # s, τ_c of the NIS's exponential mean
+    # The plan channel: the watched vehicle's velocity against the plan's where it will be
+    # (onboard/plan_check.py; docs/detection.md, D13), beside the paper's residue.
+    plan_check: bool = False  # on beside Eq. (13)'s residue
+    plan_threshold: PositiveReal = 0.15  # m/s, J_v of |r| on the plan's straight legs
+    plan_corner_threshold: PositiveReal = 0.45  # m/s, J_c at a corner
+    plan_corner_before: NonNegativeReal = 3.0  # m ahead of a corner from which J_c holds
+    plan_corner_decay: PositiveReal = 5.0  # m: past a corner J_c − J_v decays as exp(−arc/·)
+    plan_filter: PositiveReal = 1.0  # s, τ_v of the low-pass L of both velocities
+    plan_lag: PositiveReal = 1.5  # s, τ_n: the watched vehicle's lag behind its plan
+    plan_armed: NonNegativeReal = 40.0  # s from the mission's start (the string forming up)
     watch: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [3, 2]}
     recovery: bool = True  # on an alarm about a followed vehicle, re-link past it (Fig. 5)
     orphan: Literal["lead", "hover"] = "lead"  # nobody left to follow: fly its slot, or stop

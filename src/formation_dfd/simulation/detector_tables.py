@@ -31,6 +31,7 @@ from formation_dfd.designs.thresholds_file import (
 from formation_dfd.errors import DesignError, ScenarioError
 from formation_dfd.onboard.chain import DiscreteChain, discrete_chain
 from formation_dfd.onboard.pair import PairDetector
+from formation_dfd.onboard.plan_check import corner_arcs
 from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER, PAPER_THRESHOLDS
 
 if TYPE_CHECKING:
@@ -63,6 +64,56 @@ def watch_sets(scenario: Scenario, graph: FormationGraph) -> list[tuple[int, ...
 
 
 @dataclass(frozen=True, eq=False)
+class PlanCheckTables:
+    """The plan channel's settings for the kernel (onboard.plan_check; docs/detection.md D13)."""
+
+    corner_arc: NDArray[np.float64]  # (n_corners,) m, arcs of the plan's corners
+    alpha: float  # 1 − exp(−dt/τ_v)
+    gain: float  # (1 − exp(−dt/τ_v))/dt, 1/s
+    beta: float  # 1 − exp(−dt/τ_n)
+    lookahead: float  # m, the guidance's feed-forward look-ahead
+    window: float  # m, the arc over which the plan's velocity is averaged
+    threshold: float  # m/s, J_v on the straight legs
+    corner_threshold: float  # m/s, J_c at a corner
+    before: float  # m ahead of a corner from which J_c holds
+    decay: float  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
+    armed_step: int  # first step of the mission at which it may alarm
+    min_speed: float  # m/s, below it the watched vehicle's course is held
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready, in the units of the scenario's keys."""
+        return {
+            "threshold_m_s": self.threshold,
+            "corner_threshold_m_s": self.corner_threshold,
+            "corner_before_m": self.before,
+            "corner_decay_m": self.decay,
+            "corners_m": [float(c) for c in self.corner_arc],
+        }
+
+
+def plan_check_tables(scenario: Scenario) -> PlanCheckTables | None:
+    """The plan channel's settings of ``scenario`` (None if ``detection.plan_check`` is off)."""
+    det, dt = scenario.detection, scenario.dt
+    if not det.plan_check:
+        return None
+    alpha = -math.expm1(-dt / det.plan_filter)
+    return PlanCheckTables(
+        corner_arc=corner_arcs(scenario.path()),
+        alpha=alpha,
+        gain=alpha / dt,
+        beta=-math.expm1(-dt / det.plan_lag),
+        lookahead=scenario.guidance.feedforward_lookahead,
+        window=scenario.guidance.feedforward_window,
+        threshold=det.plan_threshold,
+        corner_threshold=det.plan_corner_threshold,
+        before=det.plan_corner_before,
+        decay=det.plan_corner_decay,
+        armed_step=round(det.plan_armed / dt),
+        min_speed=scenario.guidance.heading_min_speed,
+    )
+
+
+@dataclass(frozen=True, eq=False)
 class DetectorTables:
     """The detectors' arrays for the kernel, and where each threshold came from."""
 
@@ -81,6 +132,7 @@ class DetectorTables:
     analytic: tuple[float, ...]  # m, the analytic J_th per design row
     window_steps: int
     warmup_steps: int
+    plan: PlanCheckTables | None = None  # the plan channel, if on
 
     def threshold(self, watcher: int, watched: int) -> float:
         """J_th (m) of a pair, 1-based ids, as the kernel resolves it."""
@@ -289,4 +341,5 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
         analytic=analytic,
         window_steps=window,
         warmup_steps=max(round(det.warmup / scenario.dt), window),
+        plan=plan_check_tables(scenario),
     )

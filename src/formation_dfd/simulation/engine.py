@@ -21,6 +21,26 @@ from formation_dfd.guidance.laws import kappa_for, plan_velocity_table
 from formation_dfd.interrupts import deferred
 from formation_dfd.navigation.filters import kalman_gains
 from formation_dfd.onboard.detector import (
+    AXIS_PLAN,
+    D_ORPHAN,
+    D_PLAN_ALPHA,
+    D_PLAN_ARMED,
+    D_PLAN_BEFORE,
+    D_PLAN_BETA,
+    D_PLAN_CORNER_THRESHOLD,
+    D_PLAN_DECAY,
+    D_PLAN_GAIN,
+    D_PLAN_LOOKAHEAD,
+    D_PLAN_LOOKUP,
+    D_PLAN_MIN_SPEED,
+    D_PLAN_ON,
+    D_PLAN_THRESHOLD,
+    D_PLAN_WINDOW,
+    D_RANGE,
+    D_RECOVERY,
+    D_SELF_LIMIT,
+    D_WARMUP,
+    N_DCFG,
     ORPHAN_HOVER,
     ORPHAN_LEAD,
     ROLE_FOLLOWER,
@@ -349,6 +369,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
     n, width = links.shape
     tables = inputs.detection
     on = tables is not None
+    plan = tables.plan if on else None
     n_classes = 2  # watched classes: the leader, the followers
     n_designs = len(tables.chains) if on else n_classes
     n_state = max((ch.phi.shape[0] for ch in tables.chains), default=1) if on else 1
@@ -425,6 +446,20 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         suspects=np.full((n, max(4 * width, 16)), -1, dtype=np.int64),
         self_suspect=np.zeros(n, dtype=np.bool_),
         work=np.zeros(n_state),
+        pw=np.zeros((n, width, 2)),
+        pn1=np.zeros((n, width, 2)),
+        pn2=np.zeros((n, width, 2)),
+        pd=np.zeros((n, width, 2)),
+        pplan=np.zeros((n, width, 2)),
+        pcourse=np.tile(np.array([1.0, 0.0]), (n, width, 1)),
+        phint=np.zeros((n, width), dtype=np.int64),
+        pr=np.zeros((n, width)),
+        pthr=np.full((n, width), np.inf),
+        plan_vertices=inputs.path[0],
+        plan_cum=inputs.path[1],
+        plan_table=inputs.ff_table,
+        plan_closed=np.array([1 if inputs.path[2] else 0], dtype=np.int64),
+        corner_arc=plan.corner_arc if plan is not None else np.zeros(0),
     )
     mission = Mission(
         ptr=inputs.mission_ptr,
@@ -455,15 +490,26 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         links=np.zeros((capacity, width), dtype=np.int64),
     )
     sc_orphan = inputs.orphan
-    dcfg = np.array(
-        [
-            float(tables.warmup_steps if on else 0),
-            1.0 if inputs.recovery else 0.0,
-            float(ORPHAN_LEAD if sc_orphan == "lead" else ORPHAN_HOVER),
-            inputs.cfg[kernel.C_SENSING_RANGE],
-            inputs.cfg[kernel.C_SELF_LIMIT],
-        ]
-    )
+    dcfg = np.zeros(N_DCFG)
+    dcfg[D_WARMUP] = float(tables.warmup_steps if on else 0)
+    dcfg[D_RECOVERY] = 1.0 if inputs.recovery else 0.0
+    dcfg[D_ORPHAN] = float(ORPHAN_LEAD if sc_orphan == "lead" else ORPHAN_HOVER)
+    dcfg[D_RANGE] = inputs.cfg[kernel.C_SENSING_RANGE]
+    dcfg[D_SELF_LIMIT] = inputs.cfg[kernel.C_SELF_LIMIT]
+    dcfg[D_PLAN_LOOKUP] = float(kernel.PLAN_LOOKUP_STEPS)
+    if plan is not None:
+        dcfg[D_PLAN_ON] = 1.0
+        dcfg[D_PLAN_ALPHA] = plan.alpha
+        dcfg[D_PLAN_GAIN] = plan.gain
+        dcfg[D_PLAN_BETA] = plan.beta
+        dcfg[D_PLAN_LOOKAHEAD] = plan.lookahead
+        dcfg[D_PLAN_WINDOW] = plan.window
+        dcfg[D_PLAN_THRESHOLD] = plan.threshold
+        dcfg[D_PLAN_CORNER_THRESHOLD] = plan.corner_threshold
+        dcfg[D_PLAN_BEFORE] = plan.before
+        dcfg[D_PLAN_DECAY] = plan.decay
+        dcfg[D_PLAN_ARMED] = float(plan.armed_step)
+        dcfg[D_PLAN_MIN_SPEED] = plan.min_speed
     return det, mission, alarms, recoveries, dcfg, on
 
 
@@ -478,9 +524,10 @@ def detection_events(
             watcher=int(alarms.watcher[i]) + 1,
             watched=int(alarms.watched[i]) + 1,
             time_s=float(alarms.step[i] * dt),
-            axis="xy"[int(alarms.axis[i])],
+            axis="xy"[int(alarms.axis[i])] if alarms.axis[i] != AXIS_PLAN else "xy",
             rms_m=float(alarms.rms[i]),
             threshold_m=float(alarms.threshold[i]),
+            channel="plan" if alarms.axis[i] == AXIS_PLAN else "acceleration",
         )
         for i in range(kept)
     ]
@@ -725,6 +772,8 @@ def simulate(
             traces.watched,
             traces.alarmed,
             traces.role,
+            traces.plan_residue,
+            traces.plan_threshold,
         ),
         det,
         mission,

@@ -221,6 +221,8 @@ Recorder = namedtuple(
         "watched",  # (n_samples, n, Ld): 0-based watched vehicle, −1 for none
         "alarmed",  # (n_samples, n, Ld) bool
         "role",  # (n_samples, n) ROLE_* of detectors.py
+        "plan_residue",  # (n_samples, n, Ld) m/s: |r| of the plan channel
+        "plan_threshold",  # (n_samples, n, Ld) m/s
     ),
 )
 
@@ -811,10 +813,13 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role, re
             rec.watched[r, v, m] = links[v, m] if watched else -1
             rec.threshold[r, v, m] = det.thr[v, m] if watched else math.nan
             rec.alarmed[r, v, m] = det.alarmed[v, m] and watched
+            live = watched and det.ok[v, m]
             for a in range(2):
-                live = watched and det.ok[v, m]
                 rec.residue[r, v, m, a] = det.r[v, m, a] if live else math.nan
                 rec.rms[r, v, m, a] = det.rms[v, m, a] if live else math.nan
+            planned = live and det.pthr[v, m] < math.inf
+            rec.plan_residue[r, v, m] = det.pr[v, m] if planned else math.nan
+            rec.plan_threshold[r, v, m] = det.pthr[v, m] if planned else math.nan
         # Where the vehicle's law puts it, from the true positions (spacing error).
         if role[v] == ROLE_HOVER:
             rec_target[r, v, 0] = state[v, 0]  # holding where it is: no formation target
