@@ -194,9 +194,9 @@ class DetectionSpec(_Section):
     # (onboard/plan_check.py; docs/detection.md, D13), beside the paper's residue.
     plan_check: bool = False  # on beside Eq. (13)'s residue
     plan_threshold: PositiveReal = 0.15  # m/s, J_v of |r| on the plan's straight legs
-    plan_corner_threshold: PositiveReal = 0.45  # m/s, J_c at a corner
+    plan_corner_threshold: PositiveReal = 0.6  # m/s, J_c at a corner
     plan_corner_before: NonNegativeReal = 3.0  # m ahead of a corner from which J_c holds
-    plan_corner_decay: PositiveReal = 5.0  # m: past a corner J_c − J_v decays as exp(−arc/·)
+    plan_corner_decay: PositiveReal = 8.0  # m: past a corner J_c − J_v decays as exp(−arc/·)
     plan_filter: PositiveReal = 1.0  # s, τ_v of the low-pass L of both velocities
     plan_lag: PositiveReal = 1.5  # s, τ_n: the watched vehicle's lag behind its plan
     plan_armed: NonNegativeReal = 40.0  # s from the mission's start (the string forming up)
