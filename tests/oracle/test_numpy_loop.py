@@ -450,3 +450,19 @@ def test_self_check_agrees(paper):
     scenario = string_with_fault(paper, 2, self_check_limit=4.0).override(duration=30.0)
     fast, _ = assert_same_detection(scenario)
     assert [r.vehicle for r in fast.detection.recoveries if r.outcome == "self_suspect"] == [2]
+
+
+def test_plan_channel_agrees(paper):
+    # The plan channel (onboard/plan_check.py) in both loops: four vehicles past the corner at
+    # 100 s (its threshold allowance), vehicle 3's motor 1 stopped at 70 s; its watcher 4 finds
+    # it by the plan channel and re-links past it, and both loops record the same |r|.
+    scenario = paper.override(
+        n_vehicles=4,
+        duration=110.0,
+        faults=[{"vehicle": 3, "time": 70.0, "kind": "motor_off", "motor": 1}],
+        detection={"plan_check": True},
+    )
+    fast, _ = assert_same_detection(scenario)
+    by_plan = [a for a in fast.detection.alarms if a.channel == "plan"]
+    assert [(a.watcher, a.watched) for a in by_plan][:1] == [(4, 3)]
+    assert np.isfinite(fast.traces.plan_residue).any()

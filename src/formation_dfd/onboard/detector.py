@@ -100,6 +100,7 @@ Detector = namedtuple(
         "phint",  # (n, L) int: the plan segment last found
         "pr",  # (n, L) m/s: |r| of the plan channel
         "pthr",  # (n, L) m/s: the threshold it is held against now
+        "pcount",  # (n, L) int: consecutive steps |r| has been at or above it
         "plan_vertices",  # (m, 2) m: the mission plan (Plan.vertices)
         "plan_cum",  # (n_segments + 1,) m
         "plan_table",  # (n_segments, 2) m/s: the plan's velocity per segment
@@ -127,7 +128,8 @@ D_PLAN_ARMED = 14  # first step of the mission at which the plan channel may ala
 D_PLAN_LOOKUP = 15  # steps between two look-ups of the plan
 D_PLAN_MIN_SPEED = 16  # m/s: below it the watched vehicle's course is held
 D_PLAN_DECAY = 17  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
-N_DCFG = 18
+D_PLAN_PERSIST = 18  # steps |r| must stay at or above its threshold before an alarm
+N_DCFG = 19
 
 # AlarmLog.axis of an alarm of the plan channel (0 and 1: the x and y rms of Eq. (15)'s residue).
 AXIS_PLAN = 2
@@ -228,6 +230,7 @@ def _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps, plan_gain)
         det.r[v, m, a] = 0.0
         det.rms[v, m, a] = 0.0
     det.pr[v, m] = 0.0
+    det.pcount[v, m] = 0
     det.ready[v, m] = k + warmup_steps
     det.alarmed[v, m] = False
     det.ok[v, m] = True
@@ -456,8 +459,9 @@ def _check_self(v, k, ob, det, mission, rlog, limit, recovery, orphan):
 @jit_internal
 def _plan_channel(v, m, k, yx, yy, det, dcfg):
     """Step slot m of watcher v's plan channel (onboard.plan_check) on the watched vehicle's
-    estimated position (yx, yy), m; returns |r| (m/s). At each look-up of the plan it also
-    sets the threshold |r| is held against (``det.pthr``, :func:`corner_threshold`)."""
+    estimated position (yx, yy), m; returns |r| (m/s) and counts the consecutive steps it has
+    been at or above its threshold (``det.pcount``). At each look-up of the plan it also sets
+    that threshold (``det.pthr``, :func:`corner_threshold`)."""
     closed = det.plan_closed[0] > 0
     if k % int(dcfg[D_PLAN_LOOKUP]) == 0:
         here, seg = plan_lookup(
@@ -492,6 +496,7 @@ def _plan_channel(v, m, k, yx, yy, det, dcfg):
     ry = plan_step(w, n1, n2, d, plan, 1, yy, alpha, gain, beta)
     size = math.hypot(rx, ry)
     det.pr[v, m] = size
+    det.pcount[v, m] = det.pcount[v, m] + 1 if size >= det.pthr[v, m] else 0
     return size
 
 
@@ -534,7 +539,8 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
                 continue
             axis = crossing(rms_x, rms_y, thr)
             value = max(rms_x, rms_y)
-            if axis < 0 and plan_on and k >= dcfg[D_PLAN_ARMED] and size >= det.pthr[v, m]:
+            held = det.pcount[v, m] >= dcfg[D_PLAN_PERSIST]
+            if axis < 0 and plan_on and k >= dcfg[D_PLAN_ARMED] and held:
                 axis = AXIS_PLAN
                 value = size
                 thr = det.pthr[v, m]

@@ -150,7 +150,7 @@ from formation_dfd.vehicle.dynamics import (
 )
 
 if TYPE_CHECKING:
-    from formation_dfd.simulation.detector_tables import DetectorTables
+    from formation_dfd.simulation.detector_tables import DetectorTables, PlanCheckTables
 
 __all__ = [
     "ReferenceRun",
@@ -503,6 +503,20 @@ class _Detectors:
     sensing_range: float  # m
     alarms: list[Alarm]
     recoveries: list[Recovery]
+    # The plan channel (onboard/plan_check.py), None when off; its state per slot and axis.
+    plan: PlanCheckTables | None
+    path: tuple[np.ndarray, np.ndarray, bool]  # the plan's vertices, cumulative arcs, closed
+    plan_table: np.ndarray  # (n_segments, 2) m/s, the plan's velocity per segment
+    pw: np.ndarray  # (n, L, 2) m, low-pass of y
+    pn1: np.ndarray  # (n, L, 2) m/s, the plan's velocity through the lag τ_n
+    pn2: np.ndarray  # (n, L, 2) m/s, that through L(z)
+    pd: np.ndarray  # (n, L, 2) m/s, the measured velocity
+    pplan: np.ndarray  # (n, L, 2) m/s, the plan's velocity at the last look-up
+    pcourse: np.ndarray  # (n, L, 2), the watched vehicle's course
+    phint: np.ndarray  # (n, L) int, the plan segment last found
+    pr: np.ndarray  # (n, L) m/s, |r|
+    pthr: np.ndarray  # (n, L) m/s, the threshold |r| is held against
+    pcount: np.ndarray  # (n, L) int, consecutive steps |r| has been at or above it
 
 
 def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None:
@@ -563,7 +577,82 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
         sensing_range=float(inputs.cfg[C_SENSING_RANGE]),
         alarms=[],
         recoveries=[],
+        plan=tables.plan,
+        path=(inputs.path[0], inputs.path[1], bool(inputs.path[2])),
+        plan_table=inputs.ff_table,
+        pw=np.zeros((n, n_links, 2)),
+        pn1=np.zeros((n, n_links, 2)),
+        pn2=np.zeros((n, n_links, 2)),
+        pd=np.zeros((n, n_links, 2)),
+        pplan=np.zeros((n, n_links, 2)),
+        pcourse=np.tile(np.array([1.0, 0.0]), (n, n_links, 1)),
+        phint=np.zeros((n, n_links), np.int64),
+        pr=np.zeros((n, n_links)),
+        pthr=np.full((n, n_links), np.inf),
+        pcount=np.zeros((n, n_links), np.int64),
     )
+
+
+def _corner_thresholds(plan: PlanCheckTables, length: float, closed: bool, s: np.ndarray):
+    """The plan channel's threshold at arcs ``s`` (k,), m/s: J_c from ``before`` m ahead of a
+    corner to it, J_v + (J_c − J_v) exp(−a/decay) at ``a`` m past the last corner, J_v with
+    neither (docs/detection.md, D13)."""
+    corners = plan.corner_arc
+    if corners.size == 0:
+        return np.full(s.shape, plan.threshold)
+    ahead = corners[None, :] - s[:, None]  # (k, c) m
+    past = s[:, None] - corners[None, :]
+    if closed:
+        ahead, past = np.mod(ahead, length), np.mod(past, length)
+    nearest_ahead = np.where(ahead >= 0.0, ahead, np.inf).min(axis=1)
+    nearest_past = np.where(past >= 0.0, past, np.inf).min(axis=1)
+    allowance = (plan.corner_threshold - plan.threshold) * np.exp(-nearest_past / plan.decay)
+    out = plan.threshold + allowance  # exp(−inf) = 0: J_v with no corner behind
+    return np.where(nearest_ahead <= plan.before, plan.corner_threshold, out)
+
+
+def _plan_channel(det: _Detectors, run: np.ndarray, y: np.ndarray, k: int) -> None:
+    """The plan channel of every running slot at step ``k`` (onboard/plan_check.py).
+
+    Every ``PLAN_LOOKUP_STEPS`` steps: the watched vehicle's course (its measured velocity's
+    direction, held below the minimum speed), the plan's velocity at its look-ahead point
+    (averaged over the window) and the threshold where it is on the plan. Then per axis the
+    measured velocity d = g (y − w) (g = α/dt), w ← w + α (y − w), the nominal n2 ← n2 +
+    α (n1 − n2), r = d − n2, and n1 ← n1 + β (plan − n1); |r| over both axes, and the count
+    of consecutive steps it has been at or above its threshold.
+    """
+    plan = det.plan
+    vertices, cumulative, closed = det.path
+    if k % PLAN_LOOKUP_STEPS == 0:
+        d = det.pd[run]  # (R, 2)
+        speed = np.hypot(d[:, 0], d[:, 1])
+        moving = speed >= plan.min_speed
+        course = det.pcourse[run]
+        course[moving] = d[moving] / speed[moving, None]
+        det.pcourse[run] = course
+        ahead = y[run] + plan.lookahead * course
+        seg, arc = project_onto_path_vec(
+            vertices, cumulative, closed, ahead[:, 0], ahead[:, 1], det.phint[run]
+        )
+        det.phint[run] = seg
+        det.pplan[run] = _windowed_plan_velocity(
+            det.plan_table, cumulative, closed, arc, plan.window
+        )[0]
+        det.pthr[run] = _corner_thresholds(
+            plan, float(cumulative[-1]), closed, arc - plan.lookahead
+        )
+    yr = y[run]
+    w, n1, n2 = det.pw[run], det.pn1[run], det.pn2[run]
+    vel = plan.gain * (yr - w)
+    det.pw[run] = w + plan.alpha * (yr - w)
+    n2 = n2 + plan.alpha * (n1 - n2)
+    det.pn2[run] = n2
+    r = vel - n2
+    det.pn1[run] = n1 + plan.beta * (det.pplan[run] - n1)
+    det.pd[run] = vel
+    size = np.hypot(r[:, 0], r[:, 1])
+    det.pr[run] = size
+    det.pcount[run] = np.where(size >= det.pthr[run], det.pcount[run] + 1, 0)
 
 
 # --------------------------------------------------------------------------- step 1
@@ -768,6 +857,14 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
         det.ready[start] = k + det.warmup
         det.alarmed[start] = False
         det.ok[start] = True
+        if det.plan is not None:  # started on the ramp: measured and nominal read ẏ at once
+            det.pw[start] = y[start] - ydot[start] / det.plan.gain
+            det.pn1[start] = ydot[start]
+            det.pn2[start] = ydot[start]
+            det.pd[start] = ydot[start]
+            det.pplan[start] = ydot[start]
+            det.pr[start] = 0.0
+            det.pcount[start] = 0
     if not run.any():
         _log_and_recover(fleet, det, suspects_now, {}, k, dt)
         return
@@ -791,20 +888,26 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
 
     rms = det.rms
     crossed = (rms[..., 0] >= det.thr) | (rms[..., 1] >= det.thr)
-    fired = run & ~det.alarmed & (k >= det.ready) & crossed
+    planned = np.zeros_like(crossed)
+    if det.plan is not None:
+        _plan_channel(det, run, y, k)
+        planned = (k >= det.plan.armed_step) & (det.pcount >= det.plan.persist_steps)
+    fired = run & ~det.alarmed & (k >= det.ready) & (crossed | planned)
     pending: dict[int, list[int]] = {}
     for v, m in np.argwhere(fired):  # row-major: the order in which the watchers run
         v, m, j = int(v), int(m), int(links[v, m])
         det.alarmed[v, m] = True
         rx, ry = float(rms[v, m, 0]), float(rms[v, m, 1])
+        by_plan = not crossed[v, m]  # Eq. (13)'s rms first, as the loop tests it
         det.alarms.append(
             Alarm(
                 watcher=v + 1,
                 watched=j + 1,
                 time_s=k * dt,
-                axis="x" if rx >= ry else "y",
-                rms_m=max(rx, ry),
-                threshold_m=float(det.thr[v, m]),
+                axis="xy" if by_plan else ("x" if rx >= ry else "y"),
+                rms_m=float(det.pr[v, m]) if by_plan else max(rx, ry),
+                threshold_m=float(det.pthr[v, m] if by_plan else det.thr[v, m]),
+                channel="plan" if by_plan else "acceleration",
             )
         )
         if fleet.link_gains[v, m] > 0.0:
@@ -1311,6 +1414,9 @@ def _record(
         traces.alarmed[r] = det.alarmed & watched
         traces.residue[r] = np.where(live, det.r, np.nan)
         traces.rms[r] = np.where(live, det.rms, np.nan)
+        planned = live[..., 0] & np.isfinite(det.pthr)
+        traces.plan_residue[r] = np.where(planned, det.pr, np.nan)
+        traces.plan_threshold[r] = np.where(planned, det.pthr, np.nan)
 
 
 # --------------------------------------------------------------------------- step 5

@@ -200,6 +200,7 @@ class DetectionSpec(_Section):
     plan_filter: PositiveReal = 1.0  # s, τ_v of the low-pass L of both velocities
     plan_lag: PositiveReal = 1.5  # s, τ_n: the watched vehicle's lag behind its plan
     plan_armed: NonNegativeReal = 40.0  # s from the mission's start (the string forming up)
+    plan_persist: NonNegativeReal = 0.5  # s |r| must stay at or above its threshold
     watch: dict[str, list[VehicleId]] = Field(default_factory=dict)  # {"4" = [3, 2]}
     recovery: bool = True  # on an alarm about a followed vehicle, re-link past it (Fig. 5)
     orphan: Literal["lead", "hover"] = "lead"  # nobody left to follow: fly its slot, or stop

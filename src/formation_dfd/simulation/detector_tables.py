@@ -78,6 +78,7 @@ class PlanCheckTables:
     before: float  # m ahead of a corner from which J_c holds
     decay: float  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
     armed_step: int  # first step of the mission at which it may alarm
+    persist_steps: int  # steps |r| must stay at or above its threshold before an alarm
     min_speed: float  # m/s, below it the watched vehicle's course is held
 
     def to_dict(self) -> dict[str, Any]:
@@ -87,6 +88,7 @@ class PlanCheckTables:
             "corner_threshold_m_s": self.corner_threshold,
             "corner_before_m": self.before,
             "corner_decay_m": self.decay,
+            "persist_steps": self.persist_steps,
             "corners_m": [float(c) for c in self.corner_arc],
         }
 
@@ -109,6 +111,7 @@ def plan_check_tables(scenario: Scenario) -> PlanCheckTables | None:
         before=det.plan_corner_before,
         decay=det.plan_corner_decay,
         armed_step=round(det.plan_armed / dt),
+        persist_steps=max(round(det.plan_persist / dt), 1),
         min_speed=scenario.guidance.heading_min_speed,
     )
 

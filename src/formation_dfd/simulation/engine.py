@@ -34,6 +34,7 @@ from formation_dfd.onboard.detector import (
     D_PLAN_LOOKUP,
     D_PLAN_MIN_SPEED,
     D_PLAN_ON,
+    D_PLAN_PERSIST,
     D_PLAN_THRESHOLD,
     D_PLAN_WINDOW,
     D_RANGE,
@@ -455,6 +456,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         phint=np.zeros((n, width), dtype=np.int64),
         pr=np.zeros((n, width)),
         pthr=np.full((n, width), np.inf),
+        pcount=np.zeros((n, width), dtype=np.int64),
         plan_vertices=inputs.path[0],
         plan_cum=inputs.path[1],
         plan_table=inputs.ff_table,
@@ -508,6 +510,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         dcfg[D_PLAN_CORNER_THRESHOLD] = plan.corner_threshold
         dcfg[D_PLAN_BEFORE] = plan.before
         dcfg[D_PLAN_DECAY] = plan.decay
+        dcfg[D_PLAN_PERSIST] = float(plan.persist_steps)
         dcfg[D_PLAN_ARMED] = float(plan.armed_step)
         dcfg[D_PLAN_MIN_SPEED] = plan.min_speed
     return det, mission, alarms, recoveries, dcfg, on
