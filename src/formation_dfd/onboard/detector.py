@@ -129,7 +129,8 @@ D_PLAN_LOOKUP = 15  # steps between two look-ups of the plan
 D_PLAN_MIN_SPEED = 16  # m/s: below it the watched vehicle's course is held
 D_PLAN_DECAY = 17  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
 D_PLAN_PERSIST = 18  # steps |r| must stay at or above its threshold before an alarm
-N_DCFG = 19
+D_PLAN_LEADER_CORNER = 19  # m/s, J_c of the leader's watchers (class 0: it flies the plan)
+N_DCFG = 20
 
 # AlarmLog.axis of an alarm of the plan channel (0 and 1: the x and y rms of Eq. (15)'s residue).
 AXIS_PLAN = 2
@@ -457,9 +458,10 @@ def _check_self(v, k, ob, det, mission, rlog, limit, recovery, orphan):
 
 
 @jit_internal
-def _plan_channel(v, m, k, yx, yy, det, dcfg):
+def _plan_channel(v, m, j, k, yx, yy, det, dcfg):
     """Step slot m of watcher v's plan channel (onboard.plan_check) on the watched vehicle's
-    estimated position (yx, yy), m; returns |r| (m/s) and counts the consecutive steps it has
+    estimated position (yx, yy), m (j: the watched vehicle, 0-based, whose class, leader or
+    follower, sets J_c); returns |r| (m/s) and counts the consecutive steps it has
     been at or above its threshold (``det.pcount``). At each look-up of the plan it also sets
     that threshold (``det.pthr``, :func:`corner_threshold`)."""
     closed = det.plan_closed[0] > 0
@@ -486,7 +488,7 @@ def _plan_channel(v, m, k, yx, yy, det, dcfg):
             closed,
             here,
             dcfg[D_PLAN_THRESHOLD],
-            dcfg[D_PLAN_CORNER_THRESHOLD],
+            dcfg[D_PLAN_LEADER_CORNER if det.vclass[j] == 0 else D_PLAN_CORNER_THRESHOLD],
             dcfg[D_PLAN_BEFORE],
             dcfg[D_PLAN_DECAY],
         )
@@ -533,7 +535,7 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
             yy = (est[v, 1] - unreleased[v, 1]) + rel[v, m, 1]
             rms_x = _step_axis(v, m, 0, yx, pos, det)
             rms_y = _step_axis(v, m, 1, yy, pos, det)
-            size = _plan_channel(v, m, k, yx, yy, det, dcfg) if plan_on else 0.0
+            size = _plan_channel(v, m, j, k, yx, yy, det, dcfg) if plan_on else 0.0
             thr = det.thr[v, m]
             if det.alarmed[v, m] or k < det.ready[v, m]:
                 continue

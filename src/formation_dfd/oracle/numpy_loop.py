@@ -593,25 +593,30 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
     )
 
 
-def _corner_thresholds(plan: PlanCheckTables, length: float, closed: bool, s: np.ndarray):
-    """The plan channel's threshold at arcs ``s`` (k,), m/s: J_c from ``before`` m ahead of a
-    corner to it, J_v + (J_c − J_v) exp(−a/decay) at ``a`` m past the last corner, J_v with
-    neither (docs/detection.md, D13)."""
+def _corner_thresholds(
+    plan: PlanCheckTables, length: float, closed: bool, s: np.ndarray, leader: np.ndarray
+) -> np.ndarray:
+    """The plan channel's threshold at arcs ``s`` (k,), m/s: J_c (the leader's where ``leader``)
+    from ``before`` m ahead of a corner to it, J_v + (J_c − J_v) exp(−a/decay) at ``a`` m past
+    the last corner, J_v with neither (docs/detection.md, D13)."""
     corners = plan.corner_arc
     if corners.size == 0:
         return np.full(s.shape, plan.threshold)
+    j_c = np.where(leader, plan.leader_corner_threshold, plan.corner_threshold)
     ahead = corners[None, :] - s[:, None]  # (k, c) m
     past = s[:, None] - corners[None, :]
     if closed:
         ahead, past = np.mod(ahead, length), np.mod(past, length)
     nearest_ahead = np.where(ahead >= 0.0, ahead, np.inf).min(axis=1)
     nearest_past = np.where(past >= 0.0, past, np.inf).min(axis=1)
-    allowance = (plan.corner_threshold - plan.threshold) * np.exp(-nearest_past / plan.decay)
+    allowance = (j_c - plan.threshold) * np.exp(-nearest_past / plan.decay)
     out = plan.threshold + allowance  # exp(−inf) = 0: J_v with no corner behind
-    return np.where(nearest_ahead <= plan.before, plan.corner_threshold, out)
+    return np.where(nearest_ahead <= plan.before, j_c, out)
 
 
-def _plan_channel(det: _Detectors, run: np.ndarray, y: np.ndarray, k: int) -> None:
+def _plan_channel(
+    det: _Detectors, run: np.ndarray, y: np.ndarray, k: int, links: np.ndarray
+) -> None:
     """The plan channel of every running slot at step ``k`` (onboard/plan_check.py).
 
     Every ``PLAN_LOOKUP_STEPS`` steps: the watched vehicle's course (its measured velocity's
@@ -638,8 +643,9 @@ def _plan_channel(det: _Detectors, run: np.ndarray, y: np.ndarray, k: int) -> No
         det.pplan[run] = _windowed_plan_velocity(
             det.plan_table, cumulative, closed, arc, plan.window
         )[0]
+        leader = det.tables.vclass[links[run]] == 0  # the watched vehicles' classes
         det.pthr[run] = _corner_thresholds(
-            plan, float(cumulative[-1]), closed, arc - plan.lookahead
+            plan, float(cumulative[-1]), closed, arc - plan.lookahead, leader
         )
     yr = y[run]
     w, n1, n2 = det.pw[run], det.pn1[run], det.pn2[run]
@@ -890,7 +896,7 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
     crossed = (rms[..., 0] >= det.thr) | (rms[..., 1] >= det.thr)
     planned = np.zeros_like(crossed)
     if det.plan is not None:
-        _plan_channel(det, run, y, k)
+        _plan_channel(det, run, y, k, links)
         planned = (k >= det.plan.armed_step) & (det.pcount >= det.plan.persist_steps)
     fired = run & ~det.alarmed & (k >= det.ready) & (crossed | planned)
     pending: dict[int, list[int]] = {}

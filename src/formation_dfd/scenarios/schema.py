@@ -194,7 +194,8 @@ class DetectionSpec(_Section):
     # (onboard/plan_check.py; docs/detection.md, D13), beside the paper's residue.
     plan_check: bool = False  # on beside Eq. (13)'s residue
     plan_threshold: PositiveReal = 0.15  # m/s, J_v of |r| on the plan's straight legs
-    plan_corner_threshold: PositiveReal = 0.6  # m/s, J_c at a corner
+    plan_corner_threshold: PositiveReal = 0.6  # m/s, J_c at a corner (a follower watched)
+    plan_leader_corner_threshold: PositiveReal = 0.8  # m/s, J_c of the leader's watchers
     plan_corner_before: NonNegativeReal = 3.0  # m ahead of a corner from which J_c holds
     plan_corner_decay: PositiveReal = 8.0  # m: past a corner J_c − J_v decays as exp(−arc/·)
     plan_filter: PositiveReal = 1.0  # s, τ_v of the low-pass L of both velocities

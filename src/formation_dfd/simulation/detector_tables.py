@@ -74,7 +74,8 @@ class PlanCheckTables:
     lookahead: float  # m, the guidance's feed-forward look-ahead
     window: float  # m, the arc over which the plan's velocity is averaged
     threshold: float  # m/s, J_v on the straight legs
-    corner_threshold: float  # m/s, J_c at a corner
+    corner_threshold: float  # m/s, J_c at a corner (a follower watched)
+    leader_corner_threshold: float  # m/s, J_c of the leader's watchers
     before: float  # m ahead of a corner from which J_c holds
     decay: float  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
     armed_step: int  # first step of the mission at which it may alarm
@@ -86,6 +87,7 @@ class PlanCheckTables:
         return {
             "threshold_m_s": self.threshold,
             "corner_threshold_m_s": self.corner_threshold,
+            "leader_corner_threshold_m_s": self.leader_corner_threshold,
             "corner_before_m": self.before,
             "corner_decay_m": self.decay,
             "persist_steps": self.persist_steps,
@@ -108,6 +110,7 @@ def plan_check_tables(scenario: Scenario) -> PlanCheckTables | None:
         window=scenario.guidance.feedforward_window,
         threshold=det.plan_threshold,
         corner_threshold=det.plan_corner_threshold,
+        leader_corner_threshold=det.plan_leader_corner_threshold,
         before=det.plan_corner_before,
         decay=det.plan_corner_decay,
         armed_step=round(det.plan_armed / dt),

@@ -30,6 +30,7 @@ from formation_dfd.onboard.detector import (
     D_PLAN_CORNER_THRESHOLD,
     D_PLAN_DECAY,
     D_PLAN_GAIN,
+    D_PLAN_LEADER_CORNER,
     D_PLAN_LOOKAHEAD,
     D_PLAN_LOOKUP,
     D_PLAN_MIN_SPEED,
@@ -511,6 +512,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         dcfg[D_PLAN_BEFORE] = plan.before
         dcfg[D_PLAN_DECAY] = plan.decay
         dcfg[D_PLAN_PERSIST] = float(plan.persist_steps)
+        dcfg[D_PLAN_LEADER_CORNER] = plan.leader_corner_threshold
         dcfg[D_PLAN_ARMED] = float(plan.armed_step)
         dcfg[D_PLAN_MIN_SPEED] = plan.min_speed
     return det, mission, alarms, recoveries, dcfg, on
