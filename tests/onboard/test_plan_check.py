@@ -105,7 +105,7 @@ def test_an_open_plan_has_no_corner_behind_its_start():
 
 def _short_string(**detection) -> fd.Scenario:
     """Four vehicles, 130 s of the paper's square (one corner at 100 s), recovery off."""
-    return fd.load_scenario("paper-plan").override(
+    return fd.load_scenario("paper").override(
         n_vehicles=4, duration=130.0, faults=[], detection={"recovery": False, **detection}
     )
 

@@ -170,3 +170,21 @@ def test_a_fleet_passes_each_watchers_samples_to_it_alone(watched_run):
     mine = [s for w, s in steps if w == WATCHER]
     assert [s.residue.tobytes() for s in mine] == [s.residue.tobytes() for s in alone]
     assert all(s.holding for w, s in steps if w == 2)  # 2 was given nothing: it holds
+
+
+def test_the_plan_channel_streams_as_the_loop_runs_it():
+    # The plan channel on (armed from 3 s so that this 16 s run uses it): fed the run's
+    # samples, the stream gives the loop's |r| every step (the loop's own functions on the
+    # same inputs, rebuilt to ~1e-14 m: the residue test's 1e-9 bound) and the loop's alarms,
+    # at the same steps and on the same channel.
+    scenario = watched_scenario().override(
+        faults=[{"vehicle": WATCHED, "time": FAULT_TIME, "kind": "motor_off", "motor": 1}],
+        detection={"plan_check": True, "plan_armed": 3.0},
+    )
+    run = simulate(scenario, seed=SEED)
+    stream = detector_for(run)
+    steps = feed(stream, samples(run))
+    size = np.array([s.plan_residue for s in steps])
+    np.testing.assert_allclose(size, run.traces.plan_residue[:, WATCHER - 1, 0], rtol=0, atol=1e-9)
+    loop = [(a.time_s, a.channel) for a in run.detection.alarms if (a.watcher, a.watched) == (3, 2)]
+    assert loop[0][1] == "plan" and [(a.time_s, a.channel) for a in stream.alarms] == loop

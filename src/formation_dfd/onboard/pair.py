@@ -5,7 +5,9 @@
 :func:`~formation_dfd.onboard.detector.chain_step`,
 :func:`~formation_dfd.onboard.detector.window_push`,
 :func:`~formation_dfd.onboard.detector.crossing`) on arrays it holds, one sample at a time:
-the chain of Eqs. (13)-(15), the rms window of Sec. III.C and the latched alarm. Fed the
+the chain of Eqs. (13)-(15), the rms window of Sec. III.C, the plan channel where the scenario
+flies it (:mod:`formation_dfd.onboard.plan_check`: the loop's own functions too) and the
+latched alarm. Fed the
 watcher's estimate of the watched vehicle's position at the loop's steps, it gives the loop's
 residues and alarm, to rounding; it is what a detector outside our simulator (telemetry, a
 peer simulator) runs, the same code rather than a third copy.
@@ -16,7 +18,9 @@ Like filterpy's ``KalmanFilter`` it keeps its state as attributes (``s``, ``ring
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,19 +28,130 @@ from numpy.typing import ArrayLike, NDArray
 from formation_dfd.errors import ModelError
 from formation_dfd.onboard.chain import DiscreteChain
 from formation_dfd.onboard.detector import chain_start, chain_step, crossing, window_push
+from formation_dfd.onboard.plan_check import (
+    corner_threshold,
+    plan_lookup,
+    plan_start,
+    plan_step,
+)
 
-__all__ = ["PairDetector", "PairStep"]
+if TYPE_CHECKING:
+    from formation_dfd.trajectories.path import PlanarPath
+
+# The loop looks the plan up every this many steps (simulation.kernel.PLAN_LOOKUP_STEPS).
+PLAN_LOOKUP_STEPS = 10
+
+__all__ = ["PairDetector", "PairStep", "PlanChannel"]
 
 
 @dataclass(frozen=True)
 class PairStep:
     """What one sample gave: the residue and its windowed rms per planar axis (m), and whether
-    the alarm was raised at this sample (``axis``: the axis that crossed, else None)."""
+    the alarm was raised at this sample (``axis``: the axis that crossed, 2 for the plan
+    channel, else None); with the plan channel, its |r| (m/s) and threshold (m/s)."""
 
     residue: NDArray[np.float64]  # (2,) m
     rms: NDArray[np.float64]  # (2,) m
     alarm: bool
     axis: int | None
+    plan_residue: float = math.nan  # m/s
+    plan_threshold: float = math.nan  # m/s
+
+    @property
+    def channel(self) -> str | None:
+        """``"acceleration"`` or ``"plan"``: the channel of the alarm raised here, if any."""
+        if self.axis is None:
+            return None
+        return "plan" if self.axis == AXIS_PLAN else "acceleration"
+
+
+AXIS_PLAN = 2  # PairStep.axis of an alarm of the plan channel (onboard.detector.AXIS_PLAN)
+
+
+class PlanChannel:
+    """The plan channel of one pair (:mod:`formation_dfd.onboard.plan_check`) as the loop runs
+    it: its state per axis as attributes, the plan and its settings.
+
+    Parameters
+    ----------
+    path : PlanarPath
+        The mission plan.
+    tables : PlanCheckTables
+        Its settings for the step
+        (:func:`formation_dfd.simulation.detector_tables.plan_check_tables`).
+    watched_is_leader : bool
+        The watched vehicle leads (its watchers hold |r| to the leader's corner threshold).
+    """
+
+    def __init__(self, path: PlanarPath, tables, watched_is_leader: bool) -> None:
+        from formation_dfd.guidance.laws import plan_velocity_table
+
+        vertices, cumulative, closed, speed = path.as_arrays()
+        self.vertices, self.cumulative, self.closed = vertices, cumulative, bool(closed)
+        self.table = plan_velocity_table(vertices, closed, speed)
+        self.tables = tables
+        self.corner = (
+            tables.leader_corner_threshold if watched_is_leader else tables.corner_threshold
+        )
+        self.w, self.n1, self.n2, self.d, self.plan = (np.zeros(2) for _ in range(5))
+        self.course = np.array([1.0, 0.0])
+        self.hint = 0
+        self.size = 0.0
+        self.threshold = math.inf
+        self.count = 0
+
+    def start(self, y: NDArray[np.float64], v: NDArray[np.float64]) -> None:
+        """Start on the ramp through position ``y`` (m) at velocity ``v`` (m/s)."""
+        for a in range(2):
+            plan_start(self.w, self.n1, self.n2, a, float(y[a]), float(v[a]), self.tables.gain)
+        self.d[:] = v
+        self.plan[:] = v
+        self.size = 0.0
+        self.count = 0
+
+    def step(self, k: int, y: NDArray[np.float64]) -> float:
+        """One step at ``k`` on the watched vehicle's estimated position ``y`` (m); |r| (m/s)."""
+        t = self.tables
+        if k % PLAN_LOOKUP_STEPS == 0:
+            here, self.hint = plan_lookup(
+                self.vertices,
+                self.cumulative,
+                self.closed,
+                self.table,
+                float(y[0]),
+                float(y[1]),
+                self.d,
+                self.course,
+                self.hint,
+                self.plan,
+                t.lookahead,
+                t.window,
+                t.min_speed,
+            )
+            length = float(self.cumulative[-1])
+            self.threshold = corner_threshold(
+                t.corner_arc,
+                length,
+                self.closed,
+                here,
+                t.threshold,
+                self.corner,
+                t.before,
+                t.decay,
+            )
+        rx = plan_step(
+            self.w, self.n1, self.n2, self.d, self.plan, 0, float(y[0]), t.alpha, t.gain, t.beta
+        )
+        ry = plan_step(
+            self.w, self.n1, self.n2, self.d, self.plan, 1, float(y[1]), t.alpha, t.gain, t.beta
+        )
+        self.size = math.hypot(rx, ry)
+        self.count = self.count + 1 if self.size >= self.threshold else 0
+        return self.size
+
+    def fired(self, k: int) -> bool:
+        """|r| has held at or above its threshold for the persistence, the channel armed."""
+        return k >= self.tables.armed_step and self.count >= self.tables.persist_steps
 
 
 class PairDetector:
@@ -53,6 +168,8 @@ class PairDetector:
         N, samples in the rms window (τ / dt).
     warmup_steps : int
         Samples after :meth:`start` before an alarm may be raised.
+    plan : PlanChannel, optional
+        The pair's plan channel, where the scenario flies it (``detection.plan_check``).
 
     Attributes
     ----------
@@ -87,7 +204,12 @@ class PairDetector:
     """
 
     def __init__(
-        self, chain: DiscreteChain, threshold: float, window_steps: int, warmup_steps: int
+        self,
+        chain: DiscreteChain,
+        threshold: float,
+        window_steps: int,
+        warmup_steps: int,
+        plan: PlanChannel | None = None,
     ) -> None:
         if not (np.isfinite(threshold) and threshold > 0.0):
             raise ModelError(f"threshold must be a number of m > 0 (got {threshold!r})")
@@ -109,6 +231,7 @@ class PairDetector:
         self.ready = 0
         self.alarm_step: int | None = None
         self.started = False
+        self.plan = plan
 
     def start(self, k: int, position: ArrayLike, velocity: ArrayLike) -> None:
         """Start at step ``k`` on the ramp through the watched vehicle's estimated position
@@ -119,6 +242,8 @@ class PairDetector:
             chain_start(self._m0, self._m1, self.s[a], float(y[a]), float(v[a]))
         self.ring[:] = 0.0
         self.rsum[:] = 0.0
+        if self.plan is not None:
+            self.plan.start(y, v)
         self.ready = int(k) + self.warmup_steps
         self.alarm_step = None
         self.started = True
@@ -141,10 +266,22 @@ class PairDetector:
             )
             residue[a] = r
             rms[a] = window_push(self.ring[a], self.rsum, a, pos, r)
+        plan = self.plan
+        if plan is not None:
+            plan.step(int(k), y)
         axis = None
         if self.alarm_step is None and k >= self.ready:
             crossed = crossing(rms[0], rms[1], self.threshold)
+            if crossed < 0 and plan is not None and plan.fired(int(k)):
+                crossed = AXIS_PLAN
             if crossed >= 0:
                 self.alarm_step = int(k)
                 axis = int(crossed)
-        return PairStep(residue=residue, rms=rms, alarm=axis is not None, axis=axis)
+        return PairStep(
+            residue=residue,
+            rms=rms,
+            alarm=axis is not None,
+            axis=axis,
+            plan_residue=plan.size if plan is not None else math.nan,
+            plan_threshold=plan.threshold if plan is not None else math.nan,
+        )

@@ -51,7 +51,8 @@ class StaleSample(FormationDFDError, ValueError):
 @dataclass(frozen=True)
 class StreamStep:
     """One step of one pair: time (s), residue and its windowed rms per planar axis (m),
-    whether the evaluation held (a gap), and the alarm raised at this step, if any."""
+    whether the evaluation held (a gap), the alarm raised at this step, if any, and the plan
+    channel's |r| (m/s) where the pair runs it."""
 
     time_s: float
     target: int
@@ -60,18 +61,21 @@ class StreamStep:
     holding: bool
     alarm: bool
     axis: int | None
+    plan_residue: float = math.nan  # m/s, the plan channel's |r| (NaN without it)
 
 
 @dataclass(frozen=True)
 class StreamAlarm:
-    """An alarm: the watched vehicle, the time (s), the axis (0: x, 1: y) and its size, the
-    windowed rms that crossed J_th (m)."""
+    """An alarm: the watched vehicle, the time (s), the axis (0: x, 1: y; 2: the plan
+    channel) and its size: the windowed rms that crossed J_th (m), or for the plan channel
+    its |r| and threshold (m/s)."""
 
     target: int
     time_s: float
     axis: int
     rms_m: float
     threshold_m: float
+    channel: str = "acceleration"  # or "plan" (onboard.plan_check)
 
 
 @dataclass
@@ -300,8 +304,14 @@ class StreamingDetector:
         step = detector.step(k, y)
         if step.alarm:
             axis = int(step.axis)
-            self.alarms.append(StreamAlarm(j, t_k, axis, float(step.rms[axis]), detector.threshold))
-        return StreamStep(t_k, j, step.residue, step.rms, False, step.alarm, step.axis)
+            if step.channel == "plan":
+                size, threshold = step.plan_residue, step.plan_threshold
+            else:
+                size, threshold = float(step.rms[axis]), detector.threshold
+            self.alarms.append(StreamAlarm(j, t_k, axis, size, threshold, step.channel))
+        return StreamStep(
+            t_k, j, step.residue, step.rms, False, step.alarm, step.axis, step.plan_residue
+        )
 
 
 def _planar(value: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -30,7 +30,7 @@ from formation_dfd.designs.thresholds_file import (
 )
 from formation_dfd.errors import DesignError, ScenarioError
 from formation_dfd.onboard.chain import DiscreteChain, discrete_chain
-from formation_dfd.onboard.pair import PairDetector
+from formation_dfd.onboard.pair import PairDetector, PlanChannel
 from formation_dfd.onboard.plan_check import corner_arcs
 from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER, PAPER_THRESHOLDS
 
@@ -38,6 +38,7 @@ if TYPE_CHECKING:
     from formation_dfd.designs.design_file import LoadedDesign
     from formation_dfd.formation.graph import FormationGraph
     from formation_dfd.scenarios.schema import Scenario
+    from formation_dfd.trajectories.path import PlanarPath
 
 __all__ = [
     "DetectorTables",
@@ -139,6 +140,7 @@ class DetectorTables:
     window_steps: int
     warmup_steps: int
     plan: PlanCheckTables | None = None  # the plan channel, if on
+    path: PlanarPath | None = None  # the mission plan (the plan channel's)
 
     def threshold(self, watcher: int, watched: int) -> float:
         """J_th (m) of a pair, 1-based ids, as the kernel resolves it."""
@@ -151,11 +153,16 @@ class DetectorTables:
         """The loop's detector of one pair (1-based ids) as a plain Python object: the chain of
         the watcher's design for the watched vehicle's class, its J_th, window and warm-up."""
         row = int(self.design_of[watcher - 1, self.vclass[watched - 1]])
+        plan = None
+        if self.plan is not None and self.path is not None:
+            leader = int(self.vclass[watched - 1]) == CLASS_LEADER
+            plan = PlanChannel(self.path, self.plan, leader)
         return PairDetector(
             self.chains[row],
             self.threshold(watcher, watched),
             self.window_steps,
             self.warmup_steps,
+            plan,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -348,4 +355,5 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
         window_steps=window,
         warmup_steps=max(round(det.warmup / scenario.dt), window),
         plan=plan_check_tables(scenario),
+        path=scenario.path(),
     )

@@ -152,8 +152,8 @@ def detect_telemetry(
                     "watcher": w,
                     "watched": a.target,
                     "time_s": a.time_s,
-                    "channel": "rms",
-                    "axis": "xy"[a.axis],
+                    "channel": "rms" if a.channel == "acceleration" else a.channel,
+                    "axis": "xy"[a.axis] if a.axis < 2 else "xy",
                     "size_m": a.rms_m,
                     "threshold_m": a.threshold_m,
                 }
