@@ -70,7 +70,10 @@ def test_the_onboard_room_needs_neither_python_control_nor_the_simulator():
     onboard = {m: t for m, t in GRAPH.items() if layers.room_of(m) == "onboard"}
     assert onboard, "no onboard room"
     rooms = {layers.room_of(t) for targets in onboard.values() for t in targets}
-    assert rooms <= {"onboard", "errors", "compiled"}
+    # The plan channel reads the mission plan with the leaves' own compiled functions (the
+    # projection onto the path, the plan's windowed velocity): leaves that import only NumPy,
+    # Numba and these three.
+    assert rooms <= {"onboard", "errors", "compiled", "guidance", "trajectories", "strict_types"}
 
 
 # ------------------------------------------------------------------ the checker itself

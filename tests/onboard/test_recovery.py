@@ -103,7 +103,9 @@ def test_recovery_out_of_range_hovers_safely(paper):
     sc = paper.override(
         duration=200.0,
         faults=[{"vehicle": 2, "time": 150.0}],
-        detection={"sensing_range": 1.6, "orphan": "hover"},
+        # The acceleration channel alone: a vehicle that hovers has left the plan, and the plan
+        # channel flags it as it would a fault (docs/detection.md, D13), re-linking its follower.
+        detection={"sensing_range": 1.6, "orphan": "hover", "plan_check": False},
     )
     r = simulate(sc, seed=0)
     d = r.summary()["detection"]

@@ -255,7 +255,12 @@ def assert_same_detection(scenario: Scenario, seed: int = SEED):
     key = [(a.watcher, a.watched, a.time_s, a.axis) for a in fa]
     assert key == [(a.watcher, a.watched, a.time_s, a.axis) for a in ra]
     for a, b in zip(fa, ra, strict=True):
-        assert abs(a.rms_m - b.rms_m) <= ATOL and a.threshold_m == b.threshold_m
+        assert a.channel == b.channel and abs(a.rms_m - b.rms_m) <= ATOL
+        # J_th is a table entry, the same number; the plan channel's is computed where the
+        # watched vehicle is (exp of its arc past a corner: libm and NumPy differ by an ulp).
+        assert a.threshold_m == b.threshold_m or (
+            a.channel == "plan" and abs(a.threshold_m - b.threshold_m) <= ATOL
+        )
     assert fast.detection.recoveries == ref.detection.recoveries
     assert fast.detection.alarms_lost == 0
     # The same decisions at the same steps: the rest of the run is the same arithmetic again.

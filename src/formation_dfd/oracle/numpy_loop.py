@@ -640,9 +640,13 @@ def _plan_channel(
             vertices, cumulative, closed, ahead[:, 0], ahead[:, 1], det.phint[run]
         )
         det.phint[run] = seg
-        det.pplan[run] = _windowed_plan_velocity(
-            det.plan_table, cumulative, closed, arc, plan.window
-        )[0]
+        if plan.window > 0.0:
+            det.pplan[run] = _windowed_plan_velocity(
+                det.plan_table, cumulative, closed, arc, plan.window
+            )[0]
+        else:  # the nearest segment's velocity; none past an open end
+            on_plan = np.full(seg.shape[0], True) if closed else arc < cumulative[-1]
+            det.pplan[run] = np.where(on_plan[:, None], det.plan_table[seg], 0.0)
         leader = det.tables.vclass[links[run]] == 0  # the watched vehicles' classes
         det.pthr[run] = _corner_thresholds(
             plan, float(cumulative[-1]), closed, arc - plan.lookahead, leader

@@ -41,7 +41,9 @@ if TYPE_CHECKING:
 __all__ = [
     "VEHICLE_COLOURS",
     "WatchSegment",
+    "alarm_rms",
     "plot_fig6",
+    "plot_plan_residue",
     "plot_recovery_paths",
     "plot_residue_rms",
     "watch_segments",
@@ -299,17 +301,35 @@ def _alarm_style(watched: int, kind: str) -> dict:
     return {"marker": "s", "ms": 6.5, "mfc": "white", "mec": colour, "mew": 1.8}
 
 
-def _draw_alarms(ax: Axes, kinds: list[tuple[Alarm, str]], watcher: int, top: float) -> None:
-    """A marker per alarm of ``watcher`` at its time and crossing rms; one whose rms is above
-    the axis's ``top`` (m) sits on the top edge as a triangle pointing up."""
+def alarm_rms(result: SimulationResult, alarm: Alarm) -> float:
+    """Where an alarm sits on the residue-rms axes, m: its crossing rms; for an alarm of the
+    plan channel (whose size is |r| in m/s), the larger axis's residue rms of its slot at the
+    first recorded sample from its time on (inf if none is recorded: drawn on the top edge)."""
+    if alarm.channel != "plan":
+        return alarm.rms_m
+    tr = result.traces
+    k = min(int(np.searchsorted(result.time, alarm.time_s - 1e-9)), len(result.time) - 1)
+    for slot in range(tr.watched.shape[2]):
+        if tr.watched[k, alarm.watcher - 1, slot] == alarm.watched - 1:
+            values = tr.rms[k, alarm.watcher - 1, slot]
+            return float(np.nanmax(values)) if np.isfinite(values).any() else math.inf
+    return math.inf
+
+
+def _draw_alarms(
+    ax: Axes, kinds: list[tuple[Alarm, str]], watcher: int, top: float, result: SimulationResult
+) -> None:
+    """A marker per alarm of ``watcher`` at its time and crossing rms (:func:`alarm_rms`); one
+    whose rms is above the axis's ``top`` (m) sits on the top edge as a triangle pointing up."""
     for alarm, kind in kinds:
         if alarm.watcher == watcher:
             style = _alarm_style(alarm.watched, kind)
-            if alarm.rms_m > top:
+            height = alarm_rms(result, alarm)
+            if height > top:
                 style["marker"] = "^"
             ax.plot(
                 alarm.time_s,
-                min(alarm.rms_m, top),
+                min(height, top),
                 ls="none",
                 gid=f"alarm/{watcher}/{alarm.watched}/{kind}",
                 zorder=5,
@@ -319,10 +339,11 @@ def _draw_alarms(ax: Axes, kinds: list[tuple[Alarm, str]], watcher: int, top: fl
 
 
 def _alarm_text(result: SimulationResult, alarm: Alarm, kind: str) -> str:
+    by = " (plan)" if alarm.channel == "plan" else ""
     if kind == "detection":
         delay = alarm.time_s - result.fault_onset()[alarm.watched - 1]
-        return f"{alarm.watched}: +{delay:.2f} s"
-    return f"{alarm.watched}: false"
+        return f"{alarm.watched}: +{delay:.2f} s{by}"
+    return f"{alarm.watched}: false{by}"
 
 
 def _y_top(values: list[np.ndarray], thresholds: list[np.ndarray]) -> tuple[float, bool]:
@@ -462,7 +483,7 @@ def plot_residue_rms(
         for k, ax in enumerate(axs):
             _draw_rms(ax, result, w, segments, ("x", "y"), label=k == 0)
             _draw_faults(ax, faults)
-            _draw_alarms(ax, kinds, w, top)
+            _draw_alarms(ax, kinds, w, top, result)
             ax.set_ylim(0.0, top)
             ax.set_xlabel("t (s)", fontsize=8)
             ax.set_ylabel("rms (m)", fontsize=8)
@@ -535,7 +556,11 @@ def plot_residue_rms(
         lo, hi = axs[-1].get_xlim()
         top = axs[-1].get_ylim()[1]
         items = [
-            ((a.time_s, min(a.rms_m, top)), _alarm_text(result, a, k), vehicle_colour(a.watched))
+            (
+                (a.time_s, min(alarm_rms(result, a), top)),
+                _alarm_text(result, a, k),
+                vehicle_colour(a.watched),
+            )
             for a, k in kinds
             if a.watcher == w and lo <= a.time_s <= hi
         ]
@@ -552,6 +577,106 @@ def plot_residue_rms(
         avoid = [legend.get_window_extent(renderer)] if legend is not None else []
         labels += _spread_labels(ax, renderer, items, up, avoid)
     keep_layout(fig, labels, renderer)
+    return fig
+
+
+# ------------------------------------------------------------------- the plan channel
+def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None = None) -> Figure:
+    """The plan channel of every watcher (docs/detection.md, D13): |r|, the watched vehicle's
+    estimated velocity against the plan's where it will be (m/s), and the threshold it is
+    held against (dashed: J_v on the straight legs, J_c at a corner decaying along the next
+    leg), one colour per watched vehicle; fault times (dash-dot), the alarms of this channel
+    (a filled circle for a detection, a hollow square for a false alarm) and, shaded, the
+    start of the mission before the channel is armed (``detection.plan_armed``).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run with the plan channel on (``detection.plan_check``).
+    watchers : sequence of int, optional
+        1-based watchers to draw; default all (at most :data:`MAX_PANELS`, those involved in
+        an alarm or a fault first).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        If the run has no plan channel.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=3.0, faults=[])
+    >>> fig = plot_plan_residue(fd.simulate(scenario, seed=1))
+    >>> fig.axes[0].get_ylabel()
+    '|r| (m/s)'
+    >>> import matplotlib.pyplot as plt
+    >>> plt.close("all")
+    """
+    tr = result.traces
+    if result.detection is None or not np.isfinite(tr.plan_residue).any():
+        raise ValueError("the run has no plan channel (scenario detection.plan_check = false)")
+    kinds = [(a, k) for a, k in _kinds(result) if a.channel == "plan"]
+    chosen, total = _chosen_watchers(result, watchers, kinds)
+    faults = _fault_times(result)
+    armed = min(result.scenario.detection.plan_armed, float(result.time[-1]))
+    ncols = 1 if len(chosen) <= 3 else 2
+    nrows = -(-len(chosen) // ncols)
+    fig = new_figure(6.4 * ncols, 2.2 * nrows + 0.9, dpi=RESULTS_DPI)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    for ax in axes.flat[len(chosen) :]:
+        ax.set_visible(False)
+    for ax, w in zip(axes.flat, chosen, strict=False):
+        segments = watch_segments(result, w)
+        thresholds = [tr.plan_threshold[s.start : s.stop, w - 1, s.slot] for s in segments]
+        straight = min(
+            (float(np.nanmin(t)) for t in thresholds if np.isfinite(t).any()), default=0.1
+        )
+        # Up to 3 J_v: the corners' allowance (up to J_c) is cut rather than flattening the
+        # straight legs, where the channel does most of its work.
+        top = 3.0 * straight
+        for seg, thr in zip(segments, thresholds, strict=True):
+            t = result.time[seg.start : seg.stop]
+            colour = vehicle_colour(seg.watched)
+            size = tr.plan_residue[seg.start : seg.stop, w - 1, seg.slot]
+            ax.plot(t, size, color=colour, lw=1.1, label=_segment_label(result, seg), zorder=3)
+            ax.plot(t, thr, color=colour, ls=THRESHOLD_STYLE, lw=1.0, zorder=2)
+        _draw_faults(ax, faults)
+        ax.axvspan(result.time[0], armed, fc="0.9", ec="none", zorder=0)
+        for alarm, kind in kinds:
+            if alarm.watcher == w:
+                style = _alarm_style(alarm.watched, kind)
+                if alarm.rms_m > top:
+                    style["marker"] = "^"
+                ax.plot(
+                    alarm.time_s, min(alarm.rms_m, top), ls="none", zorder=5, clip_on=False, **style
+                )
+        ax.set_ylim(0.0, top)
+        ax.set_xlim(result.time[0], result.time[-1])
+        ax.set_xlabel("t (s)", fontsize=8)
+        ax.set_ylabel("|r| (m/s)", fontsize=8)
+        ax.tick_params(labelsize=7.5)
+        ax.grid(True, color="0.92", lw=0.6, zorder=0)
+        ax.set_title(_watcher_title(result, w, kinds), fontsize=8.5, loc="left")
+        ax.legend(
+            fontsize=6.5,
+            loc="upper left",
+            ncols=min(len(segments), 3),
+            framealpha=0.9,
+            handlelength=1.4,
+            borderaxespad=0.3,
+            columnspacing=0.8,
+            labelspacing=0.25,
+        )
+    shown = "" if len(chosen) == total else f" ({len(chosen)} of {total} watchers)"
+    fig.suptitle(
+        "Plan channel: the watched vehicle's velocity against the plan's (D13); thresholds "
+        f"dashed, grey: not yet armed (the first {armed:g} s)" + shown,
+        fontsize=10,
+    )
     return fig
 
 

@@ -27,8 +27,9 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
     ``out_dir/NAME.png``, closes them and returns the paths by name.
 
     With detectors, also ``residue_rms`` (every watcher's residue rms, thresholds, faults
-    and alarms), ``fig6`` (the paper's Fig. 6, when vehicles 3 and 7 both watch someone)
-    and ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
+    and alarms), ``fig6`` (the paper's Fig. 6, when vehicles 3 and 7 both watch someone),
+    ``plan_residue`` (the plan channel against its thresholds, when it runs) and
+    ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
 
     Parameters
     ----------
@@ -69,6 +70,8 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
             jobs.append(("residue_rms", _figure("detection", "plot_residue_rms", result), 1.1))
         if {3, 7} <= watchers:
             jobs.append(("fig6", _figure("detection", "plot_fig6", result), 0.25))
+        if np.isfinite(result.traces.plan_residue).any():
+            jobs.append(("plan_residue", _figure("detection", "plot_plan_residue", result), 0.5))
         if result.detection.recoveries or any(
             f.time <= result.time[-1] for f in result.scenario.faults
         ):
