@@ -18,7 +18,7 @@ import formation_dfd  # noqa: E402
 
 project = "formation-dfd"
 author = "The formation-dfd maintainers"
-copyright = "the formation-dfd maintainers"
+copyright = "2026, the formation-dfd developers"
 release = formation_dfd.__version__
 version = release
 

@@ -32,6 +32,15 @@ wheel=("$WORK"/dist/*.whl)
 sdist=("$WORK"/dist/*.tar.gz)
 [ -f "${wheel[0]}" ] && [ -f "${sdist[0]}" ] || { echo "check_wheel: no wheel or sdist" >&2; exit 1; }
 step "built $(basename "${sdist[0]}") and $(basename "${wheel[0]}")"
+# The licence travels in both (pyproject.toml's license-files): the sdist's top folder and the
+# wheel's .dist-info/licenses/. (Listed to files first: `grep -q` on a pipe would cut the
+# listing short, a failure under pipefail.)
+tar -tzf "${sdist[0]}" >"$WORK/sdist.txt"
+"$WORK/build-env/bin/python" -m zipfile -l "${wheel[0]}" >"$WORK/wheel.txt"
+grep -qx '[^/]*/LICENSE' "$WORK/sdist.txt" \
+    || { echo "check_wheel: no LICENSE in $(basename "${sdist[0]}")" >&2; exit 1; }
+grep -q '\.dist-info/licenses/LICENSE ' "$WORK/wheel.txt" \
+    || { echo "check_wheel: no LICENSE in $(basename "${wheel[0]}")" >&2; exit 1; }
 
 step "installing the wheel into a fresh environment"
 "$PY" -m venv "$WORK/venv"
