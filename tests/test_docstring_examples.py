@@ -1,8 +1,9 @@
 """The ``Examples`` of the public API's docstrings run as written (issue 18, item 5).
 
-Each public function and class of ``formation_dfd.__all__`` and each command's Python function
-(:mod:`formation_dfd.workflows`) carries one short example; this module runs every example of
-the modules that define them with :mod:`doctest`, so an example that no longer matches the code
+Each public function and class of ``formation_dfd.__all__``, each public method of those
+classes and each command's Python function (:mod:`formation_dfd.workflows`) carries one short
+example; this module runs every example of the modules that define them with :mod:`doctest`
+(a module's run takes its classes' methods too), so an example that no longer matches the code
 fails the suite. Examples are short (a two-vehicle, two-second flight at most); the Numba loop's
 compilation is shared with the rest of the suite (one process).
 """
@@ -10,6 +11,7 @@ compilation is shared with the rest of the suite (one process).
 from __future__ import annotations
 
 import doctest
+import functools
 import importlib
 import inspect
 import io
@@ -47,14 +49,89 @@ def _public_objects() -> dict[str, object]:
     return out
 
 
+# Public methods whose modules the lead engineer is changing (issue 18's helper left them be):
+# each still lacks its own Examples section; the text proposed for it is in the helper's report
+# (branch docs-license). Remove a name here once its example is written.
+PENDING_METHODS = frozenset(
+    {
+        # src/formation_dfd/scenarios/schema.py
+        "formation_dfd.Scenario.formation_graph",
+        "formation_dfd.Scenario.path",
+        # src/formation_dfd/onboard/pair.py (the class's example calls both)
+        "formation_dfd.PairDetector.start",
+        "formation_dfd.PairDetector.step",
+        # src/formation_dfd/onboard/stream.py
+        "formation_dfd.StreamingDetector.update",
+        "formation_dfd.StreamingDetector.update_relative",
+        "formation_dfd.StreamingDetector.update_target",
+        "formation_dfd.StreamingDetector.advance",
+        "formation_dfd.FleetDetector.update",
+        "formation_dfd.FleetDetector.update_relative",
+        "formation_dfd.FleetDetector.advance",
+    }
+)
+
+
+def _public_methods(classes: dict[str, type]) -> dict[str, object]:
+    """The public methods of ``classes`` that this package defines, by ``path.name``.
+
+    Plain, class and static methods without a leading underscore, found along each class's MRO
+    in the classes of ``formation_dfd`` only (pydantic's ``BaseModel``, ``object`` and what
+    ``dataclass`` generates, all dunder, are left out). Properties are attributes, not
+    methods: the class's own example shows them.
+    """
+    out: dict[str, object] = {}
+    for path, cls in classes.items():
+        seen: set[str] = set()
+        for base in cls.__mro__:
+            if not base.__module__.startswith("formation_dfd."):
+                continue
+            for name, value in vars(base).items():
+                if name.startswith("_") or name in seen:
+                    continue
+                seen.add(name)
+                function = getattr(value, "__func__", value)  # classmethod, staticmethod
+                if inspect.isfunction(function):
+                    out[f"{path}.{name}"] = function
+    return out
+
+
 PUBLIC = _public_objects()
-MODULES = sorted({obj.__module__ for obj in PUBLIC.values()})
+METHODS = _public_methods({p: obj for p, obj in PUBLIC.items() if inspect.isclass(obj)})
+MODULES = sorted({obj.__module__ for obj in (*PUBLIC.values(), *METHODS.values())})
 
 
 @pytest.mark.parametrize("path", sorted(PUBLIC))
 def test_public_name_has_an_example(path):
     doc = inspect.getdoc(PUBLIC[path]) or ""
     assert "Examples\n--------" in doc and ">>> " in doc, f"{path}: no Examples section"
+
+
+@functools.cache
+def _doctest_names(module: str) -> frozenset[str]:
+    """The names of the docstrings with examples that :func:`test_examples_run` runs."""
+    found = doctest.DocTestFinder(exclude_empty=True).find(importlib.import_module(module), module)
+    return frozenset(t.name for t in found if t.examples)
+
+
+@pytest.mark.parametrize("path", sorted(METHODS))
+def test_public_method_has_an_example(path):
+    method = METHODS[path]
+    doc = inspect.getdoc(method) or ""
+    has_example = "Examples\n--------" in doc and ">>> " in doc
+    if path in PENDING_METHODS:
+        # Fails once the example is written, so that the name leaves the list.
+        assert not has_example, f"{path} has its example now: remove it from PENDING_METHODS"
+        return
+    assert has_example, f"{path}: no Examples section"
+    # ... and test_examples_run runs it: doctest's search of the module reaches the method.
+    name = f"{method.__module__}.{method.__qualname__}"
+    assert name in _doctest_names(method.__module__), f"{path}: doctest does not find {name}"
+
+
+def test_pending_methods_exist():
+    """Every pending name is a public method still (a renamed one must leave the list)."""
+    assert PENDING_METHODS <= set(METHODS), sorted(PENDING_METHODS - set(METHODS))
 
 
 @pytest.mark.parametrize("module", MODULES)

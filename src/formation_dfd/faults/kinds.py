@@ -103,7 +103,17 @@ class Fault:
             raise ValueError("fault coefficients: give 1 to 4 polynomial coefficients c0..c3")
 
     def as_dict(self) -> dict:
-        """The summary.json form: ``{vehicle, motor, kind, time_s}`` (+ the kind's parameter)."""
+        """The summary.json form: ``{vehicle, motor, kind, time_s}`` (+ the kind's parameter).
+
+        Examples
+        --------
+        Motor 1 of vehicle 2 keeps half its force from t = 50 s:
+
+        >>> import formation_dfd as fd
+        >>> fd.Fault(2, 50.0, "loss_of_effectiveness", effectiveness=0.5).as_dict()
+        {'vehicle': 2, 'motor': 1, 'kind': 'loss_of_effectiveness', 'time_s': 50.0,
+         'effectiveness': 0.5}
+        """
         out: dict = {"vehicle": self.vehicle, "motor": self.motor, "kind": self.kind}
         out["time_s"] = self.time
         if self.kind == "loss_of_effectiveness":

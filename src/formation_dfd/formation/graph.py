@@ -266,6 +266,12 @@ class FormationGraph:
         ----------
         n_vehicles : int
             Number of vehicles, at least 1 (Sec. IV uses 9).
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> print(fd.FormationGraph.string(3))
+        2<-1, 3<-2
         """
         n = _count(n_vehicles)
         return cls(n, ((), *((i - 1,) for i in range(2, n + 1))))
@@ -335,6 +341,14 @@ class FormationGraph:
             Pairs ``(i, j)``: vehicle ``i`` senses vehicle ``j``.
         leader : int, default 1
             Id of the leader.
+
+        Examples
+        --------
+        Vehicle 3 senses both vehicles ahead of it:
+
+        >>> import formation_dfd as fd
+        >>> print(fd.FormationGraph.from_edges(3, [(2, 1), (3, 1), (3, 2)]))
+        2<-1, 3<-1, 3<-2
         """
         n = _count(n_vehicles)
         rows: list[list[int]] = [[] for _ in range(n)]
@@ -364,6 +378,14 @@ class FormationGraph:
         ------
         GraphError
             If ``vehicle`` is unknown or the new graph is invalid (e.g. it has a cycle).
+
+        Examples
+        --------
+        Vehicle 3 of a string of 3 senses the leader instead of vehicle 2:
+
+        >>> import formation_dfd as fd
+        >>> print(fd.FormationGraph.string(3).relink(3, [1]))
+        2<-1, 3<-1
         """
         v = _known(vehicle, self.n_vehicles)
         rows: list[object] = list(self.predecessors)
@@ -389,6 +411,14 @@ class FormationGraph:
         ------
         GraphError
             If ``faulty`` is unknown or is the leader.
+
+        Examples
+        --------
+        Vehicle 3 senses both 1 and 2; taking 2 out leaves it the one link to 1:
+
+        >>> import formation_dfd as fd
+        >>> print(fd.FormationGraph.from_mapping(3, {3: [1, 2]}).bypass(2))
+        2<-1, 3<-1
         """
         f = _known(faulty, self.n_vehicles)
         if f == self.leader:
@@ -413,11 +443,26 @@ class FormationGraph:
     # ----------------------------------------------------------------- queries
 
     def predecessors_of(self, vehicle: int) -> tuple[int, ...]:
-        """The ids that ``vehicle`` senses, ``N_vehicle`` (empty for the leader)."""
+        """The ids that ``vehicle`` senses, ``N_vehicle`` (empty for the leader).
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> g = fd.FormationGraph.from_mapping(3, {3: [1, 2]})
+        >>> g.predecessors_of(3), g.predecessors_of(1)
+        ((1, 2), ())
+        """
         return self.predecessors[_known(vehicle, self.n_vehicles) - 1]
 
     def successors(self, vehicle: int) -> tuple[int, ...]:
-        """The ids of the vehicles that sense ``vehicle``, in increasing order."""
+        """The ids of the vehicles that sense ``vehicle``, in increasing order.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> fd.FormationGraph.from_mapping(3, {3: [1, 2]}).successors(1)
+        (2, 3)
+        """
         v = _known(vehicle, self.n_vehicles)
         return tuple(i for i, row in enumerate(self.predecessors, start=1) if v in row)
 
@@ -427,6 +472,14 @@ class FormationGraph:
         Among vehicles ready at the same time the smallest id comes first, so the string's
         order is ``(1, 2, ..., n)``. Updating vehicles in this order uses, within a step,
         predecessors already updated.
+
+        Examples
+        --------
+        Vehicle 2 senses vehicle 3, so it comes after it:
+
+        >>> import formation_dfd as fd
+        >>> fd.FormationGraph.from_mapping(3, {2: [3], 3: [1]}).topological_order()
+        (1, 3, 2)
         """
         return self._order
 
@@ -435,11 +488,26 @@ class FormationGraph:
 
         0 for the leader, ``i − 1`` for vehicle ``i`` of the string; thresholds that grow with
         the distance to the leader (Sec. III.C) are indexed by it.
+
+        Examples
+        --------
+        Vehicle 3 senses the leader directly and through vehicle 2; the longer chain counts:
+
+        >>> import formation_dfd as fd
+        >>> fd.FormationGraph.from_mapping(3, {3: [1, 2]}).depth(3)
+        2
         """
         return self._depths[_known(vehicle, self.n_vehicles) - 1]
 
     def edges(self) -> tuple[tuple[int, int], ...]:
-        """All links as ``(follower, sensed)`` pairs, by follower, in row order."""
+        """All links as ``(follower, sensed)`` pairs, by follower, in row order.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> fd.FormationGraph.from_mapping(3, {3: [1, 2]}).edges()
+        ((2, 1), (3, 1), (3, 2))
+        """
         return tuple((v, j) for v, row in enumerate(self.predecessors, start=1) for j in row)
 
     def to_arrays(self, max_links: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -465,6 +533,21 @@ class FormationGraph:
         ------
         GraphError
             If ``max_links`` is not an integer or is smaller than the widest row.
+
+        Examples
+        --------
+        Vehicle 3 senses vehicles 1 and 2 (0-based 0 and 1), each with the gain 1/2:
+
+        >>> import formation_dfd as fd
+        >>> links, gains = fd.FormationGraph.from_mapping(3, {3: [1, 2]}).to_arrays()
+        >>> links
+        array([[-1, -1],
+               [ 0, -1],
+               [ 0,  1]])
+        >>> gains
+        array([[0. , 0. ],
+               [1. , 0. ],
+               [0.5, 0.5]])
         """
         widest = max(len(row) for row in self.predecessors)
         if max_links is None:

@@ -210,6 +210,21 @@ class SimulationResult:
 
         For a follower: ``|Σ_j k_ij (p_j − p*_ij) − p_i|`` with true positions and the course ψ_i
         it flies on (Eq. A4 at equilibrium). For the leader: the distance to the reference.
+
+        Examples
+        --------
+        Two vehicles for 2 s, the leader's motor 1 off from t = 1 s (the flight of every example
+        of this class's methods):
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> err = result.spacing_error()  # m, at the 10 Hz of the traces
+        >>> err.shape, err[0].tolist()
+        ((21, 2), [0.0, 0.0])
+        >>> round(float(err[-1, 0]), 1)  # m: the leader, 1 s after its fault
+        1.6
         """
         return np.hypot(
             self.traces.target[..., 0] - self.traces.state[..., 0],
@@ -217,7 +232,19 @@ class SimulationResult:
         )
 
     def fault_onset(self) -> np.ndarray:
-        """Earliest fault time per vehicle, s, shape (n,); +inf for a healthy vehicle."""
+        """Earliest fault time per vehicle, s, shape (n,); +inf for a healthy vehicle.
+
+        Examples
+        --------
+        The leader's motor 1 stops at t = 1 s; vehicle 2 stays healthy:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> result.fault_onset()  # s
+        array([ 1., inf])
+        """
         onset = np.full(self.scenario.n_vehicles, np.inf)
         for f in self.scenario.faults:
             onset[f.vehicle - 1] = min(onset[f.vehicle - 1], f.time)
@@ -229,6 +256,18 @@ class SimulationResult:
         The chain is read in the sensing graph of each sample, so a re-link that leaves the
         faulty vehicle behind ends it. A healthy follower whose mask is set *chases*: its
         spacing error measures the runaway ahead, not how well it keeps formation.
+
+        Examples
+        --------
+        Vehicle 2 senses the leader, whose motor 1 stops at t = 1 s:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> mask = result.upstream_fault_mask()
+        >>> bool(mask[result.time >= 1.0, 1].all()), bool(mask[:, 0].any())
+        (True, False)
         """
         onset = self.fault_onset()
         links = self.traces.links
@@ -243,19 +282,59 @@ class SimulationResult:
 
         "Upstream" is :meth:`upstream_fault_mask`'s: what the vehicle senses, directly or
         through a chain of links.
+
+        Examples
+        --------
+        Samples count only from the settling time, 60 s (``SETTLE_TIME_S``): a 2 s flight has
+        none.
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> healthy = result.healthy_mask()
+        >>> healthy.shape, bool(healthy.any())
+        ((21, 2), False)
         """
         t = self.time[:, None]
         healthy = t < self.fault_onset()[None, :]
         return healthy & ~self.upstream_fault_mask() & (t >= SETTLE_TIME_S)
 
     def chasing_mask(self) -> np.ndarray:
-        """(n_samples, n): after the settling time, healthy but behind a faulty vehicle."""
+        """(n_samples, n): after the settling time, healthy but behind a faulty vehicle.
+
+        Examples
+        --------
+        Vehicle 2 is behind the faulty leader from t = 1 s (:meth:`upstream_fault_mask`), but
+        samples count only from the settling time, 60 s (``SETTLE_TIME_S``):
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> bool(result.chasing_mask().any()), bool(result.upstream_fault_mask()[-1, 1])
+        (False, True)
+        """
         t = self.time[:, None]
         healthy = t < self.fault_onset()[None, :]
         return healthy & self.upstream_fault_mask() & (t >= SETTLE_TIME_S)
 
     def chased_faults(self) -> dict[int, list[int]]:
-        """Per vehicle (1-based): the faulty vehicles upstream of it at some chasing sample."""
+        """Per vehicle (1-based): the faulty vehicles upstream of it at some chasing sample.
+
+        Unlike :meth:`chasing_mask`, this reads every sample, the settling time's too.
+
+        Examples
+        --------
+        Vehicle 2 flies behind the leader, whose motor 1 stops at t = 1 s:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> result.chased_faults()
+        {1: [], 2: [1]}
+        """
         onset = self.fault_onset()
         links = self.traces.links
         chased: dict[int, set[int]] = {v: set() for v in range(1, self.scenario.n_vehicles + 1)}
@@ -274,6 +353,19 @@ class SimulationResult:
         Eq. (A1) has no ground: a vehicle that sinks (a motor off, say) goes on through z = 0.
         The traces after this time are not physical; the summary gives it so nobody reads them
         as if they were.
+
+        Examples
+        --------
+        In the 1 s since its motor 1 stopped, the leader has sunk less than 0.2 m from 10 m up:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> result.ground_contact_times()
+        {}
+        >>> round(float(result.traces.state[-1, 0, 2]), 1)  # z, m, positive down
+        -9.8
         """
         if not len(self.time):
             return {}
@@ -293,6 +385,17 @@ class SimulationResult:
         in the spacing statistics, yet it chases a runaway: this says so. One topological pass
         over the graph (:func:`~formation_dfd.formation.graph.marked_upstream`), O(n log n) for
         a few faults.
+
+        Examples
+        --------
+        At the end of the flight vehicle 2 still senses the faulty leader:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> result.upstream_faulty()[2], result.upstream_faulty()[1]  # ids; none ahead of 1
+        ([1], [])
         """
         end = self.time[-1] if len(self.time) else -math.inf
         faulty = {f.vehicle for f in self.scenario.faults if f.time <= end}
@@ -307,6 +410,19 @@ class SimulationResult:
         they need not be contiguous: a re-link can end a chase) and ``upstream_faulty``
         (:meth:`upstream_faulty`). Samples while the follower chases are in
         :meth:`chaser_statistics` instead.
+
+        Examples
+        --------
+        Samples count only from the settling time, 60 s: a 2 s flight gives none (the figures
+        are then None), and says that vehicle 2 flies behind the faulty leader:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> result.spacing_statistics()["2"]
+        {'mean': None, 'max': None, 'samples': 0, 'from_s': None, 'to_s': None,
+         'upstream_faulty': [1]}
         """
         err = self.spacing_error()
         mask = self.healthy_mask()
@@ -326,6 +442,18 @@ class SimulationResult:
         Over the samples of :meth:`chasing_mask`; the same keys as :meth:`spacing_statistics`
         but ``chasing`` (the faulty vehicles upstream then) for ``upstream_faulty``. Followers
         that never chase are left out.
+
+        Examples
+        --------
+        Vehicle 2 chases the faulty leader from t = 1 s, before the settling time (60 s) at
+        which samples begin to count, so it is left out:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> result.chaser_statistics()
+        {}
         """
         err = self.spacing_error()
         mask = self.chasing_mask()
@@ -341,6 +469,21 @@ class SimulationResult:
 
         A number that came out NaN or infinite (a run that went non-finite, a statistic over no
         sample) is given as ``None`` (JSON null), and ``non_finite`` then says which and why.
+
+        Examples
+        --------
+        The headline numbers of the flight, the leader's motor 1 off from t = 1 s:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> summary = result.summary()
+        >>> summary["faults"]  # time_s in s
+        [{'vehicle': 1, 'motor': 1, 'kind': 'motor_off', 'time_s': 1.0}]
+        >>> leader = summary["faulty_vehicles"]["1"]
+        >>> round(leader["distance_from_law_m"], 1), leader["left_formation"]  # m
+        (1.6, False)
         """
         summary, nulled = _finite_or_null(self._raw_summary())
         if nulled:
@@ -544,6 +687,18 @@ class SimulationResult:
         ------
         OutputFolderError
             If ``out_dir`` is a file, holds other files, or cannot be created.
+
+        Examples
+        --------
+        The folder of the flight, written into ``./run``:
+
+        >>> import formation_dfd as fd
+        >>> fault = fd.Fault(vehicle=1, time=1.0, kind="motor_off")  # motor 1, t = 1 s
+        >>> sc = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[fault])
+        >>> result = fd.simulate(sc, seed=1)
+        >>> folder = result.save("run")  # ./run; .formation-dfd.json says who wrote it
+        >>> sorted(p.name for p in folder.iterdir())
+        ['.formation-dfd.json', 'scenario.json', 'summary.json', 'traces.nc']
         """
         with staged_folder(out_dir, "summary.json", "formation-dfd run") as tmp:
             summary = json.dumps(self.summary(), indent=2, allow_nan=False)

@@ -82,7 +82,17 @@ class SensorSuite:
             )
 
     def specs(self) -> dict[str, SensorSpec]:
-        """The sensors by name, in the order the simulator samples them."""
+        """The sensors by name, in the order the simulator samples them.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> specs = fd.SensorSuite().specs()
+        >>> list(specs)
+        ['gps', 'sonar', 'tilt', 'compass', 'relative']
+        >>> specs["gps"]  # sigma in m, period in s (Table 1)
+        SensorSpec(sigma=1.0, period=1.0)
+        """
         return {
             "gps": self.gps,
             "sonar": self.sonar,

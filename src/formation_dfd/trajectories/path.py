@@ -210,6 +210,18 @@ class PlanarPath:
         heading : float, default 0.0
             Direction of the first leg, rad from +x towards +y.
         name : str, default "square"
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> path = fd.PlanarPath.square()
+        >>> path.vertices  # m
+        array([[  0.,   0.],
+               [100.,   0.],
+               [100., 100.],
+               [  0., 100.]])
+        >>> path.length, path.period  # m, s
+        (400.0, 400.0)
         """
         side = _finite_positive(side, "square: side", "m")
         if not math.isfinite(heading):
@@ -254,6 +266,15 @@ class PlanarPath:
         n_segments : int, default 720
             Number of chords, at least 3.
         name : str, default "circle"
+
+        Examples
+        --------
+        The default 50 m circle at 1 m/s, its period 2π · 50 m / (1 m/s) to 3e-6 relative:
+
+        >>> import formation_dfd as fd
+        >>> path = fd.PlanarPath.circle()
+        >>> path.n_segments, round(path.period, 3)  # s
+        (720, 314.158)
         """
         radius = _finite_positive(radius, "circle: radius", "m")
         if isinstance(n_segments, bool) or not isinstance(n_segments, int | np.integer):
@@ -277,6 +298,13 @@ class PlanarPath:
 
         An open path ends at its last point; a closed one loops back to its first, which must
         not be repeated.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> path = fd.PlanarPath.waypoints([(0.0, 0.0), (30.0, 40.0)], speed=2.0)
+        >>> path.length, path.duration  # m, s
+        (50.0, 25.0)
         """
         return cls(np.asarray(points, dtype=np.float64), closed=closed, speed=speed, name=name)
 
@@ -326,6 +354,15 @@ class PlanarPath:
 
         The arrays are fresh writable C-contiguous float64 copies (shapes (m, 2) and
         (n_segments + 1,)), so that Numba sees the same array types as for any other array.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> vertices, cumulative, closed, speed = fd.PlanarPath.waypoints(
+        ...     [(0.0, 0.0), (30.0, 40.0)], speed=2.0
+        ... ).as_arrays()
+        >>> vertices.shape, cumulative, closed, speed  # m, m, -, m/s
+        ((2, 2), array([ 0., 50.]), False, 2.0)
         """
         return (
             np.ascontiguousarray(self.vertices).copy(),

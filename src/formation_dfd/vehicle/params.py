@@ -82,11 +82,33 @@ class VehicleParams:
         return self.weight - self.buoyancy
 
     def top_speed(self, attitude_limit: float) -> float:
-        """Level cruise speed at the attitude-command limit, m/s: (F_g − F_B) tan(S)/C_x."""
+        """Level cruise speed at the attitude-command limit, m/s: (F_g − F_B) tan(S)/C_x.
+
+        Parameters
+        ----------
+        attitude_limit : float
+            S, the largest pitch or roll command, rad.
+
+        Examples
+        --------
+        At the autopilot's default limit of 0.69 rad, (15.87 − 13.0) N · tan(0.69) / 1.5 N s/m:
+
+        >>> import formation_dfd as fd
+        >>> round(fd.VehicleParams().top_speed(fd.AutopilotGains().tilt_limit), 2)  # m/s
+        1.58
+        """
         return self.net_weight * math.tan(attitude_limit) / self.drag_x
 
     def as_array(self) -> np.ndarray:
-        """Pack for the compiled kernels, in the order of ``VEHICLE_FIELDS``."""
+        """Pack for the compiled kernels, in the order of ``VEHICLE_FIELDS``.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> packed = fd.VehicleParams().as_array()
+        >>> packed.shape, float(packed[0])  # 16 parameters in SI units; the first, mass, in kg
+        ((16,), 1.618)
+        """
         return np.array([getattr(self, name) for name in VEHICLE_FIELDS], dtype=np.float64)
 
 
