@@ -89,6 +89,12 @@ autodoc_default_options = {
     "ignore-module-all": True,
 }
 autodoc_member_order = "bysource"
+# Signatures without their module's path: the page is the module's, its title says which
+# (formation_dfd.simulation.engine.simulate(...) took half the column before the arguments)
+add_module_names = False
+# The page's table of contents names a method without its class (it is listed under it):
+# TelemetryThresholds.block_flight was cut at the window's edge at 1280 px
+toc_object_entries_show_parents = "hide"
 autodoc_typehints = "signature"
 autodoc_preserve_defaults = True
 # numpydoc: parameter types are free text ("array, shape (n, 12), m"), not references
@@ -125,7 +131,8 @@ html_theme_options = {
     "show_toc_level": 2,
     "secondary_sidebar_items": ["page-toc"],
 }
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["reference.css"]  # module pages' titles kept inside the column (the file says why)
 html_show_sourcelink = False
 
 # linkcheck: internal links only (the network reaches no site but the package registries)

@@ -39,7 +39,9 @@ for pair in doc["pairs"]:
 
 # %%
 # The campaign: the scenario with these thresholds, faulty (a hardover on vehicle 2) and
-# fault-free, four seeds each.
+# fault-free, four seeds each, all without recovery (no re-link past an alarmed vehicle): the
+# ROC over the threshold scale needs such runs, since with recovery an alarm changes the flight
+# after it; both parts are then one condition of the analysis.
 (folder / "scenario.toml").write_text(
     fd.scenario_to_toml(
         scenario.override(detection={"thresholds": str(folder / "thresholds" / "thresholds.json")})
@@ -57,11 +59,13 @@ seeds = {{ count = 4, first_seed = 0 }}
 faulty = [2]
 fault_time = [70.0]
 fault_kind = ["hardover"]
+recovery = [false]
 
 [[parts]]
 name = "fault-free"
 seeds = {{ count = 4, first_seed = 0 }}
 faulty = []
+recovery = [false]
 """
 )
 # A Dask cluster of one thread in this process (a script that starts worker processes needs
@@ -76,7 +80,8 @@ print(f"{outcome.recorded} runs recorded in {outcome.wall_s:.1f} s, {outcome.fai
 print(json.dumps(analysis["false_alarms"], indent=1)[:600])
 
 # %%
-# The figures of the analysis, as ``formation-dfd analyze`` writes them.
+# The figures of the analysis, as ``formation-dfd analyze`` writes them; here the ROC: detection
+# against false alarm per run as the thresholds are scaled.
 pngs = sorted((folder / "campaign" / "analysis").glob("*.png"))
 print([p.name for p in pngs])
 fig, ax = plt.subplots(figsize=(8, 5), layout="constrained")

@@ -10,9 +10,9 @@ A short tour::
     scenario = fd.load_scenario("paper").override(faults=[], duration=120.0)
     result = fd.simulate(scenario, seed=1)
     result.summary()["formation"]["spacing_error_m"]
-    result.dataset          # xarray Dataset: time x vehicle x channel
-    fd.plot_run(result, "figures")           # PNG figures
-    fd.save_run(result, "results/example")   # summary.json, traces.nc, figures
+    result.dataset  # xarray Dataset: time x vehicle x channel
+    fd.plot_run(result, "figures")  # PNG figures
+    fd.save_run(result, "results/example")  # summary.json, traces.nc, PNGs
 
 Each command of ``formation-dfd`` is a thin layer over one of these functions: ``run`` over
 :func:`simulate` and :func:`save_run`, ``show`` over :func:`scenario_to_toml`, ``first-order``

@@ -242,12 +242,16 @@ def plot_roc(doc: Mapping[str, Any], path: Path | str) -> Path:
             [], [], ls="none", marker="*", ms=13, color="0.6", mec="black", mew=0.6
         )
         handles, names = list(entries.values()), list(entries)
+        # One panel (one fault kind) is 4.8 in wide: three legend columns ran past both
+        # edges and were cut; one entry a row there.
         fig.legend(
-            handles, names, loc="outside lower center", ncols=min(3, len(names)), fontsize=8,
-            frameon=False,
+            handles, names, loc="outside lower center", ncols=min(3 if ncols > 1 else 1,
+            len(names)), fontsize=8, frameon=False,
         )  # fmt: skip
+    # ... and the title on one line (6.6 in at 11 pt) too: two lines there.
+    join = "\n" if ncols == 1 else " "
     fig.suptitle(
-        "ROC over the threshold scale s (J_th × s), runs without recovery; 95 % intervals",
+        f"ROC over the threshold scale s (J_th × s),{join}runs without recovery; 95 % intervals",
         fontsize=11,
     )
     return save_png(fig, path)
