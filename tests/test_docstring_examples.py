@@ -49,27 +49,9 @@ def _public_objects() -> dict[str, object]:
     return out
 
 
-# Public methods whose modules the lead engineer is changing (issue 18's helper left them be):
-# each still lacks its own Examples section; the text proposed for it is in the helper's report
-# (branch docs-license). Remove a name here once its example is written.
-PENDING_METHODS = frozenset(
-    {
-        # src/formation_dfd/scenarios/schema.py
-        "formation_dfd.Scenario.formation_graph",
-        "formation_dfd.Scenario.path",
-        # src/formation_dfd/onboard/pair.py (the class's example calls both)
-        "formation_dfd.PairDetector.start",
-        "formation_dfd.PairDetector.step",
-        # src/formation_dfd/onboard/stream.py
-        "formation_dfd.StreamingDetector.update",
-        "formation_dfd.StreamingDetector.update_relative",
-        "formation_dfd.StreamingDetector.update_target",
-        "formation_dfd.StreamingDetector.advance",
-        "formation_dfd.FleetDetector.update",
-        "formation_dfd.FleetDetector.update_relative",
-        "formation_dfd.FleetDetector.advance",
-    }
-)
+# Public methods whose example is still to be written (none now): a name here must lack its
+# Examples section, so that it leaves the list as soon as the example is written.
+PENDING_METHODS: frozenset[str] = frozenset()
 
 
 def _public_methods(classes: dict[str, type]) -> dict[str, object]:

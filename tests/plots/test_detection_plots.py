@@ -10,6 +10,7 @@ from matplotlib.text import Annotation
 
 from formation_dfd.plots.detection import (
     MAX_PANELS,
+    alarm_rms,
     plot_fig6,
     plot_recovery_paths,
     plot_residue_rms,
@@ -120,7 +121,7 @@ def test_alarm_markers_sit_at_the_alarm_times(paper, figures):
         hits = [(x, y, top) for x, y, top in at if x == alarm.time_s]
         assert len(hits) >= 2, (gid, at)
         for _, y, top in hits:
-            assert y == min(alarm.rms_m, top)
+            assert y == min(alarm_rms(paper, alarm), top)  # a plan alarm: its slot's rms
         # A detection is a filled marker, a false alarm a hollow one.
         filled = markers[gid][0].get_markerfacecolor() != "white"
         assert filled == (kind == "detection")
@@ -137,7 +138,8 @@ def test_detection_delays_are_written_beside_their_markers(paper, figures):
         t.get_text() for ax in figures["residue_rms"].axes for t in ax.texts if t.get_visible()
     }
     for vehicle, d in paper.summary()["detection"]["detections"].items():
-        assert f"{vehicle}: +{d['delay_s']:.2f} s" in texts
+        # "(plan)" after it for a detection by the plan channel
+        assert any(t.startswith(f"{vehicle}: +{d['delay_s']:.2f} s") for t in texts)
     titles = " ".join(ax.get_title() for ax in figures["fig6"].axes)
     for vehicle, d in paper.summary()["detection"]["detections"].items():
         assert f"detects {vehicle}, {d['delay_s']:.2f} s after" in titles

@@ -235,7 +235,18 @@ class PairDetector:
 
     def start(self, k: int, position: ArrayLike, velocity: ArrayLike) -> None:
         """Start at step ``k`` on the ramp through the watched vehicle's estimated position
-        (m, (2,)) and velocity (m/s, (2,)), with an empty window, as the loop does."""
+        (m, (2,)) and velocity (m/s, (2,)), with an empty window, as the loop does.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> pair = build_detectors(scenario, scenario.formation_graph()).pair_detector(2, 1)
+        >>> pair.start(100, position=[5.0, 0.0], velocity=[1.0, 0.0])  # step 100; m, m/s
+        >>> pair.ready - 100 == pair.warmup_steps, pair.alarm_step  # no alarm before step ready
+        (True, None)
+        """
         y = np.asarray(position, dtype=np.float64)
         v = np.asarray(velocity, dtype=np.float64)
         for a in range(2):
@@ -253,6 +264,19 @@ class PairDetector:
 
         ``k`` sets the window's ring position (k mod N), as in the loop, so that the rms is
         the loop's to the last bit of its rounding.
+
+        Examples
+        --------
+        A watched vehicle at rest where the chain started gives no residue:
+
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> pair = build_detectors(scenario, scenario.formation_graph()).pair_detector(2, 1)
+        >>> pair.start(0, position=[0.0, 0.0], velocity=[0.0, 0.0])
+        >>> step = pair.step(1, [0.0, 0.0])  # m
+        >>> step.residue.tolist(), step.rms.tolist(), step.alarm  # m, m
+        ([0.0, 0.0], [0.0, 0.0], False)
         """
         if not self.started:
             raise ModelError("start the detector (start(k, position, velocity)) first")

@@ -187,7 +187,22 @@ class StreamingDetector:
     ) -> list[StreamStep]:
         """The watcher's own position (m, world frame, (2,) east-north or more: the first two
         are used) at time ``t`` (s), and optionally its velocity (m/s), used when a chain
-        (re)starts; the steps this sample let the detector process."""
+        (re)starts; the steps this sample let the detector process.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> tables = build_detectors(scenario, scenario.formation_graph())
+        >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+        >>> _ = watcher.update_relative(0.0, 1, [1.0, 0.0])  # m, vehicle 1 1 m east
+        >>> watcher.update(0.0, [0.0, 0.0])  # own position, m: step 0 waits for a later sample
+        []
+        >>> steps = watcher.update(0.01, [0.0, 0.0])  # it came: step 0 (t = 0 s) is processed
+        >>> [(s.time_s, s.target, s.holding) for s in steps]
+        [(0.0, 1, False)]
+        """
         t = self._check_time(t, "own position")
         self._own.add(t, _planar(own_position, "own_position"))
         if own_velocity is not None:
@@ -202,7 +217,21 @@ class StreamingDetector:
         relative_velocity: ArrayLike | None = None,
     ) -> list[StreamStep]:
         """The position of ``target`` relative to the watcher (m, world frame, target minus
-        self) at time ``t`` (s), and optionally its rate (m/s); the steps processed."""
+        self) at time ``t`` (s), and optionally its rate (m/s); the steps processed.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> tables = build_detectors(scenario, scenario.formation_graph())
+        >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+        >>> _ = watcher.update(0.0, [0.0, 0.0])  # own position, m
+        >>> _ = watcher.update_relative(0.0, 1, [1.0, 0.0])  # vehicle 1, 1 m east, at t = 0 s
+        >>> steps = watcher.update_relative(0.01, 1, [1.0, 0.0])  # t = 0.01 s: step 0 is processed
+        >>> steps[0].time_s, steps[0].residue.shape  # s; residue per axis, m
+        (0.0, (2,))
+        """
         self._known(target)
         t = self._check_time(t, f"relative position of {target}")
         self._relative[target].add(t, _planar(relative_position, "relative_position"))
@@ -221,7 +250,22 @@ class StreamingDetector:
         """The position of ``target`` itself (m, world frame: its own GPS, say) at time ``t``
         (s), for a pair with no relative sensor: the watcher's estimate of it is then this
         position, time-aligned on the step (held like any sample). A pair given relative
-        positions uses those and ignores these."""
+        positions uses those and ignores these.
+
+        Examples
+        --------
+        Vehicle 1's own GPS position, for a watcher with no relative sensor:
+
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> tables = build_detectors(scenario, scenario.formation_graph())
+        >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+        >>> _ = watcher.update_target(0.0, 1, [1.0, 0.0])  # m
+        >>> steps = watcher.advance(0.0)  # the end of the log: process step 0
+        >>> steps[0].holding, steps[0].alarm
+        (False, False)
+        """
         self._known(target)
         t = self._check_time(t, f"position of {target}")
         self._target[target].add(t, _planar(position, "position"))
@@ -230,7 +274,21 @@ class StreamingDetector:
         return self._advance_to(t)
 
     def advance(self, t: float) -> list[StreamStep]:
-        """Process every step up to time ``t`` (s) with the samples held (the end of a log)."""
+        """Process every step up to time ``t`` (s) with the samples held (the end of a log).
+
+        Examples
+        --------
+        No sample came: every step of the first 0.5 s holds (a gap), without an alarm:
+
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> tables = build_detectors(scenario, scenario.formation_graph())
+        >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+        >>> steps = watcher.advance(0.5)  # s
+        >>> len(steps), all(s.holding for s in steps), watcher.alarms
+        (51, True, [])
+        """
         return self._process_until(self._step_at_or_before(float(t)))
 
     # ------------------------------------------------------------------ the steps
@@ -360,7 +418,22 @@ class FleetDetector:
         self, t: float, vehicle: int, position: ArrayLike, velocity: ArrayLike | None = None
     ) -> list[tuple[int, StreamStep]]:
         """Vehicle ``vehicle``'s own position (m, world) at ``t`` (s), and optionally its
-        velocity (m/s); the steps it let the detectors process."""
+        velocity (m/s); the steps it let the detectors process.
+
+        Examples
+        --------
+        Vehicle 1's position goes to vehicle 2's detector of it (no relative sensor here):
+
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> tables = build_detectors(scenario, scenario.formation_graph())
+        >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+        >>> fleet = fd.FleetDetector({2: watcher})
+        >>> _ = fleet.update(0.0, 1, [1.0, 0.0])  # vehicle 1 at t = 0 s, m
+        >>> [(w, s.time_s, s.holding) for w, s in fleet.update(0.01, 1, [1.0, 0.0])]
+        [(2, 0.0, False)]
+        """
         out: list[tuple[int, StreamStep]] = []
         if vehicle in self.watchers:
             out += [(vehicle, s) for s in self.watchers[vehicle].update(t, position, velocity)]
@@ -377,7 +450,21 @@ class FleetDetector:
         relative_position: ArrayLike,
         relative_velocity: ArrayLike | None = None,
     ) -> list[tuple[int, StreamStep]]:
-        """Watcher ``watcher``'s measurement of ``target`` (m, world frame, target minus self)."""
+        """Watcher ``watcher``'s measurement of ``target`` (m, world frame, target minus self).
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> tables = build_detectors(scenario, scenario.formation_graph())
+        >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+        >>> fleet = fd.FleetDetector({2: watcher})
+        >>> _ = fleet.update(0.0, 2, [0.0, 0.0])  # vehicle 2's own position, m
+        >>> _ = fleet.update_relative(0.0, 2, 1, [1.0, 0.0])  # 2 sees 1, 1 m east, at t = 0 s
+        >>> [(w, s.target) for w, s in fleet.update_relative(0.01, 2, 1, [1.0, 0.0])]
+        [(2, 1)]
+        """
         if watcher not in self.watchers:
             known = ", ".join(map(str, sorted(self.watchers))) or "none"
             raise FormationDFDError(f"vehicle {watcher} watches nobody here (watchers: {known})")
@@ -387,5 +474,20 @@ class FleetDetector:
         return [(watcher, s) for s in steps]
 
     def advance(self, t: float) -> list[tuple[int, StreamStep]]:
-        """Process every watcher's steps up to ``t`` (s): the end of a log."""
+        """Process every watcher's steps up to ``t`` (s): the end of a log.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> from formation_dfd.simulation.detector_tables import build_detectors
+        >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, faults=[])
+        >>> tables = build_detectors(scenario, scenario.formation_graph())
+        >>> watcher = fd.StreamingDetector({1: tables.pair_detector(2, 1)}, dt=0.01)
+        >>> fleet = fd.FleetDetector({2: watcher})
+        >>> _ = fleet.update(0.0, 2, [0.0, 0.0])  # m
+        >>> _ = fleet.update_relative(0.0, 2, 1, [1.0, 0.0])
+        >>> steps = fleet.advance(1.0)  # the end of the log, s: steps 0..100 of watcher 2
+        >>> len(steps), fleet.alarms
+        (101, [])
+        """
         return [(w, s) for w, d in self.watchers.items() for s in d.advance(t)]

@@ -185,14 +185,17 @@ def _spread_labels(
             note.set_position(off)
             box = note.get_window_extent(renderer)
             cost = 0.0
-            # Outside the axes: as bad as covering a label.
-            cost += max(0.0, frame.x0 - box.x0) + max(0.0, box.x1 - frame.x1)
-            cost += max(0.0, frame.y0 - box.y0) + max(0.0, box.y1 - frame.y1)
+            # Outside the axes: as bad as covering a label (and the figure is laid out again
+            # around it when saved, which moves what was placed).
+            beyond = max(0.0, frame.x0 - box.x0) + max(0.0, box.x1 - frame.x1)
+            beyond += max(0.0, frame.y0 - box.y0) + max(0.0, box.y1 - frame.y1)
+            cost += 100.0 + beyond if beyond > 0.0 else 0.0
             for other in placed:
                 w = min(box.x1, other.x1) - max(box.x0, other.x0)
                 h = min(box.y1, other.y1) - max(box.y0, other.y0)
                 if w > -2.0 and h > -2.0:
-                    cost += (w + 2.0) * (h + 2.0)
+                    # Worse than covering two markers: a label must stay readable.
+                    cost += 100.0 + (w + 2.0) * (h + 2.0)
             inside = (
                 (points[:, 0] > box.x0 - marker)
                 & (points[:, 0] < box.x1 + marker)
@@ -570,13 +573,19 @@ def plot_residue_rms(
         return fig
     renderer = laid_out(fig)
     up = [(dx, dy) for dy in (16, 30, 44, 58) for dx in (0, -0.6 * dy - 8, 0.6 * dy + 8)]
-    up += [(-45, -16), (45, -16)]
+    # Wider for a crowded cell (a faulty watcher's alarms, seconds apart): sideways, below.
+    up += [(-45, -16), (45, -16), (-70, 8), (70, 8), (-60, -32), (60, -32), (0, -30)]
     labels = []
     for ax, items in to_label:
         legend = ax.get_legend()
         avoid = [legend.get_window_extent(renderer)] if legend is not None else []
         labels += _spread_labels(ax, renderer, items, up, avoid)
-    keep_layout(fig, labels, renderer)
+    # The labels were placed on this layout, clear of each other: keep it. A label that had to
+    # reach past its axes (a crowded cell) overhangs the margin rather than have the layout
+    # made again around it, which would move the axes under the labels placed.
+    for note in labels:
+        note.set_in_layout(False)
+    keep_layout(fig, [], renderer)
     return fig
 
 

@@ -49,8 +49,8 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
     >>> import formation_dfd as fd
     >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=2.0, faults=[])
     >>> figures = fd.plot_run(fd.simulate(scenario, seed=1))
-    >>> sorted(figures)[:3]
-    ['altitude', 'paths', 'residue_rms']
+    >>> sorted(figures)[:4]
+    ['altitude', 'paths', 'plan_residue', 'residue_rms']
     >>> import matplotlib.pyplot as plt
     >>> plt.close("all")
     """

@@ -398,7 +398,14 @@ class Scenario(_Section):
         )
 
     def formation_graph(self) -> FormationGraph:
-        """The sensing graph at t = 0."""
+        """The sensing graph at t = 0.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> print(fd.load_scenario("paper").override(n_vehicles=3, faults=[]).formation_graph())
+        2<-1, 3<-2
+        """
         try:
             if not self.graph.links:
                 return FormationGraph.string(self.n_vehicles)
@@ -416,7 +423,15 @@ class Scenario(_Section):
             raise ValueError(msg if msg.startswith("graph.") else f"graph: {msg}") from None
 
     def path(self) -> PlanarPath:
-        """The leader's reference path."""
+        """The leader's reference path.
+
+        Examples
+        --------
+        >>> import formation_dfd as fd
+        >>> path = fd.load_scenario("paper").path()  # the 100 m square of Sec. IV at 1 m/s
+        >>> path.name, path.length, path.period  # m, s
+        ('square', 400.0, 400.0)
+        """
         return self.trajectory.build()
 
     def override(self, *, source: str | None = None, **changes: Any) -> Scenario:
