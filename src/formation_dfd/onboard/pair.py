@@ -48,7 +48,7 @@ __all__ = ["PairDetector", "PairStep", "PlanChannel"]
 class PairStep:
     """What one sample gave: the residue and its windowed rms per planar axis (m), and whether
     the alarm was raised at this sample (``axis``: the axis that crossed, 2 for the plan
-    channel, else None); with the plan channel, its |r| (m/s) and threshold (m/s)."""
+    channel, else None); with the plan channel, its ``|r|`` (m/s) and threshold (m/s)."""
 
     residue: NDArray[np.float64]  # (2,) m
     rms: NDArray[np.float64]  # (2,) m
@@ -80,7 +80,7 @@ class PlanChannel:
         Its settings for the step
         (:func:`formation_dfd.simulation.detector_tables.plan_check_tables`).
     watched_is_leader : bool
-        The watched vehicle leads (its watchers hold |r| to the leader's corner threshold).
+        The watched vehicle leads (its watchers hold ``|r|`` to the leader's corner threshold).
     """
 
     def __init__(self, path: PlanarPath, tables, watched_is_leader: bool) -> None:
@@ -110,7 +110,8 @@ class PlanChannel:
         self.count = 0
 
     def step(self, k: int, y: NDArray[np.float64]) -> float:
-        """One step at ``k`` on the watched vehicle's estimated position ``y`` (m); |r| (m/s)."""
+        """One step at ``k`` on the watched vehicle's estimated position ``y`` (m); returns
+        ``|r|`` (m/s)."""
         t = self.tables
         if k % PLAN_LOOKUP_STEPS == 0:
             here, self.hint = plan_lookup(
@@ -150,7 +151,7 @@ class PlanChannel:
         return self.size
 
     def fired(self, k: int) -> bool:
-        """|r| has held at or above its threshold for the persistence, the channel armed."""
+        """``|r|`` has held at or above its threshold for the persistence, the channel armed."""
         return k >= self.tables.armed_step and self.count >= self.tables.persist_steps
 
 

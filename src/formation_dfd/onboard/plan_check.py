@@ -19,7 +19,7 @@ against it:
   estimate plus ``lookahead`` metres along its course, the plan averaged over ``window``
   metres, looked up every few steps), through a first-order lag τ_n (the vehicle's response
   to its feed-forward), then through the same L(z);
-* **residue** r = d − L(z) n (m/s, both axes) and its magnitude |r|, held against a
+* **residue** r = d − L(z) n (m/s, both axes) and its magnitude ``|r|``, held against a
   threshold (:func:`corner_threshold`): J_v on the plan's straight legs, J_c (larger) at a
   corner (a vertex where the plan turns by at least ``CORNER_MIN_TURN_DEG``, and the two ends
   of an open plan), where the string cuts the corner and the first-order model of the

@@ -52,7 +52,7 @@ class StaleSample(FormationDFDError, ValueError):
 class StreamStep:
     """One step of one pair: time (s), residue and its windowed rms per planar axis (m),
     whether the evaluation held (a gap), the alarm raised at this step, if any, and the plan
-    channel's |r| (m/s) where the pair runs it."""
+    channel's ``|r|`` (m/s) where the pair runs it."""
 
     time_s: float
     target: int
@@ -68,7 +68,7 @@ class StreamStep:
 class StreamAlarm:
     """An alarm: the watched vehicle, the time (s), the axis (0: x, 1: y; 2: the plan
     channel) and its size: the windowed rms that crossed J_th (m), or for the plan channel
-    its |r| and threshold (m/s)."""
+    its ``|r|`` and threshold (m/s)."""
 
     target: int
     time_s: float

@@ -306,7 +306,7 @@ def _alarm_style(watched: int, kind: str) -> dict:
 
 def alarm_rms(result: SimulationResult, alarm: Alarm) -> float:
     """Where an alarm sits on the residue-rms axes, m: its crossing rms; for an alarm of the
-    plan channel (whose size is |r| in m/s), the larger axis's residue rms of its slot at the
+    plan channel (whose size is ``|r|`` in m/s), the larger axis's residue rms of its slot at the
     first recorded sample from its time on (inf if none is recorded: drawn on the top edge)."""
     if alarm.channel != "plan":
         return alarm.rms_m
@@ -591,7 +591,7 @@ def plot_residue_rms(
 
 # ------------------------------------------------------------------- the plan channel
 def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None = None) -> Figure:
-    """The plan channel of every watcher (docs/detection.md, D13): |r|, the watched vehicle's
+    """The plan channel of every watcher (docs/detection.md, D13): ``|r|``, the watched vehicle's
     estimated velocity against the plan's where it will be (m/s), and the threshold it is
     held against (dashed: J_v on the straight legs, J_c at a corner decaying along the next
     leg), one colour per watched vehicle; fault times (dash-dot), the alarms of this channel
