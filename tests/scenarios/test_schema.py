@@ -205,3 +205,28 @@ def test_key_paths_are_written_one_way_and_once():
     assert "graph.links: key 'x'" in message and "graph: graph" not in message
     message = _error({"guidance": {"feedforward_window": -1.0}})
     assert "guidance.feedforward_window must" in message and "guidance: guidance" not in message
+
+
+@given(
+    straight=st.floats(min_value=0.01, max_value=2.0),
+    corner=st.floats(min_value=0.01, max_value=2.0),
+    leader=st.floats(min_value=0.01, max_value=2.0),
+)
+def test_the_plan_channels_corner_thresholds_are_at_least_the_straight_one(
+    straight, corner, leader
+):
+    # The corner allowance decays towards J_v (docs/detection.md, D13): a J_c below J_v is
+    # refused in one line naming the key; any other combination loads.
+    detection = {
+        "enabled": True,
+        "plan_check": True,
+        "plan_threshold": straight,
+        "plan_corner_threshold": corner,
+        "plan_leader_corner_threshold": leader,
+    }
+    if min(corner, leader) < straight:
+        message = _error({"detection": detection})
+        low = "plan_corner_threshold" if corner < straight else "plan_leader_corner_threshold"
+        assert low in message and "plan_threshold" in message
+    else:
+        assert scenario_from_dict({"detection": detection}).detection.plan_threshold == straight

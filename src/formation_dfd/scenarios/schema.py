@@ -208,6 +208,19 @@ class DetectionSpec(_Section):
     sensing_range: Annotated[float, Strict(), Field(gt=0)] = math.inf  # m; inf: unlimited
     safety_distance: PositiveReal = 0.3  # m: closer than this, two vehicles are flagged
 
+    @model_validator(mode="after")
+    def _corner_allowance_above_the_straight_threshold(self) -> DetectionSpec:
+        # The corner threshold decays towards J_v along the next leg: below J_v it would
+        # tighten the threshold at the corners, where the string strays most.
+        for name in ("plan_corner_threshold", "plan_leader_corner_threshold"):
+            if getattr(self, name) < self.plan_threshold:
+                raise ValueError(
+                    f"detection.{name} = {getattr(self, name)} m/s is below plan_threshold = "
+                    f"{self.plan_threshold} m/s; a corner's threshold must be at least the "
+                    "straight legs'"
+                )
+        return self
+
 
 class Scenario(_Section):
     """A complete, validated scenario. Build one with :func:`load_scenario` or
