@@ -438,3 +438,29 @@ def test_cli_writes_the_analysis_folder(tmp_path, capsys):
     assert main(["analyze", str(folder)]) == 0
     assert json.loads((out / "analysis.json").read_text())["options"]["target_rate"] == 0.01
     assert doc["roc"][0]["chosen"]["scale"] is not None
+
+
+def test_detections_within_10_s_and_by_the_plan_channel(tmp_path):
+    # Four motor-offs on 3 (t_f = 100 s), found by 4: at +2 s by the plan channel, at +3 s by
+    # the residue, at +12 s by the plan channel (found, not within 10 s), and never.
+    found = [(2.0, "plan"), (3.0, "acceleration"), (12.0, "plan"), None]
+    rows = []
+    for seed, hit in enumerate(found):
+        fault = {"vehicle": 3, "kind": "motor_off", "time": 100.0}
+        alarms = []
+        if hit is not None:
+            delay, channel = hit
+            alarms = [{**alarm(4, 3, 100.0 + delay, "detection"), "channel": channel}]
+            fault |= {"detected": 1, "detected_by": 4, "delay_s": delay}
+        else:
+            fault |= {"detected": 0}
+        rows.append(
+            {"params": params(seed, [fault]), "faults": [fault], "alarms": alarms,
+             "n_detected": int(hit is not None)}
+        )  # fmt: skip
+    doc = analyze(write_db(tmp_path / "c", rows), write=False)
+    (pooled,) = [d for d in doc["detection"] if d["vehicle"] is None]
+    assert (pooled["detected"]["k"], pooled["detected"]["n"]) == (3, 4)
+    assert (pooled["detected_within"]["k"], pooled["detected_within_s"]) == (2, 10.0)
+    assert pooled["by_plan_channel"] == 2
+    assert "| 3/4 = 75 % [19.4, 99.4] % | 2/4 = 50 %" in summary_markdown(doc)

@@ -339,12 +339,14 @@ def _detection_rows(runs: Sequence[Run], condition: str) -> list[dict[str, Any]]
     faulty vehicle (``vehicle`` None), then per vehicle with the vehicles that failed beside
     it in the same run (``together``, () for a fault alone)."""
     groups: dict[tuple, list[RunFault]] = defaultdict(list)
+    channel: dict[int, str | None] = {}  # id(fault) -> the channel of the alarm that found it
     for r in runs:
         for f in r.faults:
             size = None if f.size is None else float(f.size)
             together = tuple(v for v in r.faulty if v != f.vehicle)
             groups[(f.kind, size, len(r.faults), None, None)].append(f)
             groups[(f.kind, size, len(r.faults), f.vehicle, together)].append(f)
+            channel[id(f)] = _detecting_channel(r, f)
 
     def order(key: tuple) -> tuple:
         kind, size, n, vehicle, together = key
@@ -361,6 +363,7 @@ def _detection_rows(runs: Sequence[Run], condition: str) -> list[dict[str, Any]]
         kind, size, n, vehicle, together = key
         members = groups[key]
         hits = [f for f in members if f.detected == 1]
+        soon = [f for f in hits if f.delay_s is not None and f.delay_s <= WITHIN_S]
         rows.append(
             {
                 "condition": condition,
@@ -370,10 +373,33 @@ def _detection_rows(runs: Sequence[Run], condition: str) -> list[dict[str, Any]]
                 "vehicle": vehicle,
                 "together": None if together is None else list(together),
                 "detected": proportion(len(hits), len(members)),
+                "detected_within_s": WITHIN_S,
+                "detected_within": proportion(len(soon), len(members)),
+                "by_plan_channel": sum(1 for f in hits if channel[id(f)] == "plan"),
                 "delay_s": _quantiles([f.delay_s for f in hits]),
             }
         )
     return rows
+
+
+WITHIN_S = 10.0  # s: issue 16's horizon for "found" (a 50 % loss found within 10 s)
+
+
+def _detecting_channel(run: Run, fault: RunFault) -> str | None:
+    """The channel ("acceleration" or "plan") of the alarm that detected ``fault``: its
+    watcher's alarm about the faulty vehicle at t_f + delay (None if undetected or unknown;
+    alarms recorded before the plan channel existed carry no channel: "acceleration")."""
+    if fault.detected != 1 or fault.delay_s is None:
+        return None
+    at = fault.time + fault.delay_s
+    for a in run.alarms:
+        if (
+            a.get("watcher") == fault.detected_by
+            and a.get("watched") == fault.vehicle
+            and abs(float(a.get("time_s", math.nan)) - at) < 1e-6
+        ):
+            return a.get("channel", "acceleration")
+    return None
 
 
 # ---------------------------------------------------------------------- ROC
@@ -756,6 +782,8 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
                 "vehicle",
                 "in the same run",
                 "detected",
+                "within 10 s",
+                "by the plan channel",
                 "median delay (s)",
                 "90 % (s)",
                 "worst (s)",
@@ -768,6 +796,8 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
                     "all" if d["vehicle"] is None else d["vehicle"],
                     _together_text(d),
                     _pct(d["detected"]),
+                    _pct(d.get("detected_within")),
+                    str(d.get("by_plan_channel", "–")),
                     _num(d["delay_s"]["median"]),
                     _num(d["delay_s"]["p90"]),
                     _num(d["delay_s"]["worst"]),
@@ -787,7 +817,9 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
             f"({roc['fault_free_runs']} fault-free, {roc.get('faults', '?')} faults); a fault "
             f"is detected when a watcher of its vehicle reaches s·J_th within "
             f"{roc['horizon_s']:g} s of its onset; false alarm: any watcher at or above s·J_th "
-            "before the run's first fault.",
+            "before the run's first fault. The curves are those of the residue's rms (its "
+            "stored envelopes); the plan channel's alarms, where it runs, are in the tables "
+            "above, not here.",
             "",
         ]
         out += _table(
