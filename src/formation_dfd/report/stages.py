@@ -107,6 +107,16 @@ FIGURES: tuple[tuple[str, str, str, str, str], ...] = (
         "about their healthy predecessors.",
     ),
     (
+        "plan_channel",
+        "experiment",
+        "figures/plan_residue",
+        "Every watcher's plan channel (not in the paper)",
+        "The watched vehicle's estimated velocity against the mission plan's where it will be "
+        "(|r|, m/s), with its threshold: J_v on the straight legs, the corner's allowance "
+        "decaying along the next leg (docs/detection.md, D13); shaded, the start of the "
+        "mission before the channel is armed.",
+    ),
+    (
         "singular_values",
         "design",
         "singular_values",
