@@ -245,3 +245,18 @@ def test_the_flight_close_up_follows_the_formation_not_a_vehicle_flying_away():
         assert data["centres"][k] == [round(tk - 4.0, 3), 0.0]
     script = flight_script()
     assert "D.centres ? D.centres[k2]" in script and "D.half_view_m ||" in script
+
+
+def test_telemetry_detectors_run_the_residue_alone_without_the_flights_plan(tmp_path, capsys):
+    # The tables borrow the paper's detector settings, not its 100 m square: the plan channel
+    # (docs/detection.md, D13), which needs the plan the vehicles flew, stays off, and asking
+    # for it in the formation file is refused in one line.
+    from formation_dfd.errors import ScenarioError
+    from formation_dfd.workflows.detect import formation_detectors
+
+    path = tmp_path / "f.toml"
+    path.write_text('follows = { "2" = 1 }\n')
+    assert formation_detectors(read_formation(path)).plan is None
+    path.write_text('follows = { "2" = 1 }\n[detection]\nplan_check = true\n')
+    with pytest.raises(ScenarioError, match="plan_check = true needs the mission plan"):
+        formation_detectors(read_formation(path))

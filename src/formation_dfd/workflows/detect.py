@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from formation_dfd.errors import CommandFailed
+from formation_dfd.errors import CommandFailed, ScenarioError
 from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
 
 if TYPE_CHECKING:
@@ -188,7 +188,15 @@ def formation_detectors(
     from formation_dfd.simulation.detector_tables import build_detectors
 
     links = {str(v): list(row) for v, row in plan.follows.items()}
-    detection = {"thresholds": "analytic", **plan.detection}
+    if plan.detection.get("plan_check"):
+        raise ScenarioError(
+            f"{plan.source}: [detection] plan_check = true needs the mission plan the "
+            "vehicles flew, which a formation file does not carry yet; remove it (the "
+            "residue of Eq. (13) runs alone on telemetry)"
+        )
+    # The paper's scenario lends its detectors' settings, not its plan (its 100 m square):
+    # without the flights' own plan the plan channel (docs/detection.md, D13) stays off.
+    detection = {"thresholds": "analytic", **plan.detection, "plan_check": False}
     detection |= {"enabled": True, "recovery": False}
     if design is not None:
         detection["design"] = str(design)
