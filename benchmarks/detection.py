@@ -13,7 +13,8 @@ every figure, ``--workers N`` processes, default the core count). It prints:
 4. fault-free runs over noise seeds 0.. on the square and on the circle, with the exact onboard
    model and with the two model errors of ``ONBOARD_ERRORS``: alarms (every one is false), by
    cause, and the largest fault-free rms over the threshold;
-5. the cost: the paper run with the detectors against the same run without them, best of 5.
+5. the cost: the paper run with the detectors against the same run without them, and with the
+   residue alone (``detection.plan_check = false``), best of 5, interleaved.
 
 Seeds: faults runs use seeds 0..; the calibrated thresholds of ``formation-dfd thresholds``
 use seeds from 1,000,000, so the false-alarm figures here are not their calibration data.
@@ -185,11 +186,15 @@ def speed(repeats: int) -> dict[str, float]:
 
     sc = load_scenario("paper")
     off = sc.override(detection={"enabled": False})
-    simulate(sc)
-    simulate(off)
-    with_det = min(simulate(sc).wall_time_s for _ in range(repeats))
-    without = min(simulate(off).wall_time_s for _ in range(repeats))
-    return {"with_s": with_det, "without_s": without, "ratio": with_det / without}
+    residue_only = sc.override(detection={"plan_check": False})
+    runs = {"with_s": sc, "without_s": off, "residue_only_s": residue_only}
+    for scenario in runs.values():
+        simulate(scenario)
+    best = {key: math.inf for key in runs}
+    for _ in range(repeats):  # interleaved: the three see the same load
+        for key, scenario in runs.items():
+            best[key] = min(best[key], simulate(scenario).wall_time_s)
+    return {**best, "ratio": best["with_s"] / best["without_s"]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -295,7 +300,8 @@ def _print(out: dict[str, Any]) -> None:
     s = out["speed"]
     print(
         f"speed: paper run {s['with_s']:.3f} s with detectors, {s['without_s']:.3f} s without "
-        f"({s['ratio']:.2f}x)"
+        f"({s['ratio']:.2f}x); {s['residue_only_s']:.3f} s with the residue alone (no plan "
+        "channel)"
     )
     for key, value in out.items():
         if " / " in key:
