@@ -71,7 +71,7 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
         if {3, 7} <= watchers:
             jobs.append(("fig6", _figure("detection", "plot_fig6", result), 0.25))
         if np.isfinite(result.traces.plan_residue).any():
-            jobs.append(("plan_residue", _figure("detection", "plot_plan_residue", result), 0.5))
+            jobs.append(("plan_residue", _figure("detection", "plot_plan_residue", result), 0.85))
         if result.detection.recoveries or any(
             f.time <= result.time[-1] for f in result.scenario.faults
         ):
