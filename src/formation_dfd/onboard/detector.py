@@ -40,6 +40,7 @@ from collections import namedtuple
 
 from formation_dfd.compiled import jit_inline, jit_internal, jit_stage, jit_stage_cached
 from formation_dfd.onboard.plan_check import (
+    PLAN_LOOKUP_STEPS,
     corner_threshold,
     plan_lookup,
     plan_start,
@@ -125,12 +126,11 @@ D_PLAN_THRESHOLD = 11  # m/s, J_v on the straight legs
 D_PLAN_CORNER_THRESHOLD = 12  # m/s, J_c near a corner
 D_PLAN_BEFORE = 13  # m ahead of a corner from which J_c holds
 D_PLAN_ARMED = 14  # first step of the mission at which the plan channel may alarm
-D_PLAN_LOOKUP = 15  # steps between two look-ups of the plan
-D_PLAN_MIN_SPEED = 16  # m/s: below it the watched vehicle's course is held
-D_PLAN_DECAY = 17  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
-D_PLAN_PERSIST = 18  # steps |r| must stay at or above its threshold before an alarm
-D_PLAN_LEADER_CORNER = 19  # m/s, J_c of the leader's watchers (class 0: it flies the plan)
-N_DCFG = 20
+D_PLAN_MIN_SPEED = 15  # m/s: below it the watched vehicle's course is held
+D_PLAN_DECAY = 16  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
+D_PLAN_PERSIST = 17  # steps |r| must stay at or above its threshold before an alarm
+D_PLAN_LEADER_CORNER = 18  # m/s, J_c of the leader's watchers (class 0: it flies the plan)
+N_DCFG = 19
 
 # AlarmLog.axis of an alarm of the plan channel (0 and 1: the x and y rms of Eq. (15)'s residue).
 AXIS_PLAN = 2
@@ -465,7 +465,7 @@ def _plan_channel(v, m, j, k, yx, yy, det, dcfg):
     been at or above its threshold (``det.pcount``). At each look-up of the plan it also sets
     that threshold (``det.pthr``, :func:`corner_threshold`)."""
     closed = det.plan_closed[0] > 0
-    if k % int(dcfg[D_PLAN_LOOKUP]) == 0:
+    if k % PLAN_LOOKUP_STEPS == 0:
         here, seg = plan_lookup(
             det.plan_vertices,
             det.plan_cum,

@@ -27,8 +27,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from formation_dfd.errors import ModelError
 from formation_dfd.onboard.chain import DiscreteChain
-from formation_dfd.onboard.detector import chain_start, chain_step, crossing, window_push
+from formation_dfd.onboard.detector import (
+    AXIS_PLAN,
+    chain_start,
+    chain_step,
+    crossing,
+    window_push,
+)
 from formation_dfd.onboard.plan_check import (
+    PLAN_LOOKUP_STEPS,
     corner_threshold,
     plan_lookup,
     plan_start,
@@ -38,8 +45,6 @@ from formation_dfd.onboard.plan_check import (
 if TYPE_CHECKING:
     from formation_dfd.trajectories.path import PlanarPath
 
-# The loop looks the plan up every this many steps (simulation.kernel.PLAN_LOOKUP_STEPS).
-PLAN_LOOKUP_STEPS = 10
 
 __all__ = ["PairDetector", "PairStep", "PlanChannel"]
 
@@ -63,9 +68,6 @@ class PairStep:
         if self.axis is None:
             return None
         return "plan" if self.axis == AXIS_PLAN else "acceleration"
-
-
-AXIS_PLAN = 2  # PairStep.axis of an alarm of the plan channel (onboard.detector.AXIS_PLAN)
 
 
 class PlanChannel:

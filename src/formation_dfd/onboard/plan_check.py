@@ -41,6 +41,7 @@ from formation_dfd.trajectories.path import PlanarPath, project_onto_path
 
 __all__ = [
     "CORNER_MIN_TURN_DEG",
+    "PLAN_LOOKUP_STEPS",
     "corner_arcs",
     "corner_threshold",
     "plan_lookup",
@@ -51,6 +52,10 @@ __all__ = [
 # A vertex where the plan turns by less than this is not a corner: a circle drawn as a polygon
 # turns by 360°/n at each vertex (3.6° for the 100-segment circle), which the lag follows.
 CORNER_MIN_TURN_DEG = 15.0
+
+# The plan is looked up every this many steps (10 Hz at dt = 10 ms): by each vehicle's own
+# feed-forward (simulation.kernel) and by the plan channel of its watchers.
+PLAN_LOOKUP_STEPS = 10
 
 
 def corner_arcs(path: PlanarPath, min_turn_deg: float = CORNER_MIN_TURN_DEG) -> np.ndarray:

@@ -683,7 +683,8 @@ def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None =
     shown = "" if len(chosen) == total else f" ({len(chosen)} of {total} watchers)"
     fig.suptitle(
         "Plan channel: the watched vehicle's velocity against the plan's (D13); thresholds "
-        f"dashed, grey: not yet armed (the first {armed:g} s)" + shown,
+        f"dashed, grey: not yet armed (the first {armed:g} s); titles and markers: this "
+        "channel's alarms" + shown,
         fontsize=10,
     )
     return fig

@@ -32,7 +32,6 @@ from formation_dfd.onboard.detector import (
     D_PLAN_GAIN,
     D_PLAN_LEADER_CORNER,
     D_PLAN_LOOKAHEAD,
-    D_PLAN_LOOKUP,
     D_PLAN_MIN_SPEED,
     D_PLAN_ON,
     D_PLAN_PERSIST,
@@ -499,7 +498,6 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
     dcfg[D_ORPHAN] = float(ORPHAN_LEAD if sc_orphan == "lead" else ORPHAN_HOVER)
     dcfg[D_RANGE] = inputs.cfg[kernel.C_SENSING_RANGE]
     dcfg[D_SELF_LIMIT] = inputs.cfg[kernel.C_SELF_LIMIT]
-    dcfg[D_PLAN_LOOKUP] = float(kernel.PLAN_LOOKUP_STEPS)
     if plan is not None:
         dcfg[D_PLAN_ON] = 1.0
         dcfg[D_PLAN_ALPHA] = plan.alpha

@@ -49,6 +49,7 @@ from formation_dfd.onboard.detector import (
     detect_all,
     pair_threshold,
 )
+from formation_dfd.onboard.plan_check import PLAN_LOOKUP_STEPS
 from formation_dfd.trajectories.path import lead_in_arc, project_onto_path, reference_point
 from formation_dfd.vehicle.dynamics import (
     K_DRAG_X,
@@ -166,7 +167,6 @@ MEAS_NAMES: tuple[str, ...] = (
     "compass_yaw",
 )
 
-PLAN_LOOKUP_STEPS = 10  # the plan feed-forward looks up the vehicle's plan segment at 10 Hz
 
 STATUS_COMPLETE = 0
 STATUS_NAN = 1
