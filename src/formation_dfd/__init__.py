@@ -45,6 +45,7 @@ _ORIGINS = {
     "NavigationParams": "formation_dfd.navigation",
     "PlanarPath": "formation_dfd.trajectories",
     "Scenario": "formation_dfd.scenarios",
+    "ImuSpec": "formation_dfd.sensors",
     "SensorSpec": "formation_dfd.sensors",
     "SensorSuite": "formation_dfd.sensors",
     "SimulationResult": "formation_dfd.results",

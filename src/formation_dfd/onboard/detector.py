@@ -90,6 +90,7 @@ Detector = namedtuple(
         "design_of",  # (n, 2) the design row watcher v runs on a watched vehicle of class c
         "suspects",  # (n, K) 0-based vehicles each vehicle has raised an alarm about, −1 pad
         "self_suspect",  # (n,) bool: the vehicle's own-consistency check has failed
+        "suspect_step",  # (n,) int: the step it suspected itself, until it flies safe (−1)
         "work",  # (S,) scratch for the state update
         # The plan channel (onboard.plan_check), per slot:
         "pw",  # (n, L, 2) m: low-pass of y
@@ -130,7 +131,9 @@ D_PLAN_MIN_SPEED = 15  # m/s: below it the watched vehicle's course is held
 D_PLAN_DECAY = 16  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
 D_PLAN_PERSIST = 17  # steps |r| must stay at or above its threshold before an alarm
 D_PLAN_LEADER_CORNER = 18  # m/s, J_c of the leader's watchers (class 0: it flies the plan)
-N_DCFG = 19
+D_SUSPECT_HOLD = 19  # steps a suspect keeps flying its law before it flies the safe action
+D_SUSPECT_HOVER = 20  # 1: a suspect's safe action is to hover; 0: to fly its slot of the plan
+N_DCFG = 21
 
 # AlarmLog.axis of an alarm of the plan channel (0 and 1: the x and y rms of Eq. (15)'s residue).
 AXIS_PLAN = 2
@@ -435,26 +438,41 @@ def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
 
 
 @jit_internal
-def _check_self(v, k, ob, det, mission, rlog, limit, recovery, orphan):
+def _check_self(v, k, ob, det, mission, rlog, limit, recovery, hold, hover):
     """Vehicle v's own-consistency check (issue 16, item 5): a vehicle whose sensors disagree
     with its own model of itself (the largest of its NIS statistics above ``limit``, see
     :func:`formation_dfd.simulation.kernel._consistency`) suspects itself, once. With recovery
     on it stops following (its alarms about others then trigger no re-link: they are kept as
     the alarms of a suspect) and flies the safe action; the event is logged as a recovery with
-    outcome SELF_SUSPECT (dropped: itself)."""
+    outcome SELF_SUSPECT (dropped: itself). It flies the safe action ``detection.suspect_hold``
+    later (:func:`_fly_safe`)."""
     worst = 0.0
     for g in range(ob.consistency.shape[1]):
         worst = max(worst, ob.consistency[v, g])
     if worst <= limit:
         return
     det.self_suspect[v] = True
-    links, link_gains = ob.links, ob.link_gains
     if recovery:
-        for m in range(links.shape[1]):
-            link_gains[v, m] = 0.0
-        mission.role[v] = ROLE_LEADER if orphan == ORPHAN_LEAD else ROLE_HOVER
-        ob.gf_ok[v] = False
-    _log_recovery(rlog, v, k, v, SELF_SUSPECT, links, link_gains)
+        det.suspect_step[v] = k
+        _fly_safe(v, k, ob, det, mission, hold, hover)  # at once when hold is 0
+    _log_recovery(rlog, v, k, v, SELF_SUSPECT, ob.links, ob.link_gains)
+
+
+@jit_internal
+def _fly_safe(v, k, ob, det, mission, hold, hover):
+    """A suspect vehicle ``hold`` steps after it suspected itself: it stops following and
+    flies the safe action (hover where it is, or fly its slot of the plan as a leader). The
+    hold lets its watchers see the fault's own motion first: a safe action flown at once
+    changes the motion they judge it by (docs/detection.md, D11)."""
+    start = det.suspect_step[v]
+    if start < 0 or k < start + hold:
+        return
+    for m in range(ob.links.shape[1]):
+        ob.link_gains[v, m] = 0.0
+    mission.role[v] = ROLE_HOVER if hover else ROLE_LEADER
+    ob.gf_ok[v] = False
+    ob.inertial[v] = True  # from now on it navigates from its IMU, if it has one
+    det.suspect_step[v] = -1
 
 
 @jit_internal
@@ -521,9 +539,13 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     self_limit = dcfg[D_SELF_LIMIT]
     plan_on = dcfg[D_PLAN_ON] > 0.0
     plan_gain = dcfg[D_PLAN_GAIN] if plan_on else 0.0
+    hold = int(dcfg[D_SUSPECT_HOLD])
+    hover = dcfg[D_SUSPECT_HOVER] > 0.0
     for v in range(est.shape[0]):
-        if self_limit > 0.0 and not det.self_suspect[v]:
-            _check_self(v, k, ob, det, mission, rlog, self_limit, recovery, orphan)
+        if self_limit > 0.0:
+            if not det.self_suspect[v]:
+                _check_self(v, k, ob, det, mission, rlog, self_limit, recovery, hold, hover)
+            _fly_safe(v, k, ob, det, mission, hold, hover)
         n_pending = 0
         for m in range(links.shape[1]):
             j = links[v, m]

@@ -87,6 +87,7 @@ from formation_dfd.simulation.kernel import (
     C_HEADING_MIN_SPEED,
     C_HOVER_TRIM,
     C_IDEAL,
+    C_IMU,
     C_KD,
     C_KP,
     C_RELINK_BLEND,
@@ -103,6 +104,8 @@ from formation_dfd.simulation.kernel import (
     C_SIGMA_SONAR,
     C_SIGMA_TILT,
     C_SPACING,
+    C_SUSPECT_HOLD,
+    C_SUSPECT_HOVER,
     C_TAU_I,
     C_TILT_D,
     C_TILT_I,
@@ -403,7 +406,7 @@ class _Fleet:
     state: np.ndarray  # (n, 12) true state
     est: np.ndarray  # (n, 12) onboard estimate
     unreleased: np.ndarray  # (n, 2) GPS corrections of est[:, :2] not yet released, m
-    consistency: np.ndarray  # (n, 4) exponential mean of the NIS: gps, sonar, tilt, compass
+    consistency: np.ndarray  # (n, 5) exponential mean of the NIS: gps, sonar, tilt, compass, imu
     meas: np.ndarray  # (n, 6) held own-sensor samples
     rel: np.ndarray  # (n, L, 4) relative position and velocity estimate of each link, m, m/s
     rel_ok: np.ndarray  # (n, L) bool: the link's relative estimate is initialised
@@ -439,7 +442,7 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         state=state,
         est=state.copy(),
         unreleased=np.zeros((n, 2)),
-        consistency=np.zeros((n, 4)),
+        consistency=np.zeros((n, 5)),
         meas=np.zeros((n, 6)),
         rel=rel,
         rel_ok=valid.copy(),
@@ -500,6 +503,9 @@ class _Detectors:
     orphan_role: int  # ROLE_HOVER or ROLE_LEADER
     self_limit: float  # mean NIS above which a vehicle suspects itself (0: no check)
     self_suspect: np.ndarray  # (n,) bool
+    suspect_step: np.ndarray  # (n,) int: the step it suspected itself, until it flies safe (−1)
+    suspect_hold: int  # steps
+    suspect_role: int  # ROLE_HOVER or ROLE_LEADER: the safe action
     sensing_range: float  # m
     alarms: list[Alarm]
     recoveries: list[Recovery]
@@ -574,6 +580,9 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
         orphan_role=ROLE_LEADER if inputs.orphan == "lead" else ROLE_HOVER,
         self_limit=float(inputs.cfg[C_SELF_LIMIT]),
         self_suspect=np.zeros(n, bool),
+        suspect_step=np.full(n, -1),
+        suspect_hold=int(inputs.cfg[C_SUSPECT_HOLD]),
+        suspect_role=ROLE_HOVER if inputs.cfg[C_SUSPECT_HOVER] > 0.0 else ROLE_LEADER,
         sensing_range=float(inputs.cfg[C_SENSING_RANGE]),
         alarms=[],
         recoveries=[],
@@ -847,9 +856,14 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
         for v in suspects_now:
             det.self_suspect[v] = True
             if det.recovery:
-                fleet.link_gains[v] = 0.0
-                fleet.role[v] = det.orphan_role
-                fleet.gf_ok[v] = False
+                det.suspect_step[v] = k
+        # The safe action, suspect_hold steps after the suspicion (the kernel's _fly_safe).
+        due = (det.suspect_step >= 0) & (k >= det.suspect_step + det.suspect_hold)
+        for v in np.flatnonzero(due):
+            fleet.link_gains[v] = 0.0
+            fleet.role[v] = det.suspect_role
+            fleet.gf_ok[v] = False
+            det.suspect_step[v] = -1
     run = (links >= 0) & det.watch & fleet.rel_ok  # (n, L)
     y = (est[:, None, 0:2] - fleet.unreleased[:, None, :]) + rel[..., 0:2]  # (n, L, 2) m
     start = run & ~det.ok
@@ -1557,6 +1571,11 @@ def simulate_reference(
         Traces of ``n_steps // inputs.rec_every + 1`` samples (fewer after a NaN stop), the
         status and the final state.
     """
+    if inputs.cfg[C_IMU] > 0.0 and inputs.cfg[C_IDEAL] <= 0.0:
+        raise ValueError(
+            "the NumPy mirror does not fly sensors.imu (the kernel's _inertial_step) yet; "
+            "mirror a scenario with sensors.imu.enabled = false"
+        )
     n_steps = inputs.n_steps if n_steps is None else int(n_steps)
     rng = np.random.default_rng(seed)
     cfg, p, dt = inputs.cfg, inputs.params, float(inputs.cfg[C_DT])

@@ -15,7 +15,7 @@ import numpy as np
 from formation_dfd.formation.graph import marked_upstream
 from formation_dfd.interrupts import deferred
 from formation_dfd.results.folder import staged_folder
-from formation_dfd.sensors.suite import MEASURED_NAMES, MEASURED_UNITS
+from formation_dfd.sensors.suite import CONSISTENCY_SENSORS, MEASURED_NAMES, MEASURED_UNITS
 from formation_dfd.vehicle.dynamics import STATE_NAMES, STATE_UNITS
 
 if TYPE_CHECKING:
@@ -106,7 +106,6 @@ DETECTOR_POSITION_NAME = "own position the detectors read (GPS corrections relea
 CONSISTENCY_NAME = "own-consistency: mean normalised innovation squared"
 PLAN_RESIDUE_NAME = "plan channel: |velocity - plan velocity| of the watched vehicle"
 PLAN_THRESHOLD_NAME = "plan channel: threshold (J_v, or J_c near a corner)"
-CONSISTENCY_SENSORS = ("gps", "sonar", "tilt", "compass")
 
 
 @dataclass(frozen=True)
@@ -118,8 +117,9 @@ class Traces:
     # (.., 2) m: the own position (x, y) the detectors read: the estimate with each GPS
     # correction released over detection.gps_release (equal to estimate[..., :2] when 0)
     detector_position: np.ndarray
-    # (.., 4) own-consistency: exponential mean of the normalised innovation squared of the
-    # GPS, sonar, tilt and compass (1 while the vehicle's model of itself holds)
+    # (.., 5) own-consistency: exponential mean of the normalised innovation squared of the
+    # GPS, sonar, tilt and compass, and of the IMU's measured-against-commanded acceleration
+    # (each 1 while the vehicle's model of itself holds)
     consistency: np.ndarray
     measured: np.ndarray  # (.., 6) held sensor outputs
     relative: np.ndarray  # (.., 2) held range (m) and bearing (rad) to the first sensed vehicle
@@ -155,7 +155,7 @@ class Traces:
             state=np.full((*shape, 12), np.nan),
             estimate=np.full((*shape, 12), np.nan),
             detector_position=np.full((*shape, 2), np.nan),
-            consistency=np.full((*shape, 4), np.nan),
+            consistency=np.full((*shape, 5), np.nan),
             measured=np.full((*shape, 6), np.nan),
             relative=np.full((*shape, 2), np.nan),
             forces=np.full((*shape, 4), np.nan),

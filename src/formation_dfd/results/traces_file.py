@@ -117,7 +117,7 @@ def _data(result: SimulationResult) -> dict[str, np.ndarray]:
 
 def _coordinates(result: SimulationResult) -> list[tuple[str, str, Any, dict[str, str]]]:
     """Name, dimension, values and attributes of each coordinate, in the Dataset's order."""
-    from formation_dfd.sensors.suite import MEASURED_NAMES, MEASURED_UNITS
+    from formation_dfd.sensors.suite import CONSISTENCY_SENSORS, MEASURED_NAMES, MEASURED_UNITS
     from formation_dfd.vehicle.dynamics import STATE_NAMES, STATE_UNITS
 
     tr = result.traces
@@ -131,7 +131,7 @@ def _coordinates(result: SimulationResult) -> list[tuple[str, str, Any, dict[str
         ("motor", "motor", [1, 2, 3, 4], {}),
         ("axis_pr", "axis_pr", ["pitch", "roll"], {}),
         ("axis_xy", "axis_xy", ["x", "y"], {}),
-        ("consistency_sensor", "consistency_sensor", ["gps", "sonar", "tilt", "compass"], {}),
+        ("consistency_sensor", "consistency_sensor", list(CONSISTENCY_SENSORS), {}),
         ("link", "link", np.arange(tr.links.shape[2]), {}),
         ("slot", "slot", np.arange(tr.residue.shape[2]), {}),
     ]

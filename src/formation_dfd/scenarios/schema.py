@@ -190,6 +190,13 @@ class DetectionSpec(_Section):
     # then re-link nobody and it flies `orphan` (onboard/detector.py; docs/detection.md, D11).
     self_check_limit: NonNegativeReal = 0.0  # mean NIS that makes it suspect (0: no check)
     self_check_window: PositiveReal = 1.0  # s, τ_c of the NIS's exponential mean
+    # With an IMU, a healthy step's acceleration differs from what the vehicle's model predicts
+    # by the accelerometer's noise and by the model's own error, mostly the drag on the
+    # estimated velocity (c/m ≈ 0.93 1/s times its error): measured, 0.027 m/s² on the square.
+    self_check_model_sigma: PositiveReal = 0.03  # m/s², that error's σ in the check's normaliser
+    # A suspect keeps flying its law for suspect_hold, then flies the safe action.
+    suspect_hold: NonNegativeReal = 0.0  # s
+    suspect_action: Literal["hover", "lead"] = "lead"  # stop where it is, or fly its slot
     # The plan channel: the watched vehicle's velocity against the plan's where it will be
     # (onboard/plan_check.py; docs/detection.md, D13), beside the paper's residue.
     plan_check: bool = False  # on beside Eq. (13)'s residue

@@ -40,6 +40,8 @@ from formation_dfd.onboard.detector import (
     D_RANGE,
     D_RECOVERY,
     D_SELF_LIMIT,
+    D_SUSPECT_HOLD,
+    D_SUSPECT_HOVER,
     D_WARMUP,
     N_DCFG,
     ORPHAN_HOVER,
@@ -122,7 +124,37 @@ def config_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
         ("gps_release", gps_release_factor(scenario)),
         ("relink_blend", _decay(scenario.dt, scenario.guidance.relink_blend)),
         *self_check_fields(scenario),
+        *imu_fields(scenario),
     )
+
+
+def imu_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
+    """The IMU's fields (``sensors.imu``; kernel._inertial_step): per-step noise, per-update
+    bias steps (one update a second), take-off bias σ, the in-flight bias estimate's weight
+    dt/τ_b (τ_b = 20 s), and the own-consistency normaliser and EWMA factor (τ_c =
+    ``detection.self_check_window``) of the measured-against-commanded acceleration: one step's
+    accelerometer noise N_a/√dt with the model's own error (``self_check_model_sigma``; both
+    sides turn the thrust by the same estimated attitude, so its error cancels). All 0
+    without an IMU."""
+    imu, dt = scenario.sensors.imu, scenario.dt
+    names = ("imu", "imu_acc_sigma", "imu_gyro_sigma", "imu_acc_walk", "imu_gyro_walk")
+    names += ("imu_acc_bias", "imu_gyro_bias", "imu_bias_every", "imu_bias_rate", "self_imu")
+    names += ("imu_norm_acc",)
+    if not imu.enabled or scenario.sensors.ideal:
+        return tuple((name, 1.0 if name == "imu_bias_every" else 0.0) for name in names)
+    every = max(1, round(IMU_BIAS_UPDATE / dt))
+    h = every * dt
+    acc_step = imu.accel_noise_density / math.sqrt(dt)
+    gyro_step = imu.gyro_noise_density / math.sqrt(dt)
+    values = (1.0, acc_step, gyro_step, imu.accel_bias_walk * math.sqrt(h))
+    values += (imu.gyro_bias_walk * math.sqrt(h), imu.accel_bias, imu.gyro_bias, float(every))
+    values += (dt / IMU_BIAS_WINDOW, math.exp(-dt / scenario.detection.self_check_window))
+    values += (math.hypot(acc_step, scenario.detection.self_check_model_sigma),)
+    return tuple(zip(names, values, strict=True))
+
+
+IMU_BIAS_UPDATE = 1.0  # s between two steps of the simulated biases' random walk
+IMU_BIAS_WINDOW = 20.0  # s, τ_b: the in-flight bias estimate's averaging time
 
 
 def self_check_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
@@ -142,6 +174,8 @@ def self_check_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
         ("self_tilt", factor(suite.tilt.period)),
         ("self_compass", factor(suite.compass.period)),
         ("self_limit", limit),
+        ("suspect_hold", float(round(det.suspect_hold / scenario.dt))),
+        ("suspect_hover", 1.0 if det.suspect_action == "hover" else 0.0),
     )
 
 
@@ -446,6 +480,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         # (the faulty 6 of the paper alarms about all five ahead of it).
         suspects=np.full((n, max(4 * width, 16)), -1, dtype=np.int64),
         self_suspect=np.zeros(n, dtype=np.bool_),
+        suspect_step=np.full(n, -1, dtype=np.int64),
         work=np.zeros(n_state),
         pw=np.zeros((n, width, 2)),
         pn1=np.zeros((n, width, 2)),
@@ -498,6 +533,8 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
     dcfg[D_ORPHAN] = float(ORPHAN_LEAD if sc_orphan == "lead" else ORPHAN_HOVER)
     dcfg[D_RANGE] = inputs.cfg[kernel.C_SENSING_RANGE]
     dcfg[D_SELF_LIMIT] = inputs.cfg[kernel.C_SELF_LIMIT]
+    dcfg[D_SUSPECT_HOLD] = inputs.cfg[kernel.C_SUSPECT_HOLD]
+    dcfg[D_SUSPECT_HOVER] = inputs.cfg[kernel.C_SUSPECT_HOVER]
     if plan is not None:
         dcfg[D_PLAN_ON] = 1.0
         dcfg[D_PLAN_ALPHA] = plan.alpha

@@ -145,6 +145,19 @@ C_SELF_SONAR = _cfg("self_sonar", "1", "own-consistency EWMA factor per sonar sa
 C_SELF_TILT = _cfg("self_tilt", "1", "own-consistency EWMA factor per tilt sample")
 C_SELF_COMPASS = _cfg("self_compass", "1", "own-consistency EWMA factor per compass sample")
 C_SELF_LIMIT = _cfg("self_limit", "1", "a vehicle suspects itself above this mean NIS (0: never)")
+C_SUSPECT_HOLD = _cfg("suspect_hold", "1", "steps a suspect keeps its law before flying safe")
+C_SUSPECT_HOVER = _cfg("suspect_hover", "1", "a suspect's safe action is to hover (else: lead)")
+C_IMU = _cfg("imu", "1", "the vehicles navigate from their IMU, not their commanded forces")
+C_IMU_ACC_SIGMA = _cfg("imu_acc_sigma", "m/s²", "accelerometer noise of one step, N_a/√dt")
+C_IMU_GYRO_SIGMA = _cfg("imu_gyro_sigma", "rad/s", "gyro noise of one step, N_g/√dt")
+C_IMU_ACC_WALK = _cfg("imu_acc_walk", "m/s²", "accelerometer bias's step per bias update")
+C_IMU_GYRO_WALK = _cfg("imu_gyro_walk", "rad/s", "gyro bias's step per bias update")
+C_IMU_ACC_BIAS = _cfg("imu_acc_bias", "m/s²", "σ of each accelerometer's bias at take-off")
+C_IMU_GYRO_BIAS = _cfg("imu_gyro_bias", "rad/s", "σ of each gyro's bias at take-off")
+C_IMU_BIAS_EVERY = _cfg("imu_bias_every", "1", "steps between two steps of the biases' walk")
+C_IMU_BIAS_RATE = _cfg("imu_bias_rate", "1", "dt/τ_b: the in-flight bias estimate's step weight")
+C_SELF_IMU = _cfg("self_imu", "1", "own-consistency EWMA factor per step of the IMU")
+C_IMU_NORM_ACC = _cfg("imu_norm_acc", "m/s²", "σ of a healthy step's acceleration mismatch")
 
 CFG: tuple[CfgField, ...] = tuple(_declared)
 CFG_FIELDS: tuple[str, ...] = tuple(f.name for f in CFG)
@@ -178,7 +191,11 @@ Onboard = namedtuple(
     (
         "est",  # (n, 12) navigation estimate of the vehicle's own state
         "unreleased",  # (n, 2) m: GPS corrections of est[:, :2] not yet passed to the detectors
-        "consistency",  # (n, 4) own-consistency: EWMA of the NIS of gps, sonar, tilt, compass
+        "consistency",  # (n, 5) own-consistency: EWMA of the NIS of gps, sonar, tilt, compass,
+        # and of the IMU's measured-against-commanded acceleration
+        "bias",  # (n, 6) estimated IMU biases: accelerometers x, y, z; gyros yaw, pitch, roll
+        "imu_truth",  # (n, 6) the IMU's true biases, same order
+        "inertial",  # (n,) bool: the vehicle navigates from its IMU (it suspects itself)
         "meas",  # (n, 6) held sensor samples (MEAS_NAMES)
         "rel",  # (n, L, 4) relative position and velocity estimate of each sensed vehicle
         "rel_ok",  # (n, L) the link's estimate has had a sample
@@ -207,7 +224,7 @@ Recorder = namedtuple(
         "state",
         "est",
         "own_detect",  # (n_samples, n, 2) m: the own position the detectors read
-        "consistency",  # (n_samples, n, 4) the own-consistency statistics
+        "consistency",  # (n_samples, n, 5) the own-consistency statistics
         "meas",
         "rel",
         "forces",
@@ -385,6 +402,36 @@ def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
 @jit_internal
 def _predict(v, est, rel, links, commanded, c, dt, att_trig):
     """Step 4 for vehicle v: propagate the estimates one step with the onboard model of (A1)."""
+    acc0, acc1, acc2, acc3, acc4, acc5 = _model_acceleration(v, est, commanded, c, att_trig)
+    half = 0.5 * dt * dt
+    est[v, 0] += est[v, 6] * dt + acc0 * half
+    est[v, 1] += est[v, 7] * dt + acc1 * half
+    est[v, 2] += est[v, 8] * dt + acc2 * half
+    est[v, 3] = wrap_angle(est[v, 3] + est[v, 9] * dt + acc3 * half)
+    est[v, 4] += est[v, 10] * dt + acc4 * half
+    est[v, 5] += est[v, 11] * dt + acc5 * half
+    est[v, 6] += acc0 * dt
+    est[v, 7] += acc1 * dt
+    est[v, 8] += acc2 * dt
+    est[v, 9] += acc3 * dt
+    est[v, 10] += acc4 * dt
+    est[v, 11] += acc5 * dt
+    _predict_relative(v, rel, links, dt)
+
+
+@jit_inline
+def _predict_relative(v, rel, links, dt):
+    """The relative positions move with their estimated relative velocities."""
+    for m in range(links.shape[1]):
+        if links[v, m] >= 0:
+            rel[v, m, 0] += rel[v, m, 2] * dt
+            rel[v, m, 1] += rel[v, m, 3] * dt
+
+
+@jit_inline
+def _model_acceleration(v, est, commanded, c, att_trig):
+    """What vehicle v's onboard model of Eq. (A1) predicts of its accelerations (x, y, z in
+    m/s²; yaw, pitch, roll in rad/s²) from the forces it commands and its estimated state."""
     f1 = commanded[v, 0]
     f2 = commanded[v, 1]
     f3 = commanded[v, 2]
@@ -401,23 +448,85 @@ def _predict(v, est, rel, links, commanded, c, dt, att_trig):
     acc3 = (f1 - f2 + f3 - f4) * c[K_YAW_ARM] - c[K_YAW_DRAG] * est[v, 9]
     acc4 = (f1 - f3) * c[K_PITCH_ARM] - c[K_PITCH_BUOY] * sp - c[K_PITCH_DRAG] * est[v, 10]
     acc5 = (f4 - f2) * c[K_ROLL_ARM] - c[K_ROLL_BUOY] * sr - c[K_ROLL_DRAG] * est[v, 11]
-    half = 0.5 * dt * dt
-    est[v, 0] += est[v, 6] * dt + acc0 * half
-    est[v, 1] += est[v, 7] * dt + acc1 * half
-    est[v, 2] += est[v, 8] * dt + acc2 * half
-    est[v, 3] = wrap_angle(est[v, 3] + est[v, 9] * dt + acc3 * half)
-    est[v, 4] += est[v, 10] * dt + acc4 * half
-    est[v, 5] += est[v, 11] * dt + acc5 * half
-    est[v, 6] += acc0 * dt
-    est[v, 7] += acc1 * dt
-    est[v, 8] += acc2 * dt
-    est[v, 9] += acc3 * dt
-    est[v, 10] += acc4 * dt
-    est[v, 11] += acc5 * dt
-    for m in range(links.shape[1]):
-        if links[v, m] >= 0:
-            rel[v, m, 0] += rel[v, m, 2] * dt
-            rel[v, m, 1] += rel[v, m, 3] * dt
+    return acc0, acc1, acc2, acc3, acc4, acc5
+
+
+@jit_internal
+def _inertial_step(v, x, before, scratch, ob, coef, c_onboard, cfg, dt, rng, bias_due, check):
+    """Step 4 for vehicle v with an IMU (``sensors.imu``; docs/model.md, "IMU"): the IMU
+    measures the step just flown; the vehicle holds it against its own model and, once it
+    suspects itself (``ob.inertial[v]``), navigates from it.
+
+    ``before`` holds the true state's velocities (x, y, z), angles (yaw, pitch, roll) and
+    sin/cos of pitch and roll at the step's start; ``x`` the state at its end. The
+    accelerometers give the mean acceleration over the step (their integrated Δv, as a MEMS
+    part's output) as the vehicle sees it: the specific force turned into the world by the
+    *estimated* attitude, so that a tilt error δθ adds s δθ (s the specific thrust), plus the
+    bias and white noise. The gyros give the mean rates over the step, plus bias and noise.
+
+    A vehicle that trusts itself predicts from its commanded forces (:func:`_predict`, the
+    better model while it holds), estimates the IMU's biases as the slow mean (weight
+    ``cfg[C_IMU_BIAS_RATE]`` per step) of measured minus predicted, and folds the normalised
+    square of what is left into its own-consistency (``consistency[v, 4]``, docs/detection.md
+    D11): a fault makes the forces produced differ from those commanded, which this sees within
+    a step. One that suspects itself propagates its estimate from the IMU, biases frozen.
+    """
+    est, bias, truth = ob.est, ob.bias, ob.imu_truth
+    att_trig = ob.att_trig
+    if bias_due:
+        for i in range(3):
+            truth[v, i] += cfg[C_IMU_ACC_WALK] * rng.standard_normal()
+        for i in range(3, 6):
+            truth[v, i] += cfg[C_IMU_GYRO_WALK] * rng.standard_normal()
+    applied = ob.applied
+    thrust = (applied[v, 0] + applied[v, 1] + applied[v, 2] + applied[v, 3]) * coef[K_INV_MASS]
+    sp, cp, sr, cr = before[6], before[7], before[8], before[9]
+    acc_sigma = cfg[C_IMU_ACC_SIGMA]
+    gyro_sigma = cfg[C_IMU_GYRO_SIGMA]
+    meas = scratch[:6]
+    meas[0] = (x[6] - before[0]) / dt + thrust * (att_trig[v, 0] - sp)
+    meas[1] = (x[7] - before[1]) / dt + thrust * (att_trig[v, 2] - sr)
+    meas[2] = (x[8] - before[2]) / dt - thrust * (att_trig[v, 1] * att_trig[v, 3] - cp * cr)
+    for i in range(3):
+        meas[i] += truth[v, i] + acc_sigma * rng.standard_normal()
+    meas[3] = wrap_angle(x[3] - before[3]) / dt
+    meas[4] = (x[4] - before[4]) / dt
+    meas[5] = (x[5] - before[5]) / dt
+    for i in range(3, 6):
+        meas[i] += truth[v, i] + gyro_sigma * rng.standard_normal()
+    model = scratch[6:]
+    model[0], model[1], model[2], model[3], model[4], model[5] = _model_acceleration(
+        v, est, ob.commanded, c_onboard, att_trig
+    )
+    if ob.inertial[v]:
+        for i in range(6):
+            meas[i] -= bias[v, i]
+        half = 0.5 * dt * dt
+        for i in range(3):
+            est[v, i] += est[v, 6 + i] * dt + meas[i] * half
+            est[v, 6 + i] += meas[i] * dt
+        est[v, 3] = wrap_angle(est[v, 3] + meas[3] * dt)
+        est[v, 4] += meas[4] * dt
+        est[v, 5] += meas[5] * dt
+        for i in range(3, 6):
+            est[v, 6 + i] = meas[i]
+        return
+    # What the model predicts of the step's accelerations against what was measured (any
+    # motor fault changes the total force produced, so the three axes see every fault kind);
+    # the gyros' biases against the model's rate estimates.
+    blend = cfg[C_IMU_BIAS_RATE]
+    nacc = cfg[C_IMU_NORM_ACC]
+    nis = 0.0
+    for i in range(3):
+        left = meas[i] - model[i] - bias[v, i]
+        nis += (left / nacc) ** 2
+        bias[v, i] += blend * left
+        mismatch = meas[3 + i] - est[v, 9 + i] - model[3 + i] * (0.5 * dt)
+        bias[v, 3 + i] += blend * (mismatch - bias[v, 3 + i])
+    if check:
+        factor = cfg[C_SELF_IMU]
+        ob.consistency[v, 4] = factor * ob.consistency[v, 4] + (1.0 - factor) * nis / 3.0
+    _predict(v, est, ob.rel, ob.links, ob.commanded, c_onboard, dt, att_trig)
 
 
 @jit_internal
@@ -750,17 +859,35 @@ def _sense_all(ideal, due, state, ob, cfg, gains, rng):
 
 
 @jit_stage
-def _advance_all(ideal, state, ob, coef, coef_onboard, dt, exact, work):
-    """Steps 4–5 for every vehicle; returns the first vehicle whose state is not finite, or −1."""
+def _advance_all(ideal, state, ob, coef, coef_onboard, dt, exact, work, cfg, rng, k):
+    """Steps 4–5 for every vehicle; returns the first vehicle whose state is not finite, or −1.
+
+    Without an IMU the estimates are predicted from the commanded forces before the state
+    moves; with one (``cfg[C_IMU]``), from what the IMU measured of the step, after it.
+    """
     est, rel, links, commanded, applied = ob.est, ob.rel, ob.links, ob.commanded, ob.applied
     att_trig, xtrig = ob.att_trig, ob.xtrig
+    inertial = cfg[C_IMU] > 0.0 and not ideal
+    bias_due = inertial and k % int(cfg[C_IMU_BIAS_EVERY]) == 0
+    before = work[5]
     for v in range(state.shape[0]):
-        if not ideal:
-            _predict(v, est, rel, links, commanded, coef_onboard[v], dt, att_trig)
         x = state[v]
+        if inertial:
+            if ob.inertial[v]:
+                _predict_relative(v, rel, links, dt)
+            for c in range(6):
+                before[c] = x[6 + c] if c < 3 else x[c]
+            for c in range(4):
+                before[6 + c] = xtrig[v, c]
+        elif not ideal:
+            _predict(v, est, rel, links, commanded, coef_onboard[v], dt, att_trig)
         _rk4_step(
             x, applied[v], coef, dt, xtrig[v], exact, work[0], work[1], work[2], work[3], work[4]
         )
+        if inertial:
+            _inertial_step(
+                v, x, before, work[6], ob, coef, coef_onboard[v], cfg, dt, rng, bias_due, k > 0
+            )
         total = 0.0
         for c in range(12):
             total += x[c]
@@ -791,7 +918,7 @@ def _record(r, t, state, ob, plan, cfg, cos_angle, sin_angle, rec, det, role, re
             rec_est[r, v, c] = est[v, c]
         rec.own_detect[r, v, 0] = est[v, 0] - ob.unreleased[v, 0]
         rec.own_detect[r, v, 1] = est[v, 1] - ob.unreleased[v, 1]
-        for g in range(4):
+        for g in range(5):
             rec.consistency[r, v, g] = ob.consistency[v, g]
         for c in range(6):
             rec_meas[r, v, c] = meas[v, c]
@@ -852,7 +979,10 @@ def new_onboard(n: int, n_links: int, links: np.ndarray, link_gains: np.ndarray)
     return Onboard(
         est=np.zeros((n, 12)),
         unreleased=np.zeros((n, 2)),
-        consistency=np.zeros((n, 4)),
+        consistency=np.zeros((n, 5)),
+        bias=np.zeros((n, 6)),
+        imu_truth=np.zeros((n, 6)),
+        inertial=np.zeros(n, dtype=np.bool_),
         meas=np.zeros((n, 6)),
         rel=np.zeros((n, n_links, 4)),
         rel_ok=np.zeros((n, n_links), dtype=np.bool_),
@@ -882,10 +1012,21 @@ N_COUNTERS = 3
 
 
 @jit_internal
-def _start_run(state, heading, ob):
+def _start_run(state, heading, ob, cfg, rng):
     """Step 0 of a run: the filters start aligned, estimates at the true initial state, links
     seen at t = 0; the course ψ_i, kept as the unit vector (cos ψ_i, sin ψ_i), from ``heading``.
+    With an IMU, each vehicle's biases at take-off are drawn (vehicle by vehicle: three
+    accelerometers, then three gyros) and their estimates start at 0.
     """
+    if cfg[C_IMU] > 0.0 and cfg[C_IDEAL] <= 0.0:
+        for v in range(state.shape[0]):
+            for i in range(3):
+                ob.imu_truth[v, i] = cfg[C_IMU_ACC_BIAS] * rng.standard_normal()
+            for i in range(3, 6):
+                ob.imu_truth[v, i] = cfg[C_IMU_GYRO_BIAS] * rng.standard_normal()
+            ob.inertial[v] = False
+            for i in range(6):
+                ob.bias[v, i] = 0.0
     est, rel, rel_ok, links, course = ob.est, ob.rel, ob.rel_ok, ob.links, ob.course
     for v in range(state.shape[0]):
         course[v, 0] = math.cos(heading[v])
@@ -894,7 +1035,7 @@ def _start_run(state, heading, ob):
             est[v, c] = state[v, c]
         ob.unreleased[v, 0] = 0.0
         ob.unreleased[v, 1] = 0.0
-        for g in range(4):
+        for g in range(5):
             ob.consistency[v, g] = 0.0
         for m in range(links.shape[1]):
             j = links[v, m]
@@ -981,10 +1122,10 @@ def simulate_kernel(
     cos_angle = math.cos(cfg[C_ANGLE])
     sin_angle = math.sin(cfg[C_ANGLE])
     due = np.zeros(5, dtype=np.bool_)
-    work = np.empty((5, 12))
+    work = np.empty((7, 12))
     mix = np.empty(4)
     if k_start == 0:
-        _start_run(state, heading, ob)
+        _start_run(state, heading, ob, cfg, rng)
 
     next_relink = counters[N_NEXT_RELINK]
     n_rec = counters[N_RECORDED]
@@ -1053,7 +1194,7 @@ def simulate_kernel(
         if k == n_steps:
             break
         bad = _advance_all(
-            ideal, state, ob, coef, coef_onboard, dt, k % TRIG_RESYNC_STEPS == 0, work
+            ideal, state, ob, coef, coef_onboard, dt, k % TRIG_RESYNC_STEPS == 0, work, cfg, rng, k
         )
         if bad >= 0:
             status = STATUS_NAN
@@ -1102,6 +1243,7 @@ def stage_signatures(args: tuple) -> list[tuple[object, tuple]]:
     record = (i64, f64, t["state"], t["ob"], t["plan"], t["cfg"], f64, f64, t["rec"], t["det"])
     record += (role, lag)
     advance = (boolean, t["state"], t["ob"], vector, t["coef_onboard"], f64, boolean, matrix)
+    advance += (t["cfg"], t["rng"], i64)
     return [
         (_sense_all, sense),
         (detect_all, detect),
