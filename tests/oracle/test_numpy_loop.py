@@ -318,8 +318,10 @@ def test_sensing_range_and_safe_action_agree(paper, orphan):
     # safe action. The runaway 2 also leaves its sensors' range: out of range, no relative
     # sample and no random number drawn, in both implementations.
     sensing = 1.8
+    # Without the own-consistency check: with it, 2 would stop 1 s after its fault instead of
+    # running away (test_safe_action_after_the_hold_agrees covers that).
     fast, _ = assert_same_detection(
-        string_with_fault(paper, 2, sensing_range=sensing, orphan=orphan)
+        string_with_fault(paper, 2, sensing_range=sensing, orphan=orphan, self_check_limit=0.0)
     )
     by_3 = next(r for r in fast.detection.recoveries if r.vehicle == 3)
     assert (by_3.dropped, by_3.outcome, by_3.follows) == (2, "orphan_out_of_range", ())
@@ -380,7 +382,11 @@ def test_onboard_model_errors_agree(paper):
     # (F_B = 82 % of M g): ±10 % of mass is ±55 % of the net weight the feed-forward and the
     # trim divide by, so vehicle 3 flies about 1 m low and overtakes 2; both still agree.
     hardovers = [{"vehicle": v, "time": 30.0, "kind": "hardover", "motor": 1} for v in (2, 6)]
-    exact_model = paper.override(duration=40.0, faults=hardovers)
+    # The own-consistency check off: a 10 % error in the believed mass is a model that does not
+    # hold, which the IMU's check sees at once (every vehicle would suspect itself).
+    exact_model = paper.override(
+        duration=40.0, faults=hardovers, detection={"self_check_limit": 0.0}
+    )
     fast, _ = assert_same_detection(exact_model.override(onboard_model=ONBOARD_ERRORS))
     follows = {(r.vehicle, r.dropped): r.follows for r in fast.detection.recoveries}
     assert follows[(3, 2)] == (1,) and follows[(7, 6)] == (5,)
@@ -450,11 +456,29 @@ def test_a_watcher_with_its_own_design_agrees(paper):
 
 
 def test_self_check_agrees(paper):
-    # The faulty 2 of a five-vehicle string suspects itself ~5 s after its hardover (its GPS
-    # innovations grow): it stops following and flies the plan; both loops log it at one step.
-    scenario = string_with_fault(paper, 2, self_check_limit=4.0).override(duration=30.0)
+    # Without an IMU, the faulty 2 of a five-vehicle string suspects itself ~5 s after its
+    # hardover (its GPS innovations grow): it stops following and flies the plan at once (no
+    # hold); both loops log it at one step.
+    scenario = string_with_fault(
+        paper, 2, self_check_limit=4.0, suspect_hold=0.0, suspect_action="lead"
+    ).override(duration=30.0, sensors={"imu": {"enabled": False}})
     fast, _ = assert_same_detection(scenario)
     assert [r.vehicle for r in fast.detection.recoveries if r.outcome == "self_suspect"] == [2]
+
+
+def test_safe_action_after_the_hold_agrees(paper):
+    # With the IMU of `paper`, the faulty 2 suspects itself two steps after its hardover at
+    # 20 s (its measured acceleration against its commanded one: the IMU measures the step of
+    # 20.00 s at its end, the check reads it at the next), keeps flying its law for
+    # the 1 s hold (its alarms re-link nobody), then hovers and navigates from its IMU: both
+    # loops agree on every trace (the estimates included) and on the log.
+    fast, _ = assert_same_detection(string_with_fault(paper, 2))
+    suspect = [r for r in fast.detection.recoveries if r.outcome == "self_suspect"]
+    assert [(r.vehicle, r.time_s) for r in suspect] == [(2, pytest.approx(20.02))]
+    role = fast.traces.role[:, 1]
+    hovering = fast.time[role == ROLE_HOVER]
+    assert hovering.min() == pytest.approx(21.1)  # the first sample after 21.02 s
+    assert not any(r.vehicle == 2 and r.outcome == "recovered" for r in fast.detection.recoveries)
 
 
 def test_plan_channel_agrees(paper):

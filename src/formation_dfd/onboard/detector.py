@@ -576,7 +576,8 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
                     n_pending += 1
                 else:
                     _add_suspect(v, j, det)
-        if recovery and mission.role[v] == ROLE_FOLLOWER:
+        # A suspect's alarms are kept as a suspect's: they re-link nobody, its own hold included.
+        if recovery and mission.role[v] == ROLE_FOLLOWER and not det.self_suspect[v]:
             for q in range(n_pending):
                 stamp = recover(
                     v, pending[q], k, ob, det, mission, state, dcfg[3], orphan, rlog, stamp

@@ -88,11 +88,21 @@ from formation_dfd.simulation.kernel import (
     C_HOVER_TRIM,
     C_IDEAL,
     C_IMU,
+    C_IMU_ACC_BIAS,
+    C_IMU_ACC_SIGMA,
+    C_IMU_ACC_WALK,
+    C_IMU_BIAS_EVERY,
+    C_IMU_BIAS_RATE,
+    C_IMU_GYRO_BIAS,
+    C_IMU_GYRO_SIGMA,
+    C_IMU_GYRO_WALK,
+    C_IMU_NORM_ACC,
     C_KD,
     C_KP,
     C_RELINK_BLEND,
     C_SELF_COMPASS,
     C_SELF_GPS,
+    C_SELF_IMU,
     C_SELF_LIMIT,
     C_SELF_SONAR,
     C_SELF_TILT,
@@ -426,6 +436,9 @@ class _Fleet:
     links: np.ndarray  # (n, L) int: 0-based sensed vehicles, −1 padding
     link_gains: np.ndarray  # (n, L) k_ij; 0 for a vehicle watched, not followed
     role: np.ndarray  # (n,) int: ROLE_LEADER, ROLE_FOLLOWER or ROLE_HOVER (safe action)
+    bias: np.ndarray  # (n, 6) estimated IMU biases (accelerometers x, y, z; gyros yaw, pitch, roll)
+    imu_truth: np.ndarray  # (n, 6) the IMU's true biases
+    inertial: np.ndarray  # (n,) bool: it navigates from its IMU (it flies the safe action)
 
 
 def _initial_fleet(inputs: KernelInputs) -> _Fleet:
@@ -466,6 +479,9 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         role=np.where((inputs.link_gains > 0.0).any(axis=1), ROLE_FOLLOWER, ROLE_LEADER).astype(
             np.int64
         ),
+        bias=np.zeros((n, 6)),
+        imu_truth=np.zeros((n, 6)),
+        inertial=np.zeros(n, dtype=bool),
     )
 
 
@@ -863,6 +879,7 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
             fleet.link_gains[v] = 0.0
             fleet.role[v] = det.suspect_role
             fleet.gf_ok[v] = False
+            fleet.inertial[v] = True
             det.suspect_step[v] = -1
     run = (links >= 0) & det.watch & fleet.rel_ok  # (n, L)
     y = (est[:, None, 0:2] - fleet.unreleased[:, None, :]) + rel[..., 0:2]  # (n, L, 2) m
@@ -965,7 +982,7 @@ def _log_and_recover(
                     follows=tuple(int(i) + 1 for i in fleet.links[v][followed]),
                 )
             )
-        if not det.recovery or fleet.role[v] != ROLE_FOLLOWER:
+        if not det.recovery or fleet.role[v] != ROLE_FOLLOWER or det.self_suspect[v]:
             continue
         for j in pending.get(v, []):
             _recover(fleet, det, v, j, k, dt)
@@ -1446,17 +1463,77 @@ def _record(
 # --------------------------------------------------------------------------- step 5
 
 
-def _predict(fleet: _Fleet, p_on: np.ndarray, motor_gain: np.ndarray, dt: float) -> None:
-    """Step 5: propagate the estimates one step with the onboard model of Eq. (A1).
+def _inertial_step(
+    fleet: _Fleet,
+    start: tuple[np.ndarray, np.ndarray],
+    p: np.ndarray,
+    p_on: np.ndarray,
+    motor_gain: np.ndarray,
+    cfg: np.ndarray,
+    rng: np.random.Generator,
+    k: int,
+    dt: float,
+) -> None:
+    """Step 5 with an IMU (the kernel's ``_inertial_step``), for all vehicles at once.
 
-    Each vehicle drives its model with its own commanded forces (it does not know about a
-    fault), as it believes its motors produce them: ``motor_gain`` (n,) times the command,
-    with its own parameters ``p_on`` (n, params) in Eq. (A1) (issue 7, item 7; the plant's
-    with no onboard error). Positions by ``v dt + a dt²/2``, rates by ``a dt``, from the
-    step's start. The relative positions move with their estimated relative velocities.
+    ``start`` is the true state and the estimate at the step's start. The IMU gives the step's
+    mean acceleration (Δv/dt) with the thrust turned by the estimated tilt instead of the true
+    one, and its mean rates, each plus bias and white noise; the biases walk once every
+    ``imu_bias_every`` steps. A vehicle flying the safe action propagates its estimate from
+    them (biases frozen); the others keep the model's prediction (made by :func:`_predict`),
+    update their bias estimates by the slow mean of measured minus predicted and fold the
+    normalised square of what is left into ``consistency[:, 4]``.
     """
-    est = fleet.est
-    forces = motor_gain[:, None] * fleet.commanded
+    x0, est0 = start
+    x, n = fleet.state, x0.shape[0]
+    walk = np.repeat([cfg[C_IMU_ACC_WALK], cfg[C_IMU_GYRO_WALK]], 3)
+    noise_sigma = np.repeat([cfg[C_IMU_ACC_SIGMA], cfg[C_IMU_GYRO_SIGMA]], 3)
+    due = k % int(cfg[C_IMU_BIAS_EVERY]) == 0
+    draws = rng.standard_normal((n, 12 if due else 6))  # the kernel's order, vehicle by vehicle
+    if due:
+        fleet.imu_truth += walk * draws[:, :6]
+    noise = draws[:, -6:] * noise_sigma
+    thrust = fleet.applied.sum(axis=1) / p[P_MASS]
+    sp_hat, sr_hat = np.sin(est0[:, 4]), np.sin(est0[:, 5])
+    cp_hat, cr_hat = np.cos(est0[:, 4]), np.cos(est0[:, 5])
+    meas = np.empty((n, 6))
+    meas[:, 0] = (x[:, 6] - x0[:, 6]) / dt + thrust * (sp_hat - np.sin(x0[:, 4]))
+    meas[:, 1] = (x[:, 7] - x0[:, 7]) / dt + thrust * (sr_hat - np.sin(x0[:, 5]))
+    meas[:, 2] = (x[:, 8] - x0[:, 8]) / dt - thrust * (
+        cp_hat * cr_hat - np.cos(x0[:, 4]) * np.cos(x0[:, 5])
+    )
+    meas[:, 3] = wrap_angle(x[:, 3] - x0[:, 3]) / dt
+    meas[:, 4:6] = (x[:, 4:6] - x0[:, 4:6]) / dt
+    meas += fleet.imu_truth + noise
+    model = _model_acceleration(est0, fleet.commanded, p_on, motor_gain)
+    ins = fleet.inertial
+    if ins.any():
+        a = meas[ins] - fleet.bias[ins]
+        e = est0[ins].copy()
+        e[:, 0:3] += e[:, 6:9] * dt + a[:, 0:3] * (0.5 * dt * dt)
+        e[:, 6:9] += a[:, 0:3] * dt
+        e[:, 3] = wrap_angle(e[:, 3] + a[:, 3] * dt)
+        e[:, 4:6] += a[:, 4:6] * dt
+        e[:, 9:12] = a[:, 3:6]
+        fleet.est[ins] = e
+    ok = ~ins
+    left = meas[ok, 0:3] - model[ok, 0:3] - fleet.bias[ok, 0:3]
+    nis = ((left / cfg[C_IMU_NORM_ACC]) ** 2).sum(axis=1)
+    blend = cfg[C_IMU_BIAS_RATE]
+    fleet.bias[ok, 0:3] += blend * left
+    gyro = meas[ok, 3:6] - est0[ok, 9:12] - model[ok, 3:6] * (0.5 * dt)
+    fleet.bias[ok, 3:6] += blend * (gyro - fleet.bias[ok, 3:6])
+    if k > 0:
+        factor = cfg[C_SELF_IMU]
+        fleet.consistency[ok, 4] = factor * fleet.consistency[ok, 4] + (1.0 - factor) * nis / 3.0
+
+
+def _model_acceleration(
+    est: np.ndarray, commanded: np.ndarray, p_on: np.ndarray, motor_gain: np.ndarray
+) -> np.ndarray:
+    """(n, 6): what each vehicle's model of Eq. (A1) predicts of its accelerations (x, y, z in
+    m/s²; yaw, pitch, roll in rad/s²) from its commanded forces and its estimate."""
+    forces = motor_gain[:, None] * commanded
     p = p_on.T  # p[P_MASS] etc. are (n,) columns: each vehicle's own
     f1, f2, f3, f4 = forces[:, 0], forces[:, 1], forces[:, 2], forces[:, 3]
     total = f1 + f2 + f3 + f4
@@ -1478,6 +1555,20 @@ def _predict(fleet: _Fleet, p_on: np.ndarray, motor_gain: np.ndarray, dt: float)
     bt = p[P_BUOYANCY] * p[P_ARM_B]
     acc[:, 4] = ((f1 - f3) * p[P_ARM] - bt * sp - p[P_CPITCH] * est[:, 10]) / p[P_J_PITCH]
     acc[:, 5] = ((f4 - f2) * p[P_ARM] - bt * sr - p[P_CROLL] * est[:, 11]) / p[P_J_ROLL]
+    return acc
+
+
+def _predict(fleet: _Fleet, p_on: np.ndarray, motor_gain: np.ndarray, dt: float) -> None:
+    """Step 5: propagate the estimates one step with the onboard model of Eq. (A1).
+
+    Each vehicle drives its model with its own commanded forces (it does not know about a
+    fault), as it believes its motors produce them: ``motor_gain`` (n,) times the command,
+    with its own parameters ``p_on`` (n, params) in Eq. (A1) (issue 7, item 7; the plant's
+    with no onboard error). Positions by ``v dt + a dt²/2``, rates by ``a dt``, from the
+    step's start. The relative positions move with their estimated relative velocities.
+    """
+    est = fleet.est
+    acc = _model_acceleration(est, fleet.commanded, p_on, motor_gain)
     half = 0.5 * dt * dt
     yaw = wrap_angle(est[:, 3] + est[:, 9] * dt + acc[:, 3] * half)
     est[:, 0:6] += est[:, 6:12] * dt + acc * half
@@ -1571,11 +1662,6 @@ def simulate_reference(
         Traces of ``n_steps // inputs.rec_every + 1`` samples (fewer after a NaN stop), the
         status and the final state.
     """
-    if inputs.cfg[C_IMU] > 0.0 and inputs.cfg[C_IDEAL] <= 0.0:
-        raise ValueError(
-            "the NumPy mirror does not fly sensors.imu (the kernel's _inertial_step) yet; "
-            "mirror a scenario with sensors.imu.enabled = false"
-        )
     n_steps = inputs.n_steps if n_steps is None else int(n_steps)
     rng = np.random.default_rng(seed)
     cfg, p, dt = inputs.cfg, inputs.params, float(inputs.cfg[C_DT])
@@ -1601,6 +1687,11 @@ def simulate_reference(
     refs, slot = _lagged_references(inputs.path, inputs.ref_lag, n_steps, dt)
 
     fleet = _initial_fleet(inputs)
+    imu = cfg[C_IMU] > 0.0 and not ideal
+    if imu:  # the biases at take-off, vehicle by vehicle: three accelerometers, three gyros
+        fleet.imu_truth[:] = rng.standard_normal((fleet.state.shape[0], 6)) * np.repeat(
+            [cfg[C_IMU_ACC_BIAS], cfg[C_IMU_GYRO_BIAS]], 3
+        )
     det = _initial_detectors(inputs, fleet)
     n, n_links = fleet.links.shape
     traces = Traces.empty(
@@ -1645,9 +1736,12 @@ def simulate_reference(
                 n_rec += 1
             if k == n_steps:
                 break
+            start = (fleet.state.copy(), fleet.est.copy()) if imu else None
             if not ideal:
                 _predict(fleet, p_on, motor_gain, dt)
             fleet.state = rk4_step_vec(fleet.state, fleet.applied, p, dt)
+            if imu:
+                _inertial_step(fleet, start, p, p_on, motor_gain, cfg, rng, k, dt)
             bad = np.flatnonzero(~np.isfinite(fleet.state).all(axis=1))
             if bad.size:
                 return _finish(traces, STATUS_NAN, int(bad[0]), k + 1, n_rec, fleet, det, heading)

@@ -877,8 +877,14 @@ def _advance_all(ideal, state, ob, coef, coef_onboard, dt, exact, work, cfg, rng
                 _predict_relative(v, rel, links, dt)
             for c in range(6):
                 before[c] = x[6 + c] if c < 3 else x[c]
-            for c in range(4):
-                before[6 + c] = xtrig[v, c]
+            if exact:  # as _rk4_step resyncs them: on the first step they are not yet set
+                before[6] = math.sin(x[4])
+                before[7] = math.cos(x[4])
+                before[8] = math.sin(x[5])
+                before[9] = math.cos(x[5])
+            else:
+                for c in range(4):
+                    before[6 + c] = xtrig[v, c]
         elif not ideal:
             _predict(v, est, rel, links, commanded, coef_onboard[v], dt, att_trig)
         _rk4_step(
