@@ -133,7 +133,8 @@ D_PLAN_PERSIST = 17  # steps |r| must stay at or above its threshold before an a
 D_PLAN_LEADER_CORNER = 18  # m/s, J_c of the leader's watchers (class 0: it flies the plan)
 D_SUSPECT_HOLD = 19  # steps a suspect keeps flying its law before it flies the safe action
 D_SUSPECT_HOVER = 20  # 1: a suspect's safe action is to hover; 0: to fly its slot of the plan
-N_DCFG = 21
+D_IMU = 21  # 1: the vehicles carry an IMU (a suspect navigates from it once it flies safe)
+N_DCFG = 22
 
 # AlarmLog.axis of an alarm of the plan channel (0 and 1: the x and y rms of Eq. (15)'s residue).
 AXIS_PLAN = 2
@@ -438,7 +439,7 @@ def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
 
 
 @jit_internal
-def _check_self(v, k, ob, det, mission, rlog, limit, recovery, hold, hover):
+def _check_self(v, k, ob, det, mission, rlog, limit, recovery, hold, hover, imu):
     """Vehicle v's own-consistency check (issue 16, item 5): a vehicle whose sensors disagree
     with its own model of itself (the largest of its NIS statistics above ``limit``, see
     :func:`formation_dfd.simulation.kernel._consistency`) suspects itself, once. With recovery
@@ -452,6 +453,10 @@ def _check_self(v, k, ob, det, mission, rlog, limit, recovery, hold, hover):
     if worst <= limit:
         return
     det.self_suspect[v] = True
+    if imu:  # the IMU's own estimate from now, alongside the one it flies by in its hold
+        for c in range(12):
+            ob.ins[v, c] = ob.est[v, c]
+        ob.reckoning[v] = True
     if recovery:
         det.suspect_step[v] = k
         _fly_safe(v, k, ob, det, mission, hold, hover)  # at once when hold is 0
@@ -471,7 +476,11 @@ def _fly_safe(v, k, ob, det, mission, hold, hover):
         ob.link_gains[v, m] = 0.0
     mission.role[v] = ROLE_HOVER if hover else ROLE_LEADER
     ob.gf_ok[v] = False
-    ob.inertial[v] = True  # from now on it navigates from its IMU, if it has one
+    if ob.reckoning[v]:  # from now on it navigates from its IMU: the estimate kept since
+        for c in range(12):
+            ob.est[v, c] = ob.ins[v, c]
+        ob.reckoning[v] = False
+        ob.inertial[v] = True
     det.suspect_step[v] = -1
 
 
@@ -541,10 +550,11 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     plan_gain = dcfg[D_PLAN_GAIN] if plan_on else 0.0
     hold = int(dcfg[D_SUSPECT_HOLD])
     hover = dcfg[D_SUSPECT_HOVER] > 0.0
+    imu = dcfg[D_IMU] > 0.0
     for v in range(est.shape[0]):
         if self_limit > 0.0:
             if not det.self_suspect[v]:
-                _check_self(v, k, ob, det, mission, rlog, self_limit, recovery, hold, hover)
+                _check_self(v, k, ob, det, mission, rlog, self_limit, recovery, hold, hover, imu)
             _fly_safe(v, k, ob, det, mission, hold, hover)
         n_pending = 0
         for m in range(links.shape[1]):

@@ -439,6 +439,8 @@ class _Fleet:
     bias: np.ndarray  # (n, 6) estimated IMU biases (accelerometers x, y, z; gyros yaw, pitch, roll)
     imu_truth: np.ndarray  # (n, 6) the IMU's true biases
     inertial: np.ndarray  # (n,) bool: it navigates from its IMU (it flies the safe action)
+    reckoning: np.ndarray  # (n,) bool: suspect in its hold, it keeps the IMU's estimate alongside
+    ins: np.ndarray  # (n, 12) that estimate
 
 
 def _initial_fleet(inputs: KernelInputs) -> _Fleet:
@@ -482,6 +484,8 @@ def _initial_fleet(inputs: KernelInputs) -> _Fleet:
         bias=np.zeros((n, 6)),
         imu_truth=np.zeros((n, 6)),
         inertial=np.zeros(n, dtype=bool),
+        reckoning=np.zeros(n, dtype=bool),
+        ins=np.zeros((n, 12)),
     )
 
 
@@ -522,6 +526,7 @@ class _Detectors:
     suspect_step: np.ndarray  # (n,) int: the step it suspected itself, until it flies safe (−1)
     suspect_hold: int  # steps
     suspect_role: int  # ROLE_HOVER or ROLE_LEADER: the safe action
+    imu: bool  # the vehicles carry an IMU
     sensing_range: float  # m
     alarms: list[Alarm]
     recoveries: list[Recovery]
@@ -599,6 +604,7 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
         suspect_step=np.full(n, -1),
         suspect_hold=int(inputs.cfg[C_SUSPECT_HOLD]),
         suspect_role=ROLE_HOVER if inputs.cfg[C_SUSPECT_HOVER] > 0.0 else ROLE_LEADER,
+        imu=bool(inputs.cfg[C_IMU] > 0.0 and inputs.cfg[C_IDEAL] <= 0.0),
         sensing_range=float(inputs.cfg[C_SENSING_RANGE]),
         alarms=[],
         recoveries=[],
@@ -871,6 +877,9 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
         suspects_now = [int(v) for v in np.flatnonzero(fails)]
         for v in suspects_now:
             det.self_suspect[v] = True
+            if det.imu:  # the IMU's own estimate from now (the kernel's _check_self)
+                fleet.ins[v] = fleet.est[v]
+                fleet.reckoning[v] = True
             if det.recovery:
                 det.suspect_step[v] = k
         # The safe action, suspect_hold steps after the suspicion (the kernel's _fly_safe).
@@ -879,7 +888,10 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
             fleet.link_gains[v] = 0.0
             fleet.role[v] = det.suspect_role
             fleet.gf_ok[v] = False
-            fleet.inertial[v] = True
+            if fleet.reckoning[v]:
+                fleet.est[v] = fleet.ins[v]
+                fleet.reckoning[v] = False
+                fleet.inertial[v] = True
             det.suspect_step[v] = -1
     run = (links >= 0) & det.watch & fleet.rel_ok  # (n, L)
     y = (est[:, None, 0:2] - fleet.unreleased[:, None, :]) + rel[..., 0:2]  # (n, L, 2) m
@@ -1506,17 +1518,12 @@ def _inertial_step(
     meas[:, 4:6] = (x[:, 4:6] - x0[:, 4:6]) / dt
     meas += fleet.imu_truth + noise
     model = _model_acceleration(est0, fleet.commanded, p_on, motor_gain)
-    ins = fleet.inertial
+    ins, rec = fleet.inertial, fleet.reckoning
     if ins.any():
-        a = meas[ins] - fleet.bias[ins]
-        e = est0[ins].copy()
-        e[:, 0:3] += e[:, 6:9] * dt + a[:, 0:3] * (0.5 * dt * dt)
-        e[:, 6:9] += a[:, 0:3] * dt
-        e[:, 3] = wrap_angle(e[:, 3] + a[:, 3] * dt)
-        e[:, 4:6] += a[:, 4:6] * dt
-        e[:, 9:12] = a[:, 3:6]
-        fleet.est[ins] = e
-    ok = ~ins
+        fleet.est[ins] = _propagate_inertial(est0[ins], meas[ins] - fleet.bias[ins], dt)
+    if rec.any():
+        fleet.ins[rec] = _propagate_inertial(fleet.ins[rec], meas[rec] - fleet.bias[rec], dt)
+    ok = ~ins & ~rec
     left = meas[ok, 0:3] - model[ok, 0:3] - fleet.bias[ok, 0:3]
     nis = ((left / cfg[C_IMU_NORM_ACC]) ** 2).sum(axis=1)
     blend = cfg[C_IMU_BIAS_RATE]
@@ -1526,6 +1533,39 @@ def _inertial_step(
     if k > 0:
         factor = cfg[C_SELF_IMU]
         fleet.consistency[ok, 4] = factor * fleet.consistency[ok, 4] + (1.0 - factor) * nis / 3.0
+
+
+def _propagate_inertial(e: np.ndarray, a: np.ndarray, dt: float) -> np.ndarray:
+    """Estimates ``e`` (m, 12) one step on, from the IMU's bias-corrected accelerations and
+    rates ``a`` (m, 6)."""
+    e = e.copy()
+    e[:, 0:3] += e[:, 6:9] * dt + a[:, 0:3] * (0.5 * dt * dt)
+    e[:, 6:9] += a[:, 0:3] * dt
+    e[:, 3] = wrap_angle(e[:, 3] + a[:, 3] * dt)
+    e[:, 4:6] += a[:, 4:6] * dt
+    e[:, 9:12] = a[:, 3:6]
+    return e
+
+
+def _correct_reckoning(fleet: _Fleet, due: np.ndarray, gains: np.ndarray) -> None:
+    """The suspects' IMU estimates corrected by the samples just taken (the kernel's
+    ``_correct_reckoning``)."""
+    rec = fleet.reckoning
+    if not rec.any():
+        return
+    e, m = fleet.ins[rec], fleet.meas[rec]
+    for sensor, pairs in (
+        (S_GPS, ((0, 6, 0), (1, 7, 1))),
+        (S_SONAR, ((2, 8, 2),)),
+        (S_TILT, ((4, 10, 3), (5, 11, 4))),
+    ):
+        if due[sensor]:
+            for i_val, i_rate, j in pairs:
+                _correct(e, i_val, i_rate, m[:, j] - e[:, i_val], gains[sensor])
+    if due[S_COMPASS]:
+        _correct(e, 3, 9, wrap_angle(m[:, 5] - e[:, 3]), gains[S_COMPASS])
+        e[:, 3] = wrap_angle(e[:, 3])
+    fleet.ins[rec] = e
 
 
 def _model_acceleration(
@@ -1715,6 +1755,7 @@ def simulate_reference(
                 noise = np.zeros(slots.shape)
                 noise[slots] = rng.standard_normal(int(slots.sum()))
                 _sense_and_correct(fleet, due, noise, cfg, inputs.gains, in_range)
+                _correct_reckoning(fleet, due, inputs.gains)
             if det is not None:
                 _detect(fleet, det, k, dt)
             ref = refs[k, slot]  # (n, 4): each vehicle's slot of the plan at this step

@@ -22,6 +22,7 @@ from formation_dfd.interrupts import deferred
 from formation_dfd.navigation.filters import kalman_gains
 from formation_dfd.onboard.detector import (
     AXIS_PLAN,
+    D_IMU,
     D_ORPHAN,
     D_PLAN_ALPHA,
     D_PLAN_ARMED,
@@ -535,6 +536,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
     dcfg[D_SELF_LIMIT] = inputs.cfg[kernel.C_SELF_LIMIT]
     dcfg[D_SUSPECT_HOLD] = inputs.cfg[kernel.C_SUSPECT_HOLD]
     dcfg[D_SUSPECT_HOVER] = inputs.cfg[kernel.C_SUSPECT_HOVER]
+    dcfg[D_IMU] = inputs.cfg[kernel.C_IMU] if inputs.cfg[kernel.C_IDEAL] <= 0.0 else 0.0
     if plan is not None:
         dcfg[D_PLAN_ON] = 1.0
         dcfg[D_PLAN_ALPHA] = plan.alpha

@@ -195,7 +195,9 @@ Onboard = namedtuple(
         # and of the IMU's measured-against-commanded acceleration
         "bias",  # (n, 6) estimated IMU biases: accelerometers x, y, z; gyros yaw, pitch, roll
         "imu_truth",  # (n, 6) the IMU's true biases, same order
-        "inertial",  # (n,) bool: the vehicle navigates from its IMU (it suspects itself)
+        "inertial",  # (n,) bool: the vehicle navigates from its IMU (it flies the safe action)
+        "reckoning",  # (n,) bool: suspect in its hold, it keeps the IMU's estimate alongside
+        "ins",  # (n, 12) that estimate, from the step it suspected itself
         "meas",  # (n, 6) held sensor samples (MEAS_NAMES)
         "rel",  # (n, L, 4) relative position and velocity estimate of each sensed vehicle
         "rel_ok",  # (n, L) the link's estimate has had a sample
@@ -374,6 +376,23 @@ def _sense_and_correct(
 
 
 @jit_internal
+def _correct_reckoning(v, due, meas, ins, gains):
+    """A suspect's IMU estimate (``ins``) corrected by the samples just taken, as ``est`` is."""
+    if due[S_GPS]:
+        _correct(ins, v, 0, 6, meas[v, 0] - ins[v, 0], gains[S_GPS, 0], gains[S_GPS, 1])
+        _correct(ins, v, 1, 7, meas[v, 1] - ins[v, 1], gains[S_GPS, 0], gains[S_GPS, 1])
+    if due[S_SONAR]:
+        _correct(ins, v, 2, 8, meas[v, 2] - ins[v, 2], gains[S_SONAR, 0], gains[S_SONAR, 1])
+    if due[S_TILT]:
+        _correct(ins, v, 4, 10, meas[v, 3] - ins[v, 4], gains[S_TILT, 0], gains[S_TILT, 1])
+        _correct(ins, v, 5, 11, meas[v, 4] - ins[v, 5], gains[S_TILT, 0], gains[S_TILT, 1])
+    if due[S_COMPASS]:
+        innovation = wrap_angle(meas[v, 5] - ins[v, 3])
+        _correct(ins, v, 3, 9, innovation, gains[S_COMPASS, 0], gains[S_COMPASS, 1])
+        ins[v, 3] = wrap_angle(ins[v, 3])
+
+
+@jit_internal
 def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
     """Ideal sensors: the vehicle sees its true state and true relative positions."""
     for c in range(12):
@@ -451,6 +470,23 @@ def _model_acceleration(v, est, commanded, c, att_trig):
     return acc0, acc1, acc2, acc3, acc4, acc5
 
 
+@jit_inline
+def _propagate_inertial(e, meas, bias, dt):
+    """One step of an estimate ``e`` (12,) from the IMU's measured accelerations and rates
+    ``meas`` (6,) less the estimated ``bias`` (6,): positions by v dt + a dt²/2, velocities by
+    a dt, angles by the rates, which are the gyros'."""
+    half = 0.5 * dt * dt
+    for i in range(3):
+        a = meas[i] - bias[i]
+        e[i] += e[6 + i] * dt + a * half
+        e[6 + i] += a * dt
+    e[3] = wrap_angle(e[3] + (meas[3] - bias[3]) * dt)
+    e[4] += (meas[4] - bias[4]) * dt
+    e[5] += (meas[5] - bias[5]) * dt
+    for i in range(3, 6):
+        e[6 + i] = meas[i] - bias[i]
+
+
 @jit_internal
 def _inertial_step(v, x, before, scratch, ob, coef, c_onboard, cfg, dt, rng, bias_due, check):
     """Step 4 for vehicle v with an IMU (``sensors.imu``; docs/model.md, "IMU"): the IMU
@@ -499,17 +535,11 @@ def _inertial_step(v, x, before, scratch, ob, coef, c_onboard, cfg, dt, rng, bia
         v, est, ob.commanded, c_onboard, att_trig
     )
     if ob.inertial[v]:
-        for i in range(6):
-            meas[i] -= bias[v, i]
-        half = 0.5 * dt * dt
-        for i in range(3):
-            est[v, i] += est[v, 6 + i] * dt + meas[i] * half
-            est[v, 6 + i] += meas[i] * dt
-        est[v, 3] = wrap_angle(est[v, 3] + meas[3] * dt)
-        est[v, 4] += meas[4] * dt
-        est[v, 5] += meas[5] * dt
-        for i in range(3, 6):
-            est[v, 6 + i] = meas[i]
+        _propagate_inertial(est[v], meas, bias[v], dt)
+        return
+    if ob.reckoning[v]:  # suspect, in its hold: the IMU's estimate alongside, biases frozen
+        _propagate_inertial(ob.ins[v], meas, bias[v], dt)
+        _predict(v, est, ob.rel, ob.links, ob.commanded, c_onboard, dt, att_trig)
         return
     # What the model predicts of the step's accelerations against what was measured (any
     # motor fault changes the total force produced, so the three axes see every fault kind);
@@ -856,6 +886,8 @@ def _sense_all(ideal, due, state, ob, cfg, gains, rng):
                 v, due, state, est, ob.unreleased, ob.consistency, meas, rel, rel_ok, relmeas,
                 links, cfg, gains, rng,
             )  # fmt: skip
+            if ob.reckoning[v]:
+                _correct_reckoning(v, due, meas, ob.ins, gains)
 
 
 @jit_stage
@@ -989,6 +1021,8 @@ def new_onboard(n: int, n_links: int, links: np.ndarray, link_gains: np.ndarray)
         bias=np.zeros((n, 6)),
         imu_truth=np.zeros((n, 6)),
         inertial=np.zeros(n, dtype=np.bool_),
+        reckoning=np.zeros(n, dtype=np.bool_),
+        ins=np.zeros((n, 12)),
         meas=np.zeros((n, 6)),
         rel=np.zeros((n, n_links, 4)),
         rel_ok=np.zeros((n, n_links), dtype=np.bool_),
@@ -1031,6 +1065,7 @@ def _start_run(state, heading, ob, cfg, rng):
             for i in range(3, 6):
                 ob.imu_truth[v, i] = cfg[C_IMU_GYRO_BIAS] * rng.standard_normal()
             ob.inertial[v] = False
+            ob.reckoning[v] = False
             for i in range(6):
                 ob.bias[v, i] = 0.0
     est, rel, rel_ok, links, course = ob.est, ob.rel, ob.rel_ok, ob.links, ob.course
