@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from formation_dfd.onboard.detector import ROLE_FOLLOWER, ROLE_HOVER
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation.engine import prepare, simulate
 from formation_dfd.simulation.kernel import S_GPS
@@ -20,6 +21,8 @@ FAULT_TIME = 20.0  # s
 
 
 def string(kind: str | None, limit: float = 4.0, recovery: bool = True):
+    """Four vehicles without an IMU (the GPS, sonar, tilt and compass statistics alone), a
+    suspect flying the plan at once, as before `paper` carried an IMU."""
     faults = [] if kind is None else [
         {"vehicle": FAULTY, "time": FAULT_TIME, "kind": kind, "motor": 1}
     ]  # fmt: skip
@@ -28,7 +31,30 @@ def string(kind: str | None, limit: float = 4.0, recovery: bool = True):
         duration=40.0,
         record_interval=0.01,
         faults=faults,
-        detection={"self_check_limit": limit, "recovery": recovery},
+        sensors={"imu": {"enabled": False}},
+        detection={
+            "self_check_limit": limit,
+            "recovery": recovery,
+            "suspect_hold": 0.0,
+            "suspect_action": "lead",
+        },
+    )
+
+
+def imu_string(
+    kind: str | None, motor: int = 1, imu: dict | None = None, duration: float = 40.0, **detection
+):
+    """Four vehicles of `paper` (its BMI088 IMU, check limit 5, 1 s hold, then hover)."""
+    fault = {"vehicle": FAULTY, "time": FAULT_TIME, "kind": kind, "motor": motor}
+    if kind == "loss_of_effectiveness":
+        fault["effectiveness"] = 0.5
+    return load_scenario("paper").override(
+        n_vehicles=4,
+        duration=duration,
+        record_interval=0.01,
+        faults=[] if kind is None else [fault],
+        sensors={"imu": {"enabled": True, **(imu or {})}},
+        detection=detection,
     )
 
 
@@ -94,3 +120,93 @@ def test_without_recovery_the_check_is_logged_and_changes_nothing():
     off = simulate(string("hardover", limit=0.0, recovery=False), seed=5)
     assert [r.outcome for r in on.detection.recoveries] == ["self_suspect"]
     np.testing.assert_array_equal(on.traces.state, off.traces.state)
+
+
+# ----------------------------------------------------------------------------- with an IMU
+
+IDEAL_IMU = {
+    "accel_noise_density": 1e-12,
+    "gyro_noise_density": 1e-12,
+    "accel_bias": 0.0,
+    "gyro_bias": 0.0,
+    "accel_bias_walk": 0.0,
+    "gyro_bias_walk": 0.0,
+}
+
+
+def test_a_healthy_vehicles_imu_mismatch_is_the_drag_on_its_velocity_error():
+    # With a noiseless, unbiased IMU, what is left of measured minus predicted acceleration is
+    # the model's own error: the IMU feels the drag of the true velocity, the model computes
+    # it from the estimated one. Rebuilt from the recorded velocity errors alone, (c/m)² e²
+    # per axis over the normaliser² and the three axes, it gives 0.711 against the statistic's
+    # 0.768 (seed 5): the 8 % left is the thrust's turn within a step, which the model holds.
+    from formation_dfd.simulation.kernel import C_IMU_NORM_ACC
+
+    scenario = imu_string(None, imu=IDEAL_IMU, self_check_limit=1e6)
+    run = simulate(scenario, seed=5)
+    norm = prepare(scenario).cfg[C_IMU_NORM_ACC]
+    settled = run.time > 3.0
+    err = run.traces.estimate[settled][..., 6:9] - run.traces.state[settled][..., 6:9]
+    p = scenario.vehicle
+    drag = np.array([p.drag_x, p.drag_y, p.drag_z]) / p.mass  # 1/s
+    predicted = ((drag * err) ** 2).sum(axis=-1).mean() / 3.0 / norm**2
+    measured = np.nanmean(run.traces.consistency[settled][..., 4])
+    assert 1.0 <= measured / predicted <= 1.2
+
+
+def test_the_imu_check_of_healthy_flight_is_near_one_and_far_below_the_limit():
+    # The BMI088's noise (N_a/√dt = 0.0157 m/s² a step) with the model's 0.03 m/s²: mean 0.87,
+    # peak 1.46 on seed 5 (0.87-0.97 and 1.46-2.39 on seeds 5-7; per-run peaks over 60 seeds
+    # of the paper's nine vehicles: median 1.90, worst 2.72), against the limit of 5.
+    run = simulate(imu_string(None), seed=5)
+    stat = run.traces.consistency[run.time > 3.0][..., 4]
+    assert 0.8 <= np.nanmean(stat) <= 1.0
+    assert np.nanmax(stat) < 2.0
+    assert not any(r.outcome == "self_suspect" for r in run.detection.recoveries)
+
+
+@pytest.mark.parametrize(
+    ("kind", "motor", "worst"),
+    [
+        ("hardover", 1, 0.02),  # measured 0.02 s: the step after the IMU measured it
+        ("motor_off", 3, 0.08),  # 0.08 s
+        ("loss_of_effectiveness", 1, 0.05),  # 50 %: 0.05 s
+        ("loss_of_effectiveness", 3, 0.88),  # 50 % of the motor the autopilot leans on least
+    ],
+)
+def test_the_imu_check_sees_every_fault_kind_within_a_second(kind, motor, worst):
+    run = simulate(imu_string(kind, motor), seed=5)
+    (own,) = [r for r in run.detection.recoveries if r.outcome == "self_suspect"]
+    assert own.vehicle == FAULTY
+    # The fault acts from the step of 20.00 s, so 0.01 s is the earliest possible.
+    assert 0.01 <= own.time_s - FAULT_TIME <= worst + 0.02  # 2 steps of margin on the measured
+
+
+def test_a_suspect_flies_its_law_through_the_hold_then_hovers_on_its_imu_estimate():
+    hold = 1.0
+    run = simulate(imu_string("loss_of_effectiveness", duration=60.0), seed=5)
+    (own,) = [r for r in run.detection.recoveries if r.outcome == "self_suspect"]
+    role = run.traces.role[:, FAULTY - 1]
+    during = (run.time > own.time_s) & (run.time < own.time_s + hold)
+    after = run.time > own.time_s + hold
+    assert (role[during] == ROLE_FOLLOWER).all() and (role[after] == ROLE_HOVER).all()
+    assert not any(
+        r.vehicle == FAULTY and r.outcome == "recovered" for r in run.detection.recoveries
+    )
+    # Its own position estimate against the truth, 10 s and 39 s after the fault: 0.32 m and
+    # 2.03 m from the IMU (kept alongside since the suspicion) against 2.09 m and 6.22 m for
+    # the same vehicle navigating from its commanded forces (no IMU, no check).
+    blind = simulate(
+        imu_string("loss_of_effectiveness", duration=60.0).override(
+            sensors={"imu": {"enabled": False}}, detection={"self_check_limit": 0.0}
+        ),
+        seed=5,
+    )
+
+    def own_error(r, t):
+        k = int(np.searchsorted(r.time, t))
+        e = r.traces.estimate[k, FAULTY - 1, :2] - r.traces.state[k, FAULTY - 1, :2]
+        return float(np.hypot(*e))
+
+    assert own_error(run, 30.0) < 0.5 < 1.5 < own_error(blind, 30.0)
+    assert own_error(run, 59.0) < 3.0 < 5.0 < own_error(blind, 59.0)

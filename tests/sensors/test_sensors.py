@@ -1,8 +1,13 @@
 """Table 1 in the loop: sample-and-hold at each sensor's period, noise of the stated size."""
 
+import math
+
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
+from formation_dfd.errors import ScenarioError
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.sensors import SensorSpec
 from formation_dfd.simulation import simulate
@@ -104,3 +109,27 @@ def test_relative_sensor_noise_statistics(hover_run):
     odd = held[3::2]
     np.testing.assert_array_equal(odd, held[2::2][: odd.size])
     assert np.all(np.diff(held[2::2]) != 0)
+
+
+def test_imu_defaults_are_the_bmi088_datasheet_figures_in_si():
+    from formation_dfd.sensors.suite import ImuSpec
+
+    imu = ImuSpec()
+    g = 9.80665
+    assert imu.accel_noise_density == pytest.approx(160e-6 * g)  # 160 µg/√Hz
+    assert imu.gyro_noise_density == pytest.approx(math.radians(0.014))  # 0.014 °/s/√Hz
+    # The gyro's random walk reaches the datasheet's 2 °/h bias stability over 500 s.
+    assert imu.gyro_bias_walk * math.sqrt(500.0) == pytest.approx(math.radians(2.0) / 3600.0)
+    assert not imu.enabled  # the paper's vehicles carry none (Table 1)
+
+
+@given(
+    field=st.sampled_from(
+        ["accel_noise_density", "accel_bias", "accel_bias_walk", "gyro_noise_density",
+         "gyro_bias", "gyro_bias_walk"]
+    ),
+    value=st.one_of(st.floats(max_value=-1e-12), st.just(math.nan), st.just(math.inf)),
+)  # fmt: skip
+def test_a_wrong_imu_figure_is_refused_naming_its_key(field, value):
+    with pytest.raises(ScenarioError, match=f"sensors.imu.{field}"):
+        load_scenario("paper").override(sensors={"imu": {field: value}})
