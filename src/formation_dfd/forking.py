@@ -56,31 +56,66 @@ class Child:
     """A forked child that runs ``work(report)`` and exits; ``report(key)`` tells this process
     that the item ``key`` (an int) is finished, whole.
 
+    With ``inbox=True`` the child runs ``work(report, receive)``: ``receive()`` waits for what
+    this process hands it with :meth:`send` (b"" if this process closed the way unsent, or
+    died), so a child can be forked early, prepare, and wait there for its input.
+
     Use it as a context manager: on leaving, the child is waited for (after the block ended
     normally) or killed (after an exception, a signal's included). :meth:`finished` gives the
     keys it reported, once it has exited.
     """
 
-    def __init__(self, work: Callable[[Callable[[int], None]], object]) -> None:
+    def __init__(self, work: Callable[..., object], *, inbox: bool = False) -> None:
         self._read, write = os.pipe()
+        if inbox:
+            receive_end, self._send = os.pipe()
+        parent = os.getpid()
         self.pid = os.fork()
         if self.pid == 0:  # the child
             os.close(self._read)
             status = 1
             try:
                 sys.stdout = sys.stderr = open(os.devnull, "w")
-                work(lambda key: os.write(write, f"{int(key)}\n".encode()))
+                report = lambda key: os.write(write, f"{int(key)}\n".encode())  # noqa: E731
+                if inbox:
+                    os.close(self._send)
+                    work(report, lambda: _receive(receive_end, parent))
+                else:
+                    work(report)
                 status = 0
             except BaseException:
                 pass
             finally:
                 os._exit(status)
         os.close(write)
+        if inbox:
+            os.close(receive_end)
+        else:
+            self._send = -1
         self._done: set[int] | None = None
+
+    def send(self, data: bytes) -> bool:
+        """Hand ``data`` to the child (``inbox=True``), whole: its ``receive()`` returns it.
+        Once only; False if the child is gone (it cannot take it)."""
+        if self._send < 0:
+            raise ValueError("this child has no inbox (Child(..., inbox=True)) or was sent to")
+        view = memoryview(len(data).to_bytes(8, "little") + data)
+        try:
+            while view:
+                view = view[os.write(self._send, view) :]
+            return True
+        except OSError:  # EPIPE: the child has exited
+            return False
+        finally:
+            os.close(self._send)
+            self._send = -1
 
     def wait(self) -> set[int]:
         """Wait for the child to exit; the keys it reported finished."""
         if self._done is None:
+            if self._send >= 0:  # nothing was sent: the child's receive() gives b""
+                os.close(self._send)
+                self._send = -1
             with os.fdopen(self._read, "rb") as reports:
                 keys = reports.read().split()
             os.waitpid(self.pid, 0)
@@ -97,6 +132,9 @@ class Child:
             pass
         os.waitpid(self.pid, 0)
         os.close(self._read)
+        if self._send >= 0:
+            os.close(self._send)
+            self._send = -1
         self._done = set()
 
     def finished(self, keys: Iterable[int]) -> list[int]:
@@ -112,3 +150,32 @@ class Child:
             self.wait()
         else:
             self.kill()
+
+
+def _receive(fd: int, parent: int) -> bytes:
+    """What the parent process ``parent`` sends on the pipe ``fd`` (:meth:`Child.send`): its
+    length (8 bytes), then its bytes; b"" if the parent closes the pipe first or dies.
+
+    The parent's death is checked every second too: a process it forked later may hold a copy
+    of the pipe's writing end, which would keep the pipe from ever closing.
+    """
+    import select
+
+    chunks: list[bytes] = []
+    size = None
+    got = 0
+    with os.fdopen(fd, "rb", buffering=0) as inbox:
+        while size is None or got < size + 8:
+            ready, _, _ = select.select([inbox], [], [], 1.0)
+            if not ready:
+                if os.getppid() != parent:
+                    return b""
+                continue
+            chunk = inbox.read(1 << 20)
+            if not chunk:
+                return b""
+            chunks.append(chunk)
+            got += len(chunk)
+            if size is None and got >= 8:
+                size = int.from_bytes(b"".join(chunks)[:8], "little")
+    return b"".join(chunks)[8 : 8 + size]

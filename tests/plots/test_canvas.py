@@ -1,4 +1,4 @@
-"""Figures laid out once: save_png writes savefig's bytes in one pass over the figure, and a
+"""Figures laid out once: save_png writes savefig's bytes (at its zlib level) in one pass, and a
 figure laid out for its labels keeps that layout when saved, unless a label reached past the
 room the layout made: then it is laid out again around it, as savefig would."""
 
@@ -7,9 +7,18 @@ from __future__ import annotations
 import io
 
 import numpy as np
+import pytest
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 
-from formation_dfd.plots.canvas import RESULTS_DPI, keep_layout, laid_out, new_figure, save_png
+from formation_dfd.plots.canvas import (
+    PNG_COMPRESS_LEVEL,
+    RESULTS_DPI,
+    keep_layout,
+    laid_out,
+    legend_inside,
+    new_figure,
+    save_png,
+)
 
 
 def _figure():
@@ -79,12 +88,26 @@ def _busy_figure():
     return fig
 
 
+def _pixels(path):
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return image.mode, image.size, image.tobytes()
+
+
 def test_save_png_writes_savefigs_bytes_in_one_pass(tmp_path):
-    ours, theirs = _busy_figure(), _busy_figure()
+    ours, theirs, default = _busy_figure(), _busy_figure(), _busy_figure()
     engine = ours.get_layout_engine()
     save_png(ours, tmp_path / "ours.png", dpi=RESULTS_DPI)
-    theirs.savefig(tmp_path / "theirs.png", dpi=RESULTS_DPI)
+    theirs.savefig(
+        tmp_path / "theirs.png", dpi=RESULTS_DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL}
+    )
     assert (tmp_path / "ours.png").read_bytes() == (tmp_path / "theirs.png").read_bytes()
+    # Its compression changes the file, not the image: savefig's own (zlib level 6) pixels.
+    default.savefig(tmp_path / "default.png", dpi=RESULTS_DPI)
+    assert PNG_COMPRESS_LEVEL != 6
+    assert (tmp_path / "ours.png").read_bytes() != (tmp_path / "default.png").read_bytes()
+    assert _pixels(tmp_path / "ours.png") == _pixels(tmp_path / "default.png")
     # The figure keeps its layout engine and its dpi.
     assert ours.get_layout_engine() is engine
     assert ours.dpi == theirs.dpi == 100
@@ -96,4 +119,35 @@ def test_save_png_of_a_figure_without_layout_engine(tmp_path):
         fig.set_layout_engine("none")
     save_png(ours, tmp_path / "ours.png", dpi=90)
     theirs.savefig(tmp_path / "theirs.png", dpi=90)
-    assert (tmp_path / "ours.png").read_bytes() == (tmp_path / "theirs.png").read_bytes()
+    assert _pixels(tmp_path / "ours.png") == _pixels(tmp_path / "theirs.png")
+
+
+def _legend_figure(inside: bool):
+    fig, ax = _figure()
+    ax.plot([0.0, 1.0], [1.0, 0.0], label="a rather long entry")
+    ax.set_title("title")
+    kwargs = {"loc": "upper left", "fontsize": 7}
+    legend = legend_inside(ax, **kwargs) if inside else ax.legend(**kwargs)
+    return fig, ax, legend
+
+
+def test_a_legend_inside_its_axes_is_left_out_of_the_layout_and_changes_no_pixel(tmp_path):
+    ours, ours_ax, legend = _legend_figure(inside=True)
+    theirs, theirs_ax, _ = _legend_figure(inside=False)
+    assert not legend.get_in_layout()
+    save_png(ours, tmp_path / "ours.png", dpi=RESULTS_DPI)
+    save_png(theirs, tmp_path / "theirs.png", dpi=RESULTS_DPI)
+    np.testing.assert_array_equal(
+        ours_ax.get_position().get_points(), theirs_ax.get_position().get_points()
+    )
+    assert _pixels(tmp_path / "ours.png") == _pixels(tmp_path / "theirs.png")
+    # The legend does lie inside the frame the layout kept for its axes.
+    renderer = ours.canvas.get_renderer()
+    box, frame = legend.get_window_extent(renderer), ours_ax.bbox
+    assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
+
+
+def test_legend_inside_refuses_a_legend_anchored_elsewhere():
+    _, ax, _ = _legend_figure(inside=False)
+    with pytest.raises(ValueError, match="bbox_to_anchor"):
+        legend_inside(ax, loc="upper left", bbox_to_anchor=(1.01, 1.0))

@@ -8,6 +8,7 @@ import math
 import sys
 import textwrap
 import time
+from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -15,7 +16,9 @@ from formation_dfd.cli.scenario_options import add_scenario_arguments, scenario_
 from formation_dfd.errors import CommandFailed
 
 if TYPE_CHECKING:
-    pass
+    from formation_dfd.plots.figure_worker import FigureWorker
+    from formation_dfd.results.result import SimulationResult
+    from formation_dfd.scenarios.schema import Scenario
 
 
 def _fmt(value: float | None, spec: str) -> str:
@@ -350,12 +353,16 @@ class ProgressLine:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    """Handler of ``formation-dfd run``; returns the exit status (errors raise, see cli.main)."""
-    from formation_dfd.compiled import compile_notice
+    """Handler of ``formation-dfd run``; returns the exit status (errors raise, see cli.main).
+
+    With figures to draw, their process is forked as the flight starts (after the imports it
+    shares with this one), so that it has Matplotlib imported and warm when the run ends
+    (:mod:`formation_dfd.plots.figure_worker`).
+    """
     from formation_dfd.results.folder import OutputFolderError, check_replaceable
-    from formation_dfd.simulation import kernel
-    from formation_dfd.simulation.engine import simulate
-    from formation_dfd.workflows.run import save_run
+
+    # What a run is made of, imported before the figures' process is forked (it inherits them)
+    from formation_dfd.simulation import engine  # noqa: F401
 
     scenario = scenario_from_args(args)
     if args.out is not None:
@@ -368,10 +375,27 @@ def run_from_args(args: argparse.Namespace) -> int:
         f"at dt = {scenario.dt:g} s, seed {scenario.seed}",
         file=sys.stderr,
     )
+    with _figure_worker(args) as worker:
+        result = _fly(scenario)
+        summary = result.summary()
+        print(format_headline(summary), file=sys.stderr)
+        if args.json or not sys.stdout.isatty():
+            keys = ("status", "formation", "detection", "closest_approach", "attitude_beyond_90deg")
+            print(json.dumps({k: summary[k] for k in keys if k in summary}, indent=1))
+        if args.out is not None:
+            _write_folder(result, args, worker)
+    return 0 if result.status == "complete" else 3
+
+
+def _fly(scenario: Scenario) -> SimulationResult:
+    """Simulate ``scenario``, saying on stderr how long it took and how the run ended."""
+    from formation_dfd.compiled import compile_notice
+    from formation_dfd.simulation import kernel
+    from formation_dfd.simulation.engine import simulate
+
     start = time.perf_counter()
     with compile_notice(kernel.simulate_kernel), ProgressLine(scenario.duration) as progress:
         result = simulate(scenario, progress=progress)
-    summary = result.summary()
     print(
         f"done in {time.perf_counter() - start:.2f} s (loop {result.wall_time_s:.3f} s): "
         f"status {result.status}",
@@ -383,19 +407,32 @@ def run_from_args(args: argparse.Namespace) -> int:
             f"at t = {result.nan_time:g} s; traces end there (check the scenario's parameters)",
             file=sys.stderr,
         )
-    print(format_headline(summary), file=sys.stderr)
-    if args.json or not sys.stdout.isatty():
-        keys = ("status", "formation", "detection", "closest_approach", "attitude_beyond_90deg")
-        print(json.dumps({k: summary[k] for k in keys if k in summary}, indent=1))
-    if args.out is not None:
-        try:
-            out = save_run(result, args.out, figures=not args.no_figures)
-        except OutputFolderError as exc:
-            raise OutputFolderError(f"--out: {exc}") from None
-        except OSError as exc:
-            raise CommandFailed(
-                f"could not write {args.out}: {exc.strerror or exc} (nothing was written; the "
-                "earlier folder, if any, is untouched)"
-            ) from None
-        print(f"results written to {out}", file=sys.stderr)
-    return 0 if result.status == "complete" else 3
+    return result
+
+
+def _write_folder(
+    result: SimulationResult, args: argparse.Namespace, worker: FigureWorker | None
+) -> None:
+    """Write ``--out`` (one line naming the problem if it cannot be written)."""
+    from formation_dfd.results.folder import OutputFolderError
+    from formation_dfd.workflows.run import save_run
+
+    try:
+        out = save_run(result, args.out, figures=not args.no_figures, worker=worker)
+    except OutputFolderError as exc:
+        raise OutputFolderError(f"--out: {exc}") from None
+    except OSError as exc:
+        raise CommandFailed(
+            f"could not write {args.out}: {exc.strerror or exc} (nothing was written; the "
+            "earlier folder, if any, is untouched)"
+        ) from None
+    print(f"results written to {out}", file=sys.stderr)
+
+
+def _figure_worker(args: argparse.Namespace) -> AbstractContextManager[FigureWorker | None]:
+    """The process that will draw the figures of ``--out`` (none without them)."""
+    if args.out is None or args.no_figures:
+        return nullcontext()
+    from formation_dfd.plots.figure_worker import FigureWorker
+
+    return FigureWorker()

@@ -123,7 +123,7 @@ def apply_overrides(
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """The scenario and the options that override it (shared by ``run`` and ``show``)."""
-    from formation_dfd.scenarios.schema import builtin_scenarios
+    from formation_dfd.scenarios.builtin_names import builtin_scenarios
 
     parser.add_argument(
         "scenario",

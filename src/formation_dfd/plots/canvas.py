@@ -19,14 +19,30 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from matplotlib.artist import Artist
+    from matplotlib.axes import Axes
     from matplotlib.backend_bases import RendererBase
     from matplotlib.figure import Figure
+    from matplotlib.legend import Legend
 
-__all__ = ["RESULTS_DPI", "VEHICLE_COLOURS", "keep_layout", "laid_out", "new_figure", "save_png"]
+__all__ = [
+    "PNG_COMPRESS_LEVEL",
+    "RESULTS_DPI",
+    "VEHICLE_COLOURS",
+    "keep_layout",
+    "laid_out",
+    "legend_inside",
+    "new_figure",
+    "save_png",
+]
 
 # The figures of a results folder are saved at this resolution (SimulationResult.plot); those
 # measured to place their labels are drawn at it, so that they are measured as they are saved.
 RESULTS_DPI = 110
+
+# zlib's level for the PNG files (Pillow's default, and savefig's, is 6): the same pixels,
+# files 3 % larger, written in two thirds of the time (0.3 s less for a results folder's eight
+# figures, benchmarks/run_out.py); levels 1 and 2 are no faster, the row filters dominate.
+PNG_COMPRESS_LEVEL = 3
 
 
 # Tol's muted scheme, ordered so that neighbours in a string (the vehicles a watcher sees
@@ -87,6 +103,21 @@ def keep_layout(fig: Figure, added: Iterable[Artist], renderer: RendererBase) ->
     _drop_layout_engine(fig)
 
 
+def legend_inside(ax: Axes, **kwargs: object) -> Legend:
+    """``ax.legend(**kwargs)`` for a legend inside the axes (a ``loc`` such as ``"upper left"``,
+    no ``bbox_to_anchor``), left out of the layout.
+
+    Matplotlib places it within the axes' frame, which the layout keeps room for anyway: the
+    layout is the same without measuring it (twice, in constrained layout's two passes), and
+    so are the pixels (``tests/plots/test_canvas.py``).
+    """
+    if "bbox_to_anchor" in kwargs:
+        raise ValueError("legend_inside: bbox_to_anchor may put it outside its axes; use ax.legend")
+    legend = ax.legend(**kwargs)
+    legend.set_in_layout(False)
+    return legend
+
+
 def _drop_layout_engine(fig: Figure) -> None:
     """No layout engine at all (not a placeholder, for which ``savefig`` makes its extra pass),
     whatever the rcParams would choose for a figure without one."""
@@ -103,7 +134,8 @@ def save_png(fig: Figure, path: Path | str, dpi: int = 120) -> Path:
 
     The pixels of ``fig.savefig(path, dpi=dpi)``, in one pass over the figure instead of two: its
     layout engine, if any, lays it out at ``dpi`` (as ``savefig`` does in its first pass), then
-    the figure is rendered without it. The figure keeps its engine and dpi afterwards.
+    the figure is rendered without it. The figure keeps its engine and dpi afterwards. The file
+    is compressed at :data:`PNG_COMPRESS_LEVEL`.
     """
     out = Path(path)
     engine = fig.get_layout_engine()
@@ -113,7 +145,7 @@ def save_png(fig: Figure, path: Path | str, dpi: int = 120) -> Path:
             fig.dpi = dpi
             engine.execute(fig)
             _drop_layout_engine(fig)
-        fig.savefig(out, dpi=dpi)
+        fig.savefig(out, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     finally:
         if engine is not None:
             fig.set_layout_engine(engine)

@@ -27,6 +27,7 @@ from formation_dfd.plots.canvas import (
     VEHICLE_COLOURS,
     keep_layout,
     laid_out,
+    legend_inside,
     new_figure,
 )
 
@@ -509,7 +510,8 @@ def plot_residue_rms(
             axs[0].axvspan(*window, fc="0.92", ec="0.75", lw=0.6, zorder=0)
             axs[1].set_xlim(*window)
             axs[1].tick_params(labelleft=True)
-        axs[0].legend(
+        legend_inside(
+            axs[0],
             fontsize=7 if len(segments) <= 2 else 6.5,
             loc="upper left",
             ncols=min(len(segments), 2),
@@ -670,7 +672,8 @@ def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None =
         ax.tick_params(labelsize=7.5)
         ax.grid(True, color="0.92", lw=0.6, zorder=0)
         ax.set_title(_watcher_title(result, w, kinds), fontsize=8.5, loc="left")
-        ax.legend(
+        legend_inside(
+            ax,
             fontsize=6.5,
             loc="upper left",
             ncols=min(len(segments), 3),
@@ -793,7 +796,7 @@ def plot_fig6(
             Line2D([], [], label="fault time $t_f$", **FAULT_LINE),
             Line2D([], [], color="0.25", ls=":", lw=1.0, label="alarm"),
         ]
-        ax.legend(handles=handles, fontsize=7.5, loc="upper left", framealpha=0.9)
+        legend_inside(ax, handles=handles, fontsize=7.5, loc="upper left", framealpha=0.9)
     fig.suptitle(
         f"Residues in the {axis} axis about the faulty vehicles, computed by vehicles "
         f"{' and '.join(map(str, watchers))} (Fig. 6)",

@@ -14,13 +14,22 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from formation_dfd.plots.canvas import RESULTS_DPI
+
 if TYPE_CHECKING:
+    from formation_dfd.plots.figure_worker import FigureWorker
+    from formation_dfd.plots.two_processes import FigureJob
     from formation_dfd.results.result import SimulationResult
 
-__all__ = ["plot_run"]
+__all__ = ["figure_jobs", "plot_run"]
 
 
-def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dict[str, Any]:
+def plot_run(
+    result: SimulationResult,
+    out_dir: str | Path | None = None,
+    *,
+    worker: FigureWorker | None = None,
+) -> dict[str, Any]:
     """Draw the standard figures of a run.
 
     Without ``out_dir``: returns the Matplotlib figures by name. With it: saves them as
@@ -37,6 +46,9 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
         A run of :func:`formation_dfd.simulate`.
     out_dir : path, optional
         Folder of the PNG files (created if missing).
+    worker : FigureWorker, optional
+        A process made ready beforehand (:mod:`formation_dfd.plots.figure_worker`) that draws
+        them; the same files either way.
 
     Returns
     -------
@@ -54,10 +66,26 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
     >>> import matplotlib.pyplot as plt
     >>> plt.close("all")
     """
-    # Each figure with the time it usually takes to draw and save (s, the README's machine),
-    # by which two processes share the work (plots.two_processes). The plot modules, and
-    # Matplotlib with them, are imported by the first figure each process draws.
-    jobs: list[tuple[str, Any, float]] = [
+    jobs = figure_jobs(result)
+    if out_dir is None:
+        return {name: draw() for name, draw, _ in jobs}
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    if worker is not None:
+        return worker.save_figures(result, jobs, out_dir, dpi=RESULTS_DPI)
+    from formation_dfd.plots.two_processes import save_figures
+
+    return save_figures(jobs, out_dir, dpi=RESULTS_DPI)  # savefig's pixels, laid out in one pass
+
+
+def figure_jobs(result: SimulationResult) -> list[FigureJob]:
+    """The standard figures of ``result`` (:func:`plot_run`), each as a job of
+    :func:`formation_dfd.plots.two_processes.save_figures`: its name, a function that draws
+    it, and the time it usually takes to draw and save, by which two processes share them.
+
+    Only NumPy is needed to list them: the plot modules, and Matplotlib with them, are
+    imported by the first figure a process draws.
+    """
+    jobs: list[FigureJob] = [
         ("paths", _figure("formation", "plot_paths", result), 0.15),
         ("spacing_error", _figure("formation", "plot_spacing_error", result), 0.35),
         ("altitude", _figure("formation", "plot_altitude", result), 0.3),
@@ -78,12 +106,7 @@ def plot_run(result: SimulationResult, out_dir: str | Path | None = None) -> dic
             jobs.append(
                 ("recovery_paths", _figure("detection", "plot_recovery_paths", result), 0.3)
             )
-    if out_dir is None:
-        return {name: draw() for name, draw, _ in jobs}
-    from formation_dfd.plots.two_processes import save_figures
-
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
-    return save_figures(jobs, out_dir, dpi=110)  # savefig's pixels, laid out in one pass
+    return jobs
 
 
 def _figure(module: str, function: str, result: SimulationResult) -> Callable[[], Any]:

@@ -29,6 +29,7 @@ from formation_dfd.faults.kinds import Fault
 from formation_dfd.formation.graph import FormationGraph
 from formation_dfd.guidance.laws import GuidanceParams
 from formation_dfd.navigation.filters import NavigationParams, check_noise_ratios
+from formation_dfd.scenarios.builtin_names import BUILTIN_DIR, builtin_scenarios
 from formation_dfd.scenarios.resources import check_memory, free_memory_bytes, run_memory_bytes
 from formation_dfd.sensors.suite import SensorSuite, sample_periods
 from formation_dfd.trajectories.path import PlanarPath
@@ -56,8 +57,6 @@ _VEHICLE_KEY = re.compile(r"[1-9][0-9]{0,17}")
 # scenario (150 s, no fault): S_F = 1.5 N (λ = 0.48 S_F) flies as S_F = 3.5 N does (spacing
 # error 0.66 m against 0.61 m), S_F = 1.25 N (λ = 0.57 S_F) already lets it grow to 3 m.
 HOVER_SHARE_MAX = 0.5
-
-BUILTIN_DIR = Path(__file__).parent / "builtin"
 
 
 class _Section(BaseModel):
@@ -581,23 +580,6 @@ def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario
         raise ScenarioError(_format_error(exc, source)) from None
     except (ValueError, TypeError) as exc:  # raised by a path constructor, say
         raise ScenarioError(f"invalid scenario {source}: {exc}") from None
-
-
-def builtin_scenarios() -> tuple[str, ...]:
-    """Names of the scenarios shipped with the package.
-
-    Returns
-    -------
-    tuple of str
-        Sorted names, each of which :func:`formation_dfd.load_scenario` accepts.
-
-    Examples
-    --------
-    >>> import formation_dfd as fd
-    >>> "paper" in fd.builtin_scenarios()
-    True
-    """
-    return tuple(sorted(p.stem for p in BUILTIN_DIR.glob("*.toml")))
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

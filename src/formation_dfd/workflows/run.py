@@ -6,12 +6,19 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from formation_dfd.plots.figure_worker import FigureWorker
     from formation_dfd.results.result import SimulationResult
 
 __all__ = ["save_run"]
 
 
-def save_run(result: SimulationResult, out_dir: str | Path, *, figures: bool = True) -> Path:
+def save_run(
+    result: SimulationResult,
+    out_dir: str | Path,
+    *,
+    figures: bool = True,
+    worker: FigureWorker | None = None,
+) -> Path:
     """Write a run's folder: ``summary.json``, ``scenario.json``, ``traces.nc`` and the figures.
 
     Parameters
@@ -22,6 +29,10 @@ def save_run(result: SimulationResult, out_dir: str | Path, *, figures: bool = T
         Replaced only if it is empty or an earlier results folder; written whole or not at all.
     figures : bool
         Also draw the PNG figures of :func:`formation_dfd.plots.run.plot_run`.
+    worker : FigureWorker, optional
+        Draws them: a process made ready before the flight
+        (:class:`formation_dfd.plots.figure_worker.FigureWorker`, what ``run --out`` does);
+        the same files either way.
 
     Returns
     -------
@@ -45,5 +56,7 @@ def save_run(result: SimulationResult, out_dir: str | Path, *, figures: bool = T
     if figures:
         from formation_dfd.plots.run import plot_run
 
-        draw = plot_run
+        def draw(run: SimulationResult, folder: Path) -> object:
+            return plot_run(run, folder, worker=worker)
+
     return result.save(out_dir, draw=draw)
