@@ -13,13 +13,17 @@ the figures work. It prints, for the paper run without its faults (``--no-fault`
   without it;
 * the same command taken apart, in a fresh process per repeat, step by step as
   ``run_from_args`` and ``SimulationResult.save`` take them: the interpreter's start (to this
-  script's first line), the imports the command needs before it flies, the flight (of which
-  the compiled loop), the headline's summary, then ``save()``: ``summary.json``,
-  ``scenario.json`` with ``traces.nc``, the plot modules with Matplotlib, and every figure, its
-  drawing (the ``plot_*`` function) and its saving (``savefig``, or ``plots.canvas.save_png``
-  where ``plot()`` calls it); last the interpreter's exit (module teardown: about 0.5 s with
-  or without ``--out``). Each step is the best of the repeats; the time its imports took
-  (first imports only, the outermost) is shown apart.
+  script's first line), the imports the command needs before it flies, the flight (the
+  figures' process, ``plots.figure_worker``, forked as it starts, in sources that have one;
+  of which the compiled loop), the headline's summary, then ``save()``: ``summary.json``,
+  ``scenario.json`` with ``traces.nc``, and the figures (with the plot modules' imports in
+  sources that import them here; with a figures' process, the wait for it); last the
+  interpreter's exit (module teardown). Each step is the best of the repeats; the time its
+  imports took (first imports only, the outermost) is shown apart;
+* each figure's own cost, drawn (its ``plot_*`` function) and saved, warm, one after another
+  in that process once the command's steps are timed (not counted in them), with the plot
+  modules' imports and the extra the first figures of a process pay: their sum is what one
+  process drawing them all takes.
 
 Times are wall-clock seconds on whatever else the machine runs: the load average is printed
 with them. Every source's Numba cache is filled by one run before any clock starts. A
@@ -146,7 +150,10 @@ class _ImportClock:
 
 def _child(fault: bool, out: Path) -> dict[str, Any]:
     """One cold ``run paper [--no-fault] --out OUT``, timed step by step (in this process, which
-    must be fresh). ``save()`` is the command's own, its parts timed by wrapping what it calls."""
+    must be fresh) as ``formation-dfd run`` takes them: where the command forks its figures'
+    process before the flight (``plots.figure_worker``), so does this. ``save()`` is the
+    command's own, its parts timed by wrapping what it calls. Then, in this process, each
+    figure drawn and saved once more, warm, for its own cost."""
     clock = _ImportClock()
     clock.install()
     steps: dict[str, dict[str, float]] = {}
@@ -169,10 +176,15 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
     scenario = scenario_from_args(args)
     record("imports for run, the scenario", time.perf_counter() - start)
 
+    try:
+        from formation_dfd.plots.figure_worker import FigureWorker
+    except ImportError:  # sources from before it: the figures are drawn after the flight
+        FigureWorker = None
     start = time.perf_counter()
+    worker = FigureWorker() if FigureWorker is not None else None
     result = engine.simulate(scenario)
-    record("flight", time.perf_counter() - start)
-    steps["flight"]["loop_s"] = result.wall_time_s
+    record("flight (the figures' process forked first)", time.perf_counter() - start)
+    steps["flight (the figures' process forked first)"]["loop_s"] = result.wall_time_s
 
     start = time.perf_counter()
     result.summary()
@@ -181,7 +193,6 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
     from formation_dfd.results.result import SimulationResult
 
     spent: dict[str, float] = {"summary": 0.0, "plot": 0.0}
-    figures: dict[str, dict[str, float]] = {}
     original_summary = SimulationResult.summary
     # The figures: drawn by save()'s draw callback (plots.run.plot_run, what save_run passes),
     # or, in sources from before the layers, by the SimulationResult.plot method it called.
@@ -198,63 +209,16 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
         finally:
             spent["summary"] += time.perf_counter() - begin
 
-    def timed_draw(draw, name: str):
-        @functools.wraps(draw)
-        def wrapper(*a, **k):
-            clock.take()
-            begin = time.perf_counter()
-            try:
-                return draw(*a, **k)
-            finally:
-                entry = figures.setdefault(name, {})
-                entry["draw_s"] = time.perf_counter() - begin
-                entry["draw_imports_s"] = clock.take()
-
-        return wrapper
-
-    def timed_figures(module) -> None:
-        for name in dir(module):
-            if name.startswith("plot_"):
-                setattr(module, name, timed_draw(getattr(module, name), name[5:]))
-
     def plot(self, *a, **k):
         spent["before_plot_imports"] = clock.take()
         begin = time.perf_counter()
-        import matplotlib.figure
-
-        from formation_dfd.plots import canvas, detection, formation
-
-        spent["plot_imports"] = time.perf_counter() - begin
-        spent["plot_imports_clock"] = clock.take()
-        saving = []  # the outermost of canvas.save_png and savefig is timed
-
-        def timed_save(save):
-            @functools.wraps(save)
-            def wrapper(fig, fname, *sa, **sk):
-                if saving:
-                    return save(fig, fname, *sa, **sk)
-                saving.append(fname)
-                clock.take()
-                begin = time.perf_counter()
-                try:
-                    return save(fig, fname, *sa, **sk)
-                finally:
-                    saving.pop()
-                    entry = figures.setdefault(Path(fname).stem, {})
-                    entry["save_s"] = time.perf_counter() - begin
-                    entry["save_imports_s"] = clock.take()
-
-            return wrapper
-
-        matplotlib.figure.Figure.savefig = timed_save(matplotlib.figure.Figure.savefig)
-        canvas.save_png = timed_save(canvas.save_png)
-        timed_figures(formation)
-        timed_figures(detection)
-        begin = time.perf_counter()
         try:
+            if worker is not None:
+                return original_plot(self, *a, worker=worker, **k)
             return original_plot(self, *a, **k)
         finally:
             spent["plot"] = time.perf_counter() - begin
+            spent["plot_imports"] = clock.take()
 
     SimulationResult.summary = summary
     clock.take()
@@ -267,14 +231,76 @@ def _child(fault: bool, out: Path) -> dict[str, Any]:
     total = time.perf_counter() - start
     clock.take()
     steps["_clock"] = {"started": STARTED, "ended": time.time()}
-    imports = spent.get("plot_imports", 0.0)
-    rest = total - spent["summary"] - imports - spent["plot"]
+    rest = total - spent["summary"] - spent["plot"]
     record("save(): summary.json", spent["summary"], 0.0)
     record("save(): scenario.json, traces.nc", rest, spent.get("before_plot_imports", 0.0))
-    record("save(): plot modules, Matplotlib", imports, spent.get("plot_imports_clock", 0.0))
-    record("save(): the figures", spent["plot"], 0.0)
+    record("save(): the figures (imports included)", spent["plot"], spent.get("plot_imports"))
     record("save() in all", total, 0.0)
+    if worker is not None:
+        worker.close()
+    begin = time.perf_counter()
+    figures = _figure_costs(result, out.with_name(out.name + "-alone"))
+    steps["_clock"]["extra_s"] = time.perf_counter() - begin  # not the command's: left out
+    steps["_clock"]["ended"] = time.time()
     return {"steps": steps, "figures": figures}
+
+
+def _figure_costs(result: Any, out: Path) -> dict[str, dict[str, float]]:
+    """Each figure of ``result`` drawn (its ``plot_*`` function) and saved, one after another in
+    this process, after its plot modules are imported and one figure drawn (what a process pays
+    once, timed as ``(first figure's extra)``)."""
+    from formation_dfd.plots import two_processes
+
+    try:
+        from formation_dfd.plots.run import figure_jobs
+    except ImportError:  # sources from before figure_jobs: the jobs plot_run hands on
+        from formation_dfd.plots import run
+
+        def figure_jobs(result):
+            caught = []
+            saved, run_save = two_processes.save_figures, getattr(run, "save_figures", None)
+            two_processes.save_figures = lambda jobs, *a, **k: caught.extend(jobs)
+            try:
+                run.plot_run(result, out)
+            finally:
+                two_processes.save_figures = saved
+                if run_save is not None:
+                    run.save_figures = run_save
+            return caught
+
+    from formation_dfd.plots.canvas import save_png
+
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = figure_jobs(result)
+    costs: dict[str, dict[str, float]] = {}
+    begin = time.perf_counter()
+    import matplotlib.pyplot as plt
+
+    from formation_dfd.plots import detection, formation  # noqa: F401
+
+    imports = time.perf_counter() - begin
+    for round_ in ("first", "warm"):
+        for name, draw, _ in jobs:
+            begin = time.perf_counter()
+            fig = draw()
+            drawn = time.perf_counter()
+            save_png(fig, out / f"{name}.png", dpi=110)
+            saved = time.perf_counter()
+            plt.close(fig)
+            if round_ == "warm":
+                costs[name] = {"draw_s": drawn - begin, "save_s": saved - drawn}
+            else:
+                costs.setdefault("_first", {"draw_s": 0.0, "save_s": 0.0})
+                costs["_first"]["draw_s"] += drawn - begin
+                costs["_first"]["save_s"] += saved - drawn
+    first = costs.pop("_first")
+    warm = sum(c["draw_s"] + c["save_s"] for c in costs.values())
+    costs["(plot modules, Matplotlib: imports)"] = {"draw_s": imports, "save_s": 0.0}
+    costs["(first figures' extra, once a process)"] = {
+        "draw_s": first["draw_s"] + first["save_s"] - warm,
+        "save_s": 0.0,
+    }
+    return costs
 
 
 def breakdown(fault: bool, repeats: int, sources: dict[str, Path]) -> dict[str, Any]:
@@ -305,7 +331,10 @@ def breakdown(fault: bool, repeats: int, sources: dict[str, Path]) -> dict[str, 
                         "s": done - clock["ended"],
                         "imports_s": 0.0,
                     },
-                    "the process in all": {"s": done - launched, "imports_s": 0.0},
+                    "the process in all": {
+                        "s": done - launched - clock["extra_s"],
+                        "imports_s": 0.0,
+                    },
                 }
                 runs[label].append(run)
     out = {}
@@ -358,14 +387,14 @@ def report(variant: str, timing: dict[str, Any], parts: dict[str, Any], repeats:
             t = parts[lb]["steps"].get(name, {"s": float("nan"), "imports_s": float("nan")})
             cells += f"{t['s']:{width}.2f}  {t['imports_s']:{width}.2f}"
         lines.append(f"    {name:38s}{cells}")
-        if name == "flight":
+        if name.startswith("flight"):
             cells = "".join(
-                f"{parts[lb]['steps']['flight']['loop_s']:{width}.2f}" + " " * (width + 2)
+                f"{parts[lb]['steps'][name]['loop_s']:{width}.2f}" + " " * (width + 2)
                 for lb in labels
             )
             lines.append(f"      {'of which the compiled loop':36s}{cells}")
     cells = "".join(f"{'draw':>{width}s}  {'save':>{width}s}" for _ in labels)
-    lines.append(f"  the figures{'':31s}{cells}")
+    lines.append(f"  each figure, in one process, warm{'':9s}{cells}")
     names = list(dict.fromkeys(n for lb in labels for n in parts[lb]["figures"]))
     for name in names:
         cells = ""
@@ -382,7 +411,7 @@ def report(variant: str, timing: dict[str, Any], parts: dict[str, Any], repeats:
         + " " * (width + 2)
         for lb in labels
     )
-    lines.append(f"      {'sum':36s}{cells}")
+    lines.append(f"      {'sum (one process would take)':36s}{cells}")
     return "\n".join(lines)
 
 

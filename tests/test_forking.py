@@ -44,3 +44,46 @@ def test_an_exception_in_the_parent_kills_the_child():
     assert child.finished([0]) == []
     with pytest.raises(ChildProcessError):
         os.waitpid(child.pid, os.WNOHANG)  # reaped: no zombie left
+
+
+def test_a_child_with_an_inbox_gets_what_is_sent_whole():
+    payload = bytes(range(256)) * 12_000  # 3 MB: many times a pipe's buffer
+
+    def work(report, receive):
+        data = receive()
+        report(len(data))
+        report(sum(data) % 1000)
+
+    with Child(work, inbox=True) as child:
+        assert child.send(payload)
+        with pytest.raises(ValueError, match="inbox"):
+            child.send(b"twice")
+    assert child.finished([len(payload), sum(payload) % 1000]) == [
+        len(payload),
+        sum(payload) % 1000,
+    ]
+
+
+def test_a_child_never_sent_to_gets_nothing_and_ends():
+    def work(report, receive):
+        report(1 if receive() == b"" else 2)
+
+    with Child(work, inbox=True) as child:
+        pass
+    assert child.finished([1, 2]) == [1]
+
+
+def test_sending_to_a_child_that_is_gone_says_so():
+    def work(report, receive):
+        report(0)  # leaves without reading its inbox
+
+    child = Child(work, inbox=True)
+    # More than the pipe holds: the write waits for the child, which exits unread: EPIPE.
+    assert not child.send(b"x" * 1_000_000)
+    assert child.finished([0]) == [0]
+
+
+def test_a_child_without_an_inbox_cannot_be_sent_to():
+    with Child(lambda report: None) as child:
+        with pytest.raises(ValueError, match="inbox"):
+            child.send(b"x")
