@@ -14,6 +14,7 @@ from formation_dfd.plots.detection import (
     plot_fig6,
     plot_recovery_paths,
     plot_residue_rms,
+    plot_self_check,
     watch_segments,
 )
 from formation_dfd.plots.run import plot_run
@@ -21,7 +22,9 @@ from formation_dfd.results.detection import classify_alarms
 from formation_dfd.scenarios import load_scenario
 from formation_dfd.simulation import simulate
 
-DETECTION = {"enabled": True, "thresholds": "analytic"}
+# Without the own-consistency check: the faulty 6 then raises alarms about its predecessors
+# and re-links up the string, which gives the figures broken lines to draw.
+DETECTION = {"enabled": True, "thresholds": "analytic", "self_check_limit": 0.0}
 
 
 @pytest.fixture(scope="module")
@@ -145,8 +148,22 @@ def test_detection_delays_are_written_beside_their_markers(paper, figures):
         assert f"detects {vehicle}, {d['delay_s']:.2f} s after" in titles
 
 
-@pytest.mark.parametrize("name", ["residue_rms", "recovery_paths"])
-def test_no_two_labels_overlap(figures, name):
+@pytest.fixture(scope="module")
+def paper_checked():
+    """The paper's experiment as `paper` flies it: its IMU, the check on (200 s)."""
+    return simulate(load_scenario("paper").override(duration=200.0), seed=0)
+
+
+@pytest.fixture(scope="module")
+def self_check_figure(paper_checked, figures):
+    fig = plot_self_check(paper_checked)
+    fig.canvas.draw()
+    figures["self_check"] = fig
+    return fig
+
+
+@pytest.mark.parametrize("name", ["residue_rms", "recovery_paths", "self_check"])
+def test_no_two_labels_overlap(figures, self_check_figure, name):
     fig = figures[name]
     renderer = fig.canvas.get_renderer()
     for ax in fig.axes:
@@ -225,3 +242,35 @@ def test_without_detectors_the_figures_refuse():
     for plot in (plot_residue_rms, plot_fig6):
         with pytest.raises(ValueError, match="no detectors"):
             plot(result)
+
+
+def test_the_self_check_figure_ends_each_suspects_line_at_its_suspicion(
+    paper_checked, self_check_figure
+):
+    # The paper's two faulty vehicles suspect themselves 0.01 s after their hardovers (their
+    # IMU against their commands, D11); the statistic is not kept after that.
+    paper = paper_checked
+    ax = self_check_figure.axes[0]
+    suspects = {
+        r.vehicle: r.time_s for r in paper.detection.recoveries if r.outcome == "self_suspect"
+    }
+    assert sorted(suspects) == [2, 6]
+    lines = {line.get_label(): line for line in ax.lines}
+    for v, ts in suspects.items():
+        (line,) = [line for label, line in lines.items() if label.startswith(f"vehicle {v} ")]
+        x, y = line.get_data()
+        assert np.nanmax(np.asarray(x)[np.isfinite(np.asarray(y, dtype=float))]) <= ts
+        assert any(t.get_text().startswith(f"{v} suspects itself at {ts:.2f} s") for t in ax.texts)
+    limit = [line for line in ax.lines if line.get_label().startswith("limit")]
+    assert limit and limit[0].get_ydata()[0] == paper.scenario.detection.self_check_limit
+
+
+def test_the_self_check_figure_refuses_a_run_without_an_imu():
+    run = simulate(
+        load_scenario("paper").override(
+            n_vehicles=2, duration=2.0, faults=[], sensors={"imu": {"enabled": False}}
+        ),
+        seed=1,
+    )
+    with pytest.raises(ValueError, match="no IMU check"):
+        plot_self_check(run)

@@ -47,6 +47,7 @@ __all__ = [
     "plot_plan_residue",
     "plot_recovery_paths",
     "plot_residue_rms",
+    "plot_self_check",
     "watch_segments",
 ]
 
@@ -688,6 +689,108 @@ def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None =
         "Plan channel: the watched vehicle's velocity against the plan's (D13); thresholds "
         f"dashed, grey: not yet armed (the first {armed:g} s); titles and markers: this "
         "channel's alarms" + shown,
+        fontsize=10,
+    )
+    return fig
+
+
+def plot_self_check(result: SimulationResult) -> Figure:
+    """Each vehicle's check of itself with its IMU (docs/detection.md, D11): the mean
+    normalised square of its measured acceleration against the one its commanded forces
+    predict, against the limit (dashed), on a log scale. The healthy vehicles' statistics as
+    one grey band (their smallest and largest at each instant), each faulty or suspect vehicle
+    in its colour up to its suspicion (the statistic is not kept after it), marked (a filled
+    circle) and labelled with its delay after its fault; fault times dash-dot.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run with an IMU and the check on (``sensors.imu.enabled``,
+        ``detection.self_check_limit`` > 0).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        If the run has no IMU check.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> scenario = fd.load_scenario("paper").override(n_vehicles=2, duration=3.0, faults=[])
+    >>> fig = plot_self_check(fd.simulate(scenario, seed=1))
+    >>> fig.axes[0].get_yscale()
+    'log'
+    >>> import matplotlib.pyplot as plt
+    >>> plt.close("all")
+    """
+    scenario = result.scenario
+    limit = scenario.detection.self_check_limit
+    if not (scenario.sensors.imu.enabled and limit > 0.0) or scenario.sensors.ideal:
+        raise ValueError(
+            "the run has no IMU check (scenario sensors.imu.enabled = false or "
+            "detection.self_check_limit = 0)"
+        )
+    stat = result.traces.consistency[..., 4]  # (time, vehicle)
+    t = result.time
+    suspects = {}
+    if result.detection is not None:
+        suspects = {
+            r.vehicle: r.time_s for r in result.detection.recoveries if r.outcome == "self_suspect"
+        }
+    fault_of = {}
+    for f in sorted(scenario.faults, key=lambda f: f.time):
+        fault_of.setdefault(f.vehicle, f.time)
+    marked = sorted(set(suspects) | {v for v, tf in fault_of.items() if tf <= t[-1]})
+    healthy = [v for v in range(1, stat.shape[1] + 1) if v not in marked]
+    floor = 0.05
+    fig = new_figure(7.2, 3.6, dpi=RESULTS_DPI)
+    ax = fig.subplots()
+    if healthy:
+        band = np.clip(stat[:, [v - 1 for v in healthy]], floor, None)
+        ax.fill_between(
+            t, band.min(axis=1), band.max(axis=1), color="0.75", lw=0, zorder=1,
+            label=f"healthy vehicles ({len(healthy)}): smallest to largest",
+        )  # fmt: skip
+    labelled: list[float] = []  # suspicion times already labelled: stack the next ones
+    for v in marked:
+        what = "suspects itself" if v in suspects else "never suspects itself"
+        line = np.clip(stat[:, v - 1], floor, None)
+        if v in suspects:  # the statistic is no longer kept once the vehicle suspects itself
+            line = np.where(t <= suspects[v] + 1e-9, line, np.nan)
+        ax.plot(
+            t, line, color=vehicle_colour(v), lw=1.3, zorder=3,
+            label=f"vehicle {v} ({'faulty, ' if v in fault_of else ''}{what})",
+        )  # fmt: skip
+        if v in suspects:
+            ts = suspects[v]
+            k = min(int(np.searchsorted(t, ts)), len(t) - 1)
+            y = max(float(np.nanmax(stat[: k + 1, v - 1], initial=limit)), limit)
+            marker = {"ms": 7, "mfc": vehicle_colour(v), "mec": "black"}
+            ax.plot(ts, y, ls="none", marker="o", zorder=5, **marker)
+            delay = f", {ts - fault_of[v]:.2f} s after its fault" if v in fault_of else ""
+            near = sum(abs(ts - other) < 0.15 * (t[-1] - t[0]) for other in labelled)
+            labelled.append(ts)
+            ax.annotate(
+                f"{v} suspects itself at {ts:.2f} s{delay}", (ts, y), xytext=(8, 6 + 12 * near),
+                textcoords="offset points", fontsize=7.5, zorder=6, color=vehicle_colour(v),
+            )  # fmt: skip
+    ax.axhline(limit, color="black", ls=THRESHOLD_STYLE, lw=1.0, zorder=2, label=f"limit {limit:g}")
+    _draw_faults(ax, _fault_times(result))
+    top = max(10.0 * limit, float(np.nanmax(stat, initial=limit)) * 2.0)
+    ax.set_yscale("log")
+    ax.set_ylim(floor, top)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("t (s)", fontsize=8.5)
+    ax.set_ylabel("measured vs commanded acceleration\n(mean normalised square)", fontsize=8.5)
+    ax.tick_params(labelsize=7.5)
+    ax.grid(True, color="0.92", lw=0.6, zorder=0)
+    legend_inside(ax, fontsize=7, loc="upper left", framealpha=0.9, labelspacing=0.3)
+    fig.suptitle(
+        "Each vehicle's check of itself with its IMU (D11): above the limit it suspects itself",
         fontsize=10,
     )
     return fig

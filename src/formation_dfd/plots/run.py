@@ -37,8 +37,9 @@ def plot_run(
 
     With detectors, also ``residue_rms`` (every watcher's residue rms, thresholds, faults
     and alarms), ``fig6`` (the paper's Fig. 6, when vehicles 3 and 7 both watch someone),
-    ``plan_residue`` (the plan channel against its thresholds, when it runs) and
-    ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
+    ``plan_residue`` (the plan channel against its thresholds, when it runs),
+    ``self_check`` (each vehicle's check of itself with its IMU, when it has one and the check
+    is on) and ``recovery_paths`` (Fig. 7, when the run has a fault or a recovery).
 
     Parameters
     ----------
@@ -100,6 +101,9 @@ def figure_jobs(result: SimulationResult) -> list[FigureJob]:
             jobs.append(("fig6", _figure("detection", "plot_fig6", result), 0.25))
         if np.isfinite(result.traces.plan_residue).any():
             jobs.append(("plan_residue", _figure("detection", "plot_plan_residue", result), 0.85))
+        sc = result.scenario
+        if sc.sensors.imu.enabled and sc.detection.self_check_limit > 0 and not sc.sensors.ideal:
+            jobs.append(("self_check", _figure("detection", "plot_self_check", result), 0.3))
         if result.detection.recoveries or any(
             f.time <= result.time[-1] for f in result.scenario.faults
         ):
