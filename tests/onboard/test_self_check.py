@@ -115,8 +115,10 @@ def test_a_hardover_vehicle_suspects_itself_and_re_links_nobody_after(hardover):
     assert (run.traces.role[k:, FAULTY - 1] == 0).all()  # and flies the plan (orphan "lead")
 
 
-def test_without_recovery_the_check_is_logged_and_changes_nothing():
-    on = simulate(string("hardover", recovery=False), seed=5)
+def test_with_no_safe_action_the_check_is_logged_and_changes_nothing():
+    on = simulate(
+        string("hardover", recovery=False).override(detection={"suspect_action": "none"}), seed=5
+    )
     off = simulate(string("hardover", limit=0.0, recovery=False), seed=5)
     assert [r.outcome for r in on.detection.recoveries] == ["self_suspect"]
     np.testing.assert_array_equal(on.traces.state, off.traces.state)

@@ -53,6 +53,11 @@ ROLE_HOVER = 2
 
 ORPHAN_HOVER = 0
 ORPHAN_LEAD = 1
+# A suspect's safe action (detection.suspect_action): fly its slot of the plan, stop where it
+# is, or nothing (it only marks itself).
+SUSPECT_LEAD = 0
+SUSPECT_HOVER = 1
+SUSPECT_NONE = 2
 
 # Outcomes of a recovery (RecoveryLog.outcome).
 RECOVERED = 0  # the follower follows the new predecessors
@@ -132,7 +137,7 @@ D_PLAN_DECAY = 16  # m: past a corner, J_c − J_v decays as exp(−arc/decay)
 D_PLAN_PERSIST = 17  # steps |r| must stay at or above its threshold before an alarm
 D_PLAN_LEADER_CORNER = 18  # m/s, J_c of the leader's watchers (class 0: it flies the plan)
 D_SUSPECT_HOLD = 19  # steps a suspect keeps flying its law before it flies the safe action
-D_SUSPECT_HOVER = 20  # 1: a suspect's safe action is to hover; 0: to fly its slot of the plan
+D_SUSPECT_ACTION = 20  # SUSPECT_*: a suspect's safe action
 D_IMU = 21  # 1: the vehicles carry an IMU (a suspect navigates from it once it flies safe)
 N_DCFG = 22
 
@@ -439,14 +444,15 @@ def recover(v, j, k, ob, det, mission, state, cfg_range, orphan, rlog, stamp):
 
 
 @jit_internal
-def _check_self(v, k, ob, det, mission, rlog, limit, recovery, hold, hover, imu):
+def _check_self(v, k, ob, det, mission, rlog, limit, hold, action, imu):
     """Vehicle v's own-consistency check (issue 16, item 5): a vehicle whose sensors disagree
     with its own model of itself (the largest of its NIS statistics above ``limit``, see
-    :func:`formation_dfd.simulation.kernel._consistency`) suspects itself, once. With recovery
-    on it stops following (its alarms about others then trigger no re-link: they are kept as
-    the alarms of a suspect) and flies the safe action; the event is logged as a recovery with
-    outcome SELF_SUSPECT (dropped: itself). It flies the safe action ``detection.suspect_hold``
-    later (:func:`_fly_safe`)."""
+    :func:`formation_dfd.simulation.kernel._consistency`, and of its IMU's) suspects itself,
+    once: its alarms about others trigger no re-link from then on (they are kept as the alarms
+    of a suspect), and ``detection.suspect_hold`` later it stops following and flies the safe
+    action (:func:`_fly_safe`; none with ``suspect_action = "none"``), whether or not alarms
+    re-link (``recovery``). The event is logged as a recovery with outcome SELF_SUSPECT
+    (dropped: itself). With an IMU it keeps, from now, the IMU's estimate alongside."""
     worst = 0.0
     for g in range(ob.consistency.shape[1]):
         worst = max(worst, ob.consistency[v, g])
@@ -457,14 +463,14 @@ def _check_self(v, k, ob, det, mission, rlog, limit, recovery, hold, hover, imu)
         for c in range(12):
             ob.ins[v, c] = ob.est[v, c]
         ob.reckoning[v] = True
-    if recovery:
+    if action != SUSPECT_NONE:
         det.suspect_step[v] = k
-        _fly_safe(v, k, ob, det, mission, hold, hover)  # at once when hold is 0
+        _fly_safe(v, k, ob, det, mission, hold, action)  # at once when hold is 0
     _log_recovery(rlog, v, k, v, SELF_SUSPECT, ob.links, ob.link_gains)
 
 
 @jit_internal
-def _fly_safe(v, k, ob, det, mission, hold, hover):
+def _fly_safe(v, k, ob, det, mission, hold, action):
     """A suspect vehicle ``hold`` steps after it suspected itself: it stops following and
     flies the safe action (hover where it is, or fly its slot of the plan as a leader). The
     hold lets its watchers see the fault's own motion first: a safe action flown at once
@@ -474,7 +480,7 @@ def _fly_safe(v, k, ob, det, mission, hold, hover):
         return
     for m in range(ob.links.shape[1]):
         ob.link_gains[v, m] = 0.0
-    mission.role[v] = ROLE_HOVER if hover else ROLE_LEADER
+    mission.role[v] = ROLE_HOVER if action == SUSPECT_HOVER else ROLE_LEADER
     ob.gf_ok[v] = False
     if ob.reckoning[v]:  # from now on it navigates from its IMU: the estimate kept since
         for c in range(12):
@@ -549,13 +555,13 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     plan_on = dcfg[D_PLAN_ON] > 0.0
     plan_gain = dcfg[D_PLAN_GAIN] if plan_on else 0.0
     hold = int(dcfg[D_SUSPECT_HOLD])
-    hover = dcfg[D_SUSPECT_HOVER] > 0.0
+    action = int(dcfg[D_SUSPECT_ACTION])
     imu = dcfg[D_IMU] > 0.0
     for v in range(est.shape[0]):
         if self_limit > 0.0:
             if not det.self_suspect[v]:
-                _check_self(v, k, ob, det, mission, rlog, self_limit, recovery, hold, hover, imu)
-            _fly_safe(v, k, ob, det, mission, hold, hover)
+                _check_self(v, k, ob, det, mission, rlog, self_limit, hold, action, imu)
+            _fly_safe(v, k, ob, det, mission, hold, action)
         n_pending = 0
         for m in range(links.shape[1]):
             j = links[v, m]

@@ -66,7 +66,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from formation_dfd.faults.kinds import CODE_LOCK, CODE_NONE, CODE_POLYNOMIAL, CODE_USER
-from formation_dfd.onboard.detector import ROLE_FOLLOWER, ROLE_HOVER, ROLE_LEADER
+from formation_dfd.onboard.detector import (
+    ROLE_FOLLOWER,
+    ROLE_HOVER,
+    ROLE_LEADER,
+    SUSPECT_HOVER,
+    SUSPECT_NONE,
+)
 from formation_dfd.results.detection import Alarm, DetectionEvents, Recovery
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.schema import Scenario
@@ -114,8 +120,8 @@ from formation_dfd.simulation.kernel import (
     C_SIGMA_SONAR,
     C_SIGMA_TILT,
     C_SPACING,
+    C_SUSPECT_ACTION,
     C_SUSPECT_HOLD,
-    C_SUSPECT_HOVER,
     C_TAU_I,
     C_TILT_D,
     C_TILT_I,
@@ -525,7 +531,7 @@ class _Detectors:
     self_suspect: np.ndarray  # (n,) bool
     suspect_step: np.ndarray  # (n,) int: the step it suspected itself, until it flies safe (−1)
     suspect_hold: int  # steps
-    suspect_role: int  # ROLE_HOVER or ROLE_LEADER: the safe action
+    suspect_action: int  # SUSPECT_* of onboard/detector.py: the safe action
     imu: bool  # the vehicles carry an IMU
     sensing_range: float  # m
     alarms: list[Alarm]
@@ -603,7 +609,7 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
         self_suspect=np.zeros(n, bool),
         suspect_step=np.full(n, -1),
         suspect_hold=int(inputs.cfg[C_SUSPECT_HOLD]),
-        suspect_role=ROLE_HOVER if inputs.cfg[C_SUSPECT_HOVER] > 0.0 else ROLE_LEADER,
+        suspect_action=int(inputs.cfg[C_SUSPECT_ACTION]),
         imu=bool(inputs.cfg[C_IMU] > 0.0 and inputs.cfg[C_IDEAL] <= 0.0),
         sensing_range=float(inputs.cfg[C_SENSING_RANGE]),
         alarms=[],
@@ -880,13 +886,13 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
             if det.imu:  # the IMU's own estimate from now (the kernel's _check_self)
                 fleet.ins[v] = fleet.est[v]
                 fleet.reckoning[v] = True
-            if det.recovery:
+            if det.suspect_action != SUSPECT_NONE:
                 det.suspect_step[v] = k
         # The safe action, suspect_hold steps after the suspicion (the kernel's _fly_safe).
         due = (det.suspect_step >= 0) & (k >= det.suspect_step + det.suspect_hold)
         for v in np.flatnonzero(due):
             fleet.link_gains[v] = 0.0
-            fleet.role[v] = det.suspect_role
+            fleet.role[v] = ROLE_HOVER if det.suspect_action == SUSPECT_HOVER else ROLE_LEADER
             fleet.gf_ok[v] = False
             if fleet.reckoning[v]:
                 fleet.est[v] = fleet.ins[v]

@@ -193,9 +193,10 @@ class DetectionSpec(_Section):
     # by the accelerometer's noise and by the model's own error, mostly the drag on the
     # estimated velocity (c/m ≈ 0.93 1/s times its error): measured, 0.027 m/s² on the square.
     self_check_model_sigma: PositiveReal = 0.03  # m/s², that error's σ in the check's normaliser
-    # A suspect keeps flying its law for suspect_hold, then flies the safe action.
+    # A suspect keeps flying its law for suspect_hold, then flies the safe action, whether or
+    # not alarms about others re-link (`recovery`); "none" only marks it suspect.
     suspect_hold: NonNegativeReal = 0.0  # s
-    suspect_action: Literal["hover", "lead"] = "lead"  # stop where it is, or fly its slot
+    suspect_action: Literal["hover", "lead", "none"] = "lead"  # stop, fly its slot, or nothing
     # The plan channel: the watched vehicle's velocity against the plan's where it will be
     # (onboard/plan_check.py; docs/detection.md, D13), beside the paper's residue.
     plan_check: bool = False  # on beside Eq. (13)'s residue

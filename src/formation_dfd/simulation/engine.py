@@ -41,14 +41,17 @@ from formation_dfd.onboard.detector import (
     D_RANGE,
     D_RECOVERY,
     D_SELF_LIMIT,
+    D_SUSPECT_ACTION,
     D_SUSPECT_HOLD,
-    D_SUSPECT_HOVER,
     D_WARMUP,
     N_DCFG,
     ORPHAN_HOVER,
     ORPHAN_LEAD,
     ROLE_FOLLOWER,
     ROLE_LEADER,
+    SUSPECT_HOVER,
+    SUSPECT_LEAD,
+    SUSPECT_NONE,
     AlarmLog,
     Detector,
     Mission,
@@ -158,6 +161,9 @@ IMU_BIAS_UPDATE = 1.0  # s between two steps of the simulated biases' random wal
 IMU_BIAS_WINDOW = 20.0  # s, τ_b: the in-flight bias estimate's averaging time
 
 
+SUSPECT_ACTIONS = {"lead": SUSPECT_LEAD, "hover": SUSPECT_HOVER, "none": SUSPECT_NONE}
+
+
 def self_check_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
     """The own-consistency check's fields: per sensor the EWMA factor e^{−h/τ_c} of its
     period h (τ_c = ``detection.self_check_window``, at least ten GPS periods for the GPS,
@@ -176,7 +182,7 @@ def self_check_fields(scenario: Scenario) -> tuple[tuple[str, float], ...]:
         ("self_compass", factor(suite.compass.period)),
         ("self_limit", limit),
         ("suspect_hold", float(round(det.suspect_hold / scenario.dt))),
-        ("suspect_hover", 1.0 if det.suspect_action == "hover" else 0.0),
+        ("suspect_action", float(SUSPECT_ACTIONS[det.suspect_action])),
     )
 
 
@@ -535,7 +541,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
     dcfg[D_RANGE] = inputs.cfg[kernel.C_SENSING_RANGE]
     dcfg[D_SELF_LIMIT] = inputs.cfg[kernel.C_SELF_LIMIT]
     dcfg[D_SUSPECT_HOLD] = inputs.cfg[kernel.C_SUSPECT_HOLD]
-    dcfg[D_SUSPECT_HOVER] = inputs.cfg[kernel.C_SUSPECT_HOVER]
+    dcfg[D_SUSPECT_ACTION] = inputs.cfg[kernel.C_SUSPECT_ACTION]
     dcfg[D_IMU] = inputs.cfg[kernel.C_IMU] if inputs.cfg[kernel.C_IDEAL] <= 0.0 else 0.0
     if plan is not None:
         dcfg[D_PLAN_ON] = 1.0
