@@ -117,6 +117,16 @@ FIGURES: tuple[tuple[str, str, str, str, str], ...] = (
         "mission before the channel is armed.",
     ),
     (
+        "self_check",
+        "experiment",
+        "figures/self_check",
+        "Each vehicle's check of itself with its IMU (not in the paper)",
+        "Measured against commanded acceleration, as a mean normalised square, against the "
+        "limit above which a vehicle suspects itself (docs/detection.md, D11): the faulty 2 and "
+        "6 suspect themselves within a step of their hardovers, keep their alarms to themselves "
+        "and stop 1 s later.",
+    ),
+    (
         "singular_values",
         "design",
         "singular_values",
