@@ -90,8 +90,6 @@ LAYERS: tuple[Layer, ...] = (
         {
             "designs": "design.json and thresholds.json: what a detector is given, read and "
             "written",
-            "telemetry": "flight logs in: the tidy table of samples, checked row by row, fed "
-            "to the streaming detectors",
         },
     ),
     Layer(
@@ -100,7 +98,11 @@ LAYERS: tuple[Layer, ...] = (
     ),
     Layer(
         "scenarios",
-        {"scenarios": "what a run is asked: the TOML schema (pydantic), built-in scenarios"},
+        {
+            "scenarios": "what a run is asked: the TOML schema (pydantic), built-in scenarios",
+            "telemetry": "flight logs in: the tidy table of samples, checked row by row, fed "
+            "to the streaming detectors; the formation file, its plan in the scenario's schema",
+        },
     ),
     Layer(
         "simulator",

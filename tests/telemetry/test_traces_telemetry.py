@@ -8,6 +8,7 @@ the loop's steps. Each position source gives the rows it says; bad files end in 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -46,6 +47,75 @@ def test_detect_on_a_runs_folder_finds_the_runs_alarms(runs):
     # the same file named directly
     again = detect_telemetry([folder / "traces.nc"], formation)
     assert again.alarms == [{**a, "log": str(folder / "traces.nc")} for a in found.alarms]
+
+
+@pytest.fixture(scope="module")
+def plan_run(tmp_path_factory, hardover_scenario):
+    # A motor-off on 2 at 8 s with the plan channel on, armed from 3 s so that a 14 s run uses
+    # it (docs/detection.md, D13): the plan channel finds the stopped motor before the residue.
+    scenario = hardover_scenario(True).override(
+        faults=[{"vehicle": 2, "time": 8.0, "kind": "motor_off", "motor": 1}],
+        detection={"plan_check": True, "plan_armed": 3.0},
+    )
+    run = simulate(scenario, seed=5)
+    folder = tmp_path_factory.mktemp("plan") / "run"
+    run.save(folder)
+    return run, folder
+
+
+def test_a_formation_with_the_plan_finds_the_loops_plan_alarms(plan_run, tmp_path):
+    # The formation file with the run's plan (its [trajectory], the 100 m square at 1 m/s)
+    # written by hand, and the one the reader derives from the run: either way detect runs the
+    # loop's plan channel on the loop's inputs (ideal sensors, every step recorded) and finds
+    # the loop's alarms, plan channel and all, at the loop's steps; its |r| is the loop's to
+    # 1e-9 m/s (the same functions on inputs rebuilt from range and bearing, ~1e-15 m).
+    run, folder = plan_run
+    channel = {"acceleration": "rms", "plan": "plan"}
+    loop = [(a.watcher, a.watched, a.time_s, channel[a.channel]) for a in run.detection.alarms]
+    assert [c for *_, c in loop] == ["plan"]  # the loop's plan channel fired, 3 about 2
+    hand = tmp_path / "formation.toml"
+    hand.write_text(
+        FORMATION + "plan_armed = 3.0\n[plan]\nkind = 'square'\nside = 100.0\nspeed = 1.0\n"
+    )
+    for formation in (hand, folder):
+        found = detect_telemetry([folder], formation, out=tmp_path / f"out-{formation.name}")
+        streamed = [(a["watcher"], a["watched"], a["time_s"], a["channel"]) for a in found.alarms]
+        assert streamed == loop
+        assert {a["unit"] for a in found.alarms if a["channel"] == "plan"} == {"m/s"}
+        ((t, size, limit),) = [v for key, v in found.plan_traces.items() if key[1:] == (3, 2)]
+        k = np.searchsorted(run.time, t[0])
+        np.testing.assert_allclose(size, run.traces.plan_residue[k:, 2, 0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(limit, run.traces.plan_threshold[k:, 2, 0], rtol=0, atol=1e-9)
+    # Without the plan, the residue alone: no alarm on the plan channel
+    found = detect_telemetry([folder], runs_formation(tmp_path))
+    assert found.plan_traces == {} and all(a["channel"] == "rms" for a in found.alarms)
+
+
+def runs_formation(root):
+    path = root / "no-plan.toml"
+    path.write_text(FORMATION)
+    return path
+
+
+def test_a_runs_formation_is_the_runs(plan_run, tmp_path):
+    # Derived from the run: the string's links, the guidance's slot, the plan flown and the
+    # detection keys it changed; written out by formation_text, it reads back the same.
+    from formation_dfd.telemetry.formation_file import formation_text
+
+    run, folder = plan_run
+    derived = read_formation(folder)
+    assert derived.follows == {2: (1,), 3: (2,)}
+    assert derived.plan == run.scenario.trajectory
+    assert (
+        derived.plan.build().as_arrays()[0].tolist() == run.scenario.path().as_arrays()[0].tolist()
+    )
+    assert (derived.slot.spacing, derived.slot.along) == (run.scenario.guidance.spacing, "course")
+    assert derived.detection["plan_check"] is True and derived.detection["plan_armed"] == 3.0
+    unnamed = dataclasses.replace(derived, source="")
+    assert dataclasses.replace(read_formation(folder / "traces.nc"), source="") == unnamed
+    path = tmp_path / "f.toml"
+    path.write_text(formation_text(derived))
+    assert dataclasses.replace(read_formation(path), source="") == unnamed
 
 
 def test_the_rows_are_the_runs_samples(runs):
@@ -109,11 +179,16 @@ SLOT_VALUES = st.one_of(
     st.integers(-5, 5),
     st.booleans(),
     st.text(max_size=3),
+    st.sampled_from(["course", "world"]),
 )
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.dictionaries(st.sampled_from(["spacing", "angle", "offset"]), SLOT_VALUES, max_size=3))
+@given(
+    st.dictionaries(
+        st.sampled_from(["spacing", "angle", "along", "offset"]), SLOT_VALUES, max_size=3
+    )
+)
 def test_fuzz_a_formation_files_slot_is_read_or_refused_in_one_line(tmp_path_factory, slot):
     import json
 
@@ -122,13 +197,15 @@ def test_fuzz_a_formation_files_slot_is_read_or_refused_in_one_line(tmp_path_fac
         f"{k} = {json.dumps(v) if not isinstance(v, float) else _toml(v)}" for k, v in slot.items()
     )
     path.write_text(f'follows = {{ "2" = 1 }}\nslot = {{ {cells} }}\n')
+    numbers = {k: v for k, v in slot.items() if k != "along"}
     good = (
-        set(slot) <= {"spacing", "angle"}
+        set(slot) <= {"spacing", "angle", "along"}
         and all(
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in slot.values()
+            for v in numbers.values()
         )
         and slot.get("spacing", 1.0) >= 0
+        and slot.get("along", "course") in ("course", "world")
     )
     try:
         plan = read_formation(path)
@@ -136,11 +213,81 @@ def test_fuzz_a_formation_files_slot_is_read_or_refused_in_one_line(tmp_path_fac
         assert not good and "\n" not in str(exc) and "slot" in str(exc)
         return
     assert good
-    assert (plan.slot.spacing, plan.slot.angle) == (
+    assert (plan.slot.spacing, plan.slot.angle, plan.slot.along) == (
         float(slot.get("spacing", 1.0)),
         float(slot.get("angle", 0.0)),
+        slot.get("along", "course"),
     )
 
 
 def _toml(x: float) -> str:
     return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf") if math.isinf(x) else repr(x)
+
+
+PLAN_KEYS = ["kind", "speed", "side", "radius", "heading", "points", "closed", "offset"]
+PLAN_VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-3, 40),
+    st.booleans(),
+    st.sampled_from(["square", "circle", "waypoints", "hexagon"]),
+    st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=3),
+    st.lists(st.lists(st.integers(-2, 2), min_size=1, max_size=3), max_size=4),
+)
+
+
+# Plans that a scenario takes (about half of those drawn here), then one key spoilt or
+# dropped, or any table at all: the refusals are near misses, not only nonsense.
+GOOD_PLANS = st.fixed_dictionaries(
+    {"speed": st.floats(0.1, 5.0)},
+    optional={
+        "kind": st.sampled_from(["square", "circle", "waypoints"]),
+        "side": st.floats(1.0, 100.0),
+        "radius": st.floats(1.0, 100.0),
+        "heading": st.floats(-3.2, 3.2),
+        "points": st.lists(
+            st.tuples(st.integers(-20, 20), st.integers(-20, 20)), min_size=2, max_size=5
+        ).map(lambda pts: [list(p) for p in pts]),
+        "closed": st.booleans(),
+    },
+)
+PLANS = st.one_of(
+    GOOD_PLANS,
+    st.tuples(GOOD_PLANS, st.sampled_from(PLAN_KEYS), PLAN_VALUES).map(
+        lambda c: {**c[0], c[1]: c[2]}
+    ),
+    st.tuples(GOOD_PLANS, st.sampled_from(PLAN_KEYS)).map(
+        lambda c: {k: v for k, v in c[0].items() if k != c[1]}
+    ),
+    st.dictionaries(st.sampled_from(PLAN_KEYS), PLAN_VALUES, max_size=5),
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(PLANS)
+def test_fuzz_a_formation_files_plan_is_read_or_refused_in_one_line(tmp_path_factory, plan):
+    # A [plan] is accepted exactly when a scenario's [trajectory] of the same keys is (kind
+    # waypoints unless given; speed required; no other key), and then it is the scenario's
+    # path, vertex for vertex; refused, it is one line naming plan.
+    import tomlkit
+
+    from formation_dfd.errors import ScenarioError
+    from formation_dfd.scenarios.schema import scenario_from_dict
+
+    path = tmp_path_factory.mktemp("plan") / "f.toml"
+    path.write_text(tomlkit.dumps({"follows": {"2": 1}, "plan": plan}))
+    trajectory = {"kind": "waypoints", **plan}
+    try:
+        expected = scenario_from_dict({"trajectory": trajectory}).path()
+    except ScenarioError:
+        expected = None
+    good = expected is not None and "speed" in plan and "offset" not in plan
+    try:
+        found = read_formation(path)
+    except TelemetryError as exc:
+        assert not good and "\n" not in str(exc) and ": plan" in str(exc), str(exc)
+        return
+    assert good, plan
+    vertices, cumulative, closed, speed = found.plan.build().as_arrays()
+    ref = expected.as_arrays()
+    assert vertices.tolist() == ref[0].tolist() and cumulative.tolist() == ref[1].tolist()
+    assert (closed, speed) == (ref[2], ref[3])

@@ -65,6 +65,14 @@ def test_detect_on_a_log_of_a_run_finds_the_runs_alarms(flight, tmp_path, capsys
         ('follows = { "2" = "one" }', "follows.2: 'one'; give a vehicle id"),
         ('follows = { "1" = 2, "2" = 1 }', "vehicle 1 is the leader"),
         ("follows = [", "not a TOML file"),
+        ('follows = { "2" = 1 }\nplan = 3', r"plan: a table, \[plan\] with points"),
+        ('follows = { "2" = 1 }\n[plan]\npoints = [[0, 0], [9, 0]]', "plan.speed: give the"),
+        ('follows = { "2" = 1 }\n[plan]\nspeed = 1.0', r"plan.points: a waypoint path needs at"),
+        ('follows = { "2" = 1 }\n[plan]\nspeed = 1\npoints = [[0, 0], [0, 0]]', "coincide"),
+        ('follows = { "2" = 1 }\n[plan]\nspeed = 1.0\nkind = "oval"', "plan.kind: Input should"),
+        ('follows = { "2" = 1 }\n[plan]\nspeed = 1.0\nwidth = 2', "plan.width: unknown key"),
+        ('follows = { "2" = 1 }\n[plan]\nspeed = -1.0\nkind = "square"', "plan.speed: Input"),
+        ('follows = { "2" = 1 }\n[slot]\nalong = "north"', "slot.along = 'north'; give one of"),
     ],
 )
 def test_a_bad_formation_file_is_refused_in_one_line(tmp_path, formation, message):
@@ -247,10 +255,11 @@ def test_the_flight_close_up_follows_the_formation_not_a_vehicle_flying_away():
     assert "D.centres ? D.centres[k2]" in script and "D.half_view_m ||" in script
 
 
-def test_telemetry_detectors_run_the_residue_alone_without_the_flights_plan(tmp_path, capsys):
-    # The tables borrow the paper's detector settings, not its 100 m square: the plan channel
-    # (docs/detection.md, D13), which needs the plan the vehicles flew, stays off, and asking
-    # for it in the formation file is refused in one line.
+def test_telemetry_detectors_run_the_plan_channel_on_the_formation_files_plan(tmp_path):
+    # The tables borrow the paper's detector settings, never its 100 m square: the plan
+    # channel (docs/detection.md, D13) runs on the formation file's [plan] only (on by default
+    # with one, off with plan_check = false), and asking for it without a plan is refused in
+    # one line that names the fix.
     from formation_dfd.errors import ScenarioError
     from formation_dfd.workflows.detect import formation_detectors
 
@@ -258,5 +267,15 @@ def test_telemetry_detectors_run_the_residue_alone_without_the_flights_plan(tmp_
     path.write_text('follows = { "2" = 1 }\n')
     assert formation_detectors(read_formation(path)).plan is None
     path.write_text('follows = { "2" = 1 }\n[detection]\nplan_check = true\n')
-    with pytest.raises(ScenarioError, match="plan_check = true needs the mission plan"):
+    with pytest.raises(ScenarioError, match=r"plan_check = true needs the mission plan.*add a"):
         formation_detectors(read_formation(path))
+    plan = "[plan]\npoints = [[0, 0], [30, 0], [30, 30], [0, 30]]\nspeed = 1.5\nclosed = true\n"
+    path.write_text('follows = { "2" = 1 }\n' + plan)
+    tables = formation_detectors(read_formation(path))
+    assert tables.path.as_arrays()[0].tolist() == [[0, 0], [30, 0], [30, 30], [0, 30]]
+    assert tables.path.as_arrays()[2:] == (True, 1.5)
+    assert tables.plan.corner_arc.tolist() == [0.0, 30.0, 60.0, 90.0]  # the square's corners
+    channel = tables.pair_detector(2, 1).plan
+    assert channel is not None and channel.table.shape[0] == 4
+    path.write_text('follows = { "2" = 1 }\n' + plan + "[detection]\nplan_check = false\n")
+    assert formation_detectors(read_formation(path)).plan is None

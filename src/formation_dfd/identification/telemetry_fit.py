@@ -6,7 +6,8 @@ planar axis ``x(s) = ω²/(s² + 2ξωs + ω²) · u(s)``, with the input and ou
 * **output** ``y``: the follower's own position (its ``gps`` rows);
 * **input** ``u``: the slot its predecessor's measured position gives, as the follower's law
   (A4) puts it there: ``u = mean_j (p_j − p*_j)`` over its predecessors j, with
-  ``p*_j = ρ* [cos(λ* + ψ), sin(λ* + ψ)]`` (Eq. (A4)) turned by the follower's course ψ. The
+  ``p*_j = ρ* [cos(λ* + ψ), sin(λ* + ψ)]`` (Eq. (A4)) turned by the follower's course ψ
+  (ψ = 0 for a slot fixed in the world frame, ``[slot] along = "world"``). The
   predecessor's position p_j is the follower's own position plus its ``relative`` rows of j
   where the log has them (what the follower itself measures: the error of its own position
   then cancels in y − u, the tracking error the fit explains), else j's own ``gps`` rows.
@@ -135,7 +136,7 @@ def flight_signals(
     grid = start + step * np.arange(math.floor((end - start) / step + 1e-9) + 1)
     y = _on_grid(own_t, own_p, grid)
     course = _course(y, step, course_window_s, heading_min_speed)
-    turn = slot.angle + course
+    turn = slot.angle + (course if slot.along == "course" else np.zeros_like(course))
     offset = slot.spacing * np.stack((np.cos(turn), np.sin(turn)), axis=1)
     u = np.zeros_like(y)
     for kind, _, times, values in sources:

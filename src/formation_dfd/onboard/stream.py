@@ -52,7 +52,7 @@ class StaleSample(FormationDFDError, ValueError):
 class StreamStep:
     """One step of one pair: time (s), residue and its windowed rms per planar axis (m),
     whether the evaluation held (a gap), the alarm raised at this step, if any, and the plan
-    channel's ``|r|`` (m/s) where the pair runs it."""
+    channel's ``|r|`` and threshold (m/s) where the pair runs it."""
 
     time_s: float
     target: int
@@ -62,6 +62,7 @@ class StreamStep:
     alarm: bool
     axis: int | None
     plan_residue: float = math.nan  # m/s, the plan channel's |r| (NaN without it)
+    plan_threshold: float = math.nan  # m/s, its threshold at this step (NaN without it)
 
 
 @dataclass(frozen=True)
@@ -368,7 +369,15 @@ class StreamingDetector:
                 size, threshold = float(step.rms[axis]), detector.threshold
             self.alarms.append(StreamAlarm(j, t_k, axis, size, threshold, step.channel))
         return StreamStep(
-            t_k, j, step.residue, step.rms, False, step.alarm, step.axis, step.plan_residue
+            t_k,
+            j,
+            step.residue,
+            step.rms,
+            False,
+            step.alarm,
+            step.axis,
+            step.plan_residue,
+            step.plan_threshold,
         )
 
 

@@ -5,7 +5,8 @@
                     (s), ``vehicle``, ``kind`` = ``gps`` (``x, y, z``, m, ENU) or ``relative``
                     (``target, dx, dy, dz``, m, world frame, target minus self)
 ``formation.toml``  the formation file (:mod:`formation_dfd.telemetry.formation_file`): each
-                    follower's predecessor, ``follows = { "2" = 1, "3" = 2, ... }``
+                    follower's predecessor, ``follows = { "2" = 1, "3" = 2, ... }``, the
+                    ``[slot]`` flown and the ``[plan]`` the leader flew (its square)
 ``truth.csv``       the truth at every step of the loop: ``t``, ``vehicle``, position ``x, y,
                     z`` (m), velocity ``vx, vy, vz`` (m/s), attitude quaternion ``qx, qy, qz,
                     qw`` (body to world), ``tilt`` (rad from upright), rotor speeds ``w1..w4``
@@ -23,16 +24,20 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formation_dfd.peer.rotorpy_string import StringFlightResult
 
+if TYPE_CHECKING:
+    from formation_dfd.telemetry.formation_file import Formation
+
 __all__ = [
     "FILES",
     "TELEMETRY_COLUMNS",
     "WRITER",
+    "flight_formation",
     "formation_text",
     "telemetry_columns",
     "truth_document",
@@ -73,16 +78,34 @@ def telemetry_columns(result: StringFlightResult) -> dict[str, list[str]]:
     return {name: [r[3][j] for r in rows] for j, name in enumerate(TELEMETRY_COLUMNS)}
 
 
-def formation_text(result: StringFlightResult) -> str:
-    """The formation file of the flight (TOML): each follower's predecessor."""
-    import tomlkit
+def flight_formation(result: StringFlightResult) -> Formation:
+    """The formation of the flight: each follower's predecessor, the slot it flew (``spacing``
+    behind, fixed in the world frame along −x for ``slot = "fixed"``, along the course for
+    ``"course"``) and the plan the leader flew (the square, in the scenario's ``[trajectory]``
+    schema: the same path and velocities as our simulator's)."""
+    from formation_dfd.scenarios.schema import trajectory_from_dict
+    from formation_dfd.telemetry.formation_file import Formation, Slot
 
-    doc = tomlkit.document()
-    doc.add(tomlkit.comment("A string of RotorPy quadrotors, vehicle 1 leading (formation-dfd)"))
-    follows = tomlkit.inline_table()
-    follows.update({str(v): p for v, p in result.predecessor.items()})
-    doc["follows"] = follows
-    return tomlkit.dumps(doc)
+    flight = result.flight
+    plan = trajectory_from_dict(
+        {"kind": "square", "side": flight.side, "speed": flight.speed, "heading": 0.0}
+    )
+    along = "world" if flight.slot == "fixed" else "course"
+    return Formation(
+        source="",
+        n_vehicles=flight.n_vehicles,
+        follows={v: (p,) for v, p in result.predecessor.items()},
+        slot=Slot(spacing=flight.spacing, angle=0.0, along=along),
+        plan=plan,
+    )
+
+
+def formation_text(result: StringFlightResult) -> str:
+    """The formation file of the flight (TOML, :func:`flight_formation`)."""
+    from formation_dfd.telemetry.formation_file import formation_text as text
+
+    comment = "A string of RotorPy quadrotors, vehicle 1 leading (formation-dfd)"
+    return text(flight_formation(result), comment)
 
 
 def _truth_rows(result: StringFlightResult) -> list[list[str]]:

@@ -256,8 +256,8 @@ def flight_report_html(
         f"<tr><td>{escape(a['log'])}</td><td class='num'>{float(a['time_s']):.3f} s</td>"
         f"<td class='num'>{int(a['watcher'])}</td><td class='num'>{int(a['watched'])}</td>"
         f"<td>{escape(a['channel'])} r<sub>{escape(a['axis'])}</sub></td>"
-        f"<td class='num'>{float(a['size_m']):.4f} m</td>"
-        f"<td class='num'>{float(a['threshold_m']):.4f} m</td></tr>"
+        f"<td class='num'>{float(a['size_m']):.4f} {escape(a.get('unit', 'm'))}</td>"
+        f"<td class='num'>{float(a['threshold_m']):.4f} {escape(a.get('unit', 'm'))}</td></tr>"
         for a in ordered
     )
     table = (

@@ -17,20 +17,24 @@ __all__ = ["plot_block_peaks", "plot_residues", "plot_telemetry_identification"]
 
 def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
     """One panel per (log, watcher): the rms of r_x (solid) and r_y (dashed) of each vehicle
-    it watches (its colour), J_th dotted, each alarm a marker labelled with its time."""
-    panels = sorted({(log, w) for log, w, _ in result.traces})
+    it watches (its colour), J_th dotted, each alarm a marker labelled with its time; where
+    the plan channel ran (a formation file with a ``[plan]``), a panel below it of the plan
+    channel's |r| (m/s) against its threshold (dotted: J_v on the legs, J_c at the corners),
+    its alarms marked."""
+    panels = sorted({(log, w, "rms") for log, w, _ in result.traces})
+    panels += sorted({(log, w, "plan") for log, w, _ in result.plan_traces})
+    panels.sort(key=lambda p: (p[0], p[1], p[2] == "plan"))
     fig = new_figure(8.0, 1.9 * max(len(panels), 1) + 0.6)
     axes = fig.subplots(max(len(panels), 1), 1, squeeze=False)[:, 0]
-    for ax, (log, w) in zip(axes, panels, strict=False):
-        for (lg, ww, j), (t, rms, threshold) in sorted(result.traces.items()):
-            if (lg, ww) != (log, w):
-                continue
-            colour = vehicle_colour(j)
-            ax.plot(t, rms[:, 0], color=colour, lw=0.9, label=f"{j}: rms r_x")
-            ax.plot(t, rms[:, 1], color=colour, lw=0.9, ls="--", label=f"{j}: rms r_y")
-            ax.axhline(threshold, color=colour, lw=0.8, ls=":", label=f"{j}: J_th")
+    for ax, (log, w, channel) in zip(axes, panels, strict=False):
+        if channel == "rms":
+            _rms_panel(ax, result, log, w)
+        else:
+            _plan_panel(ax, result, log, w)
         for a in result.alarms:
-            if (a["log"], a["watcher"]) == (log, w):
+            if (a["log"], a["watcher"]) == (log, w) and (a["channel"] == "plan") == (
+                channel == "plan"
+            ):
                 ax.plot(a["time_s"], a["size_m"], "v", color="k", ms=6)
                 ax.annotate(
                     f"{a['time_s']:.2f} s",
@@ -41,8 +45,8 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
                 )
         name = Path(log).name  # a run's traces.nc: named by its folder
         name = f"{Path(log).parent.name}/{name}" if name == "traces.nc" else name
-        ax.set_title(f"{name}: watcher {w}", fontsize=9, loc="left")
-        ax.set_ylabel("rms (m)", fontsize=8)
+        what = "plan channel" if channel == "plan" else "residue"
+        ax.set_title(f"{name}: watcher {w}, {what}", fontsize=9, loc="left")
         ax.tick_params(labelsize=7.5)
         ax.grid(True, color="0.92", lw=0.6)
         ax.legend(fontsize=6.5, ncols=3, loc="upper left", framealpha=0.9)
@@ -50,8 +54,39 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
     axes[-1].set_xlabel("t (s)", fontsize=8)
     if not panels:
         axes[0].text(0.5, 0.5, "no watcher had samples", ha="center", transform=axes[0].transAxes)
-    fig.suptitle("Residue rms on the logs, against J_th (▼ alarm)", fontsize=10)
+    title = "Residue rms on the logs, against J_th (▼ alarm)"
+    if result.plan_traces:
+        title = "Residue rms against J_th, plan channel |r| against its threshold (▼ alarm)"
+    fig.suptitle(title, fontsize=10)
     return save_png(fig, path, dpi=110)
+
+
+def _rms_panel(ax, result: TelemetryDetection, log: str, w: int) -> None:
+    for (lg, ww, j), (t, rms, threshold) in sorted(result.traces.items()):
+        if (lg, ww) != (log, w):
+            continue
+        colour = vehicle_colour(j)
+        ax.plot(t, rms[:, 0], color=colour, lw=0.9, label=f"{j}: rms r_x")
+        ax.plot(t, rms[:, 1], color=colour, lw=0.9, ls="--", label=f"{j}: rms r_y")
+        ax.axhline(threshold, color=colour, lw=0.8, ls=":", label=f"{j}: J_th")
+    ax.set_ylabel("rms (m)", fontsize=8)
+
+
+def _plan_panel(ax, result: TelemetryDetection, log: str, w: int) -> None:
+    import numpy as np
+
+    top = 0.0
+    for (lg, ww, j), (t, size, threshold) in sorted(result.plan_traces.items()):
+        if (lg, ww) != (log, w):
+            continue
+        colour = vehicle_colour(j)
+        ax.plot(t, size, color=colour, lw=0.9, label=f"{j}: |r|")
+        ax.plot(t, threshold, color=colour, lw=0.9, ls=":", label=f"{j}: threshold")
+        finite = np.concatenate([size[np.isfinite(size)], threshold[np.isfinite(threshold)]])
+        top = max(top, float(finite.max()) if finite.size else 0.0)
+    ax.set_ylabel("|r| (m/s)", fontsize=8)
+    if top > 0.0:  # headroom for the legend above the traces
+        ax.set_ylim(top=1.35 * top)
 
 
 def plot_telemetry_identification(payload: dict, path: str | Path) -> Path:

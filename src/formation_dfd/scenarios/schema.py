@@ -544,6 +544,51 @@ def _format_error(exc: pydantic.ValidationError, source: str) -> str:
     return f"invalid scenario {source}: " + "; ".join(parts)
 
 
+class _TrajectoryTable(_Section):
+    trajectory: TrajectorySpec
+
+
+def trajectory_from_dict(data: dict[str, Any], key: str = "trajectory") -> TrajectorySpec:
+    """Validate a ``[trajectory]`` table on its own: the scenario's path schema wherever a
+    mission plan is written (a formation file's ``[plan]``,
+    :mod:`formation_dfd.telemetry.formation_file`).
+
+    Parameters
+    ----------
+    data : dict
+        The table's keys (``kind``, ``speed`` m/s, ``side`` m, ``radius`` m, ``heading`` rad,
+        ``points`` m, ``closed``).
+    key : str
+        The table's name in the file, which the error messages use (``plan.points: ...``).
+
+    Returns
+    -------
+    TrajectorySpec
+
+    Raises
+    ------
+    ValueError
+        One line naming each offending key as ``key.name``.
+
+    Examples
+    --------
+    >>> trajectory_from_dict({"kind": "waypoints", "points": [[0, 0], [10, 0]]}).build().length
+    10.0
+    >>> trajectory_from_dict({"kind": "waypoints", "points": [[0, 0]]}, key="plan")
+    Traceback (most recent call last):
+    ...
+    ValueError: plan.points: a waypoint path needs at least 2 points [x, y]
+    """
+    try:
+        return _TrajectoryTable.model_validate({"trajectory": data}).trajectory
+    except pydantic.ValidationError as exc:
+        text = _format_error(exc, "").removeprefix("invalid scenario : ")
+    except (ValueError, TypeError) as exc:  # raised by a path constructor, say
+        text = f"trajectory: {exc}"
+    # Each part of the message leads with its key path, ``trajectory...``: name ``key``'s.
+    raise ValueError(re.sub(r"(^|; )trajectory(?=[.\[:])", rf"\g<1>{key}", text)) from None
+
+
 def scenario_from_dict(data: dict[str, Any], source: str = "<dict>") -> Scenario:
     """Validate a scenario given as a dict (the parsed TOML).
 

@@ -8,6 +8,12 @@ A TOML file::
     [slot]                                         # optional: where a follower's law puts it
     spacing = 1.0                                  # m, rho* of Eq. (A4), behind along its course
     angle = 0.0                                    # rad, lambda* of Eq. (A4)
+    along = "course"                               # or "world": a fixed offset, world frame
+
+    [plan]                                         # optional: the mission plan the leader flew
+    points = [[0.0, 0.0], [30.0, 0.0], [30.0, 30.0], [0.0, 30.0]]   # m, world frame (ENU)
+    speed = 1.0                                    # m/s along the plan
+    closed = true                                  # loop back to the first point
 
     [detection]                                    # optional: the detectors' settings
     thresholds = "analytic"                        # or "paper", or a thresholds.json
@@ -16,8 +22,18 @@ A TOML file::
 Vehicles are numbered 1..n; vehicle 1 is the leader (it follows nobody), every other vehicle
 follows one or more (the graph a DAG, as in a scenario's ``graph.links``). ``[slot]`` is what
 ``identify --telemetry`` needs to form each follower's input (its predecessor's position less
-the slot, :mod:`formation_dfd.identification.telemetry_fit`). Bad files end in one
-line naming the key, as :class:`~formation_dfd.telemetry.table.TelemetryError`.
+the slot, :mod:`formation_dfd.identification.telemetry_fit`): ``along = "course"`` (our
+guidance's, Eq. (A4)) turns it with the follower's course, ``along = "world"`` holds it fixed in
+the world frame (ρ* behind along −x turned by λ*: a string that keeps its shape, as the peer
+flights' ``--slot fixed``).
+
+``[plan]`` is the mission plan, in the scenario's ``[trajectory]`` schema
+(:class:`~formation_dfd.scenarios.schema.TrajectorySpec`, the same path and velocities as in
+our simulator): ``kind`` is ``"waypoints"`` unless given (``"square"`` with ``side`` and
+``heading``, ``"circle"`` with ``radius``, as a scenario's), ``speed`` (m/s) is required. With a
+plan the detectors run the plan channel beside the residue (docs/detection.md, D13; ``[detection]
+plan_check = false`` turns it off); without one, the residue alone. Bad files end in one line
+naming the key, as :class:`~formation_dfd.telemetry.table.TelemetryError`.
 """
 
 from __future__ import annotations
@@ -28,27 +44,40 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from formation_dfd.scenarios.schema import TrajectorySpec, trajectory_from_dict
 from formation_dfd.telemetry.table import TelemetryError
 
-__all__ = ["Formation", "Slot", "read_formation"]
+__all__ = [
+    "SLOT_FRAMES",
+    "Formation",
+    "Slot",
+    "formation_from_dict",
+    "formation_text",
+    "read_formation",
+    "run_formation",
+]
 
-_KEYS = {"follows", "watch", "slot", "detection"}
+_KEYS = {"follows", "watch", "slot", "plan", "detection"}
+SLOT_FRAMES = ("course", "world")  # what [slot] is turned by: the follower's course, or nothing
 
 
 @dataclass(frozen=True)
 class Slot:
     """Where a follower's law puts it relative to a predecessor, Eq. (A4): ρ* (m) behind along
     its course ψ, turned by λ* (rad): p* = ρ* [cos(λ* + ψ), sin(λ* + ψ)]; the vehicle is put at
-    the predecessor's position minus p*."""
+    the predecessor's position minus p*; with ``along = "world"``, ψ = 0 (a fixed offset in the
+    world frame)."""
 
     spacing: float = 1.0  # m, ρ* (the guidance's default)
     angle: float = 0.0  # rad, λ*
+    along: str = "course"  # "course": turned by the follower's course ψ; "world": ψ = 0
 
 
 @dataclass(frozen=True)
 class Formation:
     """A formation file, read: ``follows`` and ``watch`` by vehicle id, ``detection`` the
-    detectors' settings (a scenario's ``[detection]`` keys)."""
+    detectors' settings (a scenario's ``[detection]`` keys), ``plan`` the mission plan (a
+    scenario's ``[trajectory]``, None if the file gives none)."""
 
     source: str
     n_vehicles: int
@@ -56,6 +85,7 @@ class Formation:
     watch: dict[int, tuple[int, ...]] = field(default_factory=dict)
     detection: dict[str, Any] = field(default_factory=dict)
     slot: Slot = field(default_factory=Slot)
+    plan: TrajectorySpec | None = None
 
     @property
     def vehicles(self) -> list[int]:
@@ -63,19 +93,41 @@ class Formation:
 
 
 def read_formation(path: str | Path) -> Formation:
-    """Read and check a formation file (TOML)."""
+    """Read and check a formation file (TOML); or, given one of our runs (its folder or its
+    ``traces.nc``), the formation file of that run (:func:`run_formation`).
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> _ = Path("f.toml").write_text(
+    ...     'follows = { "2" = 1 }\\n[plan]\\npoints = [[0, 0], [30, 0], [30, 30]]\\nspeed = 1.0\\n'
+    ... )
+    >>> f = read_formation("f.toml")
+    >>> f.follows, f.plan.kind, f.plan.build().length  # m
+    ({2: (1,)}, 'waypoints', 60.0)
+    """
+    from formation_dfd.telemetry.traces import is_traces
+
     p = Path(path)
+    if is_traces(p):
+        return run_formation(p)
     try:
         doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError:
         raise TelemetryError(f"{p}: no such formation file") from None
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise TelemetryError(f"{p}: not a TOML file ({exc})") from None
+    return formation_from_dict(doc, p)
+
+
+def formation_from_dict(doc: dict[str, Any], p: str | Path) -> Formation:
+    """Check a formation file's parsed TOML (``p``: where it came from, for the messages)."""
+    p = Path(p)
     unknown = sorted(set(doc) - _KEYS)
     if unknown:
         raise TelemetryError(
             f"{p}: unknown key {unknown[0]!r}; a formation file has follows, watch, [slot], "
-            "[detection]"
+            "[plan], [detection]"
         )
     if not isinstance(doc.get("follows"), dict) or not doc["follows"]:
         raise TelemetryError(
@@ -105,13 +157,170 @@ def read_formation(path: str | Path) -> Formation:
     for v, row in {**follows, **watch}.items():
         if v in row:
             raise TelemetryError(f"{p}: vehicle {v} follows or watches itself")
-    return Formation(str(p), n, follows, watch, dict(detection), _slot(doc.get("slot", {}), p))
+    slot = _slot(doc.get("slot", {}), p)
+    plan = _plan(doc["plan"], p) if "plan" in doc else None
+    return Formation(str(p), n, follows, watch, dict(detection), slot, plan)
+
+
+def run_formation(path: str | Path) -> Formation:
+    """The formation file of one of our runs (its folder or ``traces.nc``): who followed whom
+    at t = 0 (``graph``), the extra pairs watched (``detection.watch``), the slot of Eq. (A4)
+    (``guidance.spacing``, ``angle``), the plan it flew (``[trajectory]``) and the detection
+    keys it changed from their defaults (the plan channel's among them), so that ``detect``
+    on the run's telemetry runs the detectors, plan channel included, that the run flew.
+
+    Raises
+    ------
+    TelemetryError
+        Neither a readable traces file nor a run folder with ``scenario.json``.
+    """
+    import json
+
+    from formation_dfd.errors import ScenarioError
+    from formation_dfd.scenarios.schema import scenario_from_dict
+
+    p = Path(path)
+    text = None
+    try:
+        if p.is_dir() and (p / "scenario.json").is_file():
+            text = (p / "scenario.json").read_text(encoding="utf-8")
+        else:
+            import netCDF4
+
+            nc_path = p / "traces.nc" if p.is_dir() else p
+            with netCDF4.Dataset(str(nc_path), mode="r") as nc:
+                text = nc.getncattr("scenario_json")
+        asked = json.loads(text)
+        # What the formation needs of the run, validated as a scenario (defaults for the
+        # rest); JSON writes an infinite distance (sensing_range) as null: the default.
+        detection = {k: v for k, v in asked.get("detection", {}).items() if v is not None}
+        guidance = {k: asked.get("guidance", {}).get(k) for k in ("spacing", "angle")}
+        needed = {k: asked[k] for k in ("n_vehicles", "graph", "trajectory") if k in asked}
+        needed |= {"detection": detection, "guidance": guidance, "faults": []}
+        scenario = scenario_from_dict(needed, str(p))
+    except (OSError, AttributeError, KeyError, TypeError, ValueError, ScenarioError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TelemetryError(f"{p}: not one of our runs, no formation in it ({reason})") from None
+    graph = scenario.formation_graph()
+    n = scenario.n_vehicles
+    follows = {str(v): list(graph.predecessors_of(v)) for v in range(2, n + 1)}
+    det = scenario.detection
+    detection = det.model_dump(exclude_defaults=True, exclude={"enabled", "recovery", "watch"})
+    detection["plan_check"] = det.plan_check
+    doc: dict[str, Any] = {
+        "follows": follows,
+        "slot": {"spacing": scenario.guidance.spacing, "angle": scenario.guidance.angle},
+        "plan": scenario.trajectory.model_dump(),
+        "detection": detection,
+    }
+    if det.watch:
+        doc["watch"] = {k: list(v) for k, v in det.watch.items()}
+    return formation_from_dict(doc, p)
+
+
+def formation_text(formation: Formation, comment: str = "") -> str:
+    """``formation`` as a formation file (TOML) that :func:`read_formation` reads back to it.
+
+    Examples
+    --------
+    >>> from formation_dfd.scenarios.schema import trajectory_from_dict
+    >>> plan = trajectory_from_dict({"kind": "square", "side": 30.0})
+    >>> print(formation_text(Formation("", 2, {2: (1,)}, plan=plan)), end="")
+    follows = {2 = 1}
+    <BLANKLINE>
+    [slot]
+    spacing = 1.0 # m, rho* of Eq. (A4)
+    angle = 0.0 # rad, lambda* of Eq. (A4)
+    along = "course"
+    <BLANKLINE>
+    [plan]
+    kind = "square"
+    speed = 1.0 # m/s
+    side = 30.0 # m
+    heading = 0.0 # rad, the first leg's direction
+    """
+    import tomlkit
+
+    doc = tomlkit.document()
+    if comment:
+        doc.add(tomlkit.comment(comment))
+
+    def ids(row: tuple[int, ...]) -> int | list[int]:
+        return row[0] if len(row) == 1 else list(row)
+
+    follows = tomlkit.inline_table()
+    follows.update({str(v): ids(row) for v, row in sorted(formation.follows.items())})
+    doc["follows"] = follows
+    if formation.watch:
+        watch = tomlkit.inline_table()
+        watch.update({str(v): list(row) for v, row in sorted(formation.watch.items())})
+        doc["watch"] = watch
+    slot = tomlkit.table()
+    slot.add("spacing", formation.slot.spacing)
+    slot["spacing"].comment("m, rho* of Eq. (A4)")
+    slot.add("angle", formation.slot.angle)
+    slot["angle"].comment("rad, lambda* of Eq. (A4)")
+    slot.add("along", formation.slot.along)
+    doc["slot"] = slot
+    if formation.plan is not None:
+        plan = tomlkit.table()
+        spec = formation.plan
+        plan.add("kind", spec.kind)
+        plan.add("speed", spec.speed)
+        plan["speed"].comment("m/s")
+        if spec.kind == "square":
+            plan.add("side", spec.side)
+            plan["side"].comment("m")
+            plan.add("heading", spec.heading)
+            plan["heading"].comment("rad, the first leg's direction")
+        elif spec.kind == "circle":
+            plan.add("radius", spec.radius)
+            plan["radius"].comment("m")
+        else:
+            plan.add("points", [list(point) for point in spec.points])
+            plan["points"].comment("m, world frame")
+            plan.add("closed", spec.closed)
+        doc["plan"] = plan
+    if formation.detection:
+        doc["detection"] = dict(formation.detection)
+    return tomlkit.dumps(doc)
+
+
+def _plan(doc: object, p: Path) -> TrajectorySpec:
+    """``[plan]`` in the scenario's ``[trajectory]`` schema, ``kind`` waypoints by default."""
+    keys = sorted(TrajectorySpec.model_fields)
+    if not isinstance(doc, dict):
+        raise TelemetryError(
+            f"{p}: plan: a table, [plan] with points = [[x, y], ...] (m) and speed (m/s)"
+        )
+    unknown = sorted(set(doc) - set(keys))
+    if unknown:
+        raise TelemetryError(
+            f"{p}: plan.{unknown[0]}: unknown key; [plan] takes {', '.join(keys)} (a "
+            "scenario's [trajectory] keys)"
+        )
+    if "speed" not in doc:
+        raise TelemetryError(f"{p}: plan.speed: give the plan's speed along its path, m/s")
+    try:
+        return trajectory_from_dict({"kind": "waypoints", **doc}, key="plan")
+    except ValueError as exc:
+        raise TelemetryError(f"{p}: {exc}") from None
 
 
 def _slot(doc: object, p: Path) -> Slot:
-    if not isinstance(doc, dict) or set(doc) - {"spacing", "angle"}:
-        raise TelemetryError(f"{p}: [slot]: a table of spacing (m) and angle (rad)")
-    values = {}
+    if not isinstance(doc, dict) or set(doc) - {"spacing", "angle", "along"}:
+        raise TelemetryError(
+            f"{p}: [slot]: a table of spacing (m), angle (rad) and along (course or world)"
+        )
+    values: dict[str, Any] = {}
+    doc = dict(doc)
+    if "along" in doc:
+        along = doc.pop("along")
+        if along not in SLOT_FRAMES:
+            raise TelemetryError(
+                f"{p}: slot.along = {along!r}; give one of {', '.join(map(repr, SLOT_FRAMES))}"
+            )
+        values["along"] = along
     for key, value in doc.items():
         ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
         if not ok or (key == "spacing" and value < 0):

@@ -8,9 +8,12 @@ for ``dt``, its thresholds, window and warm-up), one
 (:func:`formation_dfd.telemetry.table.feed`). With an output folder, written whole or not at
 all::
 
-    DIR/alarms.json     every alarm: log, watcher, watched, time_s, channel, axis, size_m
-                        (the windowed rms that crossed), threshold_m
-    DIR/residues.png    per log and watcher, the rms of r_x and r_y against J_th, alarms marked
+    DIR/alarms.json     every alarm: log, watcher, watched, time_s, channel ("rms", or
+                        "plan" for the plan channel, docs/detection.md D13), axis, size_m (the
+                        windowed rms that crossed; the plan channel's |r|), threshold_m, unit
+                        ("m", or "m/s" for the plan channel)
+    DIR/residues.png    per log and watcher, the rms of r_x and r_y against J_th, and with a
+                        plan the plan channel's |r| against its threshold; alarms marked
     DIR/report.html     the flight: the paper report's animation and residue panel on the
                         log's gps positions, the alarms table, what was run (one file, offline;
                         a second log's page is report-2.html, and so on)
@@ -20,7 +23,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -46,10 +49,14 @@ ALARMS_FORMAT = "formation-dfd alarms 1"
 @dataclass(frozen=True)
 class TelemetryDetection:
     """What :func:`detect_telemetry` found: the alarms (dicts, as in ``alarms.json``) and, per
-    log and watcher, the rms traces it evaluated (time s, rms (n, 2) m, J_th m)."""
+    log and watched pair, the rms traces it evaluated (time s, rms (n, 2) m, J_th m) and,
+    where the plan channel ran, its traces (time s, |r| (n,) m/s, threshold (n,) m/s)."""
 
     alarms: list[dict[str, Any]]
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]]
+    plan_traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=dict
+    )
 
 
 def detect_telemetry(
@@ -132,6 +139,7 @@ def detect_telemetry(
     tables = formation_detectors(plan, dt=dt, design=design, thresholds=thresholds)
     alarms: list[dict[str, Any]] = []
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]] = {}
+    plan_traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     logs = read_flights(telemetry, mapping, plan.vehicles)
     total, before = sum(len(log) for log in logs), 0
     for log in logs:
@@ -145,6 +153,10 @@ def detect_telemetry(
             t = np.array([s.time_s for s in rows])
             rms = np.array([s.rms for s in rows])
             traces[(str(path), w, j)] = (t, rms, fleet.watchers[w].detectors[j].threshold)
+            if tables.plan is not None:
+                size = np.array([s.plan_residue for s in rows])
+                limit = np.array([s.plan_threshold for s in rows])
+                plan_traces[(str(path), w, j)] = (t, size, limit)
         for w, a in fleet.alarms:
             alarms.append(
                 {
@@ -156,9 +168,10 @@ def detect_telemetry(
                     "axis": "xy"[a.axis] if a.axis < 2 else "xy",
                     "size_m": a.rms_m,
                     "threshold_m": a.threshold_m,
+                    "unit": "m/s" if a.channel == "plan" else "m",
                 }
             )
-    result = TelemetryDetection(alarms=alarms, traces=traces)
+    result = TelemetryDetection(alarms=alarms, traces=traces, plan_traces=plan_traces)
     if out is not None:
         pages = _flight_pages(result, logs, plan, tables, dt, design, thresholds)
         _write_folder(Path(out), result, plan, dt, pages)
@@ -188,15 +201,16 @@ def formation_detectors(
     from formation_dfd.simulation.detector_tables import build_detectors
 
     links = {str(v): list(row) for v, row in plan.follows.items()}
-    if plan.detection.get("plan_check"):
+    if plan.plan is None and plan.detection.get("plan_check"):
         raise ScenarioError(
             f"{plan.source}: [detection] plan_check = true needs the mission plan the "
-            "vehicles flew, which a formation file does not carry yet; remove it (the "
-            "residue of Eq. (13) runs alone on telemetry)"
+            "vehicles flew: add a [plan] table (points = [[x, y], ...] in m, speed in m/s) "
+            "or remove plan_check"
         )
-    # The paper's scenario lends its detectors' settings, not its plan (its 100 m square):
-    # without the flights' own plan the plan channel (docs/detection.md, D13) stays off.
-    detection = {"thresholds": "analytic", **plan.detection, "plan_check": False}
+    # The paper's scenario lends its detectors' settings, never its plan (its 100 m square):
+    # the plan channel (docs/detection.md, D13) runs on the formation file's [plan] only, on
+    # by default where there is one.
+    detection = {"thresholds": "analytic", "plan_check": plan.plan is not None, **plan.detection}
     detection |= {"enabled": True, "recovery": False}
     if design is not None:
         detection["design"] = str(design)
@@ -208,6 +222,7 @@ def formation_detectors(
     detection["watch"] = {
         str(v): sorted(set(plan.follows.get(v, ())) | set(row)) for v, row in plan.watch.items()
     }
+    trajectory = {} if plan.plan is None else plan.plan.model_dump()
     scenario = load_scenario("paper").override(
         n_vehicles=plan.n_vehicles,
         dt=dt,
@@ -215,6 +230,8 @@ def formation_detectors(
         relinks=[],
         graph={"links": links},
         detection=detection,
+        trajectory=trajectory,
+        source=str(plan.source),
     )
     return build_detectors(scenario, scenario.formation_graph())
 
