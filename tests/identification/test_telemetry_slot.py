@@ -36,3 +36,27 @@ def test_the_slot_is_turned_by_the_course_or_held_in_the_world(slot, offset):
     one = np.stack((np.zeros_like(signals.t), signals.t), axis=1)
     # linear interpolation of a straight line is exact, to rounding (1e-12 m)
     np.testing.assert_allclose(signals.u, one - offset, atol=1e-12)
+
+
+def test_a_velocity_feed_forward_law_is_fitted_with_its_rate():
+    # x = ω²(1 + 2ξs/ω)/(s² + 2ξωs + ω²) · u, simulated apart from our code (scipy's lsim,
+    # the input linear between samples as our fit takes it), for an input that turns like a
+    # string at a corner; the fit given u̇ finds (ω, ξ) to 1e-3 (u̇ steps at the corner: lsim
+    # holds it piecewise constant, the fit takes it linear between samples, one sample's
+    # mismatch that moves ω by 3e-4). Without u̇ the printed Eq. (1) cannot follow it (no lag
+    # behind the ramp): its output error is a hundred times larger.
+    from scipy import signal
+
+    from formation_dfd.identification.fit import fit_second_order
+
+    omega, xi = 1.9, 0.55
+    t = np.arange(0.0, 40.0, 0.05)
+    u = np.stack((np.minimum(t, 20.0), np.maximum(t - 20.0, 0.0)), axis=1)  # a 90° corner
+    u_rate = np.gradient(u, 0.05, axis=0)
+    u_rate[t < 20.0], u_rate[t > 20.0] = [1.0, 0.0], [0.0, 1.0]  # exact off the corner
+    plant = signal.lti([2 * xi * omega, omega**2], [1.0, 2 * xi * omega, omega**2])
+    y = np.stack([signal.lsim(plant, u[:, a], t, interp=True)[1] for a in range(2)], axis=1)
+    fit = fit_second_order(t, u, y, v0=[0.0, 0.0], input_rate=u_rate)
+    assert (fit.omega, fit.xi) == (pytest.approx(omega, rel=1e-3), pytest.approx(xi, rel=1e-3))
+    plain = fit_second_order(t, u, y, v0=[0.0, 0.0])
+    assert plain.rmse > 100 * fit.rmse

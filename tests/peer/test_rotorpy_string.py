@@ -43,7 +43,19 @@ def test_telemetry_is_accepted_by_our_checks(pair, tmp_path):
     assert all((out / name).is_file() for name in FILES)
     read = read_telemetry(out / "telemetry.csv", vehicles=[1, 2])
     np.testing.assert_array_equal(read.position, log.position)  # the text keeps every bit
-    assert read_formation(out / "formation.toml").follows == {2: (1,)}
+    formation = read_formation(out / "formation.toml")
+    assert formation.follows == {2: (1,)}
+    assert (formation.slot.spacing, formation.slot.along) == (pair.flight.spacing, "world")
+    # The plan is what the leader flew: its reference (the 30 m square at 1 m/s, first leg
+    # along +x), which SE3Control tracks with no cross-track error (1e-9 m: rounding; no
+    # wind) and an along-track lag behind the 1 m/s step at t = 0 that has come down to
+    # 8 cm at 1.5 s (we allow 0.1 m).
+    from formation_dfd.trajectories.path import reference
+
+    late = pair.t >= 1.5
+    ref = np.array([reference(formation.plan.build(), t)[0] for t in pair.t[late]])
+    error = pair.position[late, 0, :2] - ref
+    assert np.max(np.abs(error[:, 1])) < 1e-9 and np.max(np.abs(error[:, 0])) < 0.1
 
 
 def test_samples_carry_the_noise_asked(pair):

@@ -132,6 +132,37 @@ def test_thresholds_from_fault_free_flights_hold_on_others_and_catch_a_hardover(
     assert (out / "peaks.csv").read_text().count("\n") == 1 + 12 * 2
 
 
+def test_the_plan_channel_is_calibrated_with_the_residue_when_the_formation_has_a_plan(
+    logs, tmp_path
+):
+    # The same flights with the formation's plan (paper's 100 m square at 1 m/s) and the plan
+    # channel armed at 5 s (these flights last 40 s): thresholds --telemetry also scales the
+    # channel's threshold profile (J_v, J_c) by one factor from the blocks' peak |r|/threshold
+    # held over the persistence, never below the largest seen; detect then flies the scaled
+    # profile, and the held-out flights raise no alarm on either channel.
+    from formation_dfd.telemetry.formation_file import read_formation
+    from formation_dfd.workflows.detect import formation_detectors
+
+    formation = tmp_path / "formation.toml"
+    formation.write_text(
+        FORMATION + "[plan]\nkind = 'square'\nside = 100.0\nspeed = 1.0\n"
+        "[detection]\nplan_armed = 5.0\n"
+    )
+    out = tmp_path / "thresholds"
+    done = calibrate_from_telemetry(
+        logs["calibration"], formation, false_alarm_rate=0.01, block_s=10.0, out=out
+    )
+    plan = done.document["plan"]
+    assert plan["blocks"] == 12  # 3 flights x 4 blocks of 10 s (a block half armed counts)
+    assert plan["scale"] >= plan["peak_ratio_max"] > 0.0
+    tables = formation_detectors(read_formation(formation), thresholds=out / "thresholds.json")
+    assert tables.plan.threshold == pytest.approx(0.15 * plan["scale"])  # J_v, m/s
+    assert tables.plan.corner_threshold == pytest.approx(0.6 * plan["scale"])
+    assert plan["threshold_m_s"] == pytest.approx(tables.plan.threshold)
+    quiet = detect_telemetry(logs["held_out"], formation, thresholds=out / "thresholds.json")
+    assert quiet.alarms == [] and quiet.plan_traces
+
+
 def test_bad_input_ends_in_one_line_exit_2_and_writes_nothing(logs, tmp_path, capsys):
     f, cal = str(logs["formation"]), [str(p) for p in logs["calibration"]]
     rated = ["thresholds", "--telemetry", *cal, "--formation", f, "--false-alarm-rate", "0.1"]

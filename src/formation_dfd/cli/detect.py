@@ -139,9 +139,11 @@ def run_from_args(args: argparse.Namespace) -> int:
     except OutputFolderError as exc:
         raise OutputFolderError(f"--out: {exc}") from None
     for a in done.alarms:
+        what = "plan |r|" if a["channel"] == "plan" else f"rms r_{a['axis']}"
+        unit = a.get("unit", "m")
         print(
             f"{a['log']}: {a['watcher']} alarms about {a['watched']} at {a['time_s']:.2f} s "
-            f"(rms r_{a['axis']} {a['size_m']:.3f} m > {a['threshold_m']:.3f} m)"
+            f"({what} {a['size_m']:.3f} {unit} > {a['threshold_m']:.3f} {unit})"
         )
     if not done.alarms:
         print("no alarm")

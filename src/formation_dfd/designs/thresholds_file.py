@@ -17,6 +17,7 @@ __all__ = [
     "PACKAGED_THRESHOLDS",
     "THRESHOLDS_FORMAT",
     "check_calibrated_settings",
+    "load_threshold_document",
     "load_threshold_file",
 ]
 THRESHOLDS_FORMAT = "formation-dfd thresholds 1"
@@ -38,6 +39,18 @@ def _read(p: Path) -> dict:
             "marker); write one with formation-dfd thresholds SCENARIO --out DIR"
         )
     return doc
+
+
+def load_threshold_document(path: str | Path) -> dict:
+    """The whole thresholds file, checked for its marker (a telemetry calibration adds the
+    plan channel's thresholds under ``plan``, m/s).
+
+    Raises
+    ------
+    ScenarioError
+        Not a readable thresholds file.
+    """
+    return _read(Path(path))
 
 
 def check_calibrated_settings(path: str | Path, window: float, gps_release: float) -> None:

@@ -233,6 +233,7 @@ def fit_second_order(
     *,
     initial: tuple[float, float] | None = None,
     vehicle: int | None = None,
+    input_rate: ArrayLike | None = None,
 ) -> FitResult:
     """Fit (ω, ξ) of ``x = ω²/(s² + 2ξωs + ω²) · u`` to measured data, all axes jointly.
 
@@ -256,6 +257,12 @@ def fit_second_order(
         Start of the local solver instead of the grid search.
     vehicle : int, optional
         Vehicle id recorded in the result.
+    input_rate : array shaped like u, m/s, optional
+        The velocity the vehicle's law also tracks (a velocity feed-forward of its input, as
+        a controller given a position and a velocity reference flies: RotorPy's
+        ``SE3Control``): the law is then ẍ = ω²(u − x) + 2ξω(u̇ − ẋ), per axis, i.e.
+        ``x = ω²(1 + 2ξs/ω)/(s² + 2ξωs + ω²) · u`` with ``input_rate`` as u̇. Without it, Eq. (1)
+        as printed.
 
     Returns
     -------
@@ -269,6 +276,11 @@ def fit_second_order(
     """
     t_arr, u_arr, y_arr, _ = _check_signals(t, u, y)
     n_axes = u_arr.shape[1]
+    if input_rate is not None:  # superposed: the response to u, and 2ξ/ω times that to u̇
+        _, _, rate_arr, _ = _check_signals(t, u, input_rate)
+        inputs = np.concatenate((u_arr, rate_arr), axis=1)
+    else:
+        inputs = u_arr
     v0_arr = None if v0 is None else _axis_vector(v0, n_axes, "v0")
     if initial is not None:
         _check_parameters(*initial)
@@ -277,8 +289,12 @@ def fit_second_order(
     lower = np.log([_OMEGA_MIN, _XI_BOUNDS[0]])
     upper = np.log([_OMEGA_MAX_NYQUIST * math.pi / dt, _XI_BOUNDS[1]])
 
+    start0 = np.concatenate((y0, np.zeros(inputs.shape[1] - n_axes)))
+
     def model(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        forced, free_v = _responses(float(theta[0]), float(theta[1]), dt, u_arr, y0)
+        forced, free_v = _responses(float(theta[0]), float(theta[1]), dt, inputs, start0)
+        if inputs.shape[1] > n_axes:
+            forced = forced[:, :n_axes] + 2.0 * theta[1] / theta[0] * forced[:, n_axes:]
         if v0_arr is not None:
             vel = v0_arr
         else:  # least-squares initial velocity per axis, given (ω, ξ)

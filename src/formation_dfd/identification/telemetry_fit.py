@@ -18,6 +18,13 @@ planar axis ``x(s) = ω²/(s² + 2ξωs + ω²) · u(s)``, with the input and ou
   over ``course_window_s``, held while it flies slower than ``heading_min_speed`` (as the
   simulator's guidance holds it below 0.2 m/s).
 
+A follower whose law also tracks its slot's velocity (``[slot] feedforward = "velocity"``: a
+controller given a position and a velocity reference, as RotorPy's ``SE3Control``) flies
+ẍ = ω²(u − x) + 2ξω(u̇ − ẋ), no lag behind a ramp; fitted as Eq. (1) it would show none of its
+dynamics (every fit on a search bound), so the fit takes u̇ (the input's velocity, differenced
+and averaged over ``course_window_s``) as the known second input
+(:func:`~formation_dfd.identification.fit.fit_second_order`'s ``input_rate``).
+
 Every stream is interpolated linearly onto a uniform grid of ``step`` over the span all of a
 follower's streams cover (the fit needs uniform samples), and the initial velocity is fitted
 with (ω, ξ) (a log gives no velocity). Several flights are fitted one by one and averaged
@@ -33,6 +40,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from formation_dfd.identification.fit import FitResult, fit_second_order
 from formation_dfd.identification.fleet import averaged_fits
@@ -53,12 +61,15 @@ MIN_SPAN_S = 10.0  # s: the shortest flight fitted (as fleet.MIN_DURATION_S for 
 @dataclass(frozen=True)
 class FlightSignals:
     """One follower's fit data from one flight, on a uniform grid: ``t`` (n,) s, ``u`` (n, 2)
-    m the input, ``y`` (n, 2) m its position, ``course`` (n,) rad."""
+    m the input, ``y`` (n, 2) m its position, ``course`` (n,) rad, ``u_rate`` (n, 2) m/s the
+    input's velocity (centred differences averaged over the course window: what a law with a
+    velocity feed-forward tracks, ``[slot] feedforward = "velocity"``)."""
 
     t: np.ndarray
     u: np.ndarray
     y: np.ndarray
     course: np.ndarray
+    u_rate: np.ndarray
 
 
 def _stream(log: Telemetry, vehicle: int, kind: int, target: int = -1) -> tuple[np.ndarray, ...]:
@@ -142,7 +153,11 @@ def flight_signals(
     for kind, _, times, values in sources:
         p_j = _on_grid(times, values, grid) + (y if kind == "relative" else 0.0)
         u += p_j - offset
-    return FlightSignals(grid, u / len(sources), y, course)
+    u = u / len(sources)
+    rate = uniform_filter1d(
+        np.gradient(u, step, axis=0), max(round(course_window_s / step), 1), axis=0, mode="nearest"
+    )
+    return FlightSignals(grid, u, y, course, rate)
 
 
 def identify_followers(
@@ -183,7 +198,8 @@ def identify_followers(
         fits = []
         for log in logs:
             s = flight_signals(log, v, follows[v], slot, step=step)
-            fit = fit_second_order(s.t, s.u, s.y, vehicle=v)
+            rate = s.u_rate if slot is not None and slot.feedforward == "velocity" else None
+            fit = fit_second_order(s.t, s.u, s.y, vehicle=v, input_rate=rate)
             fits.append(replace(fit, r2_target=fit.r2_tracking, message=f"{log.source}"))
         per_flight[v] = fits
     averaged = {v: averaged_fits([[f] for f in fits])[0] for v, fits in per_flight.items()}

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from formation_dfd.peer.rotorpy_string import StringFlightResult
+from formation_dfd.peer.rotorpy_string import StringFlight, StringFlightResult
 
 if TYPE_CHECKING:
     from formation_dfd.telemetry.formation_file import Formation
@@ -78,7 +78,7 @@ def telemetry_columns(result: StringFlightResult) -> dict[str, list[str]]:
     return {name: [r[3][j] for r in rows] for j, name in enumerate(TELEMETRY_COLUMNS)}
 
 
-def flight_formation(result: StringFlightResult) -> Formation:
+def flight_formation(flight: StringFlight) -> Formation:
     """The formation of the flight: each follower's predecessor, the slot it flew (``spacing``
     behind, fixed in the world frame along −x for ``slot = "fixed"``, along the course for
     ``"course"``) and the plan the leader flew (the square, in the scenario's ``[trajectory]``
@@ -86,7 +86,6 @@ def flight_formation(result: StringFlightResult) -> Formation:
     from formation_dfd.scenarios.schema import trajectory_from_dict
     from formation_dfd.telemetry.formation_file import Formation, Slot
 
-    flight = result.flight
     plan = trajectory_from_dict(
         {"kind": "square", "side": flight.side, "speed": flight.speed, "heading": 0.0}
     )
@@ -94,8 +93,10 @@ def flight_formation(result: StringFlightResult) -> Formation:
     return Formation(
         source="",
         n_vehicles=flight.n_vehicles,
-        follows={v: (p,) for v, p in result.predecessor.items()},
-        slot=Slot(spacing=flight.spacing, angle=0.0, along=along),
+        follows={v: (v - 1,) for v in range(2, flight.n_vehicles + 1)},  # the string
+        # SE3Control is given the slot and the predecessor's estimated velocity: the slot's
+        # velocity (fixed slot) or nearly (along the course)
+        slot=Slot(spacing=flight.spacing, angle=0.0, along=along, feedforward="velocity"),
         plan=plan,
     )
 
@@ -105,7 +106,7 @@ def formation_text(result: StringFlightResult) -> str:
     from formation_dfd.telemetry.formation_file import formation_text as text
 
     comment = "A string of RotorPy quadrotors, vehicle 1 leading (formation-dfd)"
-    return text(flight_formation(result), comment)
+    return text(flight_formation(result.flight), comment)
 
 
 def _truth_rows(result: StringFlightResult) -> list[list[str]]:

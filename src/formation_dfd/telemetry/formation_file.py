@@ -9,6 +9,7 @@ A TOML file::
     spacing = 1.0                                  # m, rho* of Eq. (A4), behind along its course
     angle = 0.0                                    # rad, lambda* of Eq. (A4)
     along = "course"                               # or "world": a fixed offset, world frame
+    feedforward = "none"                           # or "velocity": the slot's velocity tracked
 
     [plan]                                         # optional: the mission plan the leader flew
     points = [[0.0, 0.0], [30.0, 0.0], [30.0, 30.0], [0.0, 30.0]]   # m, world frame (ENU)
@@ -25,7 +26,9 @@ follows one or more (the graph a DAG, as in a scenario's ``graph.links``). ``[sl
 the slot, :mod:`formation_dfd.identification.telemetry_fit`): ``along = "course"`` (our
 guidance's, Eq. (A4)) turns it with the follower's course, ``along = "world"`` holds it fixed in
 the world frame (ρ* behind along −x turned by λ*: a string that keeps its shape, as the peer
-flights' ``--slot fixed``).
+flights' ``--slot fixed``); ``feedforward = "velocity"`` says that the follower's law also
+tracks the slot's velocity (a controller given a position and a velocity reference, as RotorPy's
+``SE3Control`` in the peer flights), which the fit of Eq. (1) then takes as a known input.
 
 ``[plan]`` is the mission plan, in the scenario's ``[trajectory]`` schema
 (:class:`~formation_dfd.scenarios.schema.TrajectorySpec`, the same path and velocities as in
@@ -48,6 +51,7 @@ from formation_dfd.scenarios.schema import TrajectorySpec, trajectory_from_dict
 from formation_dfd.telemetry.table import TelemetryError
 
 __all__ = [
+    "SLOT_FEEDFORWARDS",
     "SLOT_FRAMES",
     "Formation",
     "Slot",
@@ -59,6 +63,7 @@ __all__ = [
 
 _KEYS = {"follows", "watch", "slot", "plan", "detection"}
 SLOT_FRAMES = ("course", "world")  # what [slot] is turned by: the follower's course, or nothing
+SLOT_FEEDFORWARDS = ("none", "velocity")  # what else the follower's law tracks of its slot
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,7 @@ class Slot:
     spacing: float = 1.0  # m, ρ* (the guidance's default)
     angle: float = 0.0  # rad, λ*
     along: str = "course"  # "course": turned by the follower's course ψ; "world": ψ = 0
+    feedforward: str = "none"  # "velocity": the follower's law also tracks the slot's velocity
 
 
 @dataclass(frozen=True)
@@ -232,6 +238,7 @@ def formation_text(formation: Formation, comment: str = "") -> str:
     spacing = 1.0 # m, rho* of Eq. (A4)
     angle = 0.0 # rad, lambda* of Eq. (A4)
     along = "course"
+    feedforward = "none"
     <BLANKLINE>
     [plan]
     kind = "square"
@@ -261,6 +268,7 @@ def formation_text(formation: Formation, comment: str = "") -> str:
     slot.add("angle", formation.slot.angle)
     slot["angle"].comment("rad, lambda* of Eq. (A4)")
     slot.add("along", formation.slot.along)
+    slot.add("feedforward", formation.slot.feedforward)
     doc["slot"] = slot
     if formation.plan is not None:
         plan = tomlkit.table()
@@ -308,19 +316,21 @@ def _plan(doc: object, p: Path) -> TrajectorySpec:
 
 
 def _slot(doc: object, p: Path) -> Slot:
-    if not isinstance(doc, dict) or set(doc) - {"spacing", "angle", "along"}:
+    if not isinstance(doc, dict) or set(doc) - {"spacing", "angle", "along", "feedforward"}:
         raise TelemetryError(
-            f"{p}: [slot]: a table of spacing (m), angle (rad) and along (course or world)"
+            f"{p}: [slot]: a table of spacing (m), angle (rad), along (course or world) and "
+            "feedforward (none or velocity)"
         )
     values: dict[str, Any] = {}
     doc = dict(doc)
-    if "along" in doc:
-        along = doc.pop("along")
-        if along not in SLOT_FRAMES:
-            raise TelemetryError(
-                f"{p}: slot.along = {along!r}; give one of {', '.join(map(repr, SLOT_FRAMES))}"
-            )
-        values["along"] = along
+    for key, allowed in (("along", SLOT_FRAMES), ("feedforward", SLOT_FEEDFORWARDS)):
+        if key in doc:
+            value = doc.pop(key)
+            if value not in allowed:
+                raise TelemetryError(
+                    f"{p}: slot.{key} = {value!r}; give one of {', '.join(map(repr, allowed))}"
+                )
+            values[key] = value
     for key, value in doc.items():
         ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
         if not ok or (key == "spacing" and value < 0):

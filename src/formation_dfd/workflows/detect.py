@@ -216,6 +216,7 @@ def formation_detectors(
         detection["design"] = str(design)
     if thresholds is not None:
         detection["thresholds"] = str(thresholds)
+        detection |= _calibrated_plan(thresholds) if detection.get("plan_check") else {}
     if thresholds_off:
         detection["thresholds"] = "analytic"
         detection["threshold"] = {str(v): UNREACHABLE_M for v in plan.vehicles}
@@ -234,6 +235,22 @@ def formation_detectors(
         source=str(plan.source),
     )
     return build_detectors(scenario, scenario.formation_graph())
+
+
+def _calibrated_plan(thresholds: str | Path) -> dict[str, float]:
+    """The plan channel's thresholds a ``thresholds --telemetry`` file calibrated (its
+    ``plan``: J_v, J_c and the leader's J_c, m/s), as detection keys; none if it has none."""
+    from formation_dfd.designs.thresholds_file import load_threshold_document
+
+    plan = load_threshold_document(thresholds).get("plan")
+    if not isinstance(plan, dict):
+        return {}
+    keys = {
+        "threshold_m_s": "plan_threshold",
+        "corner_threshold_m_s": "plan_corner_threshold",
+        "leader_corner_threshold_m_s": "plan_leader_corner_threshold",
+    }
+    return {name: float(plan[key]) for key, name in keys.items() if key in plan}
 
 
 UNREACHABLE_M = 1.0e9  # m: a J_th no residue reaches (a calibration watches, never alarms)

@@ -144,7 +144,7 @@ def calibrate_from_telemetry(
     tables = formation_detectors(plan, dt=dt, design=design, thresholds_off=True)
     flights = read_flights(telemetry, mapping, plan.vehicles)
     pairs = sorted({(w, j) for w in plan.vehicles for j in tables.sensed[w - 1]})
-    rows, owner, starts, spans = [], [], [], []
+    rows, owner, starts, spans, plan_rows = [], [], [], [], []
     for k, flight in enumerate(flights):
         t0, t1 = float(flight.t.min()), float(flight.t.max())
         spans.append(t1 - t0)
@@ -158,6 +158,9 @@ def calibrate_from_telemetry(
             for pair, steps in by_pair.items()
         }
         peaks = block_peaks(traces, pairs, t0, t1, block, dt, tables.warmup_steps)
+        if tables.plan is not None:
+            plan_traces = _plan_ratio_traces(by_pair, tables.plan, t0, dt)
+            plan_rows.append(block_peaks(plan_traces, pairs, t0, t1, block, dt, 0))
         say(f"{flight.source}: {t1 - t0:.1f} s, {peaks.shape[0]} blocks of {block:g} s")
         rows.append(peaks)
         owner += [k] * peaks.shape[0]
@@ -201,6 +204,18 @@ def calibrate_from_telemetry(
             "pairs without an evaluated block keep the formation's thresholds: "
             + ", ".join(f"{u['watcher']}->{u['watched']}" for u in uncalibrated)
         )
+    plan_doc = None
+    if plan_rows:
+        plan_doc, plan_warnings = _plan_scale(np.concatenate(plan_rows), p, flight_len, block)
+        plan_doc |= {
+            key: value * plan_doc["scale"]
+            for key, value in (
+                ("threshold_m_s", tables.plan.threshold),
+                ("corner_threshold_m_s", tables.plan.corner_threshold),
+                ("leader_corner_threshold_m_s", tables.plan.leader_corner_threshold),
+            )
+        }
+        warnings += [f"plan channel: {line}" for line in plan_warnings]
     for line in warnings:
         say(f"warning: {line}")
     document: dict[str, Any] = {
@@ -245,12 +260,61 @@ def calibrate_from_telemetry(
         },
         "warnings": warnings,
     }
+    if plan_doc is not None:
+        document["plan"] = plan_doc
     result = TelemetryThresholds(
         document, all_peaks, pairs, np.array(owner, dtype=np.int64), np.array(starts)
     )
     if out is not None:
         _write_folder(Path(out), result)
     return result
+
+
+def _plan_ratio_traces(
+    by_pair: dict[tuple[int, int], list], plan: Any, start_s: float, dt: float
+) -> dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per pair, the plan channel's |r| relative to its threshold profile as an alarm reads
+    it: the least ratio over the last ``persist_steps`` steps (|r| must hold at or above its
+    threshold that long), from the step the channel is armed; as the rms traces of
+    :func:`~formation_dfd.campaigns.block_level.block_peaks` (both columns the ratio)."""
+    from scipy.ndimage import minimum_filter1d
+
+    out = {}
+    for pair, steps in by_pair.items():
+        t = np.array([s.time_s for s in steps])
+        ratio = np.array([s.plan_residue / s.plan_threshold for s in steps])
+        holding = np.array([s.holding for s in steps]) | ~np.isfinite(ratio)
+        held = minimum_filter1d(
+            np.where(holding, 0.0, ratio), plan.persist_steps, origin=(plan.persist_steps - 1) // 2
+        )
+        armed = t >= start_s + plan.armed_step * dt - 1e-9
+        out[pair] = (t, np.stack((held, held), axis=1), holding | ~armed)
+    return out
+
+
+def _plan_scale(
+    ratios: np.ndarray, p: float, flight_s: float, block_s: float
+) -> tuple[dict[str, Any], list[str]]:
+    """One scale of the plan channel's threshold profile for the formation (J_v, J_c and the
+    leader's J_c alike), at the rate asked: the block rule on the blocks' peak ratios, each
+    pair's scale times the factor, the largest over the pairs."""
+    from formation_dfd.campaigns.block_level import fit_block_level
+
+    try:
+        fit = fit_block_level(ratios, p, flight_s, block_s)
+    except ValueError as exc:
+        raise FormationDFDError(f"--telemetry: the plan channel: {exc}") from None
+    scales = fit.factor * np.asarray(fit.scales_m, dtype=float)
+    scale = float(np.nanmax(scales)) if np.any(np.isfinite(scales)) else math.nan
+    doc = {
+        "rule": "block-gumbel on |r| / threshold held over the persistence, one scale for "
+        "the formation",
+        "scale": scale,
+        "factor": fit.factor,
+        "blocks": fit.n_blocks,
+        "peak_ratio_max": float(np.nanmax(ratios)) if np.any(np.isfinite(ratios)) else None,
+    }
+    return doc, fit.warnings()
 
 
 def _write_folder(out: Path, result: TelemetryThresholds) -> None:
