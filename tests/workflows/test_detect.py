@@ -279,3 +279,32 @@ def test_telemetry_detectors_run_the_plan_channel_on_the_formation_files_plan(tm
     assert channel is not None and channel.table.shape[0] == 4
     path.write_text('follows = { "2" = 1 }\n' + plan + "[detection]\nplan_check = false\n")
     assert formation_detectors(read_formation(path)).plan is None
+
+
+def test_with_world_fixed_slots_each_vehicle_is_held_to_its_own_copy_of_the_plan(tmp_path):
+    # A string whose slots are fixed in the world (RotorPy's --slot fixed) flies the plan
+    # translated by -p* per slot: vehicle 3 of a 2 m string flies it 4 m to the west, and its
+    # watcher's plan channel is held to that copy (corners and all), not to the leader's.
+    import math
+
+    import numpy as np
+
+    from formation_dfd.workflows.detect import formation_detectors, plan_offsets
+
+    path = tmp_path / "f.toml"
+    plan = "[plan]\nkind = 'square'\nside = 30.0\nspeed = 1.0\n"
+    path.write_text('follows = { "2" = 1, "3" = 2, "4" = [2, 3] }\n' + plan)
+    assert set(plan_offsets(read_formation(path)).values()) == {(0.0, 0.0)}  # along the course
+    path.write_text(
+        'follows = { "2" = 1, "3" = 2, "4" = [2, 3] }\n'
+        f'[slot]\nspacing = 2.0\nangle = {math.pi / 2}\nalong = "world"\n' + plan
+    )
+    formation = read_formation(path)
+    offsets = plan_offsets(formation)
+    assert offsets[1] == (0.0, 0.0)
+    np.testing.assert_allclose(offsets[3], (0.0, -4.0), atol=1e-12)  # two slots of 2 m, +y
+    np.testing.assert_allclose(offsets[4], (0.0, -5.0), atol=1e-12)  # mean of 2's and 3's, -2
+    tables = formation_detectors(formation)
+    channel = tables.pair_detector(4, 3, offsets[3]).plan
+    np.testing.assert_allclose(channel.vertices, tables.path.vertices + [0.0, -4.0], atol=1e-12)
+    assert tables.pair_detector(4, 3).plan.vertices.tolist() == tables.path.vertices.tolist()

@@ -149,14 +149,25 @@ class DetectorTables:
             return found
         return float(self.thr_class[watcher - 1, self.vclass[watched - 1]])
 
-    def pair_detector(self, watcher: int, watched: int) -> PairDetector:
+    def pair_detector(
+        self, watcher: int, watched: int, plan_offset: tuple[float, float] = (0.0, 0.0)
+    ) -> PairDetector:
         """The loop's detector of one pair (1-based ids) as a plain Python object: the chain of
-        the watcher's design for the watched vehicle's class, its J_th, window and warm-up."""
+        the watcher's design for the watched vehicle's class, its J_th, window and warm-up.
+        ``plan_offset`` (m) moves the plan the watched vehicle is held to (its plan channel):
+        a vehicle whose slots are fixed in the world flies the plan translated by them."""
         row = int(self.design_of[watcher - 1, self.vclass[watched - 1]])
         plan = None
         if self.plan is not None and self.path is not None:
             leader = int(self.vclass[watched - 1]) == CLASS_LEADER
-            plan = PlanChannel(self.path, self.plan, leader)
+            path = self.path
+            if plan_offset != (0.0, 0.0):
+                from formation_dfd.trajectories.path import PlanarPath
+
+                path = PlanarPath(
+                    path.vertices + np.asarray(plan_offset), path.closed, path.speed, path.name
+                )
+            plan = PlanChannel(path, self.plan, leader)
         return PairDetector(
             self.chains[row],
             self.threshold(watcher, watched),

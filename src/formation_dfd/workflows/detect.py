@@ -38,7 +38,13 @@ if TYPE_CHECKING:
     from formation_dfd.telemetry.formation_file import Formation
     from formation_dfd.telemetry.table import Telemetry
 
-__all__ = ["TelemetryDetection", "detect_telemetry", "formation_detectors", "stream_flight"]
+__all__ = [
+    "TelemetryDetection",
+    "detect_telemetry",
+    "formation_detectors",
+    "plan_offsets",
+    "stream_flight",
+]
 
 WRITER = "formation-dfd detect"
 ALARMS_NAME = "alarms.json"
@@ -275,8 +281,9 @@ def stream_flight(
 
     watchers = {}
     start = float(log.t.min()) if len(log) else 0.0
+    offsets = plan_offsets(plan)
     for w in plan.vehicles:
-        pairs = {j: tables.pair_detector(w, j) for j in tables.sensed[w - 1]}
+        pairs = {j: tables.pair_detector(w, j, offsets[j]) for j in tables.sensed[w - 1]}
         if pairs:
             watchers[w] = StreamingDetector(
                 pairs, dt, gap_s=gap_s, max_delay_s=max_delay_s, start_time=start
@@ -286,6 +293,37 @@ def stream_flight(
     for w, step in feed(fleet, log, progress):
         by_pair.setdefault((w, step.target), []).append(step)
     return fleet, by_pair
+
+
+def plan_offsets(plan: Formation) -> dict[int, tuple[float, float]]:
+    """Per vehicle, where the formation's slots put its copy of the plan (m): none with slots
+    turned by the course (every vehicle of the string flies the plan itself, behind its
+    predecessor); with slots fixed in the world (``[slot] along = "world"``), the plan moved
+    by −p* per slot along the vehicle's predecessors (the mean over several), p* = ρ* [cos λ*,
+    sin λ*]: each follower flies its own translated copy of the plan, corners included."""
+    import math
+
+    zero = (0.0, 0.0)
+    if plan.slot.along != "world":
+        return dict.fromkeys(plan.vehicles, zero)
+    step = (
+        -plan.slot.spacing * math.cos(plan.slot.angle),
+        -plan.slot.spacing * math.sin(plan.slot.angle),
+    )
+    out: dict[int, tuple[float, float]] = {1: zero}
+
+    def offset(v: int) -> tuple[float, float]:
+        if v not in out:
+            row = [offset(p) for p in plan.follows[v]]
+            out[v] = (
+                sum(x for x, _ in row) / len(row) + step[0],
+                sum(y for _, y in row) / len(row) + step[1],
+            )
+        return out[v]
+
+    for v in plan.vehicles:
+        offset(v)
+    return out
 
 
 def _flight_pages(
