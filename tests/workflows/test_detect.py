@@ -306,5 +306,6 @@ def test_with_world_fixed_slots_each_vehicle_is_held_to_its_own_copy_of_the_plan
     np.testing.assert_allclose(offsets[4], (0.0, -5.0), atol=1e-12)  # mean of 2's and 3's, -2
     tables = formation_detectors(formation)
     channel = tables.pair_detector(4, 3, offsets[3]).plan
-    np.testing.assert_allclose(channel.vertices, tables.path.vertices + [0.0, -4.0], atol=1e-12)
+    shifted = tables.path.vertices + np.array([0.0, -4.0])
+    np.testing.assert_allclose(channel.vertices, shifted, atol=1e-12)
     assert tables.pair_detector(4, 3).plan.vertices.tolist() == tables.path.vertices.tolist()
