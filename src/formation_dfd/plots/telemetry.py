@@ -26,6 +26,7 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
     panels.sort(key=lambda p: (p[0], p[1], p[2] == "plan"))
     fig = new_figure(8.0, 1.9 * max(len(panels), 1) + 0.6)
     axes = fig.subplots(max(len(panels), 1), 1, squeeze=False)[:, 0]
+    names = _log_names(sorted({log for log, _, _ in panels}))
     for ax, (log, w, channel) in zip(axes, panels, strict=False):
         if channel == "rms":
             _rms_panel(ax, result, log, w)
@@ -43,8 +44,7 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
                     textcoords="offset points",
                     fontsize=7,
                 )
-        name = Path(log).name  # a run's traces.nc: named by its folder
-        name = f"{Path(log).parent.name}/{name}" if name == "traces.nc" else name
+        name = names[log]
         what = "plan channel" if channel == "plan" else "residue"
         ax.set_title(f"{name}: watcher {w}, {what}", fontsize=9, loc="left")
         ax.tick_params(labelsize=7.5)
@@ -59,6 +59,19 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
         title = "Residue rms against J_th, plan channel |r| against its threshold (▼ alarm)"
     fig.suptitle(title, fontsize=10)
     return save_png(fig, path, dpi=110)
+
+
+def _log_names(logs: list[str]) -> dict[str, str]:
+    """Each log's label: its file name, with its folder where that alone does not tell it
+    (a run's ``traces.nc``, or several logs of one name such as the peer flights'
+    ``telemetry.csv``)."""
+    bare = [Path(log).name for log in logs]
+    return {
+        log: f"{Path(log).parent.name}/{name}"
+        if name == "traces.nc" or bare.count(name) > 1
+        else name
+        for log, name in zip(logs, bare, strict=True)
+    }
 
 
 def _rms_panel(ax, result: TelemetryDetection, log: str, w: int) -> None:
@@ -158,7 +171,15 @@ def plot_block_peaks(result: TelemetryThresholds, path: str | Path) -> Path:
     ax.axhline(factor, color="#0072B2", lw=2.0, label=f"Gumbel factor c = {factor:.3f}")
     n_fit = doc["validation"]["fit_blocks"]
     ax.axvline(n_fit - 0.5, color="0.5", ls="--", lw=0.9)
-    ax.text(n_fit - 0.4, 0.05, " the split's check →", fontsize=7.5, va="bottom", color="0.35")
+    ax.text(  # at the top: the legend holds the lower right
+        n_fit - 0.4,
+        0.97,
+        " the split's check →",
+        fontsize=7.5,
+        va="top",
+        color="0.35",
+        transform=ax.get_xaxis_transform(),
+    )
     for b in np.flatnonzero(np.diff(result.block_flight)) + 1:
         ax.axvline(b - 0.5, color="0.85", lw=0.6)
     ax.set_xlabel(f"block of {doc['block_s']:g} s (flights in order, thin lines between)")
