@@ -6,7 +6,8 @@ planar axis ``x(s) = ω²/(s² + 2ξωs + ω²) · u(s)``, with the input and ou
 * **output** ``y``: the follower's own position (its ``gps`` rows);
 * **input** ``u``: the slot its predecessor's measured position gives, as the follower's law
   (A4) puts it there: ``u = mean_j (p_j − p*_j)`` over its predecessors j, with
-  ``p*_j = ρ* [cos(λ* + ψ), sin(λ* + ψ)]`` (Eq. (A4)) turned by the follower's course ψ. The
+  ``p*_j = ρ* [cos(λ* + ψ), sin(λ* + ψ)]`` (Eq. (A4)) turned by the follower's course ψ
+  (ψ = 0 for a slot fixed in the world frame, ``[slot] along = "world"``). The
   predecessor's position p_j is the follower's own position plus its ``relative`` rows of j
   where the log has them (what the follower itself measures: the error of its own position
   then cancels in y − u, the tracking error the fit explains), else j's own ``gps`` rows.
@@ -16,6 +17,13 @@ planar axis ``x(s) = ω²/(s² + 2ξωs + ω²) · u(s)``, with the input and ou
   ψ is the direction of the follower's velocity, differenced from its positions and averaged
   over ``course_window_s``, held while it flies slower than ``heading_min_speed`` (as the
   simulator's guidance holds it below 0.2 m/s).
+
+A follower whose law also tracks its slot's velocity (``[slot] feedforward = "velocity"``: a
+controller given a position and a velocity reference, as RotorPy's ``SE3Control``) flies
+ẍ = ω²(u − x) + 2ξω(u̇ − ẋ), no lag behind a ramp; fitted as Eq. (1) it would show none of its
+dynamics (every fit on a search bound), so the fit takes u̇ (the input's velocity, differenced
+and averaged over ``course_window_s``) as the known second input
+(:func:`~formation_dfd.identification.fit.fit_second_order`'s ``input_rate``).
 
 Every stream is interpolated linearly onto a uniform grid of ``step`` over the span all of a
 follower's streams cover (the fit needs uniform samples), and the initial velocity is fitted
@@ -32,6 +40,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 
 from formation_dfd.identification.fit import FitResult, fit_second_order
 from formation_dfd.identification.fleet import averaged_fits
@@ -52,12 +61,15 @@ MIN_SPAN_S = 10.0  # s: the shortest flight fitted (as fleet.MIN_DURATION_S for 
 @dataclass(frozen=True)
 class FlightSignals:
     """One follower's fit data from one flight, on a uniform grid: ``t`` (n,) s, ``u`` (n, 2)
-    m the input, ``y`` (n, 2) m its position, ``course`` (n,) rad."""
+    m the input, ``y`` (n, 2) m its position, ``course`` (n,) rad, ``u_rate`` (n, 2) m/s the
+    input's velocity (centred differences averaged over the course window: what a law with a
+    velocity feed-forward tracks, ``[slot] feedforward = "velocity"``)."""
 
     t: np.ndarray
     u: np.ndarray
     y: np.ndarray
     course: np.ndarray
+    u_rate: np.ndarray
 
 
 def _stream(log: Telemetry, vehicle: int, kind: int, target: int = -1) -> tuple[np.ndarray, ...]:
@@ -135,13 +147,17 @@ def flight_signals(
     grid = start + step * np.arange(math.floor((end - start) / step + 1e-9) + 1)
     y = _on_grid(own_t, own_p, grid)
     course = _course(y, step, course_window_s, heading_min_speed)
-    turn = slot.angle + course
+    turn = slot.angle + (course if slot.along == "course" else np.zeros_like(course))
     offset = slot.spacing * np.stack((np.cos(turn), np.sin(turn)), axis=1)
     u = np.zeros_like(y)
     for kind, _, times, values in sources:
         p_j = _on_grid(times, values, grid) + (y if kind == "relative" else 0.0)
         u += p_j - offset
-    return FlightSignals(grid, u / len(sources), y, course)
+    u = u / len(sources)
+    rate = uniform_filter1d(
+        np.gradient(u, step, axis=0), max(round(course_window_s / step), 1), axis=0, mode="nearest"
+    )
+    return FlightSignals(grid, u, y, course, rate)
 
 
 def identify_followers(
@@ -182,7 +198,8 @@ def identify_followers(
         fits = []
         for log in logs:
             s = flight_signals(log, v, follows[v], slot, step=step)
-            fit = fit_second_order(s.t, s.u, s.y, vehicle=v)
+            rate = s.u_rate if slot is not None and slot.feedforward == "velocity" else None
+            fit = fit_second_order(s.t, s.u, s.y, vehicle=v, input_rate=rate)
             fits.append(replace(fit, r2_target=fit.r2_tracking, message=f"{log.source}"))
         per_flight[v] = fits
     averaged = {v: averaged_fits([[f] for f in fits])[0] for v, fits in per_flight.items()}
