@@ -143,6 +143,8 @@ def run(quick: bool = False) -> dict[str, Any]:
     simulate(with_detectors.override(duration=1.0, faults=[]), seed=SEED)
     fleets = {
         "paper_9": paper,
+        # The IMU's cost: six normal draws and the check per vehicle-step (docs/model.md 5.1).
+        "paper_9_no_imu": paper.override(sensors={"imu": {"enabled": False}}),
         "paper_9_detectors": with_detectors,
         "fleet_100": paper.override(n_vehicles=100, record_interval=1.0),
         "fleet_1000": paper.override(
@@ -190,6 +192,7 @@ def report(fig: dict[str, Any]) -> str:
     )
     labels = {
         "paper_9": "paper, the simulator alone",
+        "paper_9_no_imu": "paper, the simulator, no IMU",
         "paper_9_detectors": "paper with its 8 detectors",
         "fleet_100": "paper, 100 vehicles, rec 1 s",
         "fleet_1000": "paper, 1000 veh, 30 s, no faults",
