@@ -20,6 +20,9 @@ def relinked(tau_b: float):
         record_interval=0.01,
         faults=[],
         detection={"enabled": False},
+        # Without the IMU: the noise realisation (the IMU draws its own numbers) the figures
+        # below were measured on; the blend does not depend on it.
+        sensors={"imu": {"enabled": False}},
         guidance={"relink_blend": tau_b},
         relinks=[{"vehicle": 3, "time": RELINK_TIME, "sense": [1]}],
     )

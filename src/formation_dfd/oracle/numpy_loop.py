@@ -76,7 +76,12 @@ from formation_dfd.onboard.detector import (
 from formation_dfd.results.detection import Alarm, DetectionEvents, Recovery
 from formation_dfd.results.result import SimulationResult, Traces
 from formation_dfd.scenarios.schema import Scenario
-from formation_dfd.simulation.engine import KernelInputs, prepare, require_user_fault
+from formation_dfd.simulation.engine import (
+    KernelInputs,
+    imu_generator,
+    prepare,
+    require_user_fault,
+)
 from formation_dfd.simulation.kernel import (
     C_ALT_D,
     C_ALT_I,
@@ -1710,6 +1715,7 @@ def simulate_reference(
     """
     n_steps = inputs.n_steps if n_steps is None else int(n_steps)
     rng = np.random.default_rng(seed)
+    imu_rng = imu_generator(seed)
     cfg, p, dt = inputs.cfg, inputs.params, float(inputs.cfg[C_DT])
     ideal = cfg[C_IDEAL] > 0.0
     motor_max = float(p[P_MOTOR_MAX])
@@ -1735,7 +1741,7 @@ def simulate_reference(
     fleet = _initial_fleet(inputs)
     imu = cfg[C_IMU] > 0.0 and not ideal
     if imu:  # the biases at take-off, vehicle by vehicle: three accelerometers, three gyros
-        fleet.imu_truth[:] = rng.standard_normal((fleet.state.shape[0], 6)) * np.repeat(
+        fleet.imu_truth[:] = imu_rng.standard_normal((fleet.state.shape[0], 6)) * np.repeat(
             [cfg[C_IMU_ACC_BIAS], cfg[C_IMU_GYRO_BIAS]], 3
         )
     det = _initial_detectors(inputs, fleet)
@@ -1788,7 +1794,7 @@ def simulate_reference(
                 _predict(fleet, p_on, motor_gain, dt)
             fleet.state = rk4_step_vec(fleet.state, fleet.applied, p, dt)
             if imu:
-                _inertial_step(fleet, start, p, p_on, motor_gain, cfg, rng, k, dt)
+                _inertial_step(fleet, start, p, p_on, motor_gain, cfg, imu_rng, k, dt)
             bad = np.flatnonzero(~np.isfinite(fleet.state).all(axis=1))
             if bad.size:
                 return _finish(traces, STATUS_NAN, int(bad[0]), k + 1, n_rec, fleet, det, heading)

@@ -161,6 +161,13 @@ IMU_BIAS_UPDATE = 1.0  # s between two steps of the simulated biases' random wal
 IMU_BIAS_WINDOW = 20.0  # s, τ_b: the in-flight bias estimate's averaging time
 
 
+def imu_generator(seed: int) -> np.random.Generator:
+    """The IMU's own random stream for a run of ``seed``: a child of the run's seed
+    (NumPy's ``SeedSequence(seed, spawn_key=(1,))``), so that carrying an IMU leaves every other
+    sensor's noise as it was; a healthy flight is the same with or without it."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,)))
+
+
 SUSPECT_ACTIONS = {"lead": SUSPECT_LEAD, "hover": SUSPECT_HOVER, "none": SUSPECT_NONE}
 
 
@@ -763,6 +770,7 @@ def simulate(
     fn = _compiled_user_fault(user_fault) if user_fault is not None else no_user_fault
     seed = scenario.seed if seed is None else seed
     rng = np.random.default_rng(seed)
+    imu_rng = imu_generator(seed)
     n = scenario.n_vehicles
     n_rec = inputs.n_steps // inputs.rec_every + 1
     n_links = inputs.links.shape[1]
@@ -800,6 +808,7 @@ def simulate(
         state,
         heading,
         rng,
+        imu_rng,
         kernel.new_onboard(n, n_links, links, link_gains),
         np.zeros(kernel.N_COUNTERS, dtype=np.int64),
         kernel.Recorder(

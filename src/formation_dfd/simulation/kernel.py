@@ -1107,6 +1107,7 @@ def simulate_kernel(
     state,
     heading,
     rng,
+    imu_rng,
     ob,
     counters,
     rec,
@@ -1126,7 +1127,9 @@ def simulate_kernel(
     the true ``state``, the onboard state ``ob`` (an :data:`Onboard`, from :func:`new_onboard`;
     its ``links`` and ``link_gains`` are rewritten by re-links), the faults' ``locked`` forces
     (``faults``, a :data:`FaultState`), the ``counters`` (N_* above), the detectors' arrays and
-    the random generator ``rng``. So a run flown in several calls, each starting where the last
+    the random generators ``rng`` (the sensors of Table 1 and the relative one) and
+    ``imu_rng`` (the IMU's own stream, so that carrying one leaves the others' noise as it
+    was). So a run flown in several calls, each starting where the last
     one ended, gives the same bits as one call from 0 to n_steps + 1; the call with
     ``k_start`` = 0 starts the run (:func:`_start_run`). ``heading`` receives each vehicle's
     course at the end of every call.
@@ -1166,7 +1169,7 @@ def simulate_kernel(
     work = np.empty((7, 12))
     mix = np.empty(4)
     if k_start == 0:
-        _start_run(state, heading, ob, cfg, rng)
+        _start_run(state, heading, ob, cfg, imu_rng)
 
     next_relink = counters[N_NEXT_RELINK]
     n_rec = counters[N_RECORDED]
@@ -1235,7 +1238,17 @@ def simulate_kernel(
         if k == n_steps:
             break
         bad = _advance_all(
-            ideal, state, ob, coef, coef_onboard, dt, k % TRIG_RESYNC_STEPS == 0, work, cfg, rng, k
+            ideal,
+            state,
+            ob,
+            coef,
+            coef_onboard,
+            dt,
+            k % TRIG_RESYNC_STEPS == 0,
+            work,
+            cfg,
+            imu_rng,
+            k,
         )
         if bad >= 0:
             status = STATUS_NAN
@@ -1284,7 +1297,7 @@ def stage_signatures(args: tuple) -> list[tuple[object, tuple]]:
     record = (i64, f64, t["state"], t["ob"], t["plan"], t["cfg"], f64, f64, t["rec"], t["det"])
     record += (role, lag)
     advance = (boolean, t["state"], t["ob"], vector, t["coef_onboard"], f64, boolean, matrix)
-    advance += (t["cfg"], t["rng"], i64)
+    advance += (t["cfg"], t["imu_rng"], i64)
     return [
         (_sense_all, sense),
         (detect_all, detect),
