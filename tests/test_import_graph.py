@@ -81,7 +81,10 @@ def test_run_with_out_imports_what_writing_needs(tmp_path, warm_loop):
     assert bare == {"numba", "pydantic", "scipy", "netCDF4"}
     assert (tmp_path / "bare" / "traces.nc").is_file()
     figures = imported_by([*SMALL_RUN, "--out", "figures"], tmp_path)
-    assert figures == bare | {"matplotlib"}
+    # The figures are drawn by the process forked for them (plots/figure_worker.py): the
+    # command's own process imports no Matplotlib when that process does its work.
+    assert figures == bare
+    assert sorted(p.name for p in (tmp_path / "figures").glob("*.png"))
 
 
 def test_show_needs_the_schema_and_the_toml_writer_only(tmp_path):

@@ -212,3 +212,20 @@ def test_a_suspect_flies_its_law_through_the_hold_then_hovers_on_its_imu_estimat
 
     assert own_error(run, 30.0) < 0.5 < 1.5 < own_error(blind, 30.0)
     assert own_error(run, 59.0) < 3.0 < 5.0 < own_error(blind, 59.0)
+
+
+def test_a_healthy_flight_is_the_same_with_or_without_the_imu():
+    # The IMU draws from its own stream and a vehicle that trusts itself navigates from its
+    # commanded forces with or without one: a fault-free flight is the same to the bit; only
+    # the check's statistic (consistency "imu") is new.
+    with_imu = simulate(imu_string(None), seed=9)
+    without = simulate(
+        imu_string(None).override(
+            sensors={"imu": {"enabled": False}}, detection={"self_check_limit": 0.0}
+        ),
+        seed=9,
+    )
+    np.testing.assert_array_equal(with_imu.traces.state, without.traces.state)
+    np.testing.assert_array_equal(with_imu.traces.estimate, without.traces.estimate)
+    assert np.all(without.traces.consistency[..., 4] == 0.0)
+    assert np.nanmean(with_imu.traces.consistency[with_imu.time > 3.0][..., 4]) > 0.5

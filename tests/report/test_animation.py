@@ -49,7 +49,8 @@ def test_the_short_run_detects_and_recovers(short_run):
         if kind == "detection":
             found.setdefault(a.watched, a.watcher)
     assert found == {2: 3, 6: 7}
-    assert [r.vehicle for r in short_run.detection.recoveries][:2] in ([7, 3], [3, 7])
+    relinks = [r for r in short_run.detection.recoveries if r.outcome != "self_suspect"]
+    assert [r.vehicle for r in relinks][:2] in ([7, 3], [3, 7])
 
 
 def test_frames_sample_the_run_at_the_rate(short_run, data):
@@ -101,7 +102,10 @@ def test_state_turns_alarmed_at_the_first_frame_at_or_after_the_alarm(short_run,
 def test_links_change_at_the_recoveries(short_run, data):
     recoveries = short_run.detection.recoveries
     changes = {k: edges for k, edges in data["links"]}
-    assert set(changes) == {0} | {first_frame_at_or_after(r.time_s) for r in recoveries}
+    # A vehicle that suspects itself stops following suspect_hold after it (D11).
+    hold = short_run.scenario.detection.suspect_hold
+    moved = [r.time_s + (hold if r.outcome == "self_suspect" else 0.0) for r in recoveries]
+    assert set(changes) == {0} | {first_frame_at_or_after(t) for t in moved}
     for k, edges in changes.items():
         assert edges == edges_at(short_run, sample_of(short_run, k / RATE_HZ), "links")
     # 3 drops the faulty 2 and follows the leader at its detection (31.09 s)
