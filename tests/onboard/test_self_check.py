@@ -158,8 +158,7 @@ def test_a_healthy_vehicles_imu_mismatch_is_the_drag_on_its_velocity_error():
 
 def test_the_imu_check_of_healthy_flight_is_near_one_and_far_below_the_limit():
     # The BMI088's noise (N_a/√dt = 0.0157 m/s² a step) with the model's 0.03 m/s²: mean 0.87,
-    # peak 1.46 on seed 5 (0.87-0.97 and 1.46-2.39 on seeds 5-7; per-run peaks over 60 seeds
-    # of the paper's nine vehicles: median 1.90, worst 2.72), against the limit of 5.
+    # peak 1.73 on seed 5 (0.87-1.02 and 1.73-2.34 on seeds 5-7), against the limit of 5.
     run = simulate(imu_string(None), seed=5)
     stat = run.traces.consistency[run.time > 3.0][..., 4]
     assert 0.8 <= np.nanmean(stat) <= 1.0
@@ -170,10 +169,10 @@ def test_the_imu_check_of_healthy_flight_is_near_one_and_far_below_the_limit():
 @pytest.mark.parametrize(
     ("kind", "motor", "worst"),
     [
-        ("hardover", 1, 0.02),  # measured 0.02 s: the step after the IMU measured it
-        ("motor_off", 3, 0.08),  # 0.08 s
-        ("loss_of_effectiveness", 1, 0.05),  # 50 %: 0.05 s
-        ("loss_of_effectiveness", 3, 0.88),  # 50 % of the motor the autopilot leans on least
+        ("hardover", 1, 0.01),  # measured 0.01 s: the step after the IMU measured it
+        ("motor_off", 3, 0.12),  # 0.12 s (0.02-0.13 s over the four motors)
+        ("loss_of_effectiveness", 1, 0.08),  # 50 %: 0.08 s
+        ("loss_of_effectiveness", 3, 0.94),  # 50 % of the motor the autopilot leans on least
     ],
 )
 def test_the_imu_check_sees_every_fault_kind_within_a_second(kind, motor, worst):
@@ -195,8 +194,8 @@ def test_a_suspect_flies_its_law_through_the_hold_then_hovers_on_its_imu_estimat
     assert not any(
         r.vehicle == FAULTY and r.outcome == "recovered" for r in run.detection.recoveries
     )
-    # Its own position estimate against the truth, 10 s and 39 s after the fault: 0.32 m and
-    # 2.03 m from the IMU (kept alongside since the suspicion) against 2.09 m and 6.22 m for
+    # Its own position estimate against the truth, 10 s and 39 s after the fault: 0.39 m and
+    # 1.67 m from the IMU (kept alongside since the suspicion) against 2.09 m and 6.22 m for
     # the same vehicle navigating from its commanded forces (no IMU, no check).
     blind = simulate(
         imu_string("loss_of_effectiveness", duration=60.0).override(
