@@ -467,17 +467,17 @@ def test_self_check_agrees(paper):
 
 
 def test_safe_action_after_the_hold_agrees(paper):
-    # With the IMU of `paper`, the faulty 2 suspects itself two steps after its hardover at
+    # With the IMU of `paper`, the faulty 2 suspects itself one step after its hardover at
     # 20 s (its measured acceleration against its commanded one: the IMU measures the step of
     # 20.00 s at its end, the check reads it at the next), keeps flying its law for
     # the 1 s hold (its alarms re-link nobody), then hovers and navigates from its IMU: both
     # loops agree on every trace (the estimates included) and on the log.
     fast, _ = assert_same_detection(string_with_fault(paper, 2))
     suspect = [r for r in fast.detection.recoveries if r.outcome == "self_suspect"]
-    assert [(r.vehicle, r.time_s) for r in suspect] == [(2, pytest.approx(20.02))]
+    assert [(r.vehicle, r.time_s) for r in suspect] == [(2, pytest.approx(20.01))]
     role = fast.traces.role[:, 1]
     hovering = fast.time[role == ROLE_HOVER]
-    assert hovering.min() == pytest.approx(21.1)  # the first sample after 21.02 s
+    assert hovering.min() == pytest.approx(21.1)  # the first sample after 21.01 s
     assert not any(r.vehicle == 2 and r.outcome == "recovered" for r in fast.detection.recoveries)
 
 

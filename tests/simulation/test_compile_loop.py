@@ -70,7 +70,7 @@ def test_a_forked_compilation_gives_the_loop_compiled_alone(tmp_path):
 
 
 def test_stage_signatures_refuse_arguments_that_are_not_the_loops():
-    with pytest.raises(ValueError, match="simulate_kernel takes 28 arguments after k_end: 3"):
+    with pytest.raises(ValueError, match="simulate_kernel takes 29 arguments after k_end: 3"):
         kernel.stage_signatures((1, 2, 3))
 
 
