@@ -151,3 +151,17 @@ def test_legend_inside_refuses_a_legend_anchored_elsewhere():
     _, ax, _ = _legend_figure(inside=False)
     with pytest.raises(ValueError, match="bbox_to_anchor"):
         legend_inside(ax, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+
+
+def test_save_png_writes_svg_too_without_pillows_options(tmp_path):
+    # The design stage writes its figures as SVG through the same function: the PNG
+    # compression option is Pillow's and must not reach the SVG writer.
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from formation_dfd.plots.canvas import new_figure, save_png
+
+    fig = new_figure(2.0, 2.0)
+    fig.subplots().plot([0, 1], [0, 1])
+    out = save_png(fig, tmp_path / "f.svg")
+    assert out.read_text().lstrip().startswith("<?xml")

@@ -145,7 +145,10 @@ def save_png(fig: Figure, path: Path | str, dpi: int = 120) -> Path:
             fig.dpi = dpi
             engine.execute(fig)
             _drop_layout_engine(fig)
-        fig.savefig(out, dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        # Some callers write SVG through here too: the PNG compression is Pillow's, PNG only.
+        png = out.suffix.lower() == ".png"
+        extra = {"pil_kwargs": {"compress_level": PNG_COMPRESS_LEVEL}} if png else {}
+        fig.savefig(out, dpi=dpi, **extra)
     finally:
         if engine is not None:
             fig.set_layout_engine(engine)
