@@ -58,7 +58,7 @@ nitpick_ignore_regex = [
         r"|TextIO|Literal|Self|ndarray|optional|callable|default.*|array|array_like|mapping"
         r"|iterable|sequence|path-like|file-like|dict|list|tuple|str|int|float|bool|None"
         r"|bytes|object|type|set|frozenset|complex|Generator|Dataset|DataArray|Figure|Axes"
-        r"|string|RendererBase|annotated_types\..*)",
+        r"|string|RendererBase|Legend|annotated_types\..*)",
     ),
     # fragments of the generics in pydantic fields' annotations (list[Annotated[float, Gt(0)]])
     (r"py:class", r"(list|dict|tuple|set|frozenset|type)\[.*|[-+0-9.e]+|.*\]|~typing\..*"),

@@ -19,7 +19,7 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
     """One panel per (log, watcher): the rms of r_x (solid) and r_y (dashed) of each vehicle
     it watches (its colour), J_th dotted, each alarm a marker labelled with its time; where
     the plan channel ran (a formation file with a ``[plan]``), a panel below it of the plan
-    channel's |r| (m/s) against its threshold (dotted: J_v on the legs, J_c at the corners),
+    channel's ``|r|`` (m/s) against its threshold (dotted: J_v on the legs, J_c at the corners),
     its alarms marked."""
     panels = sorted({(log, w, "rms") for log, w, _ in result.traces})
     panels += sorted({(log, w, "plan") for log, w, _ in result.plan_traces})

@@ -56,7 +56,7 @@ ALARMS_FORMAT = "formation-dfd alarms 1"
 class TelemetryDetection:
     """What :func:`detect_telemetry` found: the alarms (dicts, as in ``alarms.json``) and, per
     log and watched pair, the rms traces it evaluated (time s, rms (n, 2) m, J_th m) and,
-    where the plan channel ran, its traces (time s, |r| (n,) m/s, threshold (n,) m/s)."""
+    where the plan channel ran, its traces (time s, ``|r|`` (n,) m/s, threshold (n,) m/s)."""
 
     alarms: list[dict[str, Any]]
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]]
