@@ -147,7 +147,7 @@ C_SELF_COMPASS = _cfg("self_compass", "1", "own-consistency EWMA factor per comp
 C_SELF_LIMIT = _cfg("self_limit", "1", "a vehicle suspects itself above this mean NIS (0: never)")
 C_SUSPECT_HOLD = _cfg("suspect_hold", "1", "steps a suspect keeps its law before flying safe")
 C_SUSPECT_ACTION = _cfg("suspect_action", "1", "a suspect's safe action (detector.SUSPECT_*)")
-C_IMU = _cfg("imu", "1", "the vehicles navigate from their IMU, not their commanded forces")
+C_IMU = _cfg("imu", "1", "the vehicles carry an IMU (a suspect navigates from it)")
 C_IMU_ACC_SIGMA = _cfg("imu_acc_sigma", "m/s²", "accelerometer noise of one step, N_a/√dt")
 C_IMU_GYRO_SIGMA = _cfg("imu_gyro_sigma", "rad/s", "gyro noise of one step, N_g/√dt")
 C_IMU_ACC_WALK = _cfg("imu_acc_walk", "m/s²", "accelerometer bias's step per bias update")
@@ -422,6 +422,13 @@ def _ideal_estimates(v, state, est, meas, rel, rel_ok, relmeas, links):
 def _predict(v, est, rel, links, commanded, c, dt, att_trig):
     """Step 4 for vehicle v: propagate the estimates one step with the onboard model of (A1)."""
     acc0, acc1, acc2, acc3, acc4, acc5 = _model_acceleration(v, est, commanded, c, att_trig)
+    _propagate_model(v, est, acc0, acc1, acc2, acc3, acc4, acc5, dt)
+    _predict_relative(v, rel, links, dt)
+
+
+@jit_inline
+def _propagate_model(v, est, acc0, acc1, acc2, acc3, acc4, acc5, dt):
+    """Vehicle v's estimate one step on under the model's accelerations (constant over it)."""
     half = 0.5 * dt * dt
     est[v, 0] += est[v, 6] * dt + acc0 * half
     est[v, 1] += est[v, 7] * dt + acc1 * half
@@ -435,7 +442,6 @@ def _predict(v, est, rel, links, commanded, c, dt, att_trig):
     est[v, 9] += acc3 * dt
     est[v, 10] += acc4 * dt
     est[v, 11] += acc5 * dt
-    _predict_relative(v, rel, links, dt)
 
 
 @jit_inline
@@ -491,7 +497,7 @@ def _propagate_inertial(e, meas, bias, dt):
 def _inertial_step(v, x, before, scratch, ob, coef, c_onboard, cfg, dt, rng, bias_due, check):
     """Step 4 for vehicle v with an IMU (``sensors.imu``; docs/model.md, "IMU"): the IMU
     measures the step just flown; the vehicle holds it against its own model and, once it
-    suspects itself (``ob.inertial[v]``), navigates from it.
+    flies the safe action (``ob.inertial[v]``), navigates from it.
 
     ``before`` holds the true state's velocities (x, y, z), angles (yaw, pitch, roll) and
     sin/cos of pitch and roll at the step's start; ``x`` the state at its end. The
@@ -539,7 +545,8 @@ def _inertial_step(v, x, before, scratch, ob, coef, c_onboard, cfg, dt, rng, bia
         return
     if ob.reckoning[v]:  # suspect, in its hold: the IMU's estimate alongside, biases frozen
         _propagate_inertial(ob.ins[v], meas, bias[v], dt)
-        _predict(v, est, ob.rel, ob.links, ob.commanded, c_onboard, dt, att_trig)
+        _propagate_model(v, est, model[0], model[1], model[2], model[3], model[4], model[5], dt)
+        _predict_relative(v, ob.rel, ob.links, dt)
         return
     # What the model predicts of the step's accelerations against what was measured (any
     # motor fault changes the total force produced, so the three axes see every fault kind);
@@ -556,7 +563,9 @@ def _inertial_step(v, x, before, scratch, ob, coef, c_onboard, cfg, dt, rng, bia
     if check:
         factor = cfg[C_SELF_IMU]
         ob.consistency[v, 4] = factor * ob.consistency[v, 4] + (1.0 - factor) * nis / 3.0
-    _predict(v, est, ob.rel, ob.links, ob.commanded, c_onboard, dt, att_trig)
+    # The model's prediction of the step, already computed above (``_predict`` would redo it).
+    _propagate_model(v, est, model[0], model[1], model[2], model[3], model[4], model[5], dt)
+    _predict_relative(v, ob.rel, ob.links, dt)
 
 
 @jit_internal
