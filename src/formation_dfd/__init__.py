@@ -20,8 +20,8 @@ over :func:`run_first_order`, ``identify`` over :func:`identify` (flight logs:
 :func:`identify_telemetry`), ``design`` over :func:`design` (:func:`design_plant`),
 ``thresholds`` over :func:`calibrate_thresholds` (flight logs: :func:`calibrate_from_telemetry`),
 ``detect`` over :func:`detect_telemetry`,
-``campaign`` over :func:`run_campaign`, ``analyze`` over :func:`analyze_campaign` and
-``paper`` over :func:`reproduce_paper`.
+``campaign`` over :func:`run_campaign`, ``analyze`` over :func:`analyze_campaign`, ``rules``
+over :func:`compare_rules` and ``paper`` over :func:`reproduce_paper`.
 
 The names below are imported from their modules on first use, so that ``import formation_dfd``
 (and the command line's start-up) costs nothing until a name is used.
@@ -58,6 +58,8 @@ _ORIGINS = {
     "load_design": "formation_dfd.designs.design_file",
     "PairDetector": "formation_dfd.onboard.pair",
     "StreamingDetector": "formation_dfd.onboard.stream",
+    "GlrTest": "formation_dfd.onboard.evaluation",
+    "CusumTest": "formation_dfd.onboard.evaluation",
     "FleetDetector": "formation_dfd.onboard.stream",
     "read_telemetry": "formation_dfd.telemetry.table",
     "read_traces": "formation_dfd.telemetry.traces",
@@ -74,6 +76,8 @@ _ORIGINS = {
     "load_campaign": "formation_dfd.campaigns.spec",
     "run_campaign": "formation_dfd.campaigns.runner",
     "analyze_campaign": "formation_dfd.workflows.analyze",
+    "RuleComparisonSettings": "formation_dfd.campaigns.rule_comparison",
+    "compare_rules": "formation_dfd.workflows.rules",
     "reproduce_paper": "formation_dfd.report.paper",
 }
 __getattr__, __dir__ = lazy_exports(globals(), _ORIGINS)

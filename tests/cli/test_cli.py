@@ -278,6 +278,7 @@ def test_out_is_the_same_option_in_every_command():
             "thresholds",
             "campaign",
             "detect",
+            "rules",
             "paper",
         )
     }

@@ -88,6 +88,11 @@ COMMANDS = (
     ),
     Command("analyze", "formation_dfd.cli.analyze", "analyse a campaign's stored runs"),
     Command(
+        "rules",
+        "formation_dfd.cli.rules",
+        "compare the evaluation rules (rms window, CUSUM, GLR) on the same runs",
+    ),
+    Command(
         "detect",
         "formation_dfd.cli.detect",
         "run the detectors on flight logs (telemetry tables) of any formation",
