@@ -24,7 +24,12 @@ def hardover_scenario():
             record_interval=0.01,
             sensors={"ideal": ideal},
             faults=[{"vehicle": 2, "time": 8.0, "kind": "hardover", "motor": 1}],
-            detection={"enabled": True, "thresholds": "analytic", "recovery": False},
+            detection={
+                "enabled": True,
+                "thresholds": "analytic",
+                "evaluation": "rms",
+                "recovery": False,
+            },
         )
 
     return make

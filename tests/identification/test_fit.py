@@ -231,7 +231,13 @@ def test_identification_flies_without_detectors() -> None:
     assert paper.detection.enabled
     flown = identification_scenario(paper, feedforward="none", ideal=False)
     assert not flown.detection.enabled
-    chain = {"enabled": True, "gps_release": 0.0, "thresholds": "analytic", "plan_check": False}
+    chain = {
+        "enabled": True,
+        "gps_release": 0.0,
+        "thresholds": "analytic",
+        "plan_check": False,
+        "evaluation": "rms",
+    }
     paper_step = {"relink_blend": 0.0}  # and the paper's re-links, as paper-original
     with_detectors = simulate(flown.override(detection=chain, guidance=paper_step), seed=2)
     assert with_detectors.detection.alarms  # what the identification must not fly

@@ -64,6 +64,7 @@ def watched_scenario():
         detection={
             "enabled": True,
             "thresholds": "analytic",
+            "evaluation": "rms",
             "recovery": False,
             "sensing_range": SENSING_RANGE,
         },
@@ -288,7 +289,7 @@ def test_loop_residue_ignores_a_constant_offset_of_every_position():
         n_vehicles=4,
         duration=30.0,
         faults=[{"vehicle": 2, "time": 20.0, "kind": "hardover", "motor": 1}],
-        detection={"enabled": True, "thresholds": "analytic"},
+        detection={"enabled": True, "thresholds": "analytic", "evaluation": "rms"},
     )
     here = simulate(translated(base, (0.0, 0.0)), seed=SEED)
     there = simulate(translated(base, (300.0, -200.0)), seed=SEED)

@@ -185,8 +185,12 @@ def test_watching_is_not_following(paper):
 
 def test_an_onboard_model_error_is_flown_and_detection_still_works(paper):
     err = {"mass_error": 0.1, "drag_error": -0.2, "motor_gain_error": 0.05}
-    # Without the own-consistency check, which a model this wrong fails at once (D11).
-    paper = paper.override(detection={"self_check_limit": 0.0})
+    # Without the own-consistency check, which a model this wrong fails at once (D11), and
+    # with the rms window: the GLR's thresholds, calibrated on the exact model, false-alarm on
+    # this error in 13 of 30 fault-free runs (docs/detection.md D14); the rms's in none.
+    paper = paper.override(
+        detection={"self_check_limit": 0.0, "evaluation": "rms", "thresholds": "calibrated"}
+    )
     r = simulate(paper.override(onboard_model=err), seed=0)
     d = r.summary()["detection"]
     # Measured on seed 0: 7 detects 6 after 1.27 s, 3 detects 2 after 1.42 s.

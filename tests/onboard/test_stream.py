@@ -188,3 +188,23 @@ def test_the_plan_channel_streams_as_the_loop_runs_it():
     np.testing.assert_allclose(size, run.traces.plan_residue[:, WATCHER - 1, 0], rtol=0, atol=1e-9)
     loop = [(a.time_s, a.channel) for a in run.detection.alarms if (a.watcher, a.watched) == (3, 2)]
     assert loop[0][1] == "plan" and [(a.time_s, a.channel) for a in stream.alarms] == loop
+
+
+def test_the_glr_streams_as_the_loop_runs_it():
+    # The GLR evaluation (onboard/evaluation.py) with a per-watcher threshold of 1.2 m (its
+    # fault-free G reaches 0.82 m before the fault in this short run, 1.44 m 1 s after): fed
+    # the run's samples, the stream gives the loop's G every step (the same function on the
+    # same residues: the residue test's 1e-9 bound) and the loop's alarm at the same step.
+    scenario = watched_scenario().override(
+        detection={"evaluation": "glr", "threshold": {"1": 1.2, "2": 1.2, str(WATCHER): 1.2}}
+    )
+    run = simulate(scenario, seed=SEED)
+    stream = detector_for(run)
+    steps = feed(stream, samples(run))
+    g = np.array([s.rms for s in steps])
+    np.testing.assert_allclose(g, run.traces.rms[:, WATCHER - 1, 0], rtol=0, atol=1e-9)
+    (alarm,) = [a for a in run.detection.alarms if (a.watcher, a.watched) == (WATCHER, WATCHED)]
+    (streamed,) = stream.alarms
+    assert alarm.time_s > FAULT_TIME and alarm.size_m_s2 > 0.0
+    assert streamed.time_s == alarm.time_s and "xy"[streamed.axis] == alarm.axis
+    assert streamed.rms_m == pytest.approx(alarm.rms_m, abs=1e-9)

@@ -232,7 +232,7 @@ def test_a_different_draw_is_seen(paper):
 # sound, and a scenario that would make it fragile is named as such instead of flaking.
 
 CROSSING_MARGIN = 1e3 * ATOL  # m; the smallest excess in these runs is 1.6e-4 m (seed 11)
-DETECTING = {"enabled": True, "thresholds": "analytic"}
+DETECTING = {"enabled": True, "thresholds": "analytic", "evaluation": "rms"}
 
 
 def assert_same_detection(scenario: Scenario, seed: int = SEED):
@@ -495,3 +495,17 @@ def test_plan_channel_agrees(paper):
     by_plan = [a for a in fast.detection.alarms if a.channel == "plan"]
     assert [(a.watcher, a.watched) for a in by_plan][:1] == [(4, 3)]
     assert np.isfinite(fast.traces.plan_residue).any()
+
+
+def test_glr_evaluation_agrees(paper):
+    # The GLR's G (the loop's recursion against the reference's product with the Toeplitz
+    # matrix of the signature) on every sample and every alarm, its axis and step estimate.
+    scenario = string_with_fault(
+        paper, 2, evaluation="glr", threshold={str(v): 0.9 for v in range(1, 6)}
+    )
+    fast, ref = assert_same_detection(scenario)
+    assert fast.detection.alarms
+    for a, b in zip(fast.detection.alarms, ref.detection.alarms, strict=True):
+        assert (a.size_m_s2 is None) == (b.size_m_s2 is None)
+        if a.size_m_s2 is not None:
+            assert abs(a.size_m_s2 - b.size_m_s2) <= ATOL

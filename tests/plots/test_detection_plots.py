@@ -24,7 +24,12 @@ from formation_dfd.simulation import simulate
 
 # Without the own-consistency check: the faulty 6 then raises alarms about its predecessors
 # and re-links up the string, which gives the figures broken lines to draw.
-DETECTION = {"enabled": True, "thresholds": "analytic", "self_check_limit": 0.0}
+DETECTION = {
+    "enabled": True,
+    "thresholds": "analytic",
+    "evaluation": "rms",
+    "self_check_limit": 0.0,
+}
 
 
 @pytest.fixture(scope="module")

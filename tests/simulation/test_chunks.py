@@ -56,7 +56,7 @@ def eventful():
             {"time": 5.0, "vehicle": 4, "sense": [1]},
             {"time": 6.0, "vehicle": 2, "sense": [4]},
         ],
-        detection={"enabled": True, "thresholds": "analytic"},
+        detection={"enabled": True, "thresholds": "analytic", "evaluation": "rms"},
     )
 
 

@@ -83,7 +83,7 @@ def test_a_ramp_start_is_the_discrete_chains_own_ramp_state(design, label):
 
 
 def test_paper_thresholds_where_the_paper_gives_them_analytic_elsewhere(paper, design):
-    sc = paper.override(detection={"thresholds": "paper"})
+    sc = paper.override(detection={"thresholds": "paper", "evaluation": "rms"})
     tables = build_detectors(sc, sc.formation_graph())
     analytic_leader = design.analytic_thresholds["leader"]
     assert tables.threshold(2, 1) == analytic_leader  # the paper gives none for 2 watching 1
@@ -94,7 +94,12 @@ def test_paper_thresholds_where_the_paper_gives_them_analytic_elsewhere(paper, d
 
 def test_analytic_scaled_and_per_watcher_thresholds(paper, design):
     sc = paper.override(
-        detection={"thresholds": "analytic", "threshold_scale": 1.5, "threshold": {"5": 0.4}}
+        detection={
+            "thresholds": "analytic",
+            "evaluation": "rms",
+            "threshold_scale": 1.5,
+            "threshold": {"5": 0.4},
+        }
     )
     tables = build_detectors(sc, sc.formation_graph())
     assert tables.threshold(3, 2) == pytest.approx(1.5 * design.analytic_thresholds["followers"])
@@ -112,7 +117,7 @@ def test_a_thresholds_file_sets_its_pairs_and_leaves_the_rest_analytic(tmp_path,
             }
         )
     )
-    sc = paper.override(detection={"thresholds": str(f)})
+    sc = paper.override(detection={"thresholds": str(f), "evaluation": "rms"})
     tables = build_detectors(sc, sc.formation_graph())
     assert tables.threshold(3, 2) == 0.09
     assert tables.threshold(4, 3) == design.analytic_thresholds["followers"]
@@ -152,7 +157,7 @@ def test_a_bad_thresholds_file_is_named(tmp_path, content, message):
         ({"threshold": {"03": 0.1}}, "detection.threshold: key '03'"),
         (
             {"thresholds": "/no/such/file.json"},
-            "neither 'paper', 'analytic', 'calibrated' nor a thresholds",
+            "neither 'paper', 'analytic', 'calibrated', 'calibrated-glr' nor a thresholds",
         ),
         ({"design": "/no/such/folder"}, "detection.design: no design.json"),
         ({"window": 1.005}, "detection.window"),
@@ -213,18 +218,24 @@ def test_onboard_model_errors_scale_what_the_vehicle_believes(paper):
         paper.override(onboard_model={"vehicles": {"10": {}}})
 
 
-def test_calibrated_thresholds_are_the_packaged_files(paper):
-    from formation_dfd.designs.thresholds_file import PACKAGED_THRESHOLDS
+@pytest.mark.parametrize("evaluation", ["glr", "rms"])
+def test_calibrated_thresholds_are_the_packaged_files(paper, evaluation):
+    from formation_dfd.designs.thresholds_file import PACKAGED_FILES
 
-    assert paper.detection.thresholds == "calibrated"
-    tables = build_detectors(paper, paper.formation_graph())
-    packaged = load_threshold_file(PACKAGED_THRESHOLDS)
+    name = "calibrated-glr" if evaluation == "glr" else "calibrated"
+    assert paper.detection.thresholds == "calibrated-glr"  # what paper flies
+    sc = paper.override(detection={"thresholds": name, "evaluation": evaluation})
+    tables = build_detectors(sc, sc.formation_graph())
+    packaged = load_threshold_file(PACKAGED_FILES[name])
     for (v, j), value in packaged.items():
         assert tables.threshold(v, j) == value
-    doc = json.loads(PACKAGED_THRESHOLDS.read_text(encoding="utf-8"))
-    # What the file was calibrated for is what paper flies, and its rate was checked apart.
+    doc = json.loads(PACKAGED_FILES[name].read_text(encoding="utf-8"))
+    # What the file was calibrated for is what the scenario flies, its rate checked apart.
+    assert doc["peak"].get("evaluation", "rms") == evaluation
     assert doc["peak"]["window_s"] == paper.detection.window == 1.0
     assert doc["peak"]["gps_release_s"] == paper.detection.gps_release == 5.0
+    if evaluation == "glr":
+        assert doc["peak"]["glr_horizon_s"] == paper.detection.glr_horizon == 1.0
     assert doc["false_alarm_rate"] == 0.001 and doc["seeds"]["apart_from_false_alarm_seeds_0_999"]
 
 
@@ -256,3 +267,29 @@ def test_calibrated_thresholds_need_the_packaged_observers(tmp_path, paper):
     sc = paper.override(detection={"design": str(other)})
     with pytest.raises(ScenarioError, match="followers observer is another: calibrate for it"):
         build_detectors(sc, sc.formation_graph())
+
+
+def test_the_glr_has_no_analytic_threshold(paper):
+    sc = paper.override(detection={"thresholds": "analytic", "evaluation": "glr"})
+    with pytest.raises(ScenarioError, match="GLR evaluation has no analytic or paper threshold"):
+        build_detectors(sc, sc.formation_graph())
+
+
+def test_a_file_of_one_evaluation_is_refused_for_the_other(paper):
+    sc = paper.override(detection={"thresholds": "calibrated-glr", "evaluation": "rms"})
+    with pytest.raises(ScenarioError, match="holds levels of the 'glr' evaluation"):
+        build_detectors(sc, sc.formation_graph())
+    sc = paper.override(detection={"thresholds": "calibrated", "evaluation": "glr"})
+    with pytest.raises(ScenarioError, match="holds levels of the 'rms' evaluation"):
+        build_detectors(sc, sc.formation_graph())
+
+
+def test_glr_pairs_beyond_the_file_take_its_largest_of_the_class(paper):
+    # 12 vehicles against the packaged file's 9: watchers 10-12 take the largest followers'
+    # J_th the file lists; the GLR's signature is the chain's step response over 1 s.
+    sc = paper.override(n_vehicles=12)
+    tables = build_detectors(sc, sc.formation_graph())
+    listed = [x for (w, j), x in tables.pairs.items() if j != 1]
+    assert tables.threshold(11, 10) == max(listed)
+    assert tables.glr_signature[1].shape == (round(1.0 / sc.dt) + 1,)
+    assert tables.glr_signature[1][0] == 0.0  # no step yet at its onset

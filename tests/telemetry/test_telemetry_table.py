@@ -35,7 +35,12 @@ def run():
         record_interval=0.01,
         sensors={"ideal": True},
         faults=[{"vehicle": WATCHED, "time": 8.0, "kind": "hardover", "motor": 1}],
-        detection={"enabled": True, "thresholds": "analytic", "recovery": False},
+        detection={
+            "enabled": True,
+            "thresholds": "analytic",
+            "evaluation": "rms",
+            "recovery": False,
+        },
     )
     return simulate(scenario, seed=5)
 

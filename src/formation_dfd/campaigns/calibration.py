@@ -605,6 +605,21 @@ def calibration_warnings(
     return out
 
 
+def _glr_energies(flight: Scenario) -> dict[tuple[int, str], float]:
+    """Per (watcher, watched class): E_M, the energy of the GLR's signature (m² per (m/s²)²)
+    over the horizon, of the design row that watcher runs on that class."""
+    from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER
+    from formation_dfd.simulation.detector_tables import build_detectors
+
+    tables = build_detectors(flight, flight.formation_graph())
+    out = {}
+    for v in range(1, flight.n_vehicles + 1):
+        for c, cls in ((CLASS_LEADER, "leader"), (CLASS_FOLLOWER, "followers")):
+            sig = tables.glr_signature[int(tables.design_of[v - 1, c])]
+            out[(v, cls)] = float(np.sum(sig * sig))
+    return out
+
+
 def _design_figures(flight: Scenario) -> dict[str, Any]:
     """Per design class: label, analytic J_th (m), σ_min(Λ_G) (s²) of the scenario's design."""
     from formation_dfd.errors import DesignError
@@ -648,6 +663,7 @@ def thresholds_document(
 
     figures = _design_figures(cal.flight)
     graph = cal.scenario.formation_graph()
+    glr_energy = _glr_energies(cal.flight) if cal.flight.detection.evaluation == "glr" else None
     run_fit = None
     if rule == "run-gumbel":
         from formation_dfd.campaigns.run_level import fit_run_level
@@ -677,6 +693,11 @@ def thresholds_document(
         def d_min(value: float | None, sigma: float | None = sigma) -> float | None:
             return None if value is None or not sigma else value / sigma
 
+        # The GLR's G of a step a at the horizon's end is |a| √E_M (onboard/evaluation.py):
+        # the step that reaches J_th within the horizon; the analytic and the paper's J_th are
+        # levels of the rms, kept beside it with Eq. (27)'s D_min.
+        own_d_min = d_min(j_th) if glr_energy is None else j_th / math.sqrt(glr_energy[(v, cls)])
+
         pairs.append(
             {
                 "watcher": v,
@@ -688,7 +709,7 @@ def thresholds_document(
                 "peak_max_m": float(np.max(x)),
                 "peak_mean_m": float(np.mean(x)),
                 "peak_std_m": float(np.std(x, ddof=1)) if x.size > 1 else 0.0,
-                "min_detectable_fault_m_s2": d_min(j_th),
+                "min_detectable_fault_m_s2": own_d_min,
                 "analytic_threshold_m": analytic,
                 "analytic_min_detectable_fault_m_s2": d_min(analytic),
                 "paper_threshold_m": paper,
@@ -718,9 +739,13 @@ def thresholds_document(
             "run-gumbel": "per run (any of its pairs)",
         }[rule],
         "peak": {
-            "what": "max over the run of max(rms r_x, rms r_y) once the detector may alarm",
+            "what": "max over the run of max(rms r_x, rms r_y) once the detector may alarm"
+            if det.evaluation == "rms"
+            else "max over the run of the GLR's G once the detector may alarm",
+            "evaluation": det.evaluation,
             "window_s": det.window,
             "gps_release_s": det.gps_release,
+            **({"glr_horizon_s": det.glr_horizon} if det.evaluation == "glr" else {}),
             "warmup_s": max(det.warmup, det.window),
             "sampled_every_s": cal.flight.record_interval,
         },
@@ -729,7 +754,10 @@ def thresholds_document(
             "file": figures["path"],
             "leader": figures["leader"],
             "followers": figures["followers"],
-            "min_detectable_fault": "Eq. (27): D_min = J_th / sigma_min(Lambda_G), m/s^2",
+            "min_detectable_fault": "Eq. (27): D_min = J_th / sigma_min(Lambda_G), m/s^2"
+            if det.evaluation == "rms"
+            else "GLR: D_min = J_th / sqrt(E_M), the step in acceleration (m/s^2) whose G "
+            "reaches J_th by the end of the horizon; analytic and paper: Eq. (27)",
         },
         "pairs": pairs,
         "uncalibrated": uncalibrated,

@@ -86,10 +86,14 @@ def apply_overrides(
     source: str | None = None,
     no_detection: bool = False,
     thresholds: str | None = None,
+    evaluation: str | None = None,
 ) -> Scenario:
     """The scenario with the command line's overrides applied, validated again.
 
-    ``source`` names the scenario in error messages (the file or built-in name given).
+    ``source`` names the scenario in error messages (the file or built-in name given). A
+    built-in thresholds rule implies its evaluation unless ``evaluation`` is given:
+    ``analytic``, ``paper`` and ``calibrated`` are levels of the rms window,
+    ``calibrated-glr`` of the GLR.
     """
     changes: dict[str, Any] = {}
     if vehicles is not None:
@@ -110,15 +114,31 @@ def apply_overrides(
         changes["sensors"] = {"ideal": True}
     if guidance_law is not None:
         changes["guidance"] = {"feedforward": "none" if guidance_law == "printed" else "plan"}
-    if no_detection and thresholds is not None:
+    if no_detection and (thresholds is not None or evaluation is not None):
         raise ScenarioError(
-            "--no-detection and --thresholds contradict each other; give one of them"
+            "--no-detection and --thresholds or --evaluation contradict each other; give one"
         )
     if no_detection:
         changes["detection"] = {"enabled": False}
-    elif thresholds is not None:
-        changes["detection"] = {"enabled": True, "thresholds": thresholds}
+    elif thresholds is not None or evaluation is not None:
+        changes["detection"] = {"enabled": True}
+        if thresholds is not None:
+            changes["detection"]["thresholds"] = thresholds
+            implied = IMPLIED_EVALUATION.get(thresholds)
+            if evaluation is None and implied is not None:
+                changes["detection"]["evaluation"] = implied
+        if evaluation is not None:
+            changes["detection"]["evaluation"] = evaluation
     return scenario.override(source=source, **changes) if changes else scenario
+
+
+# The evaluation a built-in thresholds rule holds levels of (--thresholds without --evaluation).
+IMPLIED_EVALUATION = {
+    "analytic": "rms",
+    "paper": "rms",
+    "calibrated": "rms",
+    "calibrated-glr": "glr",
+}
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -156,8 +176,15 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--thresholds",
         metavar="RULE",
-        help="detectors on, with thresholds 'analytic', 'paper' (Sec. IV's 0.12/0.125/0.13 m) "
+        help="detectors on, with thresholds 'analytic', 'paper' (Sec. IV's 0.12/0.125/0.13 m), "
+        "'calibrated' (these three evaluate by the rms window), 'calibrated-glr' (by the GLR) "
         "or a file written by formation-dfd thresholds",
+    )
+    parser.add_argument(
+        "--evaluation",
+        choices=("rms", "glr"),
+        help="detectors on, evaluated by the rms window (Sec. III.C) or the GLR of a step in "
+        "acceleration (paper's default; docs/detection.md D14)",
     )
 
 
@@ -178,4 +205,5 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         source=args.scenario,
         no_detection=args.no_detection,
         thresholds=args.thresholds,
+        evaluation=args.evaluation,
     )

@@ -14,6 +14,8 @@ from pathlib import Path
 from formation_dfd.errors import ScenarioError
 
 __all__ = [
+    "PACKAGED_FILES",
+    "PACKAGED_GLR_THRESHOLDS",
     "PACKAGED_THRESHOLDS",
     "THRESHOLDS_FORMAT",
     "check_calibrated_settings",
@@ -22,6 +24,10 @@ __all__ = [
 ]
 THRESHOLDS_FORMAT = "formation-dfd thresholds 1"
 PACKAGED_THRESHOLDS = Path(__file__).resolve().parents[1] / "data" / "thresholds_paper.json"
+# The same calibration for the GLR evaluation (detection.evaluation = "glr").
+PACKAGED_GLR_THRESHOLDS = PACKAGED_THRESHOLDS.with_name("thresholds_paper_glr.json")
+# detection.thresholds names of the packaged files.
+PACKAGED_FILES = {"calibrated": PACKAGED_THRESHOLDS, "calibrated-glr": PACKAGED_GLR_THRESHOLDS}
 """``detection.thresholds = "calibrated"``: the packaged design's thresholds, calibrated by
 ``formation-dfd thresholds paper --rule run-gumbel --false-alarm-rate 0.001`` (see the file)."""
 
@@ -53,8 +59,18 @@ def load_threshold_document(path: str | Path) -> dict:
     return _read(Path(path))
 
 
-def check_calibrated_settings(path: str | Path, window: float, gps_release: float) -> None:
+def check_calibrated_settings(
+    path: str | Path,
+    window: float,
+    gps_release: float,
+    evaluation: str = "rms",
+    glr_horizon: float = 1.0,
+) -> None:
     """Refuse a thresholds file calibrated on residues of another kind than the scenario's.
+
+    A J_th is also a level of one evaluation: the rms window's rms or the GLR's G
+    (``detection.evaluation``; a file without ``peak.evaluation`` was calibrated on the rms),
+    and the GLR's level depends on how far back it looks (``detection.glr_horizon``, s).
 
     A J_th is a level of the windowed rms of one residue: the rms window τ (s) and the release
     time τ_r of the own GPS corrections (s, ``detection.gps_release``) change that residue's
@@ -72,11 +88,21 @@ def check_calibrated_settings(path: str | Path, window: float, gps_release: floa
     peak = _read(p).get("peak")
     if not isinstance(peak, dict):
         return
+    said_evaluation = str(peak.get("evaluation", "rms"))
+    if said_evaluation != evaluation:
+        raise ScenarioError(
+            f"detection.thresholds: {p} holds levels of the {said_evaluation!r} evaluation; this "
+            f"scenario evaluates by {evaluation!r}: calibrate for it (formation-dfd thresholds "
+            "SCENARIO --out DIR) or set detection.evaluation back"
+        )
     calibrated = {
         "window": float(peak.get("window_s", window)),
         "gps_release": float(peak.get("gps_release_s", 0.0)),
     }
     flown = {"window": float(window), "gps_release": float(gps_release)}
+    if evaluation == "glr":
+        calibrated["glr_horizon"] = float(peak.get("glr_horizon_s", glr_horizon))
+        flown["glr_horizon"] = float(glr_horizon)
     differ = [k for k in flown if not math.isclose(calibrated[k], flown[k], abs_tol=1e-12)]
     if differ:
         said = ", ".join(f"detection.{k} = {calibrated[k]:g} s" for k in differ)

@@ -39,6 +39,7 @@ import math
 from collections import namedtuple
 
 from formation_dfd.compiled import jit_inline, jit_internal, jit_stage, jit_stage_cached
+from formation_dfd.onboard.evaluation import glr_push
 from formation_dfd.onboard.plan_check import (
     PLAN_LOOKUP_STEPS,
     corner_threshold,
@@ -113,6 +114,12 @@ Detector = namedtuple(
         "plan_table",  # (n_segments, 2) m/s: the plan's velocity per segment
         "plan_closed",  # (1,) int: 1 for a closed plan
         "corner_arc",  # (n_corners,) m: arcs of the plan's corners (plan_check.corner_arcs)
+        # The GLR test of a step in acceleration (onboard.evaluation), with D_GLR:
+        "gsums",  # (n, L, M + 1, 2) m²/(m/s²): S per onset lag and axis
+        "gseen",  # (n, L) int: samples since the slot's test started
+        "gsize",  # (n, L, 2) m/s²: the step's estimate at the best onset
+        "gsig",  # (D, M + 1) m per m/s²: the residue's response to a unit step, per design row
+        "genergy",  # (D, M + 1): its cumulative energy
     ),
 )
 
@@ -139,12 +146,13 @@ D_PLAN_LEADER_CORNER = 18  # m/s, J_c of the leader's watchers (class 0: it flie
 D_SUSPECT_HOLD = 19  # steps a suspect keeps flying its law before it flies the safe action
 D_SUSPECT_ACTION = 20  # SUSPECT_*: a suspect's safe action
 D_IMU = 21  # 1: the vehicles carry an IMU (a suspect navigates from it once it flies safe)
-N_DCFG = 22
+D_GLR = 22  # 1: the evaluation is the GLR's G (m) instead of the rms window's rms
+N_DCFG = 23
 
 # AlarmLog.axis of an alarm of the plan channel (0 and 1: the x and y rms of Eq. (15)'s residue).
 AXIS_PLAN = 2
 AlarmLog = namedtuple(
-    "AlarmLog", ("count", "watcher", "watched", "step", "axis", "rms", "threshold")
+    "AlarmLog", ("count", "watcher", "watched", "step", "axis", "rms", "threshold", "size")
 )
 RecoveryLog = namedtuple("RecoveryLog", ("count", "vehicle", "step", "dropped", "outcome", "links"))
 Mission = namedtuple(
@@ -241,6 +249,7 @@ def _start_detector(v, m, k, est, unreleased, rel, det, warmup_steps, plan_gain)
         det.rms[v, m, a] = 0.0
     det.pr[v, m] = 0.0
     det.pcount[v, m] = 0
+    det.gseen[v, m] = 0  # the GLR tests no onset before the start
     det.ready[v, m] = k + warmup_steps
     det.alarmed[v, m] = False
     det.ok[v, m] = True
@@ -267,7 +276,27 @@ def pair_threshold(v, j, det):
 
 
 @jit_internal
-def _log_alarm(log, v, j, k, axis, rms, thr):
+def _glr_step(v, m, det):
+    """The GLR of slot m of vehicle v on this step's residue (``det.r``): G (m), written into
+    both axes of ``det.rms`` (the evaluation the alarm, the traces and the calibration read)."""
+    det.gseen[v, m] += 1
+    c = det.dclass[v, m]
+    g = glr_push(
+        det.gsums[v, m],
+        det.gsig[c],
+        det.genergy[c],
+        det.r[v, m, 0],
+        det.r[v, m, 1],
+        det.gsize[v, m],
+        det.gseen[v, m],
+    )
+    det.rms[v, m, 0] = g
+    det.rms[v, m, 1] = g
+    return g
+
+
+@jit_internal
+def _log_alarm(log, v, j, k, axis, rms, thr, size):
     i = log.count[0]
     if i < log.watcher.shape[0]:
         log.watcher[i] = v
@@ -276,6 +305,7 @@ def _log_alarm(log, v, j, k, axis, rms, thr):
         log.axis[i] = axis
         log.rms[i] = rms
         log.threshold[i] = thr
+        log.size[i] = size
     log.count[0] = i + 1  # counts past the capacity: the engine reports the overflow
 
 
@@ -557,6 +587,7 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
     hold = int(dcfg[D_SUSPECT_HOLD])
     action = int(dcfg[D_SUSPECT_ACTION])
     imu = dcfg[D_IMU] > 0.0
+    glr = dcfg[D_GLR] > 0.0
     for v in range(est.shape[0]):
         if self_limit > 0.0:
             if not det.self_suspect[v]:
@@ -573,12 +604,21 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
             yy = (est[v, 1] - unreleased[v, 1]) + rel[v, m, 1]
             rms_x = _step_axis(v, m, 0, yx, pos, det)
             rms_y = _step_axis(v, m, 1, yy, pos, det)
+            step_size = math.nan
+            if glr:
+                rms_x = _glr_step(v, m, det)
+                rms_y = rms_x
             size = _plan_channel(v, m, j, k, yx, yy, det, dcfg) if plan_on else 0.0
             thr = det.thr[v, m]
             if det.alarmed[v, m] or k < det.ready[v, m]:
                 continue
             axis = crossing(rms_x, rms_y, thr)
             value = max(rms_x, rms_y)
+            if glr and axis >= 0:
+                # The axis of the larger component of the estimated step, and its size.
+                sx, sy = det.gsize[v, m, 0], det.gsize[v, m, 1]
+                axis = 0 if abs(sx) >= abs(sy) else 1
+                step_size = math.hypot(sx, sy)
             held = det.pcount[v, m] >= dcfg[D_PLAN_PERSIST]
             if axis < 0 and plan_on and k >= dcfg[D_PLAN_ARMED] and held:
                 axis = AXIS_PLAN
@@ -586,7 +626,7 @@ def detect_all(k, ob, det, mission, state, log, rlog, dcfg, stamp):
                 thr = det.pthr[v, m]
             if axis >= 0:
                 det.alarmed[v, m] = True
-                _log_alarm(log, v, j, k, axis, value, thr)
+                _log_alarm(log, v, j, k, axis, value, thr, step_size)
                 if link_gains[v, m] > 0.0:
                     pending[n_pending] = j
                     n_pending += 1

@@ -34,6 +34,7 @@ from formation_dfd.onboard.detector import (
     crossing,
     window_push,
 )
+from formation_dfd.onboard.evaluation import GlrTest
 from formation_dfd.onboard.plan_check import (
     PLAN_LOOKUP_STEPS,
     corner_threshold,
@@ -173,6 +174,11 @@ class PairDetector:
         Samples after :meth:`start` before an alarm may be raised.
     plan : PlanChannel, optional
         The pair's plan channel, where the scenario flies it (``detection.plan_check``).
+    glr_signature : array, optional
+        m per m/s²: with it the evaluation is the GLR's G (m) of a step in the watched
+        vehicle's acceleration (``detection.evaluation = "glr"``,
+        :mod:`formation_dfd.onboard.evaluation`), reported in both axes of ``rms``; the
+        step's estimate at an alarm is ``size`` (m/s²).
 
     Attributes
     ----------
@@ -213,6 +219,7 @@ class PairDetector:
         window_steps: int,
         warmup_steps: int,
         plan: PlanChannel | None = None,
+        glr_signature: ArrayLike | None = None,
     ) -> None:
         if not (np.isfinite(threshold) and threshold > 0.0):
             raise ModelError(f"threshold must be a number of m > 0 (got {threshold!r})")
@@ -235,6 +242,8 @@ class PairDetector:
         self.alarm_step: int | None = None
         self.started = False
         self.plan = plan
+        self.glr = None if glr_signature is None else GlrTest(np.asarray(glr_signature, float))
+        self.size: float | None = None  # m/s², the GLR's step at the alarm
 
     def start(self, k: int, position: ArrayLike, velocity: ArrayLike) -> None:
         """Start at step ``k`` on the ramp through the watched vehicle's estimated position
@@ -256,6 +265,8 @@ class PairDetector:
             chain_start(self._m0, self._m1, self.s[a], float(y[a]), float(v[a]))
         self.ring[:] = 0.0
         self.rsum[:] = 0.0
+        if self.glr is not None:
+            self.glr.reset()
         if self.plan is not None:
             self.plan.start(y, v)
         self.ready = int(k) + self.warmup_steps
@@ -293,12 +304,18 @@ class PairDetector:
             )
             residue[a] = r
             rms[a] = window_push(self.ring[a], self.rsum, a, pos, r)
+        if self.glr is not None:
+            rms[:] = self.glr.update(residue)
         plan = self.plan
         if plan is not None:
             plan.step(int(k), y)
         axis = None
         if self.alarm_step is None and k >= self.ready:
             crossed = crossing(rms[0], rms[1], self.threshold)
+            if crossed >= 0 and self.glr is not None:
+                sx, sy = self.glr.size
+                crossed = 0 if abs(sx) >= abs(sy) else 1
+                self.size = math.hypot(sx, sy)
             if crossed < 0 and plan is not None and plan.fired(int(k)):
                 crossed = AXIS_PLAN
             if crossed >= 0:

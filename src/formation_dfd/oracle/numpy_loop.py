@@ -555,6 +555,22 @@ class _Detectors:
     pr: np.ndarray  # (n, L) m/s, |r|
     pthr: np.ndarray  # (n, L) m/s, the threshold |r| is held against
     pcount: np.ndarray  # (n, L) int, consecutive steps |r| has been at or above it
+    # The GLR evaluation (onboard/evaluation.py), None when the rms window is the evaluation:
+    # per design row the lower-triangular Toeplitz matrix T[L, i] = g(L − i) of its signature,
+    # so that the sums over every onset are one product with the last M + 1 residues, not the
+    # loop's recursion.
+    glr_toeplitz: np.ndarray | None  # (D, M + 1, M + 1) m per m/s²
+    glr_history: np.ndarray  # (n, L, M + 1, 2) m: the slot's residues, the newest first
+    glr_seen: np.ndarray  # (n, L) int: samples since the slot started
+    glr_size: np.ndarray  # (n, L, 2) m/s²: the step at the best onset
+
+
+def _glr_toeplitz(signatures: tuple[np.ndarray, ...]) -> np.ndarray | None:
+    if not signatures:
+        return None
+    n = signatures[0].shape[0]
+    lag = np.subtract.outer(np.arange(n), np.arange(n))  # L − i
+    return np.stack([np.where(lag >= 0, g[np.clip(lag, 0, None)], 0.0) for g in signatures])
 
 
 def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None:
@@ -632,7 +648,40 @@ def _initial_detectors(inputs: KernelInputs, fleet: _Fleet) -> _Detectors | None
         pr=np.zeros((n, n_links)),
         pthr=np.full((n, n_links), np.inf),
         pcount=np.zeros((n, n_links), np.int64),
+        glr_toeplitz=_glr_toeplitz(tables.glr_signature if tables.evaluation == "glr" else ()),
+        glr_history=np.zeros(
+            (n, n_links, tables.glr_signature[0].shape[0] if tables.glr_signature else 1, 2)
+        ),
+        glr_seen=np.zeros((n, n_links), np.int64),
+        glr_size=np.zeros((n, n_links, 2)),
     )
+
+
+def _glr(det: _Detectors, run: np.ndarray, r: np.ndarray) -> None:
+    """The GLR's G (m) of the running slots, written into both axes of ``det.rms``.
+
+    For every onset lag L < samples seen, S_L = Σ_i T[L, i] r_{k−i} (the Toeplitz product)
+    and G = max_L |S_L| / √E_L, E_L = Σ_{j≤L} g(j)²; the step's estimate S_L / E_L at the
+    maximising L (the first of equal maxima, as the loop's strict comparison keeps)."""
+    hist = det.glr_history[run]  # (R, M + 1, 2), a copy
+    hist[:, 1:] = hist[:, :-1]
+    hist[:, 0] = r
+    det.glr_history[run] = hist
+    det.glr_seen[run] += 1
+    c = det.dclass[run]
+    t = det.glr_toeplitz[c]  # (R, M + 1, M + 1)
+    sums = np.einsum("rli,ria->rla", t, hist)  # (R, M + 1, 2)
+    g = t[:, :, 0]  # T[L, 0] = g(L)
+    energy = np.cumsum(g * g, axis=1)
+    lags = np.arange(energy.shape[1])
+    valid = (lags[None, :] < det.glr_seen[run][:, None]) & (energy > 0.0)
+    value = np.where(valid, (sums**2).sum(axis=-1) / np.where(energy > 0.0, energy, 1.0), 0.0)
+    best = np.argmax(value, axis=1)
+    rows = np.arange(value.shape[0])
+    top = value[rows, best]
+    size = sums[rows, best] / energy[rows, best][:, None]
+    det.glr_size[run] = np.where((top > 0.0)[:, None], size, 0.0)
+    det.rms[run] = np.sqrt(top)[:, None]
 
 
 def _corner_thresholds(
@@ -918,6 +967,7 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
         det.rsum[start] = 0.0
         det.r[start] = 0.0
         det.rms[start] = 0.0
+        det.glr_seen[start] = 0
         det.ready[start] = k + det.warmup
         det.alarmed[start] = False
         det.ok[start] = True
@@ -949,6 +999,8 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
     det.rsum[run] = rsum
     ms = rsum / window
     det.rms[run] = np.sqrt(np.where(ms > 0.0, ms, 0.0))
+    if det.glr_toeplitz is not None:
+        _glr(det, run, r)
 
     rms = det.rms
     crossed = (rms[..., 0] >= det.thr) | (rms[..., 1] >= det.thr)
@@ -963,15 +1015,22 @@ def _detect(fleet: _Fleet, det: _Detectors, k: int, dt: float) -> None:
         det.alarmed[v, m] = True
         rx, ry = float(rms[v, m, 0]), float(rms[v, m, 1])
         by_plan = not crossed[v, m]  # Eq. (13)'s rms first, as the loop tests it
+        step = None
+        if det.glr_toeplitz is not None and not by_plan:
+            # The axis of the estimated step's larger component, and its size (m/s²).
+            sx, sy = (float(x) for x in det.glr_size[v, m])
+            rx, ry = (1.0, 0.0) if abs(sx) >= abs(sy) else (0.0, 1.0)
+            step = math.hypot(sx, sy)
         det.alarms.append(
             Alarm(
                 watcher=v + 1,
                 watched=j + 1,
                 time_s=k * dt,
                 axis="xy" if by_plan else ("x" if rx >= ry else "y"),
-                rms_m=float(det.pr[v, m]) if by_plan else max(rx, ry),
+                rms_m=float(det.pr[v, m]) if by_plan else float(rms[v, m].max()),
                 threshold_m=float(det.pthr[v, m] if by_plan else det.thr[v, m]),
                 channel="plan" if by_plan else "acceleration",
+                size_m_s2=step,
             )
         )
         if fleet.link_gains[v, m] > 0.0:

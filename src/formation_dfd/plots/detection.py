@@ -363,13 +363,20 @@ def _y_top(values: list[np.ndarray], thresholds: list[np.ndarray]) -> tuple[floa
     return top, peak > top
 
 
-def _style_legend_handles(with_zoom: bool) -> list:
+def _style_legend_handles(with_zoom: bool, glr: bool = False) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
+    evaluation = (
+        [Line2D([], [], color="0.2", ls=AXIS_STYLE["x"], lw=1.3, label="GLR's G (both axes)")]
+        if glr
+        else [
+            Line2D([], [], color="0.2", ls=AXIS_STYLE["x"], lw=1.3, label="rms of $r_x$"),
+            Line2D([], [], color="0.2", ls=AXIS_STYLE["y"], lw=1.1, label="rms of $r_y$"),
+        ]
+    )
     handles = [
-        Line2D([], [], color="0.2", ls=AXIS_STYLE["x"], lw=1.3, label="rms of $r_x$"),
-        Line2D([], [], color="0.2", ls=AXIS_STYLE["y"], lw=1.1, label="rms of $r_y$"),
+        *evaluation,
         Line2D([], [], color="0.2", ls=THRESHOLD_STYLE, lw=1.2, label="threshold $J_{th}$"),
         Line2D([], [], label="fault time $t_f$", **FAULT_LINE),
         Line2D(
@@ -462,6 +469,8 @@ def plot_residue_rms(
     if not chosen:
         raise ValueError("no vehicle watches another in this run")
     faults = _fault_times(result)
+    # With the GLR evaluation the traces' rms holds its G in both axes (onboard/detector.py).
+    glr = result.scenario.detection.evaluation == "glr"
     if zoom is True:
         window = _zoom_window(result, [*faults, *(a.time_s for a, _ in kinds)])
     elif zoom is False:
@@ -486,12 +495,12 @@ def plot_residue_rms(
         thresholds = [tr.threshold[s.start : s.stop, w - 1, s.slot] for s in segments]
         top, cut = _y_top(values, thresholds)
         for k, ax in enumerate(axs):
-            _draw_rms(ax, result, w, segments, ("x", "y"), label=k == 0)
+            _draw_rms(ax, result, w, segments, ("x",) if glr else ("x", "y"), label=k == 0)
             _draw_faults(ax, faults)
             _draw_alarms(ax, kinds, w, top, result)
             ax.set_ylim(0.0, top)
             ax.set_xlabel("t (s)", fontsize=8)
-            ax.set_ylabel("rms (m)", fontsize=8)
+            ax.set_ylabel("G (m)" if glr else "rms (m)", fontsize=8)
             ax.tick_params(labelsize=7.5)
             ax.grid(True, color="0.92", lw=0.6, zorder=0)
         axs[0].set_xlim(result.time[0], result.time[-1])
@@ -545,11 +554,16 @@ def plot_residue_rms(
         else f" ({len(chosen)} of {total} watchers: those in an alarm or a fault first)"
     )
     fig.suptitle(
-        "Residue rms of every watcher about the vehicles it watches (Fig. 6, both axes)" + shown,
+        (
+            "GLR of a step in acceleration, every watcher about the vehicles it watches"
+            if glr
+            else "Residue rms of every watcher about the vehicles it watches (Fig. 6, both axes)"
+        )
+        + shown,
         fontsize=10,
     )
     fig.legend(
-        handles=_style_legend_handles(window is not None),
+        handles=_style_legend_handles(window is not None, glr),
         loc="outside lower center",
         ncols=4 if window is not None else 3,
         fontsize=7.5,

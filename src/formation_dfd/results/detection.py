@@ -55,9 +55,12 @@ class Alarm:
     # "acceleration": the rms of Eq. (13)'s residue (Sec. III.C); "plan": the plan channel's
     # |r| (onboard.plan_check, docs/detection.md D13)
     channel: str = "acceleration"
+    # With the GLR evaluation (detection.evaluation = "glr"): the size of the step in the
+    # watched vehicle's acceleration it estimated at the alarm, m/s² (onboard/evaluation.py).
+    size_m_s2: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "watcher": self.watcher,
             "watched": self.watched,
             "time_s": self.time_s,
@@ -66,6 +69,9 @@ class Alarm:
             "threshold": self.threshold_m,
             "channel": self.channel,
         }
+        if self.size_m_s2 is not None:
+            out["size_m_s2"] = self.size_m_s2
+        return out
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,12 @@ SETTLE_TIME_S = 60.0  # spacing statistics start after the start-up transient (i
 FLY_AWAY_M = 10.0  # a vehicle this far from where its law puts it is said to have left
 NON_FINITE_LISTED = 20  # the summary names at most this many of the figures it gives as null
 
+# What the ``residue_rms`` variable holds: the evaluation the alarm tests (detection.evaluation).
+RMS_DESCRIPTION = (
+    "evaluation of the residue: its rms over the window (evaluation rms), "
+    "or the GLR's G in both axes (evaluation glr)"
+)
+
 
 def _finite_or_null(value: Any, where: str = "") -> tuple[Any, list[str]]:
     """``value`` with every NaN or infinite number replaced by None, and where they were.
@@ -636,9 +642,7 @@ class SimulationResult:
                 "residue": var(
                     tr.residue, (*tv, "slot", "axis_xy"), "m", "residue r of Eq. (13) per slot"
                 ),
-                "residue_rms": var(
-                    tr.rms, (*tv, "slot", "axis_xy"), "m", "rms of the residue over the window"
-                ),
+                "residue_rms": var(tr.rms, (*tv, "slot", "axis_xy"), "m", RMS_DESCRIPTION),
                 "threshold": var(tr.threshold, (*tv, "slot"), "m", "J_th of the slot"),
                 "watched": var(
                     tr.watched + 1, (*tv, "slot"), "1", "vehicle the slot watches (0: none)"

@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from formation_dfd.results.result import RMS_DESCRIPTION
+
 if TYPE_CHECKING:
     from formation_dfd.results.result import SimulationResult
 
@@ -66,7 +68,7 @@ LAYOUT: tuple[tuple[str, tuple[str, ...], str, str, str | None], ...] = (
     ("links", (*_TV, "link"), "1", "followed vehicle ids (0: none)", None),
     ("role", _TV, "1", "0 leader, 1 follower, 2 hovering (safe action)", None),
     ("residue", (*_TV, "slot", "axis_xy"), "m", "residue r of Eq. (13) per slot", None),
-    ("residue_rms", (*_TV, "slot", "axis_xy"), "m", "rms of the residue over the window", None),
+    ("residue_rms", (*_TV, "slot", "axis_xy"), "m", RMS_DESCRIPTION, None),
     ("threshold", (*_TV, "slot"), "m", "J_th of the slot", None),
     ("watched", (*_TV, "slot"), "1", "vehicle the slot watches (0: none)", None),
     ("alarm", (*_TV, "slot"), "1", "the slot has alarmed", None),

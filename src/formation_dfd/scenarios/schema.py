@@ -153,7 +153,8 @@ class OnboardModelSpec(ModelErrorSpec):
         return self.vehicles.get(str(vehicle), self)
 
 
-THRESHOLD_RULES = ("paper", "analytic", "calibrated")  # detection.thresholds, besides a file
+# detection.thresholds, besides a file
+THRESHOLD_RULES = ("paper", "analytic", "calibrated", "calibrated-glr")
 
 
 class DetectionSpec(_Section):
@@ -166,7 +167,10 @@ class DetectionSpec(_Section):
     (Eqs. (24)-(27) for the design, per design class), or the path of a file written by
     ``formation-dfd thresholds`` (calibrated; pairs it does not list take the analytic value),
     or ``"calibrated"``: the packaged design's file, calibrated on ``paper`` at 1e-3 false
-    alarms per run (what ``paper`` flies).
+    alarms per run for the rms window, ``"calibrated-glr"`` the same for the GLR (what
+    ``paper`` flies). ``evaluation``: the residue's rms over ``window`` (Sec. III.C) or the GLR
+    test of a step in the watched vehicle's acceleration over the last ``glr_horizon``
+    (onboard/evaluation.py; docs/detection.md D14).
     ``threshold = { "3" = 0.2 }`` sets one watcher's J_th for every vehicle it watches.
     """
 
@@ -180,6 +184,8 @@ class DetectionSpec(_Section):
     threshold_scale: PositiveReal = 1.0  # every J_th multiplied by this
     threshold: dict[str, PositiveReal] = Field(default_factory=dict)  # {"3" = 0.2}: m
     window: PositiveReal = 1.0  # s, tau of the rms (Sec. IV: 1 s)
+    evaluation: Literal["rms", "glr"] = "rms"  # what the alarm holds against J_th
+    glr_horizon: PositiveReal = 1.0  # s, how far back the GLR looks for the step's onset
     tau_d: PositiveReal = 0.05  # s, derivative filter of Eq. (15) (Sec. IV)
     warmup: NonNegativeReal = 2.0  # s a detector runs, after it starts, before it may alarm
     # Each GPS correction of the watcher's own position estimate reaches its detectors as a
@@ -375,7 +381,8 @@ class Scenario(_Section):
         if d.thresholds not in THRESHOLD_RULES and not Path(d.thresholds).is_file():
             raise ValueError(
                 f"detection.thresholds: {d.thresholds!r} is neither 'paper', 'analytic', "
-                "'calibrated' nor a thresholds file; write one with formation-dfd thresholds "
+                "'calibrated', 'calibrated-glr' nor a thresholds file; write one with "
+                "formation-dfd thresholds "
                 "SCENARIO --out DIR"
             )
         if d.design != "packaged":

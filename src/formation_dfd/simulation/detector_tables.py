@@ -24,12 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_dfd.designs.thresholds_file import (
-    PACKAGED_THRESHOLDS,
+    PACKAGED_FILES,
     check_calibrated_settings,
     load_threshold_file,
 )
 from formation_dfd.errors import DesignError, ScenarioError
 from formation_dfd.onboard.chain import DiscreteChain, discrete_chain
+from formation_dfd.onboard.evaluation import acceleration_signature
 from formation_dfd.onboard.pair import PairDetector, PlanChannel
 from formation_dfd.onboard.plan_check import corner_arcs
 from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER, PAPER_THRESHOLDS
@@ -141,6 +142,10 @@ class DetectorTables:
     warmup_steps: int
     plan: PlanCheckTables | None = None  # the plan channel, if on
     path: PlanarPath | None = None  # the mission plan (the plan channel's)
+    evaluation: str = "rms"  # detection.evaluation: "rms" (Sec. III.C) or "glr"
+    # Per design row, with "glr": the residue's response to a unit step in acceleration over
+    # the onsets tested (onboard.evaluation.acceleration_signature), m per m/s².
+    glr_signature: tuple[NDArray[np.float64], ...] = ()
 
     def threshold(self, watcher: int, watched: int) -> float:
         """J_th (m) of a pair, 1-based ids, as the kernel resolves it."""
@@ -174,6 +179,7 @@ class DetectorTables:
             self.window_steps,
             self.warmup_steps,
             plan,
+            self.glr_signature[row] if self.evaluation == "glr" else None,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -295,11 +301,24 @@ def resolve_thresholds(
     thr_class = np.empty((n, 2))
     pairs: dict[tuple[int, int], float] = {}
     source = {"rule": det.thresholds, "scale": f"{scale:g}"}
-    if det.thresholds == "calibrated" and det.design != "packaged":
+    if det.thresholds in PACKAGED_FILES and det.design != "packaged":
         _require_packaged_observers(scenario)
+    every_watcher_set = all(str(v) in det.threshold for v in range(1, n + 1))
+    if (
+        det.evaluation == "glr"
+        and det.thresholds in ("paper", "analytic")
+        and not every_watcher_set
+    ):
+        raise ScenarioError(
+            f"detection.thresholds = {det.thresholds!r}: the GLR evaluation has no analytic or "
+            "paper threshold (those are levels of the rms window); use 'calibrated-glr' or a "
+            "file of formation-dfd thresholds calibrated with detection.evaluation = 'glr'"
+        )
     if det.thresholds not in ("paper", "analytic"):
-        path = PACKAGED_THRESHOLDS if det.thresholds == "calibrated" else Path(det.thresholds)
-        check_calibrated_settings(path, det.window, det.gps_release)
+        path = PACKAGED_FILES.get(det.thresholds, Path(det.thresholds))
+        check_calibrated_settings(
+            path, det.window, det.gps_release, det.evaluation, det.glr_horizon
+        )
         pairs = {k: value * scale for k, value in load_threshold_file(path).items()}
         source["file"] = str(path.resolve())
     for v in range(1, n + 1):
@@ -348,6 +367,11 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
     sensed = [f + tuple(j for j in w if j not in f) for f, w in zip(followed, watched, strict=True)]
     vclass = np.array([CLASS_LEADER if not f else CLASS_FOLLOWER for f in followed], np.int64)
     thr_class, pairs, source = resolve_thresholds(scenario, analytic, design_of)
+    glr_signature: tuple[NDArray[np.float64], ...] = ()
+    if det.evaluation == "glr":
+        steps = round(det.glr_horizon / scenario.dt)
+        glr_signature = tuple(acceleration_signature(ch, steps, scenario.dt) for ch in chains)
+        _unlisted_glr(thr_class, pairs, vclass, det.threshold, source)
     window = round(det.window / scenario.dt)
     return DetectorTables(
         sensed=sensed,
@@ -367,4 +391,29 @@ def build_detectors(scenario: Scenario, graph: FormationGraph) -> DetectorTables
         warmup_steps=max(round(det.warmup / scenario.dt), window),
         plan=plan_check_tables(scenario),
         path=scenario.path(),
+        evaluation=det.evaluation,
+        glr_signature=glr_signature,
     )
+
+
+def _unlisted_glr(
+    thr_class: NDArray[np.float64],
+    pairs: dict[tuple[int, int], float],
+    vclass: NDArray[np.int64],
+    per_watcher: dict[str, float],
+    source: dict[str, str],
+) -> None:
+    """With the GLR, a pair the calibrated file does not list (a watcher beyond the file's
+    formation, a link a recovery makes) takes the file's largest J_th of its watched class
+    (there is no analytic level of G): the most conservative value the file supports."""
+    by_class: dict[int, float] = {}
+    for (_, j), value in pairs.items():
+        c = int(vclass[j - 1]) if j - 1 < vclass.shape[0] else CLASS_FOLLOWER
+        by_class[c] = max(by_class.get(c, 0.0), value)
+    top = max(by_class.values(), default=math.nan)
+    for c in (CLASS_LEADER, CLASS_FOLLOWER):
+        value = by_class.get(c, top)
+        for v in range(thr_class.shape[0]):
+            if str(v + 1) not in per_watcher:
+                thr_class[v, c] = value
+    source["unlisted"] = "the file's largest J_th of the watched class (G has no analytic level)"

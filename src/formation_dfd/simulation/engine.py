@@ -22,6 +22,7 @@ from formation_dfd.interrupts import deferred
 from formation_dfd.navigation.filters import kalman_gains
 from formation_dfd.onboard.detector import (
     AXIS_PLAN,
+    D_GLR,
     D_IMU,
     D_ORPHAN,
     D_PLAN_ALPHA,
@@ -439,6 +440,12 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
     pair_ptr = np.zeros(n + 1, dtype=np.int64)
     pair_j = np.zeros(0, dtype=np.int64)
     pair_thr = np.zeros(0)
+    glr = on and tables.evaluation == "glr"
+    n_onsets = tables.glr_signature[0].shape[0] if glr else 1
+    gsig = np.zeros((n_designs, n_onsets))
+    if glr:
+        for c, sig in enumerate(tables.glr_signature):
+            gsig[c] = sig
     if on:
         for c, ch in enumerate(tables.chains):
             s = ch.phi.shape[0]
@@ -511,6 +518,11 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         plan_table=inputs.ff_table,
         plan_closed=np.array([1 if inputs.path[2] else 0], dtype=np.int64),
         corner_arc=plan.corner_arc if plan is not None else np.zeros(0),
+        gsums=np.zeros((n, width if glr else 0, n_onsets, 2)),
+        gseen=np.zeros((n, width), dtype=np.int64),
+        gsize=np.zeros((n, width, 2)),
+        gsig=gsig,
+        genergy=np.cumsum(gsig * gsig, axis=1),
     )
     mission = Mission(
         ptr=inputs.mission_ptr,
@@ -531,6 +543,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
         axis=np.zeros(capacity, dtype=np.int64),
         rms=np.zeros(capacity),
         threshold=np.zeros(capacity),
+        size=np.zeros(capacity),
     )
     recoveries = RecoveryLog(
         count=np.zeros(1, dtype=np.int64),
@@ -550,6 +563,7 @@ def detector_state(inputs: KernelInputs, links: np.ndarray):
     dcfg[D_SUSPECT_HOLD] = inputs.cfg[kernel.C_SUSPECT_HOLD]
     dcfg[D_SUSPECT_ACTION] = inputs.cfg[kernel.C_SUSPECT_ACTION]
     dcfg[D_IMU] = inputs.cfg[kernel.C_IMU] if inputs.cfg[kernel.C_IDEAL] <= 0.0 else 0.0
+    dcfg[D_GLR] = 1.0 if glr else 0.0
     if plan is not None:
         dcfg[D_PLAN_ON] = 1.0
         dcfg[D_PLAN_ALPHA] = plan.alpha
@@ -583,6 +597,7 @@ def detection_events(
             rms_m=float(alarms.rms[i]),
             threshold_m=float(alarms.threshold[i]),
             channel="plan" if alarms.axis[i] == AXIS_PLAN else "acceleration",
+            size_m_s2=None if not math.isfinite(alarms.size[i]) else float(alarms.size[i]),
         )
         for i in range(kept)
     ]

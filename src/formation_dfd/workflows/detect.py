@@ -215,8 +215,15 @@ def formation_detectors(
         )
     # The paper's scenario lends its detectors' settings, never its plan (its 100 m square):
     # the plan channel (docs/detection.md, D13) runs on the formation file's [plan] only, on
-    # by default where there is one.
-    detection = {"thresholds": "analytic", "plan_check": plan.plan is not None, **plan.detection}
+    # by default where there is one. The evaluation is the rms window unless the formation
+    # file says otherwise: its default thresholds are the analytic ones, levels of the rms
+    # (the GLR's need a calibration: docs/detection.md D14).
+    detection = {
+        "thresholds": "analytic",
+        "evaluation": "rms",
+        "plan_check": plan.plan is not None,
+        **plan.detection,
+    }
     detection |= {"enabled": True, "recovery": False}
     if design is not None:
         detection["design"] = str(design)
