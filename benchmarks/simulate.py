@@ -146,6 +146,10 @@ def run(quick: bool = False) -> dict[str, Any]:
         # The IMU's cost: six normal draws and the check per vehicle-step (docs/model.md 5.1).
         "paper_9_no_imu": paper.override(sensors={"imu": {"enabled": False}}),
         "paper_9_detectors": with_detectors,
+        # The GLR's cost: an O(M) update of every onset's sums per slot-step (D14).
+        "paper_9_detectors_rms": with_detectors.override(
+            detection={"evaluation": "rms", "thresholds": "calibrated"}
+        ),
         "fleet_100": paper.override(n_vehicles=100, record_interval=1.0),
         "fleet_1000": paper.override(
             n_vehicles=1000, record_interval=1.0, duration=30.0, faults=[]
@@ -193,7 +197,8 @@ def report(fig: dict[str, Any]) -> str:
     labels = {
         "paper_9": "paper, the simulator alone",
         "paper_9_no_imu": "paper, the simulator, no IMU",
-        "paper_9_detectors": "paper with its 8 detectors",
+        "paper_9_detectors": "paper with its 8 detectors (GLR)",
+        "paper_9_detectors_rms": "the same, rms window instead",
         "fleet_100": "paper, 100 vehicles, rec 1 s",
         "fleet_1000": "paper, 1000 veh, 30 s, no faults",
     }

@@ -817,9 +817,9 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
             f"({roc['fault_free_runs']} fault-free, {roc.get('faults', '?')} faults); a fault "
             f"is detected when a watcher of its vehicle reaches s·J_th within "
             f"{roc['horizon_s']:g} s of its onset; false alarm: any watcher at or above s·J_th "
-            "before the run's first fault. The curves are those of the residue's rms (its "
-            "stored envelopes); the plan channel's alarms, where it runs, are in the tables "
-            "above, not here.",
+            "before the run's first fault. The curves are those of the residue's evaluation "
+            "(the rms window's rms or the GLR's G: its stored envelopes); the plan channel's "
+            "alarms, where it runs, are in the tables above, not here.",
             "",
         ]
         out += _table(

@@ -185,7 +185,10 @@ def _design_rows(design: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 def _threshold_rows(checks: Mapping[str, Any]) -> list[dict[str, Any]]:
     rows = []
-    ours = checks["thresholds_m"]
+    # The paper's J_th are levels of the rms window: compare them with ours for the same
+    # window, the analytic J_th the paper's chain flies (paper-original); `paper` evaluates by
+    # the GLR (docs/detection.md D14), whose thresholds are levels of its G, not of an rms.
+    ours = checks.get("paper_chain", {}).get("thresholds_m") or checks["thresholds_m"]
     paper = PAPER_VALUES["thresholds_m"]["value"]
     groups = (("3", "4", "5"), ("6", "7"), ("8", "9"))
     for vs in groups:
@@ -201,8 +204,9 @@ def _threshold_rows(checks: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "—" if o is None else f"{o - p:+.3f} m",
                 "differs",
                 "Ours from Eqs. (24)–(27) for our design (corner rms over the polytope plus the "
-                "noise quantile; docs/detection.md D3); the paper's values belong to its own "
-                "observer. `formation-dfd run paper --thresholds paper` flies the paper's.",
+                "noise quantile; docs/detection.md D3), what the paper's chain flies "
+                "(paper-original); the paper's values belong to its own observer. "
+                "`formation-dfd run paper --thresholds paper` flies the paper's.",
                 p,
                 o,
             )
