@@ -31,7 +31,13 @@ SHORT = ["paper", "--vehicles", "4", "--duration", "30", "--seeds", "3"]
 
 @pytest.fixture(scope="module")
 def short_scenario():
-    return load_scenario("paper").override(n_vehicles=4, duration=30.0, faults=[])
+    # The rms window's peaks (the bounds below are rms levels; paper itself flies the GLR).
+    return load_scenario("paper").override(
+        n_vehicles=4,
+        duration=30.0,
+        faults=[],
+        detection={"evaluation": "rms", "thresholds": "calibrated"},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -180,7 +186,18 @@ def test_both_paths_write_the_same_file(written):
 
 
 def test_the_file_loads_and_holds_what_the_brief_asks(written):
+    from formation_dfd.simulation.detector_tables import build_detectors
+
     doc = _doc(written["2"])
+    # paper evaluates by the GLR: its D_min is the step whose G reaches J_th by the horizon's
+    # end, J_th / √E_M (docs/detection.md D14), E_M the energy of the class's signature.
+    assert doc["peak"]["evaluation"] == "glr" and doc["peak"]["glr_horizon_s"] == 1.0
+    paper = load_scenario("paper")
+    tables = build_detectors(paper, paper.formation_graph())
+    energy = {
+        cls: float(np.sum(tables.glr_signature[int(tables.design_of[1, c])] ** 2))
+        for c, cls in ((0, "leader"), (1, "followers"))
+    }
     assert doc["format"] == THRESHOLDS_FORMAT
     assert doc["scenario"] == "paper" and doc["rule"] == "max-margin" and doc["margin"] == 0.2
     loaded = load_threshold_file(written["2"] / "thresholds.json")
@@ -192,7 +209,12 @@ def test_the_file_loads_and_holds_what_the_brief_asks(written):
         assert p["peak_mean_m"] <= p["peak_max_m"] and p["peak_std_m"] >= 0.0
         assert p["runs"] == 3
         sigma = design[p["class"]]["sigma_min_planar_s2"]
-        assert p["min_detectable_fault_m_s2"] == pytest.approx(p["threshold_m"] / sigma)
+        assert p["min_detectable_fault_m_s2"] == pytest.approx(
+            p["threshold_m"] / math.sqrt(energy[p["class"]])
+        )
+        assert p["analytic_min_detectable_fault_m_s2"] == pytest.approx(
+            p["analytic_threshold_m"] / sigma
+        )
         assert p["class"] == ("leader" if p["watched"] == 1 else "followers")
         # the paper's numbers are for watchers 3-9 of a follower (Sec. IV)
         assert (p["paper_threshold_m"] is not None) == (p["watcher"] >= 3 and p["watched"] > 1)
@@ -207,7 +229,7 @@ def test_a_scenario_naming_the_file_runs_with_its_thresholds(written, tmp_path):
     toml = tmp_path / "calibrated.toml"
     toml.write_text(
         f'name = "calibrated"\nn_vehicles = 4\nduration = 20.0\n[detection]\nenabled = true\n'
-        f"thresholds = {json.dumps(str(path))}\n",
+        f'evaluation = "glr"\nthresholds = {json.dumps(str(path))}\n',
         encoding="utf-8",
     )
     result = simulate(load_scenario(toml), seed=5)

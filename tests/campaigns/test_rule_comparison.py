@@ -24,9 +24,13 @@ from formation_dfd.scenarios.annotated_toml import scenario_to_toml
 
 @pytest.fixture(scope="module")
 def short_scenario(tmp_path_factory):
-    """``paper`` cut to 70 s: the string forms up, then flies the first leg."""
+    """``paper`` cut to 70 s (the string forms up, then flies the first leg), evaluated by the
+    rms window (so that the loop's recorded evaluation is the rms the offline rule rebuilds)."""
     path = tmp_path_factory.mktemp("rules") / "short.toml"
-    path.write_text(scenario_to_toml(load_scenario("paper").override(duration=70.0, faults=[])))
+    scenario = load_scenario("paper").override(
+        duration=70.0, faults=[], detection={"evaluation": "rms", "thresholds": "calibrated"}
+    )
+    path.write_text(scenario_to_toml(scenario))
     return str(path)
 
 

@@ -28,12 +28,6 @@ SETTLE_TIME_S = 60.0  # spacing statistics start after the start-up transient (i
 FLY_AWAY_M = 10.0  # a vehicle this far from where its law puts it is said to have left
 NON_FINITE_LISTED = 20  # the summary names at most this many of the figures it gives as null
 
-# What the ``residue_rms`` variable holds: the evaluation the alarm tests (detection.evaluation).
-RMS_DESCRIPTION = (
-    "evaluation of the residue: its rms over the window (evaluation rms), "
-    "or the GLR's G in both axes (evaluation glr)"
-)
-
 
 def _finite_or_null(value: Any, where: str = "") -> tuple[Any, list[str]]:
     """``value`` with every NaN or infinite number replaced by None, and where they were.
@@ -600,6 +594,8 @@ class SimulationResult:
 
     def _build_dataset(self) -> xr.Dataset:
         import xarray as xr
+
+        from formation_dfd.results.traces_file import RMS_DESCRIPTION
 
         tr = self.traces
         tv = ("time", "vehicle")

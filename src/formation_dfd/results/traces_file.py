@@ -24,12 +24,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from formation_dfd.results.result import RMS_DESCRIPTION
-
 if TYPE_CHECKING:
     from formation_dfd.results.result import SimulationResult
 
-__all__ = ["LAYOUT", "write_traces"]
+__all__ = ["LAYOUT", "RMS_DESCRIPTION", "write_traces"]
+
+# What the ``residue_rms`` variable holds: the evaluation the alarm tests (detection.evaluation).
+RMS_DESCRIPTION = (
+    "evaluation of the residue: its rms over the window (evaluation rms), "
+    "or the GLR's G in both axes (evaluation glr)"
+)
 
 _TV = ("time", "vehicle")
 # Data variables, in the Dataset's order: name, dimensions, units, long_name, and the
