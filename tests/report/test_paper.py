@@ -82,11 +82,11 @@ def test_the_experiment_flies_the_design_of_the_design_stage(chain):
     checks = _json(out / "experiment" / "checks.json")
     fol = design["designs"]["followers"]["residue"]["required_threshold"]
     lead = design["designs"]["leader"]["residue"]["required_threshold"]
-    # paper flies the calibrated thresholds (the packaged file, for these same observers);
-    # the paper's chain beside it, the design's own Eqs. (24)-(27) figures
-    from formation_dfd.designs.thresholds_file import PACKAGED_THRESHOLDS, load_threshold_file
+    # paper flies the GLR's calibrated thresholds (the packaged file, for these same
+    # observers); the paper's chain beside it, the design's own Eqs. (24)-(27) figures
+    from formation_dfd.designs.thresholds_file import PACKAGED_GLR_THRESHOLDS, load_threshold_file
 
-    calibrated = load_threshold_file(PACKAGED_THRESHOLDS)
+    calibrated = load_threshold_file(PACKAGED_GLR_THRESHOLDS)
     assert checks["thresholds_m"]["3"] == calibrated[(3, 2)]
     assert checks["thresholds_m"]["2"] == calibrated[(2, 1)]
     original = checks["paper_chain"]["thresholds_m"]

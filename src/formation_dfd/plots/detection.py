@@ -509,7 +509,7 @@ def plot_residue_rms(
             axs[0].text(
                 1.0,
                 1.01,
-                f"rms cut at {top:.2f} m",
+                f"{'G' if glr else 'rms'} cut at {top:.2f} m",
                 transform=axs[0].transAxes,
                 ha="right",
                 va="bottom",
@@ -899,13 +899,15 @@ def plot_fig6(
         shown = [(t_f, ids) for t_f, ids in faults.items() if t0 <= t_f <= t1]
         context = [f"fault at $t_f$ = {t_f:g} s ({', '.join(map(str, ids))})" for t_f, ids in shown]
         peak = max((float(np.nanmax(a)) for a in values if np.any(np.isfinite(a))), default=0.0)
+        glr = result.scenario.detection.evaluation == "glr"
         if peak > top:
-            context.append(f"rms cut at {top:.2f} m")
+            context.append(f"{'G' if glr else 'rms'} cut at {top:.2f} m")
         if context:
             heading.append("; ".join(context))
         ax.set_title("\n".join([*heading, *(lines or ["no alarm"])]), fontsize=8.5)
         ax.set_xlabel("t (s)")
-        ax.set_ylabel(f"rms of $r_{axis}$ (m)")
+        # With the GLR evaluation the traces hold its G (both axes), not an rms (D14).
+        ax.set_ylabel("GLR's G (m)" if glr else f"rms of $r_{axis}$ (m)")
         ax.grid(True, color="0.92", lw=0.6, zorder=0)
         handles, _ = ax.get_legend_handles_labels()
         handles += [
@@ -914,8 +916,13 @@ def plot_fig6(
             Line2D([], [], color="0.25", ls=":", lw=1.0, label="alarm"),
         ]
         legend_inside(ax, handles=handles, fontsize=7.5, loc="upper left", framealpha=0.9)
+    what = (
+        "The GLR's G (both axes)"
+        if result.scenario.detection.evaluation == "glr"
+        else f"Residues in the {axis} axis"
+    )
     fig.suptitle(
-        f"Residues in the {axis} axis about the faulty vehicles, computed by vehicles "
+        f"{what} about the faulty vehicles, computed by vehicles "
         f"{' and '.join(map(str, watchers))} (Fig. 6)",
         fontsize=10,
     )
