@@ -24,7 +24,7 @@ import formation_dfd as fd
 from formation_dfd.workflows.detect import detect_telemetry
 
 faults = [{"vehicle": 3, "time": 6.0, "kind": "hardover", "motor": 2}]
-detection = {"enabled": True, "thresholds": "analytic", "recovery": False}
+detection = {"enabled": True, "thresholds": "analytic", "evaluation": "rms", "recovery": False}
 flight = {"n_vehicles": 4, "duration": 12.0, "record_interval": 0.01}
 scenario = fd.load_scenario("paper").override(
     **flight, faults=faults, sensors={"ideal": True}, detection=detection

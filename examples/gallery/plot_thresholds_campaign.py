@@ -8,8 +8,11 @@ noise seeds and sets each (watcher, watched) pair's J_th at its largest fault-fr
 A Monte Carlo campaign (:func:`formation_dfd.run_campaign`, on Dask) then flies faulty and
 fault-free runs with them and counts detections and false alarms.
 
-Here on four vehicles and 120 s, few seeds: a few seconds each. The paper's scenario and
-``--seeds 600`` are what ``formation-dfd thresholds`` is for.
+Here on four vehicles and 120 s, few seeds: a few seconds each, evaluated by the paper's rms
+window so that the analytic J_th of Eqs. (24)-(27) can stand beside the calibrated ones
+(``paper`` itself evaluates by the GLR, whose thresholds are levels of its G and are calibrated
+the same way). The paper's scenario and ``--seeds 600`` are what ``formation-dfd thresholds`` is
+for.
 """
 
 # %%
@@ -26,6 +29,7 @@ scenario = fd.load_scenario("paper").override(
     n_vehicles=4,
     duration=120.0,
     faults=[{"vehicle": 2, "time": 70.0, "kind": "hardover", "motor": 1}],
+    detection={"evaluation": "rms", "thresholds": "calibrated"},
 )
 calibrated = fd.calibrate_thresholds(scenario, seeds=8, workers=1, out=folder / "thresholds")
 doc = calibrated.document
