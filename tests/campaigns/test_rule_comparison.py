@@ -103,7 +103,7 @@ def test_compare_rules_writes_the_folder(short_scenario, tmp_path):
     stored = json.loads((out / "rules.json").read_text())
     assert stored["format"] == "formation-dfd rules 1"
     assert set(stored["rules"]) == {"rms", "cusum", "glr"}
-    assert doc["fastest"]["rule"] in {"rms", "cusum", "glr", None}
+    assert doc["fastest"]["rule"] in {"rms", "cusum", "glr"}
     for d in doc["rules"].values():
         assert d["false_alarm"]["n"] == 3
         assert len(d["roc"]) >= 5

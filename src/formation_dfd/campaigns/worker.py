@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["envelope_of", "run_batch", "run_one"]
+__all__ = ["envelope_of", "json_ready", "run_batch", "run_one"]
 
 
 @functools.lru_cache(maxsize=16)
@@ -232,7 +232,7 @@ def _simulate_row(params: dict[str, Any]) -> dict[str, Any]:
             "n_alarms": len(alarms),
             "n_false_alarms": sum(a["cause"] != "detection" for a in alarms),
             "n_fault_free_alarms": sum(a["cause"] == "fault_free" for a in alarms),
-            "alarms": _clean(alarms),
+            "alarms": json_ready(alarms),
             "peaks": {k: _finite(e["peak"]) for k, e in env.items()},
             "thresholds": {k: _finite(e["threshold"]) for k, e in env.items()},
             "envelope": {
@@ -244,12 +244,12 @@ def _simulate_row(params: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def _clean(value: Any) -> Any:
+def json_ready(value: Any) -> Any:
     """JSON-ready: NaN and inf as None, NumPy scalars as Python's."""
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_ready(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
+        return [json_ready(v) for v in value]
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float):

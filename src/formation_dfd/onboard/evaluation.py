@@ -190,7 +190,6 @@ class GlrTest:
         self._energy = np.cumsum(sig * sig)
         self.sums = np.zeros((sig.shape[0], 2))
         self.size = np.zeros(2)
-        self._unit = np.zeros(2)
 
     def update(self, residue: ArrayLike) -> float:
         """Feed one residue sample (m, planar axes); returns G (m). ``size`` then holds the
@@ -204,9 +203,8 @@ class GlrTest:
         r = np.asarray(residue, dtype=float)
         self.seen += 1
         val = glr_push(
-            self.sums, self._sig, self._energy, float(r[0]), float(r[1]), self._unit, self.seen
+            self.sums, self._sig, self._energy, float(r[0]), float(r[1]), self.size, self.seen
         )
-        self.size = self._unit.copy()
         return float(val)
 
     def log_likelihood_ratio(self, value: float, sigma: float) -> float:
@@ -230,7 +228,7 @@ class GlrTest:
         """
         self.sums[:] = 0.0
         self.seen = 0
-        self.size = np.zeros(2)
+        self.size[:] = 0.0
 
 
 @dataclass

@@ -18,7 +18,6 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
@@ -29,6 +28,7 @@ from formation_dfd.campaigns.rule_comparison import (
     compare_rule_runs,
     run_all,
 )
+from formation_dfd.campaigns.worker import json_ready
 from formation_dfd.results.folder import check_replaceable, staged_folder
 
 __all__ = ["FORMAT", "compare_rules", "rules_markdown"]
@@ -97,7 +97,7 @@ def compare_rules(
     if out is not None:
         with staged_folder(out, SUMMARY_NAME, WRITTEN_BY) as tmp:
             (tmp / JSON_NAME).write_text(
-                json.dumps(_finite(doc), indent=1, allow_nan=False) + "\n", encoding="utf-8"
+                json.dumps(json_ready(doc), indent=1, allow_nan=False) + "\n", encoding="utf-8"
             )
             (tmp / SUMMARY_NAME).write_text(rules_markdown(doc), encoding="utf-8")
             from formation_dfd.plots.rules import plot_rule_delays, plot_rule_roc
@@ -105,16 +105,6 @@ def compare_rules(
             plot_rule_roc(doc, tmp / "rules_roc.png")
             plot_rule_delays(doc, tmp / "rules_delays.png")
     return doc
-
-
-def _finite(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _s(x: float | None) -> str:
