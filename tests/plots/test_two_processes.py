@@ -11,7 +11,7 @@ import pytest
 
 from formation_dfd import forking
 from formation_dfd.plots.canvas import new_figure
-from formation_dfd.plots.two_processes import can_fork, shares
+from formation_dfd.plots.two_processes import can_fork, heaviest_first
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX fork")
 
@@ -31,13 +31,11 @@ def line(k: int):
 JOBS = [(f"f{k}", line(k), w) for k, w in enumerate([0.9, 0.4, 0.35, 0.3, 0.25, 0.15, 0.1])]
 
 
-def test_shares_split_the_work_evenly_and_cover_every_job():
-    mine, theirs = shares(JOBS)
-    assert sorted(mine + theirs) == list(range(len(JOBS)))
-    weight = [sum(JOBS[k][2] for k in side) for side in (mine, theirs)]
-    # Heaviest first to the lighter share: the gap is at most the lightest job moved last.
-    assert abs(weight[0] - weight[1]) <= 0.1 + 1e-12
-    assert shares(JOBS[:1]) == ([0], [])
+def test_the_queue_hands_out_the_heaviest_first_and_every_job_once():
+    order = heaviest_first(JOBS)
+    assert sorted(order) == list(range(len(JOBS)))
+    assert [JOBS[k][2] for k in order] == sorted((w for _, _, w in JOBS), reverse=True)
+    assert heaviest_first([("a", None, 1.0), ("b", None, 1.0)]) == [0, 1]  # ties: list order
 
 
 # The forks run in a fresh interpreter: in the test process, threads left by other tests (a
@@ -59,6 +57,21 @@ two = save_figures(JOBS, root / "two", dpi=60, fork=True)
 assert list(one) == list(two) == [name for name, _, _ in JOBS]
 for name in one:
     assert one[name].read_bytes() == two[name].read_bytes(), name
+
+# The queue hands each job to exactly one process: every figure drawn once, by either.
+(root / "once").mkdir()
+log = root / "drawn.log"
+
+def logged(name, k):
+    def draw():
+        with open(log, "a") as f:  # O_APPEND: lines of both processes kept whole
+            f.write(f"{name} {os.getpid()}\n")
+        return line(k)()
+    return draw
+
+save_figures([(n, logged(n, k), w) for k, (n, _, w) in enumerate(JOBS)], root / "once", 60, True)
+drawn = [entry.split()[0] for entry in log.read_text().splitlines()]
+assert sorted(drawn) == sorted(name for name, _, _ in JOBS), drawn
 
 # Every figure raises in the child (a child that dies mid-way is the same to the parent: it
 # reports only what it saved whole): the parent draws all of them.

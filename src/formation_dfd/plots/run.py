@@ -81,29 +81,31 @@ def plot_run(
 def figure_jobs(result: SimulationResult) -> list[FigureJob]:
     """The standard figures of ``result`` (:func:`plot_run`), each as a job of
     :func:`formation_dfd.plots.two_processes.save_figures`: its name, a function that draws
-    it, and the time it usually takes to draw and save, by which two processes share them.
+    it, and the time it usually takes to draw and save, by which two processes order them
+    (heaviest first). The times are those of ``python benchmarks/run_out.py`` on the paper run
+    (the README's machine, idle, draw plus save, warm); only their order matters.
 
     Only NumPy is needed to list them: the plot modules, and Matplotlib with them, are
     imported by the first figure a process draws.
     """
     jobs: list[FigureJob] = [
-        ("paths", _figure("formation", "plot_paths", result), 0.15),
-        ("spacing_error", _figure("formation", "plot_spacing_error", result), 0.35),
-        ("altitude", _figure("formation", "plot_altitude", result), 0.3),
-        ("spacing_along_string", _figure("formation", "plot_spacing_along_string", result), 0.1),
-        ("snapshots", _figure("formation", "plot_snapshots", result), 0.4),
+        ("paths", _figure("formation", "plot_paths", result), 0.19),
+        ("spacing_error", _figure("formation", "plot_spacing_error", result), 0.32),
+        ("altitude", _figure("formation", "plot_altitude", result), 0.24),
+        ("spacing_along_string", _figure("formation", "plot_spacing_along_string", result), 0.18),
+        ("snapshots", _figure("formation", "plot_snapshots", result), 0.65),
     ]
     if result.detection is not None and len(result.time):
         watchers = set(np.flatnonzero(np.any(result.traces.watched >= 0, axis=(0, 2))) + 1)
         if watchers:
-            jobs.append(("residue_rms", _figure("detection", "plot_residue_rms", result), 1.1))
+            jobs.append(("residue_rms", _figure("detection", "plot_residue_rms", result), 0.96))
         if {3, 7} <= watchers:
-            jobs.append(("fig6", _figure("detection", "plot_fig6", result), 0.25))
+            jobs.append(("fig6", _figure("detection", "plot_fig6", result), 0.32))
         if np.isfinite(result.traces.plan_residue).any():
-            jobs.append(("plan_residue", _figure("detection", "plot_plan_residue", result), 0.85))
+            jobs.append(("plan_residue", _figure("detection", "plot_plan_residue", result), 1.2))
         sc = result.scenario
         if sc.sensors.imu.enabled and sc.detection.self_check_limit > 0 and not sc.sensors.ideal:
-            jobs.append(("self_check", _figure("detection", "plot_self_check", result), 0.3))
+            jobs.append(("self_check", _figure("detection", "plot_self_check", result), 0.23))
         if result.detection.recoveries or any(
             f.time <= result.time[-1] for f in result.scenario.faults
         ):

@@ -1,10 +1,17 @@
 """Figures drawn and saved by two processes at once, where the machine has the cores for it.
 
-A run's results folder holds about seven figures, and Matplotlib draws one at a time, on one
-core, for 2-3 s in all (text measured for the layout, then the Agg rendering): most of what
+A run's results folder holds about nine figures, and Matplotlib draws one at a time, on one
+core, for about 4 s in all (text measured for the layout, then the Agg rendering): most of what
 ``formation-dfd run --out`` costs beyond the flight. On a machine with two or more free cores,
-:func:`save_figures` forks once: the child draws and saves one share of the figures while this
-process draws the other, so the figures take about the time of the larger share.
+:func:`save_figures` forks once, and the two processes take the figures from one queue,
+heaviest first, each the next as soon as it is free (longest processing time first, dynamic):
+the figures take about half their sum, whatever the weights guessed wrong. A fixed split by
+guessed weights left the two shares 1.7 and 2.6 s apart on the paper run (its weights predated
+two of its figures); the queue needs the weights only to order the jobs.
+
+The queue is a pipe that holds every job's index as one byte, written whole and closed before
+the fork: a read of one byte from a pipe is atomic, so each index goes to exactly one process,
+and an empty pipe with no writer reads as the end.
 
 The fork is made only where :func:`formation_dfd.forking.can_fork` says it is safe and pays.
 Otherwise, and if the child fails for any reason (an exception, a signal, a crash), this
@@ -14,6 +21,7 @@ the same pixels as drawn in turn.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -23,24 +31,11 @@ from formation_dfd.forking import Child, can_fork
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["FigureJob", "save_figures", "shares"]
+__all__ = ["FigureJob", "heaviest_first", "save_figures"]
 
 # A figure to save: its file name (no suffix), a function that draws it, and a weight (its
 # usual drawing and saving time, s, on the README's machine) by which the work is shared out.
 FigureJob = tuple[str, Callable[[], "Figure"], float]
-
-
-def shares(jobs: Sequence[FigureJob]) -> tuple[list[int], list[int]]:
-    """Split ``jobs`` into two shares of about equal weight (heaviest first, each to the lighter
-    share); indices into ``jobs``, the second share for the child."""
-    mine: list[int] = []
-    theirs: list[int] = []
-    load = [0.0, 0.0]
-    for k in sorted(range(len(jobs)), key=lambda k: -jobs[k][2]):
-        side = 0 if load[0] <= load[1] else 1
-        (mine if side == 0 else theirs).append(k)
-        load[side] += jobs[k][2]
-    return sorted(mine), sorted(theirs)
 
 
 def _draw_and_save(job: FigureJob, out_dir: Path, dpi: int) -> Path:
@@ -56,36 +51,85 @@ def _draw_and_save(job: FigureJob, out_dir: Path, dpi: int) -> Path:
         plt.close(fig)
 
 
+def heaviest_first(jobs: Sequence[FigureJob]) -> list[int]:
+    """The order in which the queue hands out ``jobs``: heaviest first, ties in list order
+    (indices into ``jobs``).
+
+    Examples
+    --------
+    >>> heaviest_first([("a", None, 0.2), ("b", None, 1.0), ("c", None, 0.2)])
+    [1, 0, 2]
+    """
+    return sorted(range(len(jobs)), key=lambda k: (-jobs[k][2], k))
+
+
+def _queue(order: Sequence[int]) -> int:
+    """A pipe's reading end that holds ``order`` (one byte per index), its writing end closed."""
+    read, write = os.pipe()
+    try:
+        os.write(write, bytes(order))  # at most 255 bytes: far below the pipe's buffer
+    finally:
+        os.close(write)
+    return read
+
+
+def _take(queue: int) -> int | None:
+    """The next index of the queue, or None once it is empty."""
+    got = os.read(queue, 1)
+    return got[0] if got else None
+
+
 def save_figures(
     jobs: Sequence[FigureJob], out_dir: str | Path, dpi: int, fork: bool | None = None
 ) -> dict[str, Path]:
     """Draw every job's figure and save it as ``out_dir/NAME.png`` at ``dpi``; the paths by name,
     in the order of ``jobs``.
 
-    ``fork``: share the work with a forked child (default: :func:`formation_dfd.forking.can_fork`).
-    The result does not depend on it: the child reports each figure it saved, whole, and this
-    process draws every figure it did not report.
+    ``fork``: share the work with a forked child (default: :func:`formation_dfd.forking.can_fork`),
+    both taking the next job from one queue, heaviest first (:func:`heaviest_first`). The result
+    does not depend on it: the child reports each figure it saved, whole, and this process
+    draws every figure it did not report.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from formation_dfd.plots.canvas import new_figure
+    >>> def empty():
+    ...     fig = new_figure(2.0, 1.5)
+    ...     fig.add_subplot().plot([0, 1], [1, 0])
+    ...     return fig
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     paths = save_figures([("a", empty, 0.1), ("b", empty, 0.2)], out, dpi=40, fork=False)
+    ...     sorted(p.name for p in paths.values())
+    ['a.png', 'b.png']
     """
     out = Path(out_dir)
     if fork is None:
         fork = can_fork()
-    mine, theirs = shares(jobs) if fork and len(jobs) > 1 else (list(range(len(jobs))), [])
-    missing = list(theirs)
-    if theirs:
+    if len(jobs) > 255:
+        raise ValueError(f"{len(jobs)} figures: the queue holds at most 255")
+    order = heaviest_first(jobs)
+    if not (fork and len(jobs) > 1):
+        for k in order:
+            _draw_and_save(jobs[k], out, dpi)
+        return {name: out / f"{name}.png" for name, _, _ in jobs}
+    queue = _queue(order)
+    mine: list[int] = []
+    try:
 
         def child_share(report: Callable[[int], None]) -> None:
-            for k in theirs:
+            while (k := _take(queue)) is not None:
                 _draw_and_save(jobs[k], out, dpi)
                 report(k)
 
         with Child(child_share) as child:
-            for k in mine:
+            while (k := _take(queue)) is not None:
                 _draw_and_save(jobs[k], out, dpi)
-        done = set(child.finished(theirs))
-        missing = [k for k in theirs if k not in done]
-    else:
-        for k in mine:
+                mine.append(k)
+    finally:
+        os.close(queue)
+    done = set(child.finished(order)) | set(mine)
+    for k in order:  # what the child took and did not report saved (it failed): drawn here
+        if k not in done:
             _draw_and_save(jobs[k], out, dpi)
-    for k in missing:  # the child's share where it did not finish: drawn here
-        _draw_and_save(jobs[k], out, dpi)
-    return {jobs[k][0]: out / f"{jobs[k][0]}.png" for k in range(len(jobs))}
+    return {name: out / f"{name}.png" for name, _, _ in jobs}
