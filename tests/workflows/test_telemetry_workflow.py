@@ -163,6 +163,40 @@ def test_the_plan_channel_is_calibrated_with_the_residue_when_the_formation_has_
     assert quiet.alarms == [] and quiet.plan_traces
 
 
+def test_telemetry_thresholds_state_their_evaluation_and_another_one_refuses_them(logs, tmp_path):
+    # A J_th is a level of one evaluation (the rms window's rms or the GLR's G, D14): a
+    # formation that evaluates by the GLR is calibrated on G and its file says so; detect
+    # with the same file on a formation that evaluates by the rms is refused in one line
+    # naming the file and the fix, and the GLR formation flies it (no alarm on held-out runs).
+    from formation_dfd.errors import ScenarioError
+    from formation_dfd.telemetry.formation_file import read_formation
+    from formation_dfd.workflows.detect import formation_detectors
+
+    glr = tmp_path / "glr.toml"
+    glr.write_text(FORMATION + '[detection]\nevaluation = "glr"\n')
+    out = tmp_path / "thresholds"
+    done = calibrate_from_telemetry(
+        logs["calibration"], glr, false_alarm_rate=0.01, block_s=10.0, out=out
+    )
+    peak = json.loads((out / "thresholds.json").read_text())["peak"]
+    assert peak["evaluation"] == "glr" and peak["glr_horizon_s"] == 1.0
+    assert peak["window_s"] == 1.0 and peak["gps_release_s"] == 5.0
+    rms_j = calibrate_from_telemetry(
+        logs["calibration"], logs["formation"], false_alarm_rate=0.01, block_s=10.0
+    )
+    assert rms_j.document["peak"]["evaluation"] == "rms"
+    # G weighs a second of residue against the step's signature, the cruise bias included
+    # (D14): its levels are not the rms's. Measured 8.8 and 8.3 times the rms's J_th on these
+    # flights; 6 leaves room for other seeds without letting an rms level pass for G.
+    j_glr = [q["threshold_m"] for q in done.document["pairs"]]
+    j_rms = [q["threshold_m"] for q in rms_j.document["pairs"]]
+    assert all(g > 6.0 * r for g, r in zip(j_glr, j_rms, strict=True)), (j_glr, j_rms)
+    with pytest.raises(ScenarioError, match=r"levels of the 'glr' evaluation.*evaluates by 'rms'"):
+        formation_detectors(read_formation(logs["formation"]), thresholds=out / "thresholds.json")
+    quiet = detect_telemetry(logs["held_out"], glr, thresholds=out / "thresholds.json")
+    assert quiet.alarms == []
+
+
 def test_bad_input_ends_in_one_line_exit_2_and_writes_nothing(logs, tmp_path, capsys):
     f, cal = str(logs["formation"]), [str(p) for p in logs["calibration"]]
     rated = ["thresholds", "--telemetry", *cal, "--formation", f, "--false-alarm-rate", "0.1"]

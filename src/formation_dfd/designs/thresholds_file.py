@@ -93,7 +93,8 @@ def check_calibrated_settings(
         raise ScenarioError(
             f"detection.thresholds: {p} holds levels of the {said_evaluation!r} evaluation; this "
             f"scenario evaluates by {evaluation!r}: calibrate for it (formation-dfd thresholds "
-            "SCENARIO --out DIR) or set detection.evaluation back"
+            "SCENARIO --out DIR, or thresholds --telemetry ... for flight logs) or set "
+            "detection.evaluation back"
         )
     calibrated = {
         "window": float(peak.get("window_s", window)),

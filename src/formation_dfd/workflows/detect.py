@@ -34,6 +34,7 @@ from formation_dfd.results.folder import OutputFolderError, check_replaceable, s
 
 if TYPE_CHECKING:
     from formation_dfd.onboard.stream import FleetDetector, StreamStep
+    from formation_dfd.scenarios.schema import Scenario
     from formation_dfd.simulation.detector_tables import DetectorTables
     from formation_dfd.telemetry.formation_file import Formation
     from formation_dfd.telemetry.table import Telemetry
@@ -42,6 +43,7 @@ __all__ = [
     "TelemetryDetection",
     "detect_telemetry",
     "formation_detectors",
+    "formation_scenario",
     "plan_offsets",
     "stream_flight",
 ]
@@ -194,17 +196,49 @@ def formation_detectors(
 ) -> DetectorTables:
     """The simulator's detector tables for a formation file's pairs: the design's chains
     discretised for ``dt``, thresholds, window and warm-up
-    (``simulation.detector_tables.build_detectors`` on the ``paper`` scenario with the
-    formation's graph and ``[detection]``; ``design`` and ``thresholds`` override its keys;
-    ``thresholds_off`` puts every J_th out of reach, for a calibration).
+    (``simulation.detector_tables.build_detectors`` on :func:`formation_scenario`).
 
     Raises
     ------
     ScenarioError
         Detection settings, a design or a thresholds file a scenario would refuse.
     """
-    from formation_dfd.scenarios import load_scenario
     from formation_dfd.simulation.detector_tables import build_detectors
+
+    scenario = formation_scenario(
+        plan, dt=dt, design=design, thresholds=thresholds, thresholds_off=thresholds_off
+    )
+    return build_detectors(scenario, scenario.formation_graph())
+
+
+def formation_scenario(
+    plan: Formation,
+    *,
+    dt: float = 0.01,
+    design: str | Path | None = None,
+    thresholds: str | Path | None = None,
+    thresholds_off: bool = False,
+) -> Scenario:
+    """The scenario whose detectors watch a formation file's pairs: the ``paper`` scenario with
+    the formation's graph, plan and ``[detection]``; ``design`` and ``thresholds`` override
+    its keys; ``thresholds_off`` puts every J_th out of reach, for a calibration. Its
+    ``detection`` is what the detectors run (the evaluation, window, GPS release, ...).
+
+    Raises
+    ------
+    ScenarioError
+        Detection settings, a design or a thresholds file a scenario would refuse.
+
+    Examples
+    --------
+    >>> from formation_dfd.telemetry.formation_file import Formation
+    >>> from formation_dfd.telemetry.formation_file import Slot
+    >>> plan = Formation("string.toml", 3, {2: (1,), 3: (2,)}, {}, {}, Slot(), None)
+    >>> sc = formation_scenario(plan)
+    >>> sc.n_vehicles, sc.detection.evaluation, sc.detection.thresholds
+    (3, 'rms', 'analytic')
+    """
+    from formation_dfd.scenarios import load_scenario
 
     links = {str(v): list(row) for v, row in plan.follows.items()}
     if plan.plan is None and plan.detection.get("plan_check"):
@@ -237,7 +271,7 @@ def formation_detectors(
         str(v): sorted(set(plan.follows.get(v, ())) | set(row)) for v, row in plan.watch.items()
     }
     trajectory = {} if plan.plan is None else plan.plan.model_dump()
-    scenario = load_scenario("paper").override(
+    return load_scenario("paper").override(
         n_vehicles=plan.n_vehicles,
         dt=dt,
         faults=[],
@@ -247,7 +281,6 @@ def formation_detectors(
         trajectory=trajectory,
         source=str(plan.source),
     )
-    return build_detectors(scenario, scenario.formation_graph())
 
 
 def _calibrated_plan(thresholds: str | Path) -> dict[str, float]:

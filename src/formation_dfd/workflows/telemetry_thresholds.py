@@ -125,9 +125,10 @@ def calibrate_from_telemetry(
         fit_block_level,
     )
     from formation_dfd.designs.thresholds_file import THRESHOLDS_FORMAT
+    from formation_dfd.simulation.detector_tables import build_detectors
     from formation_dfd.telemetry.formation_file import read_formation
     from formation_dfd.telemetry.mapping import read_flights
-    from formation_dfd.workflows.detect import formation_detectors, stream_flight
+    from formation_dfd.workflows.detect import formation_scenario, stream_flight
 
     say = log or (lambda _line: None)
     p = false_alarm_rate
@@ -141,7 +142,9 @@ def calibrate_from_telemetry(
     plan = read_formation(formation)
     if out is not None:
         check_replaceable(out, JSON_NAME, WRITER)
-    tables = formation_detectors(plan, dt=dt, design=design, thresholds_off=True)
+    scenario = formation_scenario(plan, dt=dt, design=design, thresholds_off=True)
+    tables = build_detectors(scenario, scenario.formation_graph())
+    det = scenario.detection
     flights = read_flights(telemetry, mapping, plan.vehicles)
     pairs = sorted({(w, j) for w in plan.vehicles for j in tables.sensed[w - 1]})
     rows, owner, starts, spans, plan_rows = [], [], [], [], []
@@ -232,6 +235,17 @@ def calibrate_from_telemetry(
         "rate_per_block": fit.rate_per_block,
         "assumption": "blocks of one flight and of different flights are independent and "
         "alike: p_block = 1 - (1 - P)^(block_s / flight_s)",
+        "peak": {
+            # What the J_th are levels of: a detector that evaluates otherwise refuses this
+            # file (designs.thresholds_file.check_calibrated_settings).
+            "what": "max over a block of max(rms r_x, rms r_y) once the detector may alarm"
+            if det.evaluation == "rms"
+            else "max over a block of the GLR's G once the detector may alarm",
+            "evaluation": det.evaluation,
+            "window_s": det.window,
+            "gps_release_s": det.gps_release,
+            **({"glr_horizon_s": det.glr_horizon} if det.evaluation == "glr" else {}),
+        },
         "pairs": pairs_doc,
         "uncalibrated": uncalibrated,
         "run_level": {
