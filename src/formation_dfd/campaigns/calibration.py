@@ -657,7 +657,7 @@ def thresholds_document(
     of each by Eq. (27) (m/s²). Pairs without a single usable peak are listed under
     ``uncalibrated`` (a scenario naming the file takes the analytic value for them).
     """
-    from formation_dfd.designs.thresholds_file import THRESHOLDS_FORMAT
+    from formation_dfd.designs.thresholds_file import THRESHOLDS_FORMAT, peak_settings
     from formation_dfd.onboard.thresholds import PAPER_THRESHOLDS
     from formation_dfd.versions import __version__
 
@@ -739,13 +739,7 @@ def thresholds_document(
             "run-gumbel": "per run (any of its pairs)",
         }[rule],
         "peak": {
-            "what": "max over the run of max(rms r_x, rms r_y) once the detector may alarm"
-            if det.evaluation == "rms"
-            else "max over the run of the GLR's G once the detector may alarm",
-            "evaluation": det.evaluation,
-            "window_s": det.window,
-            "gps_release_s": det.gps_release,
-            **({"glr_horizon_s": det.glr_horizon} if det.evaluation == "glr" else {}),
+            **peak_settings(det),
             "warmup_s": max(det.warmup, det.window),
             "sampled_every_s": cal.flight.record_interval,
         },

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 from formation_dfd.errors import ScenarioError
 
@@ -21,6 +22,7 @@ __all__ = [
     "check_calibrated_settings",
     "load_threshold_document",
     "load_threshold_file",
+    "peak_settings",
 ]
 THRESHOLDS_FORMAT = "formation-dfd thresholds 1"
 PACKAGED_THRESHOLDS = Path(__file__).resolve().parents[1] / "data" / "thresholds_paper.json"
@@ -57,6 +59,29 @@ def load_threshold_document(path: str | Path) -> dict:
         Not a readable thresholds file.
     """
     return _read(Path(path))
+
+
+def peak_settings(detection: Any, over: str = "the run") -> dict[str, Any]:
+    """A thresholds file's ``peak`` section: what its J_th are levels of (``detection``'s
+    evaluation, window τ and GPS release τ_r, s, and the GLR's horizon, s, when it evaluates
+    by the GLR), which :func:`check_calibrated_settings` holds a scenario to. ``over``: the
+    span of one peak ("the run", "a block").
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> peak_settings(fd.load_scenario("paper").detection)["evaluation"]
+    'glr'
+    """
+    return {
+        "what": f"max over {over} of max(rms r_x, rms r_y) once the detector may alarm"
+        if detection.evaluation == "rms"
+        else f"max over {over} of the GLR's G once the detector may alarm",
+        "evaluation": detection.evaluation,
+        "window_s": detection.window,
+        "gps_release_s": detection.gps_release,
+        **({"glr_horizon_s": detection.glr_horizon} if detection.evaluation == "glr" else {}),
+    }
 
 
 def check_calibrated_settings(

@@ -124,7 +124,7 @@ def calibrate_from_telemetry(
         block_peaks,
         fit_block_level,
     )
-    from formation_dfd.designs.thresholds_file import THRESHOLDS_FORMAT
+    from formation_dfd.designs.thresholds_file import THRESHOLDS_FORMAT, peak_settings
     from formation_dfd.simulation.detector_tables import build_detectors
     from formation_dfd.telemetry.formation_file import read_formation
     from formation_dfd.telemetry.mapping import read_flights
@@ -144,7 +144,6 @@ def calibrate_from_telemetry(
         check_replaceable(out, JSON_NAME, WRITER)
     scenario = formation_scenario(plan, dt=dt, design=design, thresholds_off=True)
     tables = build_detectors(scenario, scenario.formation_graph())
-    det = scenario.detection
     flights = read_flights(telemetry, mapping, plan.vehicles)
     pairs = sorted({(w, j) for w in plan.vehicles for j in tables.sensed[w - 1]})
     rows, owner, starts, spans, plan_rows = [], [], [], [], []
@@ -235,17 +234,8 @@ def calibrate_from_telemetry(
         "rate_per_block": fit.rate_per_block,
         "assumption": "blocks of one flight and of different flights are independent and "
         "alike: p_block = 1 - (1 - P)^(block_s / flight_s)",
-        "peak": {
-            # What the J_th are levels of: a detector that evaluates otherwise refuses this
-            # file (designs.thresholds_file.check_calibrated_settings).
-            "what": "max over a block of max(rms r_x, rms r_y) once the detector may alarm"
-            if det.evaluation == "rms"
-            else "max over a block of the GLR's G once the detector may alarm",
-            "evaluation": det.evaluation,
-            "window_s": det.window,
-            "gps_release_s": det.gps_release,
-            **({"glr_horizon_s": det.glr_horizon} if det.evaluation == "glr" else {}),
-        },
+        # What the J_th are levels of: a detector that evaluates otherwise refuses the file.
+        "peak": peak_settings(scenario.detection, over="a block"),
         "pairs": pairs_doc,
         "uncalibrated": uncalibrated,
         "run_level": {
