@@ -33,3 +33,18 @@ def hardover_scenario():
         )
 
     return make
+
+
+@pytest.fixture(scope="session")
+def load_script():
+    """Import a file that is not a module of the package (an example, a script) by its path:
+    ``load_script(path)`` gives the module, named after the file."""
+    import importlib.util
+
+    def load(path):
+        spec = importlib.util.spec_from_file_location(f"_script_{path.stem}", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load

@@ -3,7 +3,6 @@ bad options ending in one line with status 2. Skipped without RotorPy (the ``pee
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -20,11 +19,8 @@ SCRIPT = Path(__file__).resolve().parents[2] / "examples" / "rotorpy_string.py"
 
 
 @pytest.fixture(scope="module")
-def example():
-    spec = importlib.util.spec_from_file_location("rotorpy_string_example", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def example(load_script):
+    return load_script(SCRIPT)
 
 
 def test_a_short_flight_is_written_whole(example, tmp_path, capsys):
