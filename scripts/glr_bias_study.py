@@ -41,7 +41,9 @@ BEFORE_M, AFTER_M = 10.0, 15.0  # the corner zone, m of the plan before and afte
 VELOCITY_TAU_S = 1.0
 
 
-@numba.njit(cache=True)
+# Not cached on disk: Numba cannot reload a cached function of a file imported by its path
+# (the tests load this script so), and it compiles in about a second.
+@numba.njit
 def glr(r, g, window):
     """G (m) per sample of the residue r (n, 2), NaN where unwatched (the test restarts);
     ``window`` > 0 projects an unknown constant over that many samples out. The sums S_L are
