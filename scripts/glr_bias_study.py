@@ -20,7 +20,8 @@ pair's residue it evaluates four tests of a step in the watched vehicle's accele
 Thresholds are per pair at 1e-3 false alarms per run by the run-level Gumbel fit
 (:func:`formation_dfd.campaigns.run_level.fit_run_level`) on the calibration runs; the
 validation runs count the false alarms, the hardovers the delays (median, p90, worst). It
-prints the table of D14. Runs on two processes; nothing is written.
+prints the table of D14. Runs on two processes; nothing is written. The calibration runs are
+flown twice, once for β and once for their peaks, rather than kept (2 MB of residues each).
 """
 
 from __future__ import annotations

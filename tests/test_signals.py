@@ -190,7 +190,7 @@ def earlier_folder(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_signals_at_random_moments_in_process(tmp_path, earlier_folder):
     shutil.copytree(earlier_folder, tmp_path / "out")
     timeout = 60.0

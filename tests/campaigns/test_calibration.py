@@ -304,7 +304,7 @@ def _session_pids(sid: int) -> list[int]:
     return out
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_ctrl_c_stops_every_process_in_one_line(tmp_path):
     cal.peak_rms(cal.calibration_scenario(load_scenario("paper").override(faults=[])), 1)  # cache

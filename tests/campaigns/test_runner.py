@@ -181,7 +181,7 @@ def test_failed_and_non_finite_runs_are_rows(tmp_path):
     assert "\n" not in failed["error"]
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_local_cluster_runs_and_resumes(tmp_path, write_campaign):
     spec = load_campaign(write_campaign(tmp_path, seeds=4))
     seen = []
@@ -209,7 +209,7 @@ def test_a_changed_spec_is_refused(tmp_path, write_campaign, capsys):
     assert len(err) == 1 and "holds another campaign" in err[0] and "another DIR" in err[0]
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGKILL, -9)])
 def test_killed_campaign_resumes(tmp_path, write_campaign, signum, status):
     spec = write_campaign(tmp_path, seeds=80)  # 240 runs of ~15 ms
@@ -318,7 +318,7 @@ def _worker_pids(address: str) -> dict[str, int]:
             return client.run(os.getpid)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_real_scheduler_and_workers(tmp_path, write_campaign, dask_cluster):
     spec = write_campaign(tmp_path, seeds=4)
     out = tmp_path / "out"
@@ -335,7 +335,7 @@ def test_real_scheduler_and_workers(tmp_path, write_campaign, dask_cluster):
     assert {r[3] for r in _recorded(out)} == {"complete"}
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_a_killed_worker_loses_no_run(tmp_path, write_campaign, dask_cluster):
     pids = _worker_pids(dask_cluster)
     spec = write_campaign(tmp_path, seeds=80)

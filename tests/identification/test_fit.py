@@ -218,7 +218,7 @@ def test_fault_ends_the_default_window() -> None:
         identify_fleet(result, t_start=35.0)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_identification_flies_without_detectors() -> None:
     # Eq. (1) is the closed loop of a vehicle; an alarm would re-link the string mid-run. The
     # paper's own detection chain (paper-original: the own GPS corrections unreleased) is
@@ -247,7 +247,7 @@ def test_identification_flies_without_detectors() -> None:
     assert not any(f.at_bound for f in fits)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_run_identification_writes_its_files(tmp_path) -> None:
     pytest.importorskip("matplotlib")
     lines: list[str] = []

@@ -1,9 +1,10 @@
 """scripts/glr_bias_study.py (docs/detection.md, D14): its tests are the ones it says they are.
 
 The study's ``plain`` test must be the GLR that ``paper`` flies, or its table compares the
-alternatives with something else; its ``projected`` test must remove a constant, which is the
-whole point of it. Both are held to independent computations: the package's own GLR series and
-the closed form of a constant's G.
+alternatives with something else: it calls the loop's own update (``glr_push``), so the first
+test checks what the script adds around it (the restart after a gap). Its ``projected`` test
+must remove a constant, which is the whole point of it: held to the closed form of a constant's
+G, computed apart from either.
 """
 
 from __future__ import annotations

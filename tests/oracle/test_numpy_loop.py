@@ -160,7 +160,7 @@ def test_corner_and_open_end_agree(paper, window):
     assert_same_run(scenario)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_closed_path_seam_with_many_segments_agrees(paper):
     # A closed 20 m square of 40 segments (10 per side): the windowed path search can find the
     # seam vertex on the last segment; the kernel once read the plan there as if at the end of
@@ -269,7 +269,7 @@ def assert_same_detection(scenario: Scenario, seed: int = SEED):
     return fast, ref
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_paper_detection_agrees(paper):
     # The paper's experiment to 10 s after t_f = 150 s: the watchers of the faulty vehicles 2
     # and 6 raise their alarms and re-link past them (3 follows 1, 7 follows 5), and the faulty
@@ -376,7 +376,7 @@ def test_onboard_beliefs_follow_the_scenario(paper):
     np.testing.assert_array_equal(gain, 1.0)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_onboard_model_errors_agree(paper):
     # The paper's experiment (9 vehicles, hardovers on 2 and 6) with onboard models that differ
     # from the plant: believed mass, drag and motor gain reach guidance (plan feed-forward),
@@ -484,7 +484,7 @@ def test_safe_action_after_the_hold_agrees(paper):
     assert not any(r.vehicle == 2 and r.outcome == "recovered" for r in fast.detection.recoveries)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_plan_channel_agrees(paper):
     # The plan channel (onboard/plan_check.py) in both loops: four vehicles past the corner at
     # 100 s (its threshold allowance), vehicle 3's motor 1 stopped at 70 s; its watcher 4 finds

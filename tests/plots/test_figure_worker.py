@@ -58,7 +58,7 @@ except ProcessLookupError:
 """
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_the_worker_writes_the_files_the_command_would_and_covers_its_failure(tmp_path):
     out = subprocess.run(
         [sys.executable, "-c", IN_FRESH_PROCESS, str(tmp_path)],

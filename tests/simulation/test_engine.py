@@ -57,7 +57,7 @@ def string_growth(scenario, seeds=range(8)):
     return means[5:].mean() / means[:3].mean(), maxes[5:].max() / maxes[:3].max()
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_fault_free_errors_do_not_grow_down_the_string(paper):
     # Issue #2: no growth down the string, with Table 1's noise, over 8 seeds (1 s of compute).
     # Measured: mean ratio 1.05, max ratio 0.66 (the corner errors fall down the string). The
@@ -160,7 +160,7 @@ def test_scheduled_relink_changes_the_graph_mid_run(paper):
     assert np.all(np.hypot(*(target - leader).T) < 1.01)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_results_folder_is_whole(paper, tmp_path, fault_free):
     out = save_run(fault_free, tmp_path / "run")
     names = {p.name for p in out.iterdir()}

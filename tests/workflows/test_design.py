@@ -28,7 +28,7 @@ def document(design_dir: Path) -> dict:
     return json.loads((design_dir / "design.json").read_text(encoding="utf-8"))
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_folder_holds_the_document_the_matrices_and_figures(design_dir: Path) -> None:
     names = {p.name for p in design_dir.iterdir()}
     for name in (
@@ -42,7 +42,7 @@ def test_folder_holds_the_document_the_matrices_and_figures(design_dir: Path) ->
     assert (design_dir / "fault_step.png").stat().st_size > 10_000
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_top_level_gamma_and_filter_per_axis(document: dict) -> None:
     chosen = document["designs"]["followers"]["conditioned"]
     assert document["gamma"] == chosen["gamma"]
@@ -53,7 +53,7 @@ def test_top_level_gamma_and_filter_per_axis(document: dict) -> None:
         assert np.shape(f["C_F"]) == (1, 2)
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 @pytest.mark.parametrize("label", ["followers", "leader", "followers_type2"])
 def test_every_shipped_design_is_certified(document: dict, label: str) -> None:
     d = document["designs"][label]
@@ -79,7 +79,7 @@ def test_every_shipped_design_is_certified(document: dict, label: str) -> None:
     assert disc["max_pole_modulus"] < 1.0
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_conditioning_tames_the_gamma_optimal_design(document: dict) -> None:
     # the γ-optimal design leans on its measurement with gains of ~850 and a pole at -594 rad/s;
     # 5 % of γ buys gains of ~33 (issue 6, item 5)
@@ -92,7 +92,7 @@ def test_conditioning_tames_the_gamma_optimal_design(document: dict) -> None:
     assert study["conditioned"]["gain_norm"] < 0.1 * study["optimal"]["gain_norm"]
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_fault_sensitive_selection_beats_the_gamma_optimal_design(document: dict) -> None:
     # decision S6: the selection's D_min (threshold at the fault-free worst rms) against the
     # γ-optimal design's and a hand-tuned Luenberger L = (3, 2), computed here
@@ -111,7 +111,7 @@ def test_fault_sensitive_selection_beats_the_gamma_optimal_design(document: dict
     assert t2["required_fault_bound"] < chosen
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_design_loads_back_bit_for_bit(design_dir: Path, document: dict) -> None:
     loaded = load_design(design_dir)
     for label, obs in loaded.observers.items():
@@ -122,7 +122,7 @@ def test_design_loads_back_bit_for_bit(design_dir: Path, document: dict) -> None
         assert [[float(v) for v in row] for row in obs.a_f.tolist()] == f["A_F"]
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_mat_export_matches_the_document(design_dir: Path, document: dict) -> None:
     from scipy.io import loadmat
 
@@ -132,7 +132,7 @@ def test_mat_export_matches_the_document(design_dir: Path, document: dict) -> No
     assert mat["gamma"].item() == document["gamma"]
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_structured_design_has_no_steady_state_bias(design_dir: Path) -> None:
     # notes item 3: a constant position of the watched vehicle must not show in the residue;
     # computed by team.input_transfer (an independent builder) on the loaded matrices
@@ -146,7 +146,7 @@ def test_structured_design_has_no_steady_state_bias(design_dir: Path) -> None:
             assert abs(float(np.squeeze(control.dcgain(h2)))) < 1e-10
 
 
-@pytest.mark.slow  # the suite's time (README, "The tests"): CI runs it with -m slow
+@pytest.mark.slow
 def test_studies_report_prop1_as_printed_and_the_printed_matrices(document: dict) -> None:
     studies = document["studies"]
     # Prop. 1 as printed: its optimum is not attained; the solver's last iterate is refused
