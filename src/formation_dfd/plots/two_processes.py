@@ -21,8 +21,10 @@ the same pixels as drawn in turn.
 
 from __future__ import annotations
 
+import gc
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -49,6 +51,25 @@ def _draw_and_save(job: FigureJob, out_dir: Path, dpi: int) -> Path:
         import matplotlib.pyplot as plt
 
         plt.close(fig)
+
+
+@contextmanager
+def _objects_kept_out_of_collections() -> Iterator[None]:
+    """Every object alive now left out of the cyclic collector's passes while the figures are
+    drawn (``gc.freeze``), and put back after (``gc.unfreeze``).
+
+    A process that draws a run's figures holds the run, its scenario and Numba's, pydantic's
+    and Matplotlib's modules: a few hundred thousand objects that the collector walks at every
+    oldest-generation pass, which Matplotlib's many short-lived objects trigger several times a
+    figure. None of them becomes garbage while the figures are drawn. Left out, the figures
+    take 12-18 % less time (``benchmarks/run_out.py``); reference counting still frees what
+    they drop, and the figures' own cycles are collected as before.
+    """
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def heaviest_first(jobs: Sequence[FigureJob]) -> list[int]:
@@ -109,10 +130,17 @@ def save_figures(
     if len(jobs) > 255:
         raise ValueError(f"{len(jobs)} figures: the queue holds at most 255")
     order = heaviest_first(jobs)
-    if not (fork and len(jobs) > 1):
-        for k in order:
-            _draw_and_save(jobs[k], out, dpi)
-        return {name: out / f"{name}.png" for name, _, _ in jobs}
+    with _objects_kept_out_of_collections():
+        if not (fork and len(jobs) > 1):
+            for k in order:
+                _draw_and_save(jobs[k], out, dpi)
+        else:
+            _share(jobs, order, out, dpi)
+    return {name: out / f"{name}.png" for name, _, _ in jobs}
+
+
+def _share(jobs: Sequence[FigureJob], order: Sequence[int], out: Path, dpi: int) -> None:
+    """:func:`save_figures` in two processes taking the jobs from one queue in ``order``."""
     queue = _queue(order)
     mine: list[int] = []
     try:
@@ -132,4 +160,3 @@ def save_figures(
     for k in order:  # what the child took and did not report saved (it failed): drawn here
         if k not in done:
             _draw_and_save(jobs[k], out, dpi)
-    return {name: out / f"{name}.png" for name, _, _ in jobs}
