@@ -78,6 +78,7 @@ _ORIGINS = {
     "analyze_campaign": "formation_dfd.workflows.analyze",
     "RuleComparisonSettings": "formation_dfd.campaigns.rule_comparison",
     "compare_rules": "formation_dfd.workflows.rules",
+    "analyze_rules": "formation_dfd.workflows.rules",
     "reproduce_paper": "formation_dfd.report.paper",
 }
 __getattr__, __dir__ = lazy_exports(globals(), _ORIGINS)

@@ -114,6 +114,8 @@ class RuleComparisonSettings:
             raise ValueError(f"the false-alarm rate must lie in (0, 1) (got {self.rate!r})")
         if not self.cusum_allowance > 1.0:
             raise ValueError(f"cusum_allowance must exceed 1 (got {self.cusum_allowance!r})")
+        if not self.horizon_s > 0.0:
+            raise ValueError(f"horizon_s must be positive (got {self.horizon_s!r})")
         if not self.glr_horizon_s > 0.0:
             raise ValueError(f"glr_horizon_s must be positive (got {self.glr_horizon_s!r})")
 
@@ -360,6 +362,10 @@ def _rule_doc(settings, rule, keys, index, peaks, runs, rows) -> dict[str, Any]:
                     continue
                 level = factor * scales[index[key]]
                 d, s = first_reach(entry[rule]["curve"], level)
+                # The curves hold the horizon they were flown with; a shorter one is read
+                # from them (formation-dfd analyze --horizon).
+                if d is not None and d > settings.horizon_s + 1e-9:
+                    d, s = None, None
                 if d is not None and (best is None or d < best):
                     best, size = d, s
             bucket = per_kind.setdefault(fault["kind"], {"delays": [], "sizes": [], "n": 0})

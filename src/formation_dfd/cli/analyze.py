@@ -10,6 +10,11 @@ work and writes ``DIR/analysis/`` whole or not at all::
     DIR/analysis/delays.png             detection delays per fault kind
     DIR/analysis/roc.png                ROC per fault kind over the threshold scale
     DIR/analysis/detection_vs_size.png  detection probability against fault size
+
+A folder of ``formation-dfd rules`` is analysed from its stored runs
+(:func:`formation_dfd.workflows.rules.analyze_rules`): each rule's thresholds, false alarms,
+delays and ROC into ``DIR/analysis/`` (``rules.json``, ``summary.md``, ``rules_roc.png``,
+``rules_delays.png``), at its own rate and horizon unless given.
 """
 
 from __future__ import annotations
@@ -26,10 +31,13 @@ EPILOG = """\
 examples:
   formation-dfd analyze results/paper-mc
   formation-dfd analyze results/roc --target-rate 0.001 --horizon 10
+  formation-dfd analyze results/rules --target-rate 0.01   (a folder of 'formation-dfd rules')
 
 Reads DIR/campaign.sqlite (made by 'formation-dfd campaign SPEC --out DIR'; a campaign still
 running may be analysed, its finished runs only) and re-runs nothing. Every rate has an exact
-Clopper-Pearson 95 % interval. The ROC uses the runs flown with recovery off.
+Clopper-Pearson 95 % interval. The ROC uses the runs flown with recovery off. A folder of
+'formation-dfd rules' is read from its rules_runs.sqlite: each rule's thresholds, false
+alarms, delays and ROC, recomputed (default: the folder's own rate and horizon).
 
 exit status: 0 analysed and written; 1 DIR/analysis could not be written (an earlier one is
 left as it was); 2 bad DIR or option (one line naming it, nothing written); 130 interrupted"""
@@ -38,20 +46,24 @@ left as it was); 2 bad DIR or option (one line naming it, nothing written); 130 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``formation-dfd analyze`` and set its handler."""
     parser.epilog = EPILOG
-    parser.add_argument("dir", type=Path, metavar="DIR", help="a campaign folder")
+    parser.add_argument(
+        "dir", type=Path, metavar="DIR", help="a campaign folder, or a folder of 'rules'"
+    )
     parser.add_argument(
         "--target-rate",
         type=float,
-        default=0.01,
+        default=None,
         metavar="P",
-        help="false-alarm probability per run the chosen threshold scale meets (default: 0.01)",
+        help="false-alarm probability per run the chosen threshold scale meets (default: "
+        "0.01; a rules folder's own)",
     )
     parser.add_argument(
         "--horizon",
         type=float,
-        default=5.0,
+        default=None,
         metavar="S",
-        help="ROC: a fault counts as detected within S seconds of its onset (default: 5)",
+        help="ROC: a fault counts as detected within S seconds of its onset (default: 5; a "
+        "rules folder's own)",
     )
     parser.set_defaults(handler=run_from_args)
 
@@ -66,9 +78,33 @@ def run_from_args(args: argparse.Namespace) -> int:
         doc = analyze_campaign(args.dir, target_rate=args.target_rate, horizon_s=args.horizon)
     except OSError as exc:  # a disk full or a read-only folder (OutputFolderError says why)
         raise CommandFailed(f"could not write {args.dir / ANALYSIS_DIR}: {exc}") from None
-    print(headline(doc))
+    print(rules_headline(doc) if "rules" in doc else headline(doc))
     print(f"wrote {args.dir / ANALYSIS_DIR / SUMMARY_NAME}", file=sys.stderr)
     return 0
+
+
+def rules_headline(doc: dict) -> str:
+    """A line per rule of a rules folder's analysis: its validation false alarms and its delay
+    per fault kind (median / p90 / worst) at its thresholds, then the fastest."""
+    a = doc["analysis"]
+    lines = [
+        f"{a['runs_read']} stored runs; thresholds at {a['target_rate']:g} false alarms per run, "
+        f"found within {a['horizon_s']:g} s"
+    ]
+    for rule, d in doc["rules"].items():
+        fa = d["false_alarm"]
+        parts = [f"  {rule}: false alarms {fa['k']}/{fa['n']}"]
+        for kind, x in d["delay"].items():
+            if x["median_s"] is None:
+                parts.append(f"{kind} {x['found']}/{x['runs']}")
+            else:
+                parts.append(
+                    f"{kind} {x['found']}/{x['runs']} in {x['median_s']:.2f} / {x['p90_s']:.2f} "
+                    f"/ {x['worst_s']:.2f} s"
+                )
+        lines.append(", ".join(parts))
+    lines.append(f"  fastest: {doc['fastest']['rule']} ({doc['fastest']['by']})")
+    return "\n".join(lines)
 
 
 def headline(doc: dict) -> str:

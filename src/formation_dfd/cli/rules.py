@@ -94,6 +94,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"s the GLR looks back for the onset (default {d.glr_horizon_s:g})",
     )
     parser.add_argument(
+        "--horizon",
+        type=float,
+        default=d.horizon_s,
+        metavar="S",
+        help=f"s after the onset within which a fault counts as found (default {d.horizon_s:g})",
+    )
+    parser.add_argument(
         "--cusum-allowance",
         type=float,
         default=d.cusum_allowance,
@@ -126,6 +133,7 @@ def run_from_args(args: argparse.Namespace) -> int:
             rate=args.false_alarm_rate,
             glr_horizon_s=args.glr_horizon,
             cusum_allowance=args.cusum_allowance,
+            horizon_s=args.horizon,
         )
         if args.workers < 1:
             raise ValueError(f"--workers must be >= 1 (got {args.workers})")

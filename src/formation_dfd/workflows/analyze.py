@@ -13,6 +13,7 @@ from typing import Any
 
 from formation_dfd.campaigns.analysis import (
     ANALYSIS_DIR,
+    DB_NAME,
     DEFAULT_HORIZON_S,
     DEFAULT_TARGET_RATE,
     JSON_NAME,
@@ -24,6 +25,7 @@ from formation_dfd.campaigns.analysis import (
     summary_markdown,
 )
 from formation_dfd.results.folder import check_replaceable, staged_folder
+from formation_dfd.workflows.rules import analyze_rules, is_rules_folder
 
 __all__ = ["FIGURES", "analyze_campaign"]
 FIGURES = {
@@ -36,21 +38,28 @@ FIGURES = {
 
 def analyze_campaign(
     folder: str | Path,
-    target_rate: float = DEFAULT_TARGET_RATE,
-    horizon_s: float = DEFAULT_HORIZON_S,
+    target_rate: float | None = None,
+    horizon_s: float | None = None,
     write: bool = True,
     figures: bool = True,
 ) -> dict[str, Any]:
     """Analyse the campaign in ``folder`` and write ``folder/analysis/`` (whole or not at all).
 
+    A folder of ``formation-dfd rules`` is analysed too: each evaluation rule's thresholds,
+    false alarms, delays and ROC recomputed from its stored runs
+    (:func:`formation_dfd.workflows.rules.analyze_rules`).
+
     Parameters
     ----------
     folder : path
-        A campaign folder (holding ``campaign.sqlite``).
-    target_rate : float
-        False-alarm probability per run the chosen threshold scale must meet, 0 < P < 1.
-    horizon_s : float
-        ROC detection horizon after the fault, s.
+        A campaign folder (holding ``campaign.sqlite``), or a rules folder (``rules.json``).
+    target_rate : float, optional
+        False-alarm probability per run the chosen threshold scale must meet, 0 < P < 1
+        (default :data:`~formation_dfd.campaigns.analysis.DEFAULT_TARGET_RATE`; a rules
+        folder's own rate).
+    horizon_s : float, optional
+        ROC detection horizon after the fault, s (default
+        :data:`~formation_dfd.campaigns.analysis.DEFAULT_HORIZON_S`; a rules folder's own).
     write : bool
         Write ``analysis/`` (``summary.md``, ``analysis.json``, the figures); else only return.
     figures : bool
@@ -78,7 +87,14 @@ def analyze_campaign(
     formation_dfd.campaigns.analysis.CampaignError: no-campaign-here: no such folder; ...
     """
 
-    check_options(target_rate, horizon_s)
+    check_options(
+        DEFAULT_TARGET_RATE if target_rate is None else target_rate,
+        DEFAULT_HORIZON_S if horizon_s is None else horizon_s,
+    )
+    if is_rules_folder(folder) and not (Path(folder) / DB_NAME).exists():
+        return analyze_rules(folder, target_rate, horizon_s, write=write, figures=figures)
+    target_rate = DEFAULT_TARGET_RATE if target_rate is None else target_rate
+    horizon_s = DEFAULT_HORIZON_S if horizon_s is None else horizon_s
     meta, runs = load_campaign(folder)
     out = Path(folder) / ANALYSIS_DIR
     if write:

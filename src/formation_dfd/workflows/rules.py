@@ -6,9 +6,15 @@
 
     DIR/rules.json        format "formation-dfd rules 1": settings, σ per class, per rule the
                           thresholds, false alarms, delays per fault kind and the ROC
+    DIR/rules_runs.sqlite every run's parameters and per-rule peaks and curves
+                          (:mod:`formation_dfd.campaigns.rule_store`)
     DIR/summary.md        the same as tables
     DIR/rules_roc.png     median delay against false alarms per run, per fault kind
     DIR/rules_delays.png  every fault's delay at each rule's calibrated thresholds
+
+:func:`analyze_rules` (what ``formation-dfd analyze DIR`` does with such a folder) reads the
+stored runs back and recomputes the document at another target rate or horizon, into
+``DIR/analysis/``, flying nothing.
 
 >>> from formation_dfd.workflows.rules import FORMAT
 >>> FORMAT
@@ -28,15 +34,17 @@ from formation_dfd.campaigns.rule_comparison import (
     compare_rule_runs,
     run_all,
 )
+from formation_dfd.campaigns.rule_store import STORE_NAME, read_rule_runs, write_rule_runs
 from formation_dfd.campaigns.worker import json_ready
 from formation_dfd.results.folder import check_replaceable, staged_folder
 
-__all__ = ["FORMAT", "compare_rules", "rules_markdown"]
+__all__ = ["FORMAT", "analyze_rules", "compare_rules", "is_rules_folder", "rules_markdown"]
 
 FORMAT = "formation-dfd rules 1"
 JSON_NAME = "rules.json"
 SUMMARY_NAME = "summary.md"
 WRITTEN_BY = "formation-dfd rules"
+WRITTEN_BY_ANALYSIS = "formation-dfd analyze"
 
 
 def compare_rules(
@@ -96,14 +104,118 @@ def compare_rules(
     doc = {"format": FORMAT, **compare_rule_runs(settings, runs, rows, sigma)}
     if out is not None:
         with staged_folder(out, SUMMARY_NAME, WRITTEN_BY) as tmp:
-            (tmp / JSON_NAME).write_text(
-                json.dumps(json_ready(doc), indent=1, allow_nan=False) + "\n", encoding="utf-8"
-            )
-            (tmp / SUMMARY_NAME).write_text(rules_markdown(doc), encoding="utf-8")
-            from formation_dfd.plots.rules import plot_rule_delays, plot_rule_roc
+            write_rule_runs(tmp / STORE_NAME, settings.to_dict(), runs, rows, sigma)
+            _write_document(doc, tmp, figures=True)
+    return doc
 
-            plot_rule_roc(doc, tmp / "rules_roc.png")
-            plot_rule_delays(doc, tmp / "rules_delays.png")
+
+def _write_document(doc: Mapping[str, Any], folder: Path, figures: bool) -> None:
+    """``rules.json``, ``summary.md`` and (``figures``) the two figures of ``doc`` in ``folder``."""
+    (folder / JSON_NAME).write_text(
+        json.dumps(json_ready(doc), indent=1, allow_nan=False) + "\n", encoding="utf-8"
+    )
+    (folder / SUMMARY_NAME).write_text(rules_markdown(doc), encoding="utf-8")
+    if figures:
+        from formation_dfd.plots.rules import plot_rule_delays, plot_rule_roc
+
+        plot_rule_roc(doc, folder / "rules_roc.png")
+        plot_rule_delays(doc, folder / "rules_delays.png")
+
+
+def is_rules_folder(folder: str | Path) -> bool:
+    """Whether ``folder`` was written by ``formation-dfd rules`` (it holds ``rules.json``).
+
+    Examples
+    --------
+    >>> is_rules_folder("no-such-folder")
+    False
+    """
+    return (Path(folder) / JSON_NAME).is_file()
+
+
+def analyze_rules(
+    folder: str | Path,
+    target_rate: float | None = None,
+    horizon_s: float | None = None,
+    write: bool = True,
+    figures: bool = True,
+) -> dict[str, Any]:
+    """The comparison of a ``formation-dfd rules`` folder recomputed from its stored runs.
+
+    Each rule's thresholds (the run-level Gumbel fit on the calibration runs' peaks), false
+    alarms on the validation runs, delays per fault kind and ROC, at ``target_rate`` per run
+    and a fault counted as found within ``horizon_s`` of its onset. With both left out the
+    folder's own settings give back its ``rules.json`` exactly. Nothing is flown.
+
+    Parameters
+    ----------
+    folder : path
+        A folder of ``formation-dfd rules SCENARIO --out DIR`` (holding ``rules_runs.sqlite``).
+    target_rate : float, optional
+        False-alarm probability per run, 0 < P < 1 (default: the folder's).
+    horizon_s : float, optional
+        s, at most the horizon the runs were flown with (their curves stop there; default
+        that horizon).
+    write : bool
+        Write ``folder/analysis/`` (``rules.json``, ``summary.md``, the figures), whole or not
+        at all; else only return.
+    figures : bool
+        Draw ``rules_roc.png`` and ``rules_delays.png`` there.
+
+    Returns
+    -------
+    dict
+        The comparison's document (the shape of ``rules.json``), with ``analysis``: the rate
+        and horizon it was computed at and the folder's own.
+
+    Raises
+    ------
+    formation_dfd.campaigns.rule_store.RuleStoreError
+        The folder holds no stored runs this version reads.
+    ValueError
+        ``target_rate`` or ``horizon_s`` out of range.
+
+    Examples
+    --------
+    >>> import formation_dfd as fd
+    >>> doc = fd.analyze_rules("results/rules", target_rate=1e-2)  # doctest: +SKIP
+    >>> fd.analyze_rules("no-such-folder")
+    Traceback (most recent call last):
+    ...
+    formation_dfd.campaigns.rule_store.RuleStoreError: no-such-folder/rules_runs.sqlite: ...
+    """
+    from formation_dfd.campaigns.analysis import ANALYSIS_DIR
+
+    stored, runs, rows, sigma = read_rule_runs(Path(folder) / STORE_NAME)
+    flown_horizon = float(stored["horizon_s"])
+    rate = float(stored["rate"]) if target_rate is None else float(target_rate)
+    horizon = flown_horizon if horizon_s is None else float(horizon_s)
+    if not 0.0 < rate < 1.0:
+        raise ValueError(f"--target-rate must lie in (0, 1) (got {rate!r})")
+    if not 0.0 < horizon <= flown_horizon:
+        raise ValueError(
+            f"--horizon must lie in (0, {flown_horizon:g}] s: the runs of {folder} keep each "
+            f"statistic for {flown_horizon:g} s after the onset (got {horizon!r}); fly them "
+            "again with a longer 'formation-dfd rules --horizon'"
+        )
+    fields = {
+        k: tuple(v) if isinstance(v, list) else v
+        for k, v in stored.items()
+        if k in RuleComparisonSettings.__dataclass_fields__
+    }
+    settings = RuleComparisonSettings(**{**fields, "rate": rate, "horizon_s": horizon})
+    doc = {"format": FORMAT, **compare_rule_runs(settings, runs, rows, sigma)}
+    doc["analysis"] = {
+        "target_rate": rate,
+        "horizon_s": horizon,
+        "flown_with": {"rate": float(stored["rate"]), "horizon_s": flown_horizon},
+        "runs_read": len(runs),
+    }
+    if write:
+        out = Path(folder) / ANALYSIS_DIR
+        check_replaceable(out, SUMMARY_NAME, WRITTEN_BY_ANALYSIS)
+        with staged_folder(out, SUMMARY_NAME, WRITTEN_BY_ANALYSIS) as tmp:
+            _write_document(doc, tmp, figures=figures)
     return doc
 
 
@@ -132,6 +244,17 @@ def rules_markdown(doc: Mapping[str, Any]) -> str:
         f"{st['armed_s']:g} s; a fault is found when a watcher of the faulty vehicle reaches "
         f"its threshold within {st['horizon_s']:g} s. Delays: median / p90 / worst.",
         "",
+    ]
+    if "analysis" in doc:
+        a = doc["analysis"]
+        out += [
+            f"Recomputed by `formation-dfd analyze` from the {a['runs_read']} stored runs at "
+            f"{a['target_rate']:g} false alarms per run and a horizon of {a['horizon_s']:g} s "
+            f"(flown with {a['flown_with']['rate']:g} and {a['flown_with']['horizon_s']:g} s); "
+            "nothing was flown again.",
+            "",
+        ]
+    out += [
         "σ (fault-free rms of one axis of the residue): "
         + ", ".join(f"{k} {1000 * v:.1f} mm" for k, v in doc["sigma_m"].items())
         + f"; GLR horizon {st['glr_horizon_s']:g} s, CUSUM allowance {st['cusum_allowance']:g}.",
