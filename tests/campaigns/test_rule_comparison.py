@@ -114,3 +114,12 @@ def test_compare_rules_writes_the_folder(short_scenario, tmp_path):
     hard = doc["rules"]["glr"]["delay"]["hardover"]
     assert hard["runs"] == 2
     assert "## ROC over the threshold factor" in (out / "summary.md").read_text()
+    # The stored runs give the document back: formation-dfd analyze at the folder's own rate
+    # and horizon rewrites rules.json to the number, flying nothing.
+    from formation_dfd.cli import main
+
+    assert (out / "rules_runs.sqlite").is_file()
+    assert main(["analyze", str(out)]) == 0
+    again = json.loads((out / "analysis" / "rules.json").read_text())
+    assert again.pop("analysis")["runs_read"] == 20 + 3 + 2
+    assert again == stored
