@@ -150,3 +150,57 @@ def test_the_report_opens_in_chromium_whole(chain, open_in_chromium):
         shot = out.parent / "paper-report.png"
         page.screenshot(path=str(shot))
         shutil.copyfile(shot, SCREENSHOT)
+
+
+def test_with_rules_the_report_shows_each_rules_delays_beside_the_chain(
+    chain, tmp_path, monkeypatch
+):
+    """``paper --rules`` on a built chain: the paper's stages are reused, the rules stage is
+    built (a short comparison here: 70 s runs, 20 + 3 + 2 of them), and its figures and one
+    row per rule reach the table and the report, quoting what the stage wrote."""
+    from formation_dfd.campaigns.rule_comparison import RuleComparisonSettings
+    from formation_dfd.report import stages
+    from formation_dfd.scenarios import load_scenario
+    from formation_dfd.scenarios.annotated_toml import scenario_to_toml
+
+    short = tmp_path / "short.toml"
+    scenario = load_scenario("paper").override(duration=70.0, faults=[])
+    short.write_text(scenario_to_toml(scenario))
+    settings = RuleComparisonSettings(
+        scenario=str(short),
+        calibration_runs=20,
+        validation_runs=3,
+        faulty_runs=2,
+        kinds=("hardover",),
+        armed_s=20.0,
+        fault_window_s=(40.0, 55.0),
+    )
+    monkeypatch.setattr(stages, "_rules_settings", lambda: settings)
+    out = tmp_path / "paper"
+    shutil.copytree(chain[0], out)
+    outcomes = reproduce_paper(out, rules=True)
+    assert list(outcomes) == [
+        "identification",
+        "design",
+        "first-order",
+        "experiment",
+        "rules",
+        "figures",
+        "table",
+        "report",
+    ]
+    assert [o.status for o in outcomes.values()][:4] == ["cached"] * 4
+    assert outcomes["rules"].status == "built"
+    rules = _json(out / "rules" / "rules.json")
+    index = {e["id"] for e in _json(out / "figures" / "index.json")}
+    assert {"rules_roc", "rules_delays"} <= index
+    rows = [r for r in _json(out / "table" / "table.json") if r["group"].startswith("evaluation")]
+    assert [r["quantity"].split(":")[0] for r in rows] == [
+        "rms window (the paper's rule, Sec. III.C)",
+        "CUSUM of the residue's energy",
+        "GLR of a step in acceleration",
+    ]
+    for row, (rule, d) in zip(rows, rules["rules"].items(), strict=True):
+        assert row["our_value"] == d["delay"]["hardover"]["median_s"], rule
+    html = (out / "report.html").read_text("utf-8")
+    assert 'id="fig-rules_roc"' in html and "GLR of a step in acceleration" in html

@@ -218,7 +218,7 @@ def test_the_paper_command_stops_cleanly_on_a_signal(tmp_path, monkeypatch, caps
 
     original = stages.paper_stages
 
-    def patched():
+    def patched(rules=False):
         first = original()[0]
         return (Stage(first.name, first.title, (), first.inputs, interrupted),)
 

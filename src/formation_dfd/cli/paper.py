@@ -56,6 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--verbose", action="store_true", help="also print the stages' own progress lines"
     )
+    parser.add_argument(
+        "--rules",
+        action="store_true",
+        help="also compare the evaluation rules on the same runs (rms window, CUSUM, GLR: "
+        "ROC and delays in the report; 620 runs, about 5 min on two cores)",
+    )
     parser.epilog = EPILOG
     parser.set_defaults(handler=run_from_args)
 
@@ -72,7 +78,7 @@ def run_from_args(args: argparse.Namespace) -> int:
 
     try:
         outcomes = reproduce_paper(
-            args.out, force=args.force, progress=progress, verbose=args.verbose
+            args.out, force=args.force, progress=progress, verbose=args.verbose, rules=args.rules
         )
     except OutputFolderError as exc:
         raise OutputFolderError(f"--out: {exc}") from None

@@ -33,6 +33,7 @@ def reproduce_paper(
     force: bool = False,
     progress: Callable[[str], None] | None = None,
     verbose: bool = False,
+    rules: bool = False,
 ) -> dict[str, StageOutcome]:
     """Reproduce the paper end to end into ``out``: run (or reuse) every stage of the chain.
 
@@ -50,6 +51,9 @@ def reproduce_paper(
         Called with one line per stage start and end.
     verbose : bool
         Also pass the stages' own progress lines (the design's μ search, ...) to ``progress``.
+    rules : bool
+        Also compare the evaluation rules on the same runs (a ``rules`` stage: 620 runs, about
+        5 min on two cores): their ROC and delays in the figures, the table and the report.
 
     Returns
     -------
@@ -89,7 +93,7 @@ def reproduce_paper(
     try:
         pipeline = Pipeline(
             root,
-            stages.paper_stages(),
+            stages.paper_stages(rules=rules),
             force=force,
             progress=progress,
             settings={"verbose": verbose},

@@ -160,6 +160,29 @@ FIGURES: tuple[tuple[str, str, str, str, str], ...] = (
     ),
 )
 
+# With ``paper --rules``: the comparison of the evaluation rules on the same runs.
+RULES_FIGURES: tuple[tuple[str, str, str, str, str], ...] = (
+    (
+        "rules_roc",
+        "rules",
+        "rules_roc",
+        "Evaluation rules: median delay against false alarms per run",
+        "Each rule (the paper's rms window, a CUSUM, a GLR) on the same residues: fault-free "
+        "calibration runs set its thresholds at the target rate, validation runs count its "
+        "false alarms, faulty runs (one fault each, random vehicle, motor and time, recovery "
+        "off) give its delays; the curve runs over the threshold factor (docs/detection.md, "
+        "D14).",
+    ),
+    (
+        "rules_delays",
+        "rules",
+        "rules_delays",
+        "Evaluation rules: every fault's delay at the calibrated thresholds",
+        "Each faulty run's delay per rule and fault kind, at the thresholds that meet the "
+        "target false-alarm rate per run.",
+    ),
+)
+
 
 # ------------------------------------------------------------------ identification
 def _identification_inputs(p: Pipeline) -> dict[str, Any]:
@@ -349,14 +372,23 @@ def paper_checks(result) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ figures
+def _has_rules(p: Pipeline) -> bool:
+    return any(stage.name == "rules" for stage in p.stages)
+
+
+def _report_figures(p: Pipeline) -> tuple[tuple[str, str, str, str, str], ...]:
+    """The figures the report shows: the paper's, and the rules' when that stage runs."""
+    return FIGURES + (RULES_FIGURES if _has_rules(p) else ())
+
+
 def _figures_inputs(p: Pipeline) -> dict[str, Any]:
-    return {"figures": [list(f) for f in FIGURES]}
+    return {"figures": [list(f) for f in _report_figures(p)]}
 
 
 def _figures_build(p: Pipeline, folder: Path) -> dict[str, Any]:
     index = []
     with staged(folder) as tmp:
-        for fid, stage, stem, title, caption in FIGURES:
+        for fid, stage, stem, title, caption in _report_figures(p):
             src = p.folder(stage) / stem
             entry: dict[str, Any] = {"id": fid, "title": title, "caption": caption}
             for ext in ("png", "svg"):
@@ -391,6 +423,7 @@ def _table_build(p: Pipeline, folder: Path) -> dict[str, Any]:
         identification=_json(p.folder("identification") / "identification.json"),
         checks=_json(p.folder("experiment") / "checks.json"),
         first_order=_json(p.folder("first-order") / "first_order.json"),
+        rules=_json(p.folder("rules") / "rules.json") if _has_rules(p) else None,
     )
     with staged(folder) as tmp:
         (tmp / "table.json").write_text(
@@ -425,10 +458,53 @@ def _report_build(p: Pipeline, folder: Path) -> dict[str, Any]:
     return {"bytes": len(text.encode())}
 
 
+# ------------------------------------------------------------------ rules
+def _rules_settings():
+    from formation_dfd.campaigns.rule_comparison import RuleComparisonSettings
+
+    return RuleComparisonSettings(scenario=EXPERIMENT_SCENARIO)
+
+
+def _rules_inputs(p: Pipeline) -> dict[str, Any]:
+    from formation_dfd.scenarios import load_scenario
+
+    return {
+        "settings": _rules_settings().to_dict(),
+        "scenario": load_scenario(EXPERIMENT_SCENARIO).model_dump(mode="json"),
+    }
+
+
+def _rules_build(p: Pipeline, folder: Path) -> dict[str, Any]:
+    from formation_dfd.workflows.rules import compare_rules
+
+    # Its runs' count on stderr whether verbose or not: the stage takes minutes.
+    doc = compare_rules(_rules_settings(), folder, progress=True)
+    return {
+        "fastest": doc["fastest"]["rule"],
+        "median_s": {
+            rule: d["delay"].get("hardover", {}).get("median_s") for rule, d in doc["rules"].items()
+        },
+    }
+
+
 # ------------------------------------------------------------------ the chain
-def paper_stages() -> tuple[Stage, ...]:
-    """The stages of ``formation-dfd paper``, in order."""
-    upstream = ("identification", "design", "first-order", "experiment")
+def paper_stages(rules: bool = False) -> tuple[Stage, ...]:
+    """The stages of ``formation-dfd paper``, in order; with ``rules``, the evaluation rules
+    compared on the same runs too (``formation-dfd rules paper``, 620 runs, about 5 min on two
+    cores), whose ROC and delays the figures, the table and the report then show."""
+    upstream: tuple[str, ...] = ("identification", "design", "first-order", "experiment")
+    extra: tuple[Stage, ...] = ()
+    if rules:
+        upstream = (*upstream, "rules")
+        extra = (
+            Stage(
+                "rules",
+                "evaluation rules on the same runs: rms window, CUSUM, GLR (ROC, delays)",
+                (),
+                _rules_inputs,
+                _rules_build,
+            ),
+        )
     return (
         Stage(
             "identification",
@@ -458,6 +534,7 @@ def paper_stages() -> tuple[Stage, ...]:
             _experiment_inputs,
             _experiment_build,
         ),
+        *extra,
         Stage(
             "figures",
             "figures (PNG and SVG)",

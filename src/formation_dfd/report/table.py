@@ -469,6 +469,61 @@ def _first_order_rows(first_order: Mapping[str, Any]) -> list[dict[str, Any]]:
     ]
 
 
+RULE_NAMES = {
+    "rms": "rms window (the paper's rule, Sec. III.C)",
+    "cusum": "CUSUM of the residue's energy",
+    "glr": "GLR of a step in acceleration",
+}
+
+
+def _rules_rows(rules: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Per evaluation rule, its delays and false alarms on the same runs (``rules.json`` of
+    ``formation-dfd rules``): a Monte Carlo measure the paper, which flies one run, gives none."""
+    st, runs = rules["settings"], rules["runs"]
+    kinds = list(st["kinds"])
+    first = kinds[0]
+    rows = []
+    for rule, d in rules["rules"].items():
+        fa = d["false_alarm"]
+        lo, hi = fa["interval"]
+        x = d["delay"].get(first) or {}
+        if x.get("median_s") is None:
+            ours = f"{x.get('found', 0)} of {x.get('runs', 0)} found"
+        else:
+            ours = (
+                f"{x['median_s']:.2f} / {x['p90_s']:.2f} / {x['worst_s']:.2f} s "
+                f"({x['found']} of {x['runs']} found)"
+            )
+        others = []
+        for kind in kinds[1:]:
+            y = d["delay"].get(kind)
+            if y:
+                median = "" if y["median_s"] is None else f", median {y['median_s']:.2f} s"
+                others.append(f"{kind.replace('_', ' ')} {y['found']} of {y['runs']}{median}")
+        note = (
+            f"Thresholds at {st['rate']:g} false alarms per run from {runs['calibration']} "
+            f"fault-free runs; {fa['k']} of {fa['n']} validation runs false-alarmed "
+            f"[{100 * lo:.2g}, {100 * hi:.2g}] %. "
+            + ("; ".join(others) + " (within " + f"{st['horizon_s']:g} s). " if others else "")
+            + ("Fastest of the rules at this rate." if rules["fastest"]["rule"] == rule else "")
+        )
+        rows.append(
+            _row(
+                "evaluation rules on the same runs (Monte Carlo)",
+                f"{RULE_NAMES.get(rule, rule)}: {first.replace('_', ' ')} delay, median / p90 "
+                "/ worst",
+                "gives none (one run)",
+                ours,
+                "—",
+                "paper gives none",
+                note.strip(),
+                None,
+                x.get("median_s"),
+            )
+        )
+    return rows
+
+
 def build_table(
     *,
     design: Mapping[str, Any],
@@ -476,6 +531,7 @@ def build_table(
     checks: Mapping[str, Any],
     first_order: Mapping[str, Any],
     spacing_m: float = 1.0,
+    rules: Mapping[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """The table's rows from the stages' JSON outputs.
 
@@ -491,6 +547,9 @@ def build_table(
         ``first_order.json`` of ``formation-dfd first-order``.
     spacing_m : float
         The formation's spacing ρ*, m (the paper's: 1 m).
+    rules : dict, optional
+        ``rules.json`` of ``formation-dfd rules`` (``paper --rules``): a row per evaluation
+        rule, its delays and false alarms on the same runs.
 
     Returns
     -------
@@ -505,6 +564,7 @@ def build_table(
         *_recovery_rows(checks, spacing_m),
         *_identification_rows(identification),
         *_first_order_rows(first_order),
+        *(_rules_rows(rules) if rules is not None else []),
     ]
 
 
