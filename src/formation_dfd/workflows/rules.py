@@ -172,8 +172,8 @@ def analyze_rules(
     ------
     formation_dfd.campaigns.rule_store.RuleStoreError
         The folder holds no stored runs this version reads.
-    ValueError
-        ``target_rate`` or ``horizon_s`` out of range.
+    formation_dfd.campaigns.analysis.CampaignError
+        ``target_rate`` or ``horizon_s`` out of range (a ``ValueError``).
 
     Examples
     --------
@@ -184,16 +184,16 @@ def analyze_rules(
     ...
     formation_dfd.campaigns.rule_store.RuleStoreError: no-such-folder/rules_runs.sqlite: ...
     """
-    from formation_dfd.campaigns.analysis import ANALYSIS_DIR
+    from formation_dfd.campaigns.analysis import ANALYSIS_DIR, CampaignError
 
     stored, runs, rows, sigma = read_rule_runs(Path(folder) / STORE_NAME)
     flown_horizon = float(stored["horizon_s"])
     rate = float(stored["rate"]) if target_rate is None else float(target_rate)
     horizon = flown_horizon if horizon_s is None else float(horizon_s)
     if not 0.0 < rate < 1.0:
-        raise ValueError(f"--target-rate must lie in (0, 1) (got {rate!r})")
+        raise CampaignError(f"--target-rate must lie in (0, 1) (got {rate!r})")
     if not 0.0 < horizon <= flown_horizon:
-        raise ValueError(
+        raise CampaignError(
             f"--horizon must lie in (0, {flown_horizon:g}] s: the runs of {folder} keep each "
             f"statistic for {flown_horizon:g} s after the onset (got {horizon!r}); fly them "
             "again with a longer 'formation-dfd rules --horizon'"
