@@ -500,12 +500,16 @@ def _rules_rows(rules: Mapping[str, Any]) -> list[dict[str, Any]]:
             if y:
                 median = "" if y["median_s"] is None else f", median {y['median_s']:.2f} s"
                 others.append(f"{kind.replace('_', ' ')} {y['found']} of {y['runs']}{median}")
+        if others:
+            others[0] = others[0][0].upper() + others[0][1:]
         note = (
             f"Thresholds at {st['rate']:g} false alarms per run from {runs['calibration']} "
             f"fault-free runs; {fa['k']} of {fa['n']} validation runs false-alarmed "
             f"[{100 * lo:.2g}, {100 * hi:.2g}] %. "
             + ("; ".join(others) + " (within " + f"{st['horizon_s']:g} s). " if others else "")
-            + ("Fastest of the rules at this rate." if rules["fastest"]["rule"] == rule else "")
+            + ("Fastest of the rules at this rate. " if rules["fastest"]["rule"] == rule else "")
+            + "The acceleration channel alone: the plan channel, which finds the losses in "
+            "the loop, is the same for every rule (docs/detection.md, D13, D14)."
         )
         rows.append(
             _row(
