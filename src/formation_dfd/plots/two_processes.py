@@ -61,9 +61,10 @@ def _objects_kept_out_of_collections() -> Iterator[None]:
     A process that draws a run's figures holds the run, its scenario and Numba's, pydantic's
     and Matplotlib's modules: a few hundred thousand objects that the collector walks at every
     oldest-generation pass, which Matplotlib's many short-lived objects trigger several times a
-    figure. None of them becomes garbage while the figures are drawn. Left out, the figures
-    take 12-18 % less time (``benchmarks/run_out.py``); reference counting still frees what
-    they drop, and the figures' own cycles are collected as before.
+    figure, and few of them become garbage while the figures are drawn. Left out, the paper
+    run's ten figures take 11-19 % less time in one process, and the figures' step of
+    ``run --out`` 2.21 -> 1.96 s (``benchmarks/run_out.py``, best of 6). Reference counting
+    still frees what is dropped, and the figures' own cycles are collected as before.
     """
     gc.freeze()
     try:
