@@ -129,7 +129,11 @@ def _local_cluster(workers: int, box: list):
                 processes=True,
                 dashboard_address=None,
                 scheduler_port=0,
-                silence_logs=logging.ERROR,
+                # The worker processes log nothing below CRITICAL: their ERROR records are a
+                # task's exception (the client receives it; the run is recorded as failed) or
+                # their scheduler gone during a stop ("Failed to communicate with scheduler
+                # during heartbeat", with a traceback), neither a line for the terminal.
+                silence_logs=logging.CRITICAL,
                 host="127.0.0.1",
             )
         )
