@@ -79,6 +79,37 @@ def test_faulty_runs_are_reproducible_and_on_watched_vehicles():
     assert len(set(seeds)) == len(seeds)  # calibration and validation seeds are disjoint
 
 
+def _fake_fly(params, settings, sigma):
+    """A run of a comparison without its flight: σ sums of 0.1 m, then a row naming its seed
+    and the σ it was given (module level: the pool's processes unpickle it by name)."""
+    if sigma is None:
+        return {"status": "complete", "sums": {0: [1.0, 100.0]}}
+    return {"status": "complete", "pairs": {}, "seed": params["seed"], "sigma": sigma[0]}
+
+
+def test_a_stopped_comparison_resumes_without_flying_its_recorded_runs(tmp_path, monkeypatch):
+    from formation_dfd.campaigns import rule_comparison
+    from formation_dfd.campaigns.rule_store import PartialRuns
+
+    monkeypatch.setattr(rule_comparison, "fly_rule_run", _fake_fly)
+    st = RuleComparisonSettings(
+        calibration_runs=20, validation_runs=3, faulty_runs=1, kinds=("hardover",)
+    )
+    runs, rows, sigma = rule_comparison.run_all(st, workers=1)
+    assert sigma == {0: 0.1} and [r["seed"] for r in rows] == [p["seed"] for p in runs]
+    # A stop after σ (kept as 0.25 here, to see where it comes from) and every other run:
+    part = PartialRuns(tmp_path / "part.sqlite", st.to_dict())
+    part.set_sigma({0: 0.25})
+    for i in range(0, len(runs), 2):
+        part.add(i, {**rows[i], "kept": True})
+    again, resumed, sigma2 = rule_comparison.run_all(st, workers=1, partial=part)
+    assert again == runs and sigma2 == {0: 0.25}
+    assert [("kept" in r) for r in resumed] == [i % 2 == 0 for i in range(len(runs))]
+    assert all(r["sigma"] == 0.25 for i, r in enumerate(resumed) if i % 2)
+    assert [r["seed"] for r in resumed] == [p["seed"] for p in runs]
+    assert set(part.rows()) == set(range(len(runs)))  # the fresh rows were kept as they came
+
+
 def test_first_reach_reads_the_running_maximum():
     curve = [[0.0, 1.0], [0.1, 2.0, 0.5], [0.3, 5.0, 1.5]]
     assert first_reach(curve, 1.5) == (0.1, 0.5)

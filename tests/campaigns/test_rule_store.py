@@ -81,3 +81,24 @@ def test_any_json_rows_come_back_as_written(tmp_path_factory, rows):
         rows,
         {},
     )
+
+
+def test_partial_runs_of_other_settings_or_a_damaged_file_start_over(tmp_path):
+    from formation_dfd.campaigns.rule_store import PartialRuns
+
+    path = tmp_path / "part.sqlite"
+    part = PartialRuns(path, SETTINGS)
+    part.set_sigma({0: 0.012, 1: 0.009})
+    part.add(0, {"status": "complete"})
+    part.close()
+    same = PartialRuns(path, dict(SETTINGS))
+    assert same.sigma() == {0: 0.012, 1: 0.009} and same.rows() == {0: {"status": "complete"}}
+    same.close()
+    other = PartialRuns(path, {**SETTINGS, "rate": 0.01})
+    assert other.sigma() is None and other.rows() == {}
+    other.close()
+    path.write_bytes(b"not SQLite" * 200)
+    again = PartialRuns(path, SETTINGS)
+    assert again.sigma() is None and again.rows() == {}
+    again.remove()
+    assert not path.exists()

@@ -34,11 +34,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formation_dfd.campaigns.run_level import clopper_pearson, fit_run_level
+
+if TYPE_CHECKING:
+    from formation_dfd.campaigns.rule_store import PartialRuns
 
 __all__ = [
     "RuleComparisonSettings",
@@ -440,9 +443,14 @@ def run_all(
     settings: RuleComparisonSettings,
     workers: int = 2,
     progress: Callable[[str, int, int], None] | None = None,
+    partial: PartialRuns | None = None,
 ) -> tuple[list[dict], list[dict], dict[int, float]]:
     """Fly the comparison's runs on ``workers`` processes: σ from the first calibration runs,
-    then every run's rule rows. Returns (runs, rows, σ per design class)."""
+    then every run's rule rows. Returns (runs, rows, σ per design class).
+
+    ``partial``: where σ and each row are kept as they come back; what it holds already is not
+    flown again (a row depends only on its run, the settings and σ, so a resumed comparison
+    gives the same rows)."""
     import concurrent.futures as cf
     import functools
     import multiprocessing as mp
@@ -453,24 +461,37 @@ def run_all(
     graph = sc.formation_graph()
     watched = sorted({j for v in range(1, sc.n_vehicles + 1) for j in graph.predecessors_of(v)})
     runs = rule_run_params(settings, watched)
+    sigma = partial.sigma() if partial is not None else None
+    done_rows = partial.rows() if partial is not None and sigma is not None else {}
     ctx = mp.get_context("fork")
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        first = runs[:SIGMA_RUNS]
-        sums: dict[int, list[float]] = {}
-        done = 0
-        for row in pool.map(functools.partial(fly_rule_run, settings=settings, sigma=None), first):
-            for c, (sq, n) in row["sums"].items():
-                acc = sums.setdefault(int(c), [0.0, 0.0])
-                acc[0] += sq
-                acc[1] += n
-            done += 1
-            if progress:
-                progress("sigma", done, len(first))
-        sigma = {c: math.sqrt(sq / n) for c, (sq, n) in sums.items() if n > 0}
-        rows = []
+        if sigma is None:
+            first = runs[:SIGMA_RUNS]
+            sums: dict[int, list[float]] = {}
+            done = 0
+            sigma_runs = pool.map(
+                functools.partial(fly_rule_run, settings=settings, sigma=None), first
+            )
+            for row in sigma_runs:
+                for c, (sq, n) in row["sums"].items():
+                    acc = sums.setdefault(int(c), [0.0, 0.0])
+                    acc[0] += sq
+                    acc[1] += n
+                done += 1
+                if progress:
+                    progress("sigma", done, len(first))
+            sigma = {c: math.sqrt(sq / n) for c, (sq, n) in sums.items() if n > 0}
+            if partial is not None:
+                partial.set_sigma(sigma)
+        todo = [i for i in range(len(runs)) if i not in done_rows]
         fly = functools.partial(fly_rule_run, settings=settings, sigma=sigma)
-        for i, row in enumerate(pool.map(fly, runs, chunksize=4), start=1):
-            rows.append(row)
+        for n, (i, row) in enumerate(
+            zip(todo, pool.map(fly, [runs[i] for i in todo], chunksize=4), strict=True),
+            start=len(runs) - len(todo) + 1,
+        ):
+            done_rows[i] = row
+            if partial is not None:
+                partial.add(i, row)
             if progress:
-                progress("runs", i, len(runs))
-    return runs, rows, sigma
+                progress("runs", n, len(runs))
+    return runs, [done_rows[i] for i in range(len(runs))], sigma

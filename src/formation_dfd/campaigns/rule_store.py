@@ -13,6 +13,9 @@ The file is SQLite (``DIR/rules_runs.sqlite``), two tables::
     runs(idx INTEGER PRIMARY KEY, params TEXT, row TEXT)   one run each, in flight order (JSON)
 
 It is written into the folder's staging copy, whole, before the folder replaces the old one.
+While the runs are flown, each is kept as it comes back in ``.DIR.rules-partial.sqlite`` beside
+the folder (:class:`PartialRuns`): a stopped ``formation-dfd rules`` resumes from there, and
+the file is removed once the folder is whole.
 
 >>> from formation_dfd.campaigns.rule_store import STORE_FORMAT, STORE_NAME
 >>> STORE_NAME, STORE_FORMAT
@@ -29,7 +32,15 @@ from typing import Any
 
 from formation_dfd.errors import FormationDFDError
 
-__all__ = ["STORE_FORMAT", "STORE_NAME", "RuleStoreError", "read_rule_runs", "write_rule_runs"]
+__all__ = [
+    "STORE_FORMAT",
+    "STORE_NAME",
+    "PartialRuns",
+    "RuleStoreError",
+    "partial_path",
+    "read_rule_runs",
+    "write_rule_runs",
+]
 
 STORE_NAME = "rules_runs.sqlite"
 STORE_FORMAT = "formation-dfd rule runs 1"
@@ -146,3 +157,96 @@ def read_rule_runs(
     rows = [json.loads(r) for _, r in stored]
     sigma = {int(c): float(s) for c, s in meta["sigma"].items()}
     return meta["settings"], runs, rows, sigma
+
+
+class PartialRuns:
+    """The runs of a comparison not yet finished, kept in SQLite beside its folder, so that the
+    same command, stopped, resumes where it was: σ once computed, then each run's row as it
+    comes back (committed one by one).
+
+    A file made for other settings is started over. :meth:`remove` deletes it once the
+    folder is written whole.
+
+    Parameters
+    ----------
+    path : path
+        The file (``.DIR.rules-partial.sqlite`` beside ``DIR``: :func:`partial_path`).
+    settings : dict
+        :meth:`RuleComparisonSettings.to_dict` of the comparison.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = pathlib.Path(d) / "part.sqlite"
+    ...     part = PartialRuns(p, {"rate": 0.001})
+    ...     part.set_sigma({0: 0.012})
+    ...     part.add(3, {"status": "complete"})
+    ...     part.close()
+    ...     again = PartialRuns(p, {"rate": 0.001})
+    ...     again.sigma(), again.rows()
+    ({0: 0.012}, {3: {'status': 'complete'}})
+    """
+
+    def __init__(self, path: str | Path, settings: dict[str, Any]) -> None:
+        self.path = Path(path)
+        wanted = json.dumps(settings, sort_keys=True)
+        try:
+            self._con = self._open(wanted)
+        except sqlite3.DatabaseError:  # damaged (a disk full, a kill mid-write): start over
+            self.path.unlink(missing_ok=True)
+            self._con = self._open(wanted)
+
+    def _open(self, wanted: str) -> sqlite3.Connection:
+        con = sqlite3.connect(self.path)
+        with con:
+            con.execute("CREATE TABLE IF NOT EXISTS meta(key TEXT PRIMARY KEY, value TEXT)")
+            con.execute("CREATE TABLE IF NOT EXISTS runs(idx INTEGER PRIMARY KEY, row TEXT)")
+            got = con.execute("SELECT value FROM meta WHERE key = 'settings'").fetchone()
+            if got is None or got[0] != wanted:
+                con.execute("DELETE FROM runs")
+                con.execute("DELETE FROM meta")
+                con.execute("INSERT INTO meta VALUES ('settings', ?)", (wanted,))
+        return con
+
+    def sigma(self) -> dict[int, float] | None:
+        """σ per design class, if the σ runs were flown."""
+        got = self._con.execute("SELECT value FROM meta WHERE key = 'sigma'").fetchone()
+        return None if got is None else {int(c): float(s) for c, s in json.loads(got[0]).items()}
+
+    def set_sigma(self, sigma: dict[int, float]) -> None:
+        """Keep σ (float JSON round-trips exactly: a resumed comparison flies the same rows)."""
+        with self._con:
+            self._con.execute(
+                "INSERT OR REPLACE INTO meta VALUES ('sigma', ?)",
+                (json.dumps({str(c): s for c, s in sigma.items()}),),
+            )
+
+    def rows(self) -> dict[int, dict[str, Any]]:
+        """The rows recorded so far, by run index."""
+        return {i: json.loads(r) for i, r in self._con.execute("SELECT idx, row FROM runs")}
+
+    def add(self, index: int, row: dict[str, Any]) -> None:
+        """Record run ``index``'s row."""
+        with self._con:
+            self._con.execute("INSERT OR REPLACE INTO runs VALUES (?, ?)", (index, json.dumps(row)))
+
+    def close(self) -> None:
+        self._con.close()
+
+    def remove(self) -> None:
+        """Close and delete the file."""
+        self.close()
+        self.path.unlink(missing_ok=True)
+
+
+def partial_path(out: str | Path) -> Path:
+    """Where the unfinished runs of the comparison written to ``out`` are kept: beside it.
+
+    Examples
+    --------
+    >>> partial_path("results/rules").as_posix()
+    'results/.rules.rules-partial.sqlite'
+    """
+    out = Path(out)
+    return out.parent / f".{out.name}.rules-partial.sqlite"

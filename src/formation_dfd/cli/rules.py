@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from formation_dfd.errors import CommandFailed, FormationDFDError
+from formation_dfd.interrupts import Interrupted
 
 __all__ = ["add_arguments", "run_from_args"]
 
@@ -143,6 +144,18 @@ def run_from_args(args: argparse.Namespace) -> int:
         doc = compare_rules(settings, args.out, workers=args.workers)
     except OSError as exc:
         raise CommandFailed(f"could not write {args.out}: {exc.strerror or exc}") from None
+    except Interrupted as exc:
+        if args.out is None:
+            raise
+        from formation_dfd.campaigns.rule_store import partial_path
+
+        print(
+            f"formation-dfd rules: interrupted by {exc.signal_name}; stopped, every finished "
+            f"run is kept in {partial_path(args.out)} (the same command resumes; "
+            f"{args.out} is as it was)",
+            file=sys.stderr,
+        )
+        return exc.exit_status
     for rule, d in doc["rules"].items():
         fa = d["false_alarm"]
         parts = [f"{rule}: false alarms {fa['k']}/{fa['n']}"]

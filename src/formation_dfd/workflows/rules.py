@@ -34,7 +34,13 @@ from formation_dfd.campaigns.rule_comparison import (
     compare_rule_runs,
     run_all,
 )
-from formation_dfd.campaigns.rule_store import STORE_NAME, read_rule_runs, write_rule_runs
+from formation_dfd.campaigns.rule_store import (
+    STORE_NAME,
+    PartialRuns,
+    partial_path,
+    read_rule_runs,
+    write_rule_runs,
+)
 from formation_dfd.campaigns.worker import json_ready
 from formation_dfd.results.folder import check_replaceable, staged_folder
 
@@ -60,7 +66,10 @@ def compare_rules(
     settings : RuleComparisonSettings
         Scenario, numbers of runs, fault kinds, target rate per run, the rules' settings.
     out : path, optional
-        The folder to write (``rules.json``, ``summary.md``, two figures), whole or not at all.
+        The folder to write (``rules.json``, ``summary.md``, ``rules_runs.sqlite``, two
+        figures), whole or not at all. Each run is kept as it comes back beside it
+        (``.DIR.rules-partial.sqlite``), so that the same call, stopped, resumes there; the
+        file is removed once the folder is whole.
     workers : int
         Processes that fly the runs.
     progress : bool
@@ -100,12 +109,26 @@ def compare_rules(
             what = "σ runs" if stage == "sigma" else "runs"
             print(f"\r{what}: {done}/{total}", end="\n" if done == total else "", file=sys.stderr)
 
-    runs, rows, sigma = run_all(settings, workers, report)
-    doc = {"format": FORMAT, **compare_rule_runs(settings, runs, rows, sigma)}
+    partial = None
     if out is not None:
-        with staged_folder(out, SUMMARY_NAME, WRITTEN_BY) as tmp:
-            write_rule_runs(tmp / STORE_NAME, settings.to_dict(), runs, rows, sigma)
-            _write_document(doc, tmp, figures=True)
+        partial_path(out).parent.mkdir(parents=True, exist_ok=True)
+        partial = PartialRuns(partial_path(out), settings.to_dict())
+        kept = len(partial.rows()) if partial.sigma() is not None else 0
+        if kept and progress:
+            print(f"resuming: {kept} runs recorded by an earlier start", file=sys.stderr)
+    try:
+        runs, rows, sigma = run_all(settings, workers, report, partial)
+        doc = {"format": FORMAT, **compare_rule_runs(settings, runs, rows, sigma)}
+        if out is not None:
+            with staged_folder(out, SUMMARY_NAME, WRITTEN_BY) as tmp:
+                write_rule_runs(tmp / STORE_NAME, settings.to_dict(), runs, rows, sigma)
+                _write_document(doc, tmp, figures=True)
+    except BaseException:
+        if partial is not None:
+            partial.close()  # kept: the same command resumes from it
+        raise
+    if partial is not None:
+        partial.remove()
     return doc
 
 
