@@ -119,10 +119,15 @@ def snapshot():
 
 
 started = time.monotonic()
-for seed in (0, 1):  # the first call imports and loads the loop; the second is the timeline
+windows = []
+for seed in (0, 1, 2):  # the first call imports and loads the loop; the others time it
     status, lines, _ = call(seed)
     assert status == 0, lines
-write = (at(lines, "leader:"), at(lines, "results written"))
+    windows.append((at(lines, "leader:"), at(lines, "results written")))
+# The write window is the shorter of the two timed calls': one of them can take a pause (a
+# collection, the machine's load) that the trials' writes do not, and signals aimed past
+# the end of their write arrive after main() has returned (a CI run once saw 6 of 7 so).
+write = min(windows[1:], key=lambda w: w[1] - w[0])
 total = lines[-1][0]
 trials = []
 for k in range(n):
