@@ -82,9 +82,11 @@ def test_a_higher_target_rate_lowers_every_rules_thresholds(tmp_path):
         assert loose["rules"][rule]["factor"] < strict["rules"][rule]["factor"]
 
 
-def test_a_horizon_beyond_the_flown_one_is_refused(tmp_path):
+def test_a_horizon_beyond_the_flown_one_or_a_rate_out_of_range_is_refused(tmp_path):
     folder = _store(tmp_path / "rules")
-    with pytest.raises(ValueError, match=r"--horizon must lie in \(0, 10\] s"):
+    with pytest.raises(ValueError, match=r"--target-rate: 1.5 must lie strictly between 0 and 1"):
+        analyze_rules(folder, target_rate=1.5, write=False)
+    with pytest.raises(ValueError, match=r"--horizon: at most 10 s"):
         analyze_rules(folder, horizon_s=20.0, write=False)
 
 

@@ -87,14 +87,11 @@ def analyze_campaign(
     formation_dfd.campaigns.analysis.CampaignError: no-campaign-here: no such folder; ...
     """
 
-    check_options(
-        DEFAULT_TARGET_RATE if target_rate is None else target_rate,
-        DEFAULT_HORIZON_S if horizon_s is None else horizon_s,
-    )
     if is_rules_folder(folder) and not (Path(folder) / DB_NAME).exists():
         return analyze_rules(folder, target_rate, horizon_s, write=write, figures=figures)
     target_rate = DEFAULT_TARGET_RATE if target_rate is None else target_rate
     horizon_s = DEFAULT_HORIZON_S if horizon_s is None else horizon_s
+    check_options(target_rate, horizon_s)
     meta, runs = load_campaign(folder)
     out = Path(folder) / ANALYSIS_DIR
     if write:

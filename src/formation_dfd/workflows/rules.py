@@ -207,17 +207,16 @@ def analyze_rules(
     ...
     formation_dfd.campaigns.rule_store.RuleStoreError: no-such-folder/rules_runs.sqlite: ...
     """
-    from formation_dfd.campaigns.analysis import ANALYSIS_DIR, CampaignError
+    from formation_dfd.campaigns.analysis import ANALYSIS_DIR, CampaignError, check_options
 
     stored, runs, rows, sigma = read_rule_runs(Path(folder) / STORE_NAME)
     flown_horizon = float(stored["horizon_s"])
-    rate = float(stored["rate"]) if target_rate is None else float(target_rate)
-    horizon = flown_horizon if horizon_s is None else float(horizon_s)
-    if not 0.0 < rate < 1.0:
-        raise CampaignError(f"--target-rate must lie in (0, 1) (got {rate!r})")
-    if not 0.0 < horizon <= flown_horizon:
+    rate = float(stored["rate"]) if target_rate is None else target_rate
+    horizon = flown_horizon if horizon_s is None else horizon_s
+    check_options(rate, horizon)
+    if horizon > flown_horizon:
         raise CampaignError(
-            f"--horizon must lie in (0, {flown_horizon:g}] s: the runs of {folder} keep each "
+            f"--horizon: at most {flown_horizon:g} s, as the runs of {folder} keep each "
             f"statistic for {flown_horizon:g} s after the onset (got {horizon!r}); fly them "
             "again with a longer 'formation-dfd rules --horizon'"
         )
