@@ -86,14 +86,38 @@ def test_random_draws_come_from_the_seed(campaign_file):
     }
     every = runs(spec_from_dict(data))
     assert len(every) == 2 * (1 + 2) * 30
-    by_seed = collections.defaultdict(set)
+    by_seed_vehicle = collections.defaultdict(set)
     for p in every:
         (fault,) = p["faults"]
-        by_seed[p["seed"]].add((fault["motor"], fault["time"]))
+        by_seed_vehicle[p["seed"], fault["vehicle"]].add((fault["motor"], fault["time"]))
         assert 100.0 <= fault["time"] <= 200.0
-    # One draw per seed, shared by the vehicles and kinds of that seed (a paired design).
-    assert all(len(v) == 1 for v in by_seed.values())
-    assert len({next(iter(v)) for v in by_seed.values()}) > 20
+    # One draw per seed and vehicle, shared by the kinds and sizes (a paired comparison of the
+    # kinds) ...
+    assert all(len(v) == 1 for v in by_seed_vehicle.values())
+    draws = {k: next(iter(v)) for k, v in by_seed_vehicle.items()}
+    # ... and each vehicle draws its own: the two vehicles' 30 times are nearly 60 distinct
+    # floats (60 uniform draws rounded to 10^4 steps of 10 ms collide 0.18 times on average;
+    # with one draw per seed there would be 30).
+    assert len({t for _, t in draws.values()}) >= 58
+    assert sum(draws[s, 2][0] != draws[s, 3][0] for s in range(30)) > 15
+
+
+def test_a_sweep_draws_motors_as_often_as_vehicles_times_seeds():
+    # The paper-mc sweep's shape: 8 watched vehicles, 20 seeds. Each of the 160 hardovers has
+    # its own motor; with one draw per seed (the old scheme) motor 3 came out 72 times of 160.
+    # Binomial(160, 1/4): mean 40, sd 5.5; 40 +- 20 holds with probability 1 - 4e-4 per motor.
+    data = {
+        "scenario": "paper",
+        "seeds": {"count": 20},
+        "faulty": "watched",
+        "motor": "random",
+        "fault_time": {"range": [60.0, 240.0]},
+        "fault_kind": ["hardover"],
+    }
+    every = runs(spec_from_dict(data))
+    motors = collections.Counter(p["faults"][0]["motor"] for p in every)
+    assert len(every) == 160 and set(motors) == {1, 2, 3, 4}
+    assert all(20 <= n <= 60 for n in motors.values()), motors
 
 
 def test_axes_multiply():
@@ -152,23 +176,25 @@ def test_a_set_fails_in_one_run():
     assert sum(a["motor"] != b["motor"] or a["time"] != b["time"] for a, b in pairs) > 30
 
 
-def test_draws_depend_on_the_seed_and_the_fault_index_alone():
-    single = runs(spec_from_dict({**SETS, "faulty": [2, 5]}))
+def test_draws_depend_on_the_seed_and_the_vehicle_alone():
+    single = runs(spec_from_dict({**SETS, "faulty": [2, 5, 6]}))
     sets = runs(spec_from_dict({**SETS, "faulty": [[2, 6], [1, 4, 5]]}))
 
-    def draws(every, index):
+    def draws(every):
         return {
-            (p["seed"], p["faults"][index]["motor"], p["faults"][index]["time"])
+            (p["seed"], f["vehicle"], f["kind"]): (f["motor"], f["time"])
             for p in every
-            if len(p["faults"]) > index
+            for f in p["faults"]
         }
 
-    # Fault 0 of a set draws what a single fault of its seed draws (bit for bit: the same
-    # floats), whatever its vehicle; fault 1 of both sets draws the same too.
-    assert draws(sets, 0) == draws(single, 0)
-    assert len(draws(sets, 1)) == 40
-    assert draws(sets, 1) == draws([p for p in sets if len(p["faults"]) == 3], 1)
-    assert not draws(sets, 1) & draws(sets, 0)
+    # A vehicle's fault in a set draws what a single fault of that vehicle draws with the same
+    # seed (bit for bit: the same floats), whatever the set's other vehicles.
+    alone, together = draws(single), draws(sets)
+    shared = alone.keys() & together.keys()
+    assert {v for _, v, _ in shared} == {2, 5, 6}
+    assert all(alone[k] == together[k] for k in shared)
+    # Two vehicles of one seed draw apart.
+    assert sum(together[s, 2, "hardover"] != together[s, 6, "hardover"] for s in range(40)) > 30
 
 
 def test_a_set_of_one_is_its_vehicle():

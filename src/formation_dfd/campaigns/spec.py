@@ -24,18 +24,22 @@ part takes the top-level axes and seeds and replaces those it gives.
 
 :func:`runs` expands a spec to the canonical params of docs (mc-schema): one dict per run,
 deterministic (same spec, same list, same order). Values drawn per run (``motor = "random"``,
-a ``fault_time`` range) come from a generator seeded with the run's seed alone, so that the
-runs of one seed share their draw across faulty vehicles and kinds (a paired comparison).
+a ``fault_time`` range) come from a generator seeded with the run's seed and the faulty
+vehicle, so that the runs of one seed and vehicle share their draw across kinds, sizes and the
+other axes (a paired comparison of the kinds), while each vehicle draws its own. (Until
+issue 16's last campaigns the draw was the seed's alone, shared by every vehicle: a sweep of 20
+seeds over 8 vehicles then held 20 motors and times, not 160, and its pooled delays leaned on
+them; ``DRAWS`` names the scheme, and is part of what a store keeps of its spec, so that a
+folder of the old draws is not resumed with the new ones.)
 
 **Simultaneous faults.** An item of ``faulty`` is a vehicle (one run per vehicle) or a list of
 vehicles, a *set* that fails in the same run: ``faulty = [[2, 6]]`` flies the paper's two
 hardovers together, ``faulty = [2, 6]`` one at a time, ``faulty = [1, [2, 6]]`` both designs.
 Every fault of a set takes the same combination of ``motor``, ``fault_time``, ``fault_kind``
-and ``fault_size``; a random motor or time is drawn per fault: fault ``i`` of a run (its
-vehicles in increasing order) takes the ``i``-th (motor, time) pair of the seed's stream, so
-that a single-fault run draws exactly what it drew before sets existed, and the first fault of
-a set what a single fault of the same seed draws. A run's params carry its faults as a list
-(``"faults"``, empty when fault-free), ordered by vehicle.
+and ``fault_size``; a random motor or time is drawn per fault, from its vehicle's stream: the
+fault of vehicle v in a set draws exactly what a single fault of v draws with the same seed.
+A run's params carry its faults as a list (``"faults"``, empty when fault-free), ordered by
+vehicle.
 """
 
 from __future__ import annotations
@@ -535,6 +539,7 @@ def spec_document(spec: CampaignSpec) -> dict[str, Any]:
             "name": spec.name,
             "scenario": spec.scenario,
             "parts": parts,
+            "draws": DRAWS,
             "base_scenario": base.model_dump(mode="json"),
         }
     )
@@ -572,10 +577,14 @@ def _model_error(axis: ModelErrorAxis) -> dict[str, float] | None:
     return None if all(v == 0.0 for v in d.values()) else {k: float(v) for k, v in d.items()}
 
 
-def _draw(seed: int) -> np.random.Generator:
+# The draw scheme (module docstring), kept in the store's spec document.
+DRAWS = "seed-and-vehicle"
+
+
+def _draw(seed: int, vehicle: int) -> np.random.Generator:
     # A stream of its own (the simulator seeds default_rng(seed) itself): the tag keeps the
     # draws apart from the run's noise.
-    return np.random.default_rng([seed, 0x6D63])
+    return np.random.default_rng([seed, 0x6D63, vehicle])
 
 
 def runs(spec: CampaignSpec) -> list[dict[str, Any]]:
@@ -650,12 +659,11 @@ def _faults(
 ) -> list[dict[str, Any]]:
     """The faults of one run: one per vehicle of the set (increasing ids), each with its own
     draw of a random motor and time (module docstring)."""
-    rng = _draw(seed)
     out = []
     for vehicle in vehicles:
-        # Both draws are always made, in this order, fault after fault: a run's motor does not
-        # depend on whether its time is drawn too, and fault i of any run of this seed draws
-        # the same pair (the first fault exactly what a single fault draws).
+        rng = _draw(seed, vehicle)
+        # Both draws are always made, in this order: a run's motor does not depend on whether
+        # its time is drawn too.
         motor_draw = int(rng.integers(1, 5))
         u = float(rng.random())
         motor = motor_draw if axes["motor"] == "random" else int(axes["motor"])
