@@ -15,7 +15,14 @@ pair's residue it evaluates four tests of a step in the watched vehicle's accele
 * ``bias-free``: the plain GLR of r − β v, β fitted per pair on the calibration runs' straight
   legs (v the watched vehicle's true velocity through a 1 s low-pass), against a threshold set
   apart from 10 m before a corner of the plan to 15 m after it;
-* ``both``: ``plain`` at half the rate or ``bias-free`` at a quarter per zone.
+* ``both``: ``plain`` at half the rate or ``bias-free`` at a quarter per zone;
+* ``along-track``: the bias-free residue with the bias taken from the *plan* (r − β n, n the
+  plan's velocity at the watched vehicle's look-ahead point through the plan channel's lag
+  τ_n and low-pass τ_v, which the watcher knows on board and the fault does not move), its
+  component along n, tested alone (two-sided, one axis) against the same two zones;
+* ``plain + along-track``: ``plain`` at half the rate or ``along-track`` at a quarter per zone;
+* ``plain + along + cross``: the same with the cross-track component too, at a third of the
+  rate for ``plain`` and a sixth per zone for each component.
 
 Thresholds are per pair at 1e-3 false alarms per run by the run-level Gumbel fit
 (:func:`formation_dfd.campaigns.run_level.fit_run_level`) on the calibration runs; the
@@ -113,8 +120,40 @@ def arcs_on_plan(xy, vertices, cumulative, closed):
     return arc
 
 
+def plan_nominal(xy, sc, path, cumulative, length, dt):
+    """The plan's velocity (m/s, (k, 2)) at the look-ahead point of the watched vehicle's
+    positions ``xy`` (its nearest point on the plan plus ``feedforward_lookahead``), through the
+    plan channel's lag τ_n and low-pass τ_v (docs/detection.md, D13; the segment's own velocity,
+    without the channel's averaging window)."""
+    from scipy.signal import lfilter
+
+    from formation_dfd.guidance.laws import plan_velocity_table
+
+    vertices = np.asarray(path.vertices, float)
+    table = plan_velocity_table(vertices, path.closed, sc.trajectory.speed)
+    ahead = arcs_on_plan(xy, vertices, cumulative, path.closed) + sc.guidance.feedforward_lookahead
+    ahead = ahead % length if path.closed else np.minimum(ahead, length - 1e-9)
+    segment = np.clip(np.searchsorted(cumulative, ahead, side="right") - 1, 0, len(table) - 1)
+    nominal = table[segment]
+    for tau in (sc.detection.plan_lag, sc.detection.plan_filter):
+        e = math.exp(-dt / tau)
+        nominal = lfilter([1.0 - e], [1.0, -e], nominal, axis=0)
+    return nominal
+
+
+def components(r, n):
+    """The residue's components (m) along the plan's direction n and across it, each as the
+    first axis of an (k, 2) array whose second is zero (a one-axis GLR)."""
+    u = n / np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-9)[:, None]
+    along, cross = np.zeros_like(r), np.zeros_like(r)
+    along[:, 0] = r[:, 0] * u[:, 0] + r[:, 1] * u[:, 1]
+    cross[:, 0] = -r[:, 0] * u[:, 1] + r[:, 1] * u[:, 0]
+    return along, cross
+
+
 def fly(params):
-    """One run: per pair its residue, signature, the watched vehicle's velocity and zone."""
+    """One run: per pair its residue, signature, the watched vehicle's velocity, the plan's
+    nominal velocity for it and its zone."""
     from scipy.signal import lfilter
 
     from formation_dfd.campaigns.spec import flight_scenario
@@ -153,6 +192,7 @@ def fly(params):
                     "r": np.where((watched == j)[:, None], tr.residue[:, v, m, :], np.nan),
                     "g": acceleration_signature(tables.chains[row], steps, dt),
                     "v": lfilter([1.0 - e], [1.0, -e], vel, axis=0),
+                    "n": plan_nominal(xy, sc, path, cumulative, length, dt),
                     "zone": corner_zone(
                         arcs_on_plan(xy, vertices, cumulative, path.closed), corners, length
                     ),
@@ -161,13 +201,17 @@ def fly(params):
 
 
 def statistics(run, beta):
-    """Per pair: the plain, projected and bias-free G (the last two None without β)."""
+    """Per pair: the plain, projected, bias-free, along- and cross-track G."""
     out = {}
     for p, x in run["pairs"].items():
+        b, b_plan = beta[p]
+        along, cross = components(x["r"] - b_plan * x["n"], x["n"])
         out[p] = {
             "plain": glr(x["r"], x["g"], 0),
             "projected": glr(x["r"], x["g"], BIAS_WINDOW),
-            "free": None if beta is None else glr(x["r"] - beta[p] * x["v"], x["g"], 0),
+            "free": glr(x["r"] - b * x["v"], x["g"], 0),
+            "along": glr(along, x["g"], 0),
+            "cross": glr(cross, x["g"], 0),
             "zone": x["zone"],
         }
     return out
@@ -180,12 +224,19 @@ def fly_and_fit_beta(params):
     sums = {}
     for p, x in run["pairs"].items():
         ok = armed & ~x["zone"] & np.isfinite(x["r"]).all(axis=1)
-        sums[p] = (float(np.sum(x["r"][ok] * x["v"][ok])), float(np.sum(x["v"][ok] ** 2)))
+        r, v, n = x["r"][ok], x["v"][ok], x["n"][ok]
+        sums[p] = (
+            float(np.sum(r * v)),
+            float(np.sum(v**2)),
+            float(np.sum(r * n)),
+            float(np.sum(n**2)),
+        )
     return params, sums
 
 
 def peaks_of(params_beta):
-    """A fault-free run's peaks per pair: plain, projected, bias-free on the legs and at corners."""
+    """A fault-free run's peaks per pair: plain and projected; bias-free, along- and
+    cross-track on the legs and at corners apart."""
     params, beta = params_beta
     run = fly(params)
     armed = run["t"] >= ARMED_S
@@ -195,9 +246,10 @@ def peaks_of(params_beta):
         out[p] = {
             "plain": float(np.nanmax(np.where(armed, s["plain"], 0.0))),
             "projected": float(np.nanmax(np.where(armed, s["projected"], 0.0))),
-            "free_leg": float(np.nanmax(np.where(armed & ~z, s["free"], 0.0))),
-            "free_corner": float(np.nanmax(np.where(armed & z, s["free"], 0.0))),
         }
+        for key in ("free", "along", "cross"):
+            out[p][f"{key}_leg"] = float(np.nanmax(np.where(armed & ~z, s[key], 0.0)))
+            out[p][f"{key}_corner"] = float(np.nanmax(np.where(armed & z, s[key], 0.0)))
     return out
 
 
@@ -213,7 +265,7 @@ def traces_after(params_beta):
     return {
         "pair": p,
         "t": run["t"][sel] - t0,
-        **{k: s[k][sel] for k in ("plain", "projected", "free", "zone")},
+        **{k: s[k][sel] for k in ("plain", "projected", "free", "along", "cross", "zone")},
     }
 
 
@@ -241,12 +293,13 @@ def main() -> None:
         fitted = pool.map(fly_and_fit_beta, cal, chunksize=2)
         num: dict = {}
         for _, sums in fitted:
-            for p, (a, b) in sums.items():
-                acc = num.setdefault(p, [0.0, 0.0])
-                acc[0] += a
-                acc[1] += b
-        beta = {p: a / b for p, (a, b) in num.items()}
-        print("beta (s):", {f"{w}->{j}": round(b, 4) for (w, j), b in sorted(beta.items())})
+            for p, terms in sums.items():
+                acc = num.setdefault(p, np.zeros(4))
+                acc += terms
+        beta = {p: (a[0] / a[1], a[2] / a[3]) for p, a in num.items()}
+        for k, name in enumerate(("velocity", "plan")):
+            fitted_beta = {f"{w}->{j}": round(b[k], 4) for (w, j), b in sorted(beta.items())}
+            print(f"beta on the {name} (s):", fitted_beta)
         peaks = pool.map(peaks_of, [(p, beta) for p in cal + val], chunksize=2)
         after = pool.map(traces_after, [(p, beta) for p in hard], chunksize=2)
     pairs = sorted(peaks[0])
@@ -274,10 +327,20 @@ def main() -> None:
     h_plain = thresholds("plain", RATE / 2)
     h_leg, h_corner = thresholds("free_leg", RATE / 4), thresholds("free_corner", RATE / 4)
 
+    def zoned(a, key, leg, corner):
+        return a[key] >= np.where(a["zone"], corner[a["pair"]], leg[a["pair"]])
+
     def free_crossed(a, leg, corner):
-        return a["free"] >= np.where(a["zone"], corner[a["pair"]], leg[a["pair"]])
+        return zoned(a, "free", leg, corner)
 
     free_limits = [("free_leg", j_leg), ("free_corner", j_corner)]
+    al, ac = thresholds("along_leg", RATE / 2), thresholds("along_corner", RATE / 2)
+    hl, hc = thresholds("along_leg", RATE / 4), thresholds("along_corner", RATE / 4)
+    third = thresholds("plain", RATE / 3)
+    sixth = {
+        k: thresholds(k, RATE / 6)
+        for k in ("along_leg", "along_corner", "cross_leg", "cross_corner")
+    }
     both_limits = [("plain", h_plain), ("free_leg", h_leg), ("free_corner", h_corner)]
     rows = [
         (
@@ -300,7 +363,33 @@ def main() -> None:
             false_alarms(both_limits),
             delays(lambda a: (a["plain"] >= h_plain[a["pair"]]) | free_crossed(a, h_leg, h_corner)),
         ),
+        (
+            "along-track (bias from the plan)",
+            false_alarms([("along_leg", al), ("along_corner", ac)]),
+            delays(lambda a: zoned(a, "along", al, ac)),
+        ),
+        (
+            "plain + along-track",
+            false_alarms([("plain", h_plain), ("along_leg", hl), ("along_corner", hc)]),
+            delays(lambda a: (a["plain"] >= h_plain[a["pair"]]) | zoned(a, "along", hl, hc)),
+        ),
+        (
+            "plain + along + cross",
+            false_alarms([("plain", third), *sixth.items()]),
+            delays(
+                lambda a: (
+                    (a["plain"] >= third[a["pair"]])
+                    | zoned(a, "along", sixth["along_leg"], sixth["along_corner"])
+                    | zoned(a, "cross", sixth["cross_leg"], sixth["cross_corner"])
+                )
+            ),
+        ),
     ]
+    for key in ("along", "cross"):
+        for zone in ("leg", "corner"):
+            limits = thresholds(f"{key}_{zone}", RATE / 4)
+            print(f"{key}-track J_th on the {zone}s at a quarter of the rate (m):", _named(limits))
+    print("plain J_th at half the rate (m):", _named(h_plain))
     print(f"{n_cal} calibration, {n_val} validation fault-free runs; {n_hard} hardovers")
     print(f"{'evaluation':32s} {'false alarms':>13s}  hardover median / p90 / worst (s)")
     for name, fa, d in rows:
@@ -310,6 +399,10 @@ def main() -> None:
             f"{name:32s} {fa:>6d} of {n_val:<4d}  {np.median(d):.2f} / "
             f"{np.percentile(d, 90):.2f} / {worst:.2f} ({found.sum()} of {len(d)} found)"
         )
+
+
+def _named(limits):
+    return {f"{w}->{j}": round(float(v), 3) for (w, j), v in sorted(limits.items())}
 
 
 if __name__ == "__main__":

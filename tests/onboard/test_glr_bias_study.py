@@ -62,3 +62,32 @@ def test_a_constant_sets_the_plain_level_and_the_projection_removes_it(study, si
     step = r.copy()
     step[300:] += 2.0 * np.column_stack([signature[:100], np.zeros(100)])[:100]
     assert study.glr(step, signature, study.BIAS_WINDOW)[399] > 0.5
+
+
+def test_the_components_split_the_residue_along_and_across_the_plan(study):
+    rng = np.random.default_rng(3)
+    r = rng.standard_normal((50, 2))
+    heading = rng.uniform(-np.pi, np.pi, 50)
+    n = 0.7 * np.column_stack([np.cos(heading), np.sin(heading)])  # any speed: only its direction
+    along, cross = study.components(r, n)
+    # Independent: the rotation by −heading, done with complex numbers.
+    turned = (r[:, 0] + 1j * r[:, 1]) * np.exp(-1j * heading)
+    np.testing.assert_allclose(along[:, 0], turned.real, atol=1e-12)
+    np.testing.assert_allclose(cross[:, 0], turned.imag, atol=1e-12)
+    assert not along[:, 1].any() and not cross[:, 1].any()  # one-axis tests
+
+
+def test_the_plan_nominal_is_the_plan_velocity_once_the_lags_settle(study):
+    sc = load_scenario("paper")
+    path = sc.path()
+    cumulative = np.asarray(path.cumulative, float)
+    dt = sc.dt
+    # A vehicle flying the first leg of the square at the plan's speed, from 10 m to 60 m.
+    t = np.arange(0.0, 50.0, dt)
+    a, b = np.asarray(path.vertices[0], float), np.asarray(path.vertices[1], float)
+    u = (b - a) / np.hypot(*(b - a))
+    xy = a + (10.0 + sc.trajectory.speed * t)[:, None] * u
+    nominal = study.plan_nominal(xy, sc, path, cumulative, float(cumulative[-1]), dt)
+    # Two first-order lags (τ_n = 1.5 s, τ_v = 1 s) from zero: after 20 s both are within
+    # e^(−20/1.5) ≈ 2e-6 of the input, so 1e-4 m/s is loose.
+    np.testing.assert_allclose(nominal[-1], sc.trajectory.speed * u, atol=1e-4)

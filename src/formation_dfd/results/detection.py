@@ -7,8 +7,11 @@ An alarm by watcher w about vehicle j at time t is one of (docs/detection.md, D6
   forces it commanded rather than those produced, has gone wrong);
 * else ``secondary``: j was healthy but chased a faulty vehicle upstream of it, hovered, or had
   re-linked within ``RELINK_SETTLE_S`` before t (its motion answers a fault, not a fault), or
-  the watcher itself had re-linked within that time (it is closing a gap: its own navigation
-  estimate, which y is built on, is at its worst while it manoeuvres);
+  the watcher itself chased a faulty vehicle or had re-linked within that time (it is dragged
+  by the fault or closing a gap: its own navigation estimate, which y is built on, is at its
+  worst while it manoeuvres; a vehicle that watches two, its predecessor and the one before,
+  and keeps following the faulty predecessor with recovery off, alarms about the healthy one
+  before it so);
 * else ``fault_free``: a false alarm in fault-free flight.
 
 Every alarm that is not a detection is a false alarm (``false_alarms``), with its cause.
@@ -135,9 +138,11 @@ def classify_alarms(result: SimulationResult) -> list[tuple[Alarm, str]]:
 
 
 def _answers_a_fault(sample, j, w, t, chasing, roles, relinked) -> bool:
-    """Whether j's motion at t answers a fault: it chases one, hovers, or j or the watcher w
-    re-linked within RELINK_SETTLE_S."""
-    if sample is not None and (chasing[sample, j - 1] or roles[sample, j - 1] == HOVERING):
+    """Whether the alarm of w about j at t answers a fault: j or w chases one, j hovers, or j
+    or w re-linked within RELINK_SETTLE_S."""
+    if sample is not None and (
+        chasing[sample, j - 1] or chasing[sample, w - 1] or roles[sample, j - 1] == HOVERING
+    ):
         return True
     times = relinked.get(j, []) + relinked.get(w, [])
     # Strictly before: the alarm's own recovery happens at its time.
