@@ -298,7 +298,7 @@ def main() -> None:
                 acc += terms
         beta = {p: (a[0] / a[1], a[2] / a[3]) for p, a in num.items()}
         for k, name in enumerate(("velocity", "plan")):
-            fitted_beta = {f"{w}->{j}": round(b[k], 4) for (w, j), b in sorted(beta.items())}
+            fitted_beta = {f"{w}->{j}": round(float(b[k]), 4) for (w, j), b in sorted(beta.items())}
             print(f"beta on the {name} (s):", fitted_beta)
         peaks = pool.map(peaks_of, [(p, beta) for p in cal + val], chunksize=2)
         after = pool.map(traces_after, [(p, beta) for p in hard], chunksize=2)
