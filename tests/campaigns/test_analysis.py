@@ -247,8 +247,16 @@ def test_detection_probability_and_delays(doc):
     rows = {(d["kind"], d["size"], d["vehicle"]): d for d in doc["detection"]}
     hard = rows[("hardover", None, None)]
     assert (hard["detected"]["k"], hard["detected"]["n"]) == (8, 10)
-    # Delays 1..8 s: median 4.5, 90 % quantile (linear) 7.3, worst 8.
-    assert hard["delay_s"] == {"n": 8, "median": 4.5, "p90": pytest.approx(7.3), "worst": 8.0}
+    # Delays 1..8 s: median 4.5, 90 % quantile (linear) 7.3, worst 8; the median's interval
+    # is the widest pair, ranks 1 and 8 (P(B <= 0) = 1/256 <= 2.5 % < P(B <= 1) = 9/256).
+    assert hard["delay_s"] == {
+        "n": 8,
+        "median": 4.5,
+        "median_low": 1.0,
+        "median_high": 8.0,
+        "p90": pytest.approx(7.3),
+        "worst": 8.0,
+    }
     assert rows[("hardover", None, 2)]["detected"]["k"] == 8
     loe = rows[("loss_of_effectiveness", 0.5, 3)]
     assert (loe["detected"]["k"], loe["delay_s"]["worst"]) == (3, 3.0)
@@ -350,7 +358,14 @@ def test_simultaneous_faults_count_each_fault_on_its_own(tmp_path, capsys):
     pooled, two, three = rows[(2, None)], rows[(2, 2)], rows[(2, 3)]
     assert (pooled["detected"]["k"], pooled["detected"]["n"]) == (16, 20)  # 6 + 10 faults
     assert (two["detected"]["k"], two["detected"]["n"], two["together"]) == (6, 10, [3])
-    assert two["delay_s"] == {"n": 6, "median": 3.5, "p90": pytest.approx(5.5), "worst": 6.0}
+    assert two["delay_s"] == {
+        "n": 6,
+        "median": 3.5,
+        "median_low": 1.0,  # ranks 1 and 6: P(B <= 0) = 1/64 <= 2.5 %
+        "median_high": 6.0,
+        "p90": pytest.approx(5.5),
+        "worst": 6.0,
+    }
     assert (three["detected"]["k"], three["together"], three["delay_s"]["worst"]) == (10, [2], 0.5)
     (roc,) = doc["roc"]
     assert (roc["runs"], roc["fault_free_runs"], roc["faults"]) == (20, 10, 20)
@@ -464,3 +479,36 @@ def test_detections_within_10_s_and_by_the_plan_channel(tmp_path):
     assert (pooled["detected_within"]["k"], pooled["detected_within_s"]) == (2, 10.0)
     assert pooled["by_plan_channel"] == 2
     assert "| 3/4 = 75 % [19.4, 99.4] % | 2/4 = 50 %" in summary_markdown(doc)
+
+
+def test_median_interval_is_the_narrowest_symmetric_pair_of_ranks_that_covers():
+    from math import comb
+
+    from formation_dfd.campaigns.analysis import median_interval
+
+    def coverage(n, rank):
+        # P(rank <= B <= n - rank), B ~ Binomial(n, 1/2): [x_(rank), x_(n+1-rank)] holds the
+        # median when at least `rank` values fall below it and at least `rank` above.
+        return sum(comb(n, k) for k in range(rank, n - rank + 1)) / 2**n
+
+    for n in range(1, 201):
+        got = median_interval([float(k) for k in range(1, n + 1)])  # x_(r) = r
+        if got is None:
+            assert coverage(n, 1) < 0.95, n  # no pair of ranks covers at 95 %
+            continue
+        low, high = got
+        rank = int(low)
+        assert high == n + 1 - rank, n  # symmetric
+        assert coverage(n, rank) >= 0.95, n
+        assert rank + 1 > n + 1 - (rank + 1) or coverage(n, rank + 1) < 0.95, n  # narrowest
+    # The sweep's 160 hardovers (docs/detection.md §4): ranks 68 and 93.
+    assert median_interval([float(k) for k in range(1, 161)]) == (68.0, 93.0)
+
+
+def test_the_delay_table_gives_the_medians_interval():
+    from formation_dfd.campaigns.analysis import _quantiles
+
+    q = _quantiles([0.5 + 0.01 * k for k in range(40)] + [None, float("inf")])
+    assert q["n"] == 40
+    assert (q["median_low"], q["median_high"]) == pytest.approx((0.63, 0.76))  # ranks 14, 27
+    assert _quantiles([1.0, 2.0])["median_low"] is None

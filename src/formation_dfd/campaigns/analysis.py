@@ -10,7 +10,8 @@ Everything is computed from ``DIR/campaign.sqlite`` as stored (the contract of
   answers no fault, :mod:`formation_dfd.results.detection`). ``secondary`` and
   ``faulty_watcher`` alarms are counted beside them, never in them;
 * **detection** per fault kind, size, number of faults in the run and faulty vehicle: the
-  probability, and the delay's median, 90 % quantile and worst case over the detected faults.
+  probability, and the delay's median (with its distribution-free 95 % interval,
+  :func:`median_interval`), 90 % quantile and worst case over the detected faults.
   Every fault of every run is one trial, scored on its own (table ``run_faults``): the paper's
   simultaneous hardovers on 2 and 6 give one row for 2 and one for 6 (each with the other
   vehicles that failed in the same runs, ``together``), and a row pooling both;
@@ -50,6 +51,7 @@ __all__ = [
     "analyse_runs",
     "clopper_pearson",
     "load_campaign",
+    "median_interval",
     "proportion",
 ]
 
@@ -98,16 +100,60 @@ def proportion(k: int, n: int) -> dict[str, Any]:
     return {"k": int(k), "n": int(n), "rate": k / n, "low": low, "high": high}
 
 
+def median_interval(
+    values: Sequence[float], confidence: float = CONFIDENCE
+) -> tuple[float, float] | None:
+    """The distribution-free interval of the median of the law ``values`` were drawn from.
+
+    [x_(l), x_(n+1−l)], order statistics of the n sorted values, l the largest rank with
+    P(B ≤ l − 1) ≤ (1 − confidence)/2, B ~ Binomial(n, 1/2) the count of values below the
+    median: it covers the median with probability at least ``confidence`` whatever the law
+    (continuous), and no narrower symmetric pair of ranks does. None when n is too small for
+    any (n < 6 at 95 %).
+
+    Examples
+    --------
+    >>> median_interval([0.1 * k for k in range(1, 11)])  # ranks 2 and 9 of 10
+    (0.2, 0.9)
+    >>> median_interval([1.0, 2.0, 3.0]) is None
+    True
+    """
+    from scipy.stats import binom
+
+    x = sorted(values)
+    n = len(x)
+    tail = (1.0 - confidence) / 2.0
+    # binom.ppf(tail) is the smallest k with P(B <= k) >= tail: the largest l with
+    # P(B <= l - 1) <= tail is that k, or one more where P(B <= k) is exactly the tail.
+    rank = int(binom.ppf(tail, n, 0.5))
+    if binom.cdf(rank, n, 0.5) <= tail:
+        rank += 1
+    if rank < 1:
+        return None
+    return (float(x[rank - 1]), float(x[n - rank]))
+
+
 def _quantiles(values: Sequence[float]) -> dict[str, Any]:
-    """Median, 90 % quantile (linear interpolation, NumPy's default) and worst of ``values``."""
+    """Median (with :func:`median_interval`), 90 % quantile (linear interpolation, NumPy's
+    default) and worst of ``values``."""
     import numpy as np
 
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if x.size == 0:
-        return {"n": 0, "median": None, "p90": None, "worst": None}
+        return {
+            "n": 0,
+            "median": None,
+            "median_low": None,
+            "median_high": None,
+            "p90": None,
+            "worst": None,
+        }
+    interval = median_interval(x.tolist())
     return {
         "n": int(x.size),
         "median": float(np.median(x)),
+        "median_low": None if interval is None else interval[0],
+        "median_high": None if interval is None else interval[1],
         "p90": float(np.quantile(x, 0.9)),
         "worst": float(np.max(x)),
     }
@@ -674,6 +720,13 @@ def _num(x: float | None, spec: str = ".3g") -> str:
     return "–" if x is None else format(x, spec)
 
 
+def _interval_text(delay: dict[str, Any]) -> str:
+    """A median's interval as "[low, high]"; "–" without one (too few, or an older
+    analysis)."""
+    low, high = delay.get("median_low"), delay.get("median_high")
+    return "–" if low is None or high is None else f"[{_num(low)}, {_num(high)}]"
+
+
 def _table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
@@ -785,6 +838,7 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
                 "within 10 s",
                 "by the plan channel",
                 "median delay (s)",
+                "its 95 % interval (s)",
                 "90 % (s)",
                 "worst (s)",
             ],
@@ -799,6 +853,7 @@ def summary_markdown(doc: Mapping[str, Any]) -> str:
                     _pct(d.get("detected_within")),
                     str(d.get("by_plan_channel", "–")),
                     _num(d["delay_s"]["median"]),
+                    _interval_text(d["delay_s"]),
                     _num(d["delay_s"]["p90"]),
                     _num(d["delay_s"]["worst"]),
                 ]
