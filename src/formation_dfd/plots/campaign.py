@@ -79,6 +79,7 @@ def plot_peak_ratios(doc: Mapping[str, Any], samples: Mapping[str, Any], path: P
                 ax.hist(
                     v,
                     bins=bins,
+                    weights=np.full(v.size, 1.0 / v.size),
                     histtype="step",
                     lw=1.6,
                     color=COLOURS[i % len(COLOURS)],
@@ -138,7 +139,12 @@ def _together(doc: Mapping[str, Any], cid: str, kind: str, vehicle: int) -> str:
 
 def plot_delays(doc: Mapping[str, Any], samples: Mapping[str, Any], path: Path | str) -> Path:
     """Histograms of the detection delays (s after each fault's own t_f), one panel per fault
-    kind; the faults of a simultaneous set (the paper's 2 and 6) each a histogram of its own."""
+    kind; the faults of a simultaneous set (the paper's 2 and 6) each a histogram of its own.
+
+    Each histogram is the share of its own detected faults per bin, so that series of
+    different sizes read on one axis (the 160 sweep hardovers of ``paper-mc`` beside its two
+    series of 1000: in counts the sweep's two modes were a few pixels high); its size is in
+    the legend."""
     kinds = sorted({k for s in samples.values() for k in s["delays"]})
     fig = new_figure(6.8, 2.4 * max(1, len(kinds)) + 0.4)
     axes = fig.subplots(max(1, len(kinds)), 1, squeeze=False)[:, 0]
@@ -153,6 +159,7 @@ def plot_delays(doc: Mapping[str, Any], samples: Mapping[str, Any], path: Path |
                 ax.hist(
                     v,
                     bins=bins,
+                    weights=np.full(v.size, 1.0 / v.size),
                     histtype="step",
                     lw=1.6,
                     color=COLOURS[i % len(COLOURS)],
@@ -160,8 +167,8 @@ def plot_delays(doc: Mapping[str, Any], samples: Mapping[str, Any], path: Path |
                     f"{np.median(v):.2g} s, worst {np.max(v):.2g} s",
                 )
         ax.set_title(kind.replace("_", " "), fontsize=10)
-        ax.set_ylabel("faults")
-        _headroom(ax)
+        ax.set_ylabel("share of its faults")
+        ax.set_ylim(0, ax.get_ylim()[1] * 1.45)  # room above the bars for the legend
         ax.legend(fontsize=8, loc="upper right", framealpha=0.9)
         ax.grid(axis="y", color="0.9", lw=0.6)
         ax.set_axisbelow(True)
