@@ -245,9 +245,22 @@ def _s(x: float | None) -> str:
     return "–" if x is None else f"{x:.2f}"
 
 
+def _median_interval(x: Mapping[str, Any]) -> str:
+    """ " [low, high]": the median's 95 % interval, where the runs give one (and the document
+    has it: a rules.json of an earlier version does not)."""
+    low, high = x.get("median_low_s"), x.get("median_high_s")
+    return "" if low is None or high is None else f" [{low:.2f}, {high:.2f}]"
+
+
 def _rate(fa: Mapping[str, Any]) -> str:
     lo, hi = fa["interval"]
-    return f"{fa['k']} of {fa['n']} [{100 * lo:.2g}, {100 * hi:.2g}] %"
+    return f"{fa['k']} of {fa['n']} [{_percent(lo)}, {_percent(hi)}] %"
+
+
+def _percent(x: float) -> str:
+    """A proportion in percent to two significant digits, never in exponent form (100, not
+    1e+02; 0.37, 99)."""
+    return f"{float(f'{100 * x:.2g}'):g}"
 
 
 def rules_markdown(doc: Mapping[str, Any]) -> str:
@@ -264,7 +277,8 @@ def rules_markdown(doc: Mapping[str, Any]) -> str:
         f"Thresholds per pair at {st['rate']:g} false alarms per run (run-level Gumbel fit on "
         "the calibration runs); counted from "
         f"{st['armed_s']:g} s; a fault is found when a watcher of the faulty vehicle reaches "
-        f"its threshold within {st['horizon_s']:g} s. Delays: median / p90 / worst.",
+        f"its threshold within {st['horizon_s']:g} s. "
+        "Delays: median [its 95 % interval] / p90 / worst.",
         "",
     ]
     if "analysis" in doc:
@@ -292,8 +306,8 @@ def rules_markdown(doc: Mapping[str, Any]) -> str:
             cells.append(
                 "–"
                 if not x
-                else f"{x['found']}/{x['runs']}: {_s(x['median_s'])} / {_s(x['p90_s'])} / "
-                f"{_s(x['worst_s'])} s"
+                else f"{x['found']}/{x['runs']}: {_s(x['median_s'])}{_median_interval(x)} / "
+                f"{_s(x['p90_s'])} / {_s(x['worst_s'])} s"
                 + (
                     f" (size {x['size_median_m_s2']:.2g} m/s²)"
                     if x.get("size_median_m_s2") is not None
