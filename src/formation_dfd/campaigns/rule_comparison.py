@@ -272,29 +272,12 @@ def first_reach(curve: list | None, level: float) -> tuple[float | None, float |
 
 
 def _quantiles(values: Sequence[float]) -> dict[str, Any]:
-    """Median (with its distribution-free 95 % interval,
-    :func:`formation_dfd.campaigns.analysis.median_interval`), 90 % quantile and worst, s."""
-    from formation_dfd.campaigns.analysis import median_interval
+    """The delays' count, median with its 95 % interval, 90 % quantile and worst (s): the
+    campaign analysis's (:func:`formation_dfd.campaigns.analysis.median_interval`), each key
+    but the count with its unit."""
+    from formation_dfd.campaigns.analysis import _quantiles as delay_quantiles
 
-    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
-    if not x.size:
-        return {
-            "n": 0,
-            "median_s": None,
-            "median_low_s": None,
-            "median_high_s": None,
-            "p90_s": None,
-            "worst_s": None,
-        }
-    interval = median_interval(x.tolist()) or (None, None)
-    return {
-        "n": int(x.size),
-        "median_s": float(np.median(x)),
-        "median_low_s": interval[0],
-        "median_high_s": interval[1],
-        "p90_s": float(np.percentile(x, 90)),
-        "worst_s": float(np.max(x)),
-    }
+    return {k if k == "n" else f"{k}_s": v for k, v in delay_quantiles(values).items()}
 
 
 @dataclass

@@ -505,7 +505,7 @@ def _rules_rows(rules: Mapping[str, Any]) -> list[dict[str, Any]]:
         note = (
             f"Thresholds at {st['rate']:g} false alarms per run from {runs['calibration']} "
             f"fault-free runs; {fa['k']} of {fa['n']} validation runs false-alarmed "
-            f"[{100 * lo:.2g}, {100 * hi:.2g}] %. "
+            f"[{100 * lo:.3g}, {100 * hi:.3g}] %. "
             + ("; ".join(others) + " (within " + f"{st['horizon_s']:g} s). " if others else "")
             + ("Fastest of the rules at this rate. " if rules["fastest"]["rule"] == rule else "")
             + "The acceleration channel alone: the plan channel, which finds the losses in "

@@ -254,13 +254,8 @@ def _median_interval(x: Mapping[str, Any]) -> str:
 
 def _rate(fa: Mapping[str, Any]) -> str:
     lo, hi = fa["interval"]
-    return f"{fa['k']} of {fa['n']} [{_percent(lo)}, {_percent(hi)}] %"
-
-
-def _percent(x: float) -> str:
-    """A proportion in percent to two significant digits, never in exponent form (100, not
-    1e+02; 0.37, 99)."""
-    return f"{float(f'{100 * x:.2g}'):g}"
+    # Three significant digits, as the campaign analysis's: 100, not 1e+02.
+    return f"{fa['k']} of {fa['n']} [{100 * lo:.3g}, {100 * hi:.3g}] %"
 
 
 def rules_markdown(doc: Mapping[str, Any]) -> str:
