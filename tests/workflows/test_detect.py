@@ -352,6 +352,17 @@ def test_a_response_table_shapes_the_plan_channel_by_each_followers_identified_l
     tables = formation_detectors(formation)
     assert tables.pair_detector(3, 2, plan_response=responses[2]).plan.response.shape == (1, 5)
     assert tables.pair_detector(3, 2).plan.response is None  # the loop's channel
+    assert tables.plan.lookahead == 2.0  # our guidance's feed-forward look-ahead, by default
     path.write_text(head + plan + '[response]\n"3" = [1.92, 0.483]\n')
     with pytest.raises(TelemetryError, match=r"no \(omega, xi\) for vehicle 2, on the chain"):
         plan_responses(read_formation(path), 0.01)
+    # A vehicle given the plan in time reads it where it is: lookahead = 0, kept on a rewrite.
+    path.write_text(head + plan + "[response]\nlookahead = 0.0\n")
+    formation = read_formation(path)
+    assert formation.lookahead == 0.0 and formation.response == {}
+    assert formation_detectors(formation).plan.lookahead == 0.0
+    written.write_text(formation_text(formation))
+    assert read_formation(written).lookahead == 0.0
+    path.write_text(head + plan + "[response]\nlookahead = -1.0\n")
+    with pytest.raises(TelemetryError, match=r"response.lookahead = -1.0; give a distance"):
+        read_formation(path)

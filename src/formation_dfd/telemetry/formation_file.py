@@ -16,9 +16,10 @@ A TOML file::
     speed = 1.0                                    # m/s along the plan
     closed = true                                  # loop back to the first point
 
-    [response]                                     # optional: each follower's Eq. (1)
-    identification = "identify/identification.json"   # the fits of identify --telemetry
+    [response]                                     # optional: how the vehicles fly the plan
+    identification = "identify/identification.json"   # each follower's Eq. (1), identified
     # or per follower: "2" = [1.79, 0.571]         # omega (rad/s), xi
+    lookahead = 0.0                                # m: the plan is read this far ahead
 
     [detection]                                    # optional: the detectors' settings
     thresholds = "analytic"                        # or "paper", or a thresholds.json
@@ -48,7 +49,10 @@ wrote (a path relative to the formation file) or written per follower. The plan'
 then shaped by the loops of every follower between the leader and the watched vehicle (along
 each one's first predecessor), with the velocity feed-forward's zero where ``[slot]
 feedforward = "velocity"``, before the lag ``plan_lag`` (now the leader's own lag:
-docs/telemetry.md). Every follower on such a chain must have one.
+docs/telemetry.md). Every follower on such a chain must have one. ``lookahead`` is how far
+ahead of a vehicle, along its course, the plan is read for it: our guidance's feed-forward
+reads it ``feedforward_lookahead`` = 2 m ahead (docs/model.md M6), a vehicle given the plan as a
+reference in time (RotorPy's) does not read ahead, 0.
 """
 
 from __future__ import annotations
@@ -106,6 +110,8 @@ class Formation:
     plan: TrajectorySpec | None = None
     # Per follower, its Eq. (1) (omega rad/s, xi): the plan channel's nominal ([response]).
     response: dict[int, tuple[float, float]] = field(default_factory=dict)
+    # m: how far ahead along its course a vehicle reads the plan (None: our guidance's).
+    lookahead: float | None = None
 
     @property
     def vehicles(self) -> list[int]:
@@ -179,8 +185,19 @@ def formation_from_dict(doc: dict[str, Any], p: str | Path) -> Formation:
             raise TelemetryError(f"{p}: vehicle {v} follows or watches itself")
     slot = _slot(doc.get("slot", {}), p)
     plan = _plan(doc["plan"], p) if "plan" in doc else None
-    response = _response(doc.get("response", {}), p, n)
-    return Formation(str(p), n, follows, watch, dict(detection), slot, plan, response)
+    response_doc = doc.get("response", {})
+    lookahead = None
+    if isinstance(response_doc, dict) and "lookahead" in response_doc:
+        response_doc = dict(response_doc)
+        lookahead = response_doc.pop("lookahead")
+        ok = isinstance(lookahead, int | float) and not isinstance(lookahead, bool)
+        if not (ok and math.isfinite(lookahead) and lookahead >= 0):
+            raise TelemetryError(
+                f"{p}: response.lookahead = {lookahead!r}; give a distance of m >= 0"
+            )
+        lookahead = float(lookahead)
+    response = _response(response_doc, p, n)
+    return Formation(str(p), n, follows, watch, dict(detection), slot, plan, response, lookahead)
 
 
 def run_formation(path: str | Path) -> Formation:
@@ -304,9 +321,13 @@ def formation_text(formation: Formation, comment: str = "") -> str:
             plan["points"].comment("m, world frame")
             plan.add("closed", spec.closed)
         doc["plan"] = plan
-    if formation.response:
+    if formation.response or formation.lookahead is not None:
         response = tomlkit.table()
-        response.add(tomlkit.comment("each follower's Eq. (1): omega (rad/s), xi"))
+        if formation.lookahead is not None:
+            response.add("lookahead", formation.lookahead)
+            response["lookahead"].comment("m, the plan read this far ahead along the course")
+        if formation.response:
+            response.add(tomlkit.comment("each follower's Eq. (1): omega (rad/s), xi"))
         for v, (omega, xi) in sorted(formation.response.items()):
             response.add(str(v), [omega, xi])
         doc["response"] = response

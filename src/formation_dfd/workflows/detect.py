@@ -272,8 +272,11 @@ def formation_scenario(
         str(v): sorted(set(plan.follows.get(v, ())) | set(row)) for v, row in plan.watch.items()
     }
     trajectory = {} if plan.plan is None else plan.plan.model_dump()
+    # How far ahead the plan is read ([response] lookahead): our guidance's unless given.
+    guidance = {} if plan.lookahead is None else {"feedforward_lookahead": plan.lookahead}
     return load_scenario("paper").override(
         n_vehicles=plan.n_vehicles,
+        guidance=guidance,
         dt=dt,
         faults=[],
         relinks=[],
