@@ -5,12 +5,9 @@ string of N vehicles (vehicle 1 leads, each follower watches its predecessor) fe
 companion computer would feed it: at each tick of the rate, every vehicle's own position
 (``FleetDetector.update``) and every follower's relative measurement of its predecessor
 (``update_relative``), on the detectors' 0.01 s step, with the packaged design and analytic
-thresholds; ``--plan`` adds the plan channel on a 30 m square at 1 m/s, ``--response`` also
-shapes its nominal by every follower's Eq. (1) (ω = 1.9 rad/s, ξ = 0.5, the formation file's
-``[response]``: a cascade as long as the watched vehicle's depth). It prints the wall time per
-update call (µs, the mean over the run and the best of three runs), per tick for the whole
-fleet, and the share of one core that 100 Hz takes. The positions are a straight 1 m/s flight
-with 1 cm of noise: the cost does not depend on them.
+thresholds. It prints the wall time per update call (µs, the mean over the run and the best of
+three runs), per tick for the whole fleet, and the share of one core that 100 Hz takes.
+The positions are a straight 1 m/s flight with 1 cm of noise: the cost does not depend on them.
 A benchmark, not a test: nothing here asserts.
 """
 
@@ -27,29 +24,16 @@ def main() -> None:
     ap.add_argument("--vehicles", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--rate", type=float, default=100.0, help="samples per second (Hz)")
-    ap.add_argument("--plan", action="store_true", help="run the plan channel (a 30 m square)")
-    ap.add_argument(
-        "--response", action="store_true", help="with --plan: each follower's Eq. (1) too"
-    )
     args = ap.parse_args()
 
     from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
-    from formation_dfd.scenarios.schema import trajectory_from_dict
     from formation_dfd.telemetry.formation_file import Formation
-    from formation_dfd.workflows.detect import formation_detectors, plan_responses
+    from formation_dfd.workflows.detect import formation_detectors
 
     n = args.vehicles
-    square = trajectory_from_dict({"kind": "square", "side": 30.0, "speed": 1.0})
-    plan = Formation(
-        "benchmark",
-        n,
-        follows={v: (v - 1,) for v in range(2, n + 1)},
-        plan=square if args.plan or args.response else None,
-        response={v: (1.9, 0.5) for v in range(2, n + 1)} if args.response else {},
-    )
+    plan = Formation("benchmark", n, follows={v: (v - 1,) for v in range(2, n + 1)})
     dt = 0.01
     tables = formation_detectors(plan, dt=dt)
-    responses = plan_responses(plan, dt)
     rng = np.random.default_rng(0)
     ticks = int(args.seconds * args.rate)
     times = np.arange(ticks) / args.rate
@@ -58,9 +42,7 @@ def main() -> None:
 
     def fly() -> tuple[float, int]:
         watchers = {
-            w: StreamingDetector(
-                {w - 1: tables.pair_detector(w, w - 1, plan_response=responses[w - 1])}, dt
-            )
+            w: StreamingDetector({w - 1: tables.pair_detector(w, w - 1)}, dt)
             for w in range(2, n + 1)
         }
         fleet = FleetDetector(watchers)
@@ -81,10 +63,7 @@ def main() -> None:
     wall, calls = min(runs)
     per_call = wall / calls * 1e6
     per_tick = wall / ticks * 1e6
-    channels = "the residue" + (", the plan channel" if tables.plan is not None else "")
-    channels += ", each follower's Eq. (1) in its nominal" if args.response else ""
     print(f"{n} vehicles, {args.seconds:g} s at {args.rate:g} Hz: {ticks} ticks, {calls} calls")
-    print(f"  channels: {channels}")
     print(f"  per update call: {per_call:.1f} µs (best of 3 runs; mean over the run)")
     print(f"  per tick, whole fleet: {per_tick:.0f} µs")
     print(f"  one core's share at {args.rate:g} Hz: {per_tick * args.rate / 1e4:.1f} %")

@@ -15,8 +15,6 @@ from formation_dfd.onboard.plan_check import (
     corner_threshold,
     plan_start,
     plan_step,
-    response_start,
-    response_step,
 )
 from formation_dfd.trajectories.path import PlanarPath
 
@@ -144,62 +142,3 @@ def test_in_the_loop_no_plan_alarm_without_a_fault_and_none_before_it_is_armed()
     assert np.isnan(off.traces.plan_residue).all()
     # The channel is beside Eq. (13)'s residue, not in it: the same residues either way.
     np.testing.assert_array_equal(off.traces.residue, tr.residue)
-
-
-# ------------------------------------------------------------------ the response cascade
-def test_the_response_cascade_is_its_sections_filtered_in_turn():
-    # response_step against SciPy's lfilter on each section (b, [1, a1, a2]) in series, from
-    # rest, on a random input: the same recursion up to rounding (measured 1.1e-14).
-    from formation_dfd.simulation.detector_tables import response_sections
-
-    coef = response_sections([(1.8, 0.57, True), (1.9, 0.48, False), (2.0, 0.45, True)], DT)
-    u = np.random.default_rng(3).normal(size=400)
-    state = np.zeros((2, 3, 2))
-    response_start(coef, state, 1, 0.0)
-    got = np.array([response_step(coef, state, 1, x) for x in u])
-    want = u
-    for row in coef:
-        want = scipy.signal.lfilter(row[:3], np.r_[1.0, row[3:]], want)
-    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
-
-
-@pytest.mark.parametrize("feedforward", [False, True])
-def test_a_section_steps_as_the_continuous_loop_of_eq1(feedforward):
-    # Zero-order hold is exact for a step: at the samples the discrete section's step response
-    # is python-control's step response of ω²/(s² + 2ξωs + ω²) (with the feed-forward's zero
-    # 2ξω s in the numerator) to 1e-9 (measured 5e-14 and 3e-13: the solvers' rounding).
-    import control
-
-    from formation_dfd.simulation.detector_tables import response_sections
-
-    omega, xi = 1.9, 0.48
-    num = [2 * xi * omega, omega**2] if feedforward else [omega**2]
-    t = np.arange(0, 8.0, DT)
-    _, want = control.step_response(control.tf(num, [1, 2 * xi * omega, omega**2]), T=t)
-    coef = response_sections([(omega, xi, feedforward)], DT)
-    state = np.zeros((2, 1, 2))
-    response_start(coef, state, 0, 0.0)
-    got = np.array([response_step(coef, state, 0, 1.0) for _ in t])
-    # y_k answers u held from t = 0: the continuous response at t_k (y_0 = b0 = 0, both loops
-    # being strictly proper).
-    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
-
-
-def test_a_steady_cruise_leaves_the_shaped_channel_as_it_was():
-    # Started at the plan's own velocity, the cascade stays there (its DC gain is 1): the
-    # channel with a response gives the channel without one, to rounding, on a straight leg.
-    from formation_dfd.onboard.pair import PlanChannel
-    from formation_dfd.simulation.detector_tables import plan_check_tables, response_sections
-
-    scenario = fd.load_scenario("paper")
-    tables = plan_check_tables(scenario)
-    path = PlanarPath(np.array([[0.0, 0.0], [500.0, 0.0]]), False, 2.0, "line")
-    coef = response_sections([(1.8, 0.57, True), (1.9, 0.48, True)], scenario.dt)
-    plain, shaped = PlanChannel(path, tables, False), PlanChannel(path, tables, False, coef)
-    v = np.array([2.0, 0.0])
-    for channel in (plain, shaped):
-        channel.start(np.array([50.0, 0.0]), v)
-    for k in range(1, 2000):
-        y = np.array([50.0 + 2.0 * k * scenario.dt, 0.0])
-        assert shaped.step(k, y) == pytest.approx(plain.step(k, y), abs=1e-9)
-    np.testing.assert_allclose(shaped.shaped, v, atol=1e-12)

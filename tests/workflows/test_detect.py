@@ -73,13 +73,6 @@ def test_detect_on_a_log_of_a_run_finds_the_runs_alarms(flight, tmp_path, capsys
         ('follows = { "2" = 1 }\n[plan]\nspeed = 1.0\nwidth = 2', "plan.width: unknown key"),
         ('follows = { "2" = 1 }\n[plan]\nspeed = -1.0\nkind = "square"', "plan.speed: Input"),
         ('follows = { "2" = 1 }\n[slot]\nalong = "north"', "slot.along = 'north'; give one of"),
-        ('follows = { "2" = 1 }\nresponse = 2', r"\[response\]: a table, identification ="),
-        ('follows = { "2" = 1 }\n[response]\n"2" = [1.8]', r"response.2 = \[1.8\]; give \[omega"),
-        ('follows = { "2" = 1 }\n[response]\n"2" = [1.8, -0.5]', "give .omega, xi., rad/s"),
-        ('follows = { "2" = 1 }\n[response]\n"3" = [1.8, 0.5]', "response.3: no such follower"),
-        ('follows = { "2" = 1 }\n[response]\n"1" = [1.8, 0.5]', "response.1: no such follower"),
-        ('follows = { "2" = 1 }\n[response]\nidentification = "no.json"', "no file .*no.json"),
-        ('follows = { "2" = 1 }\n[response]\nidentification = 3', "the path of an identific"),
     ],
 )
 def test_a_bad_formation_file_is_refused_in_one_line(tmp_path, formation, message):
@@ -316,53 +309,3 @@ def test_with_world_fixed_slots_each_vehicle_is_held_to_its_own_copy_of_the_plan
     shifted = tables.path.vertices + np.array([0.0, -4.0])
     np.testing.assert_allclose(channel.vertices, shifted, atol=1e-12)
     assert tables.pair_detector(4, 3).plan.vertices.tolist() == tables.path.vertices.tolist()
-
-
-def test_a_response_table_shapes_the_plan_channel_by_each_followers_identified_loop(tmp_path):
-    # [response] (docs/telemetry.md): vehicle 3's watcher holds it to the plan shaped by the
-    # loops of Eq. (1) of 2 and then 3 (its chain from the leader), with the feed-forward's
-    # zero for a law that tracks its slot's velocity; the leader's watcher to the lag alone.
-    # The fits come from identify --telemetry's identification.json or are written out, and a
-    # follower of such a chain without one is refused in one line.
-    import json
-
-    import numpy as np
-
-    from formation_dfd.simulation.detector_tables import response_sections
-    from formation_dfd.telemetry.formation_file import formation_text
-    from formation_dfd.workflows.detect import formation_detectors, plan_responses
-
-    fits = [{"vehicle": 2, "omega": 1.79, "xi": 0.571}, {"vehicle": 3, "omega": 1.92, "xi": 0.483}]
-    (tmp_path / "identify").mkdir()
-    (tmp_path / "identify" / "identification.json").write_text(json.dumps({"vehicles": fits}))
-    head = 'follows = { "2" = 1, "3" = 2 }\n[slot]\nfeedforward = "velocity"\n'
-    plan = "[plan]\nkind = 'square'\nside = 30.0\nspeed = 1.0\n"
-    path = tmp_path / "f.toml"
-    path.write_text(head + plan + '[response]\nidentification = "identify/identification.json"\n')
-    formation = read_formation(path)
-    assert formation.response == {2: (1.79, 0.571), 3: (1.92, 0.483)}
-    written = tmp_path / "g.toml"
-    written.write_text(formation_text(formation))
-    assert read_formation(written).response == formation.response
-    responses = plan_responses(formation, 0.01)
-    assert responses[1] is None
-    np.testing.assert_array_equal(
-        responses[3], response_sections([(1.79, 0.571, True), (1.92, 0.483, True)], 0.01)
-    )
-    tables = formation_detectors(formation)
-    assert tables.pair_detector(3, 2, plan_response=responses[2]).plan.response.shape == (1, 5)
-    assert tables.pair_detector(3, 2).plan.response is None  # the loop's channel
-    assert tables.plan.lookahead == 2.0  # our guidance's feed-forward look-ahead, by default
-    path.write_text(head + plan + '[response]\n"3" = [1.92, 0.483]\n')
-    with pytest.raises(TelemetryError, match=r"no \(omega, xi\) for vehicle 2, on the chain"):
-        plan_responses(read_formation(path), 0.01)
-    # A vehicle given the plan in time reads it where it is: lookahead = 0, kept on a rewrite.
-    path.write_text(head + plan + "[response]\nlookahead = 0.0\n")
-    formation = read_formation(path)
-    assert formation.lookahead == 0.0 and formation.response == {}
-    assert formation_detectors(formation).plan.lookahead == 0.0
-    written.write_text(formation_text(formation))
-    assert read_formation(written).lookahead == 0.0
-    path.write_text(head + plan + "[response]\nlookahead = -1.0\n")
-    with pytest.raises(TelemetryError, match=r"response.lookahead = -1.0; give a distance"):
-        read_formation(path)

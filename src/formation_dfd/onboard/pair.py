@@ -41,8 +41,6 @@ from formation_dfd.onboard.plan_check import (
     plan_lookup,
     plan_start,
     plan_step,
-    response_start,
-    response_step,
 )
 
 if TYPE_CHECKING:
@@ -86,20 +84,9 @@ class PlanChannel:
         (:func:`formation_dfd.simulation.detector_tables.plan_check_tables`).
     watched_is_leader : bool
         The watched vehicle leads (its watchers hold ``|r|`` to the leader's corner threshold).
-    response : (K, 5) array, optional
-        The closed loops between the plan and the watched vehicle, as second-order sections
-        (:func:`formation_dfd.onboard.plan_check.response_step`; made by
-        :func:`formation_dfd.simulation.detector_tables.response_sections`): the plan's velocity
-        is shaped by them before the lag τ_n. None (the loop's channel): the lag alone.
     """
 
-    def __init__(
-        self,
-        path: PlanarPath,
-        tables,
-        watched_is_leader: bool,
-        response: NDArray[np.float64] | None = None,
-    ) -> None:
+    def __init__(self, path: PlanarPath, tables, watched_is_leader: bool) -> None:
         from formation_dfd.guidance.laws import plan_velocity_table
 
         vertices, cumulative, closed, speed = path.as_arrays()
@@ -111,12 +98,6 @@ class PlanChannel:
         )
         self.w, self.n1, self.n2, self.d, self.plan = (np.zeros(2) for _ in range(5))
         self.course = np.array([1.0, 0.0])
-        self.response = None if response is None else np.ascontiguousarray(response, dtype=float)
-        if self.response is not None and (self.response.ndim != 2 or self.response.shape[1] != 5):
-            raise ModelError("a plan channel's response: (K, 5) sections (b0, b1, b2, a1, a2)")
-        k = 0 if self.response is None else self.response.shape[0]
-        self.response_state = np.zeros((2, k, 2))
-        self.shaped = np.zeros(2)  # the plan's velocity through the response (m/s)
         self.hint = 0
         self.size = 0.0
         self.threshold = math.inf
@@ -128,9 +109,6 @@ class PlanChannel:
             plan_start(self.w, self.n1, self.n2, a, float(y[a]), float(v[a]), self.tables.gain)
         self.d[:] = v
         self.plan[:] = v
-        if self.response is not None:
-            for a in range(2):
-                response_start(self.response, self.response_state, a, float(v[a]))
         self.size = 0.0
         self.count = 0
 
@@ -165,16 +143,12 @@ class PlanChannel:
                 t.before,
                 t.decay,
             )
-        plan = self.plan
-        if self.response is not None:
-            for a in range(2):
-                self.shaped[a] = response_step(
-                    self.response, self.response_state, a, float(self.plan[a])
-                )
-            plan = self.shaped
-        w, n1, n2, d = self.w, self.n1, self.n2, self.d
-        rx = plan_step(w, n1, n2, d, plan, 0, float(y[0]), t.alpha, t.gain, t.beta)
-        ry = plan_step(w, n1, n2, d, plan, 1, float(y[1]), t.alpha, t.gain, t.beta)
+        rx = plan_step(
+            self.w, self.n1, self.n2, self.d, self.plan, 0, float(y[0]), t.alpha, t.gain, t.beta
+        )
+        ry = plan_step(
+            self.w, self.n1, self.n2, self.d, self.plan, 1, float(y[1]), t.alpha, t.gain, t.beta
+        )
         self.size = math.hypot(rx, ry)
         self.count = self.count + 1 if self.size >= self.threshold else 0
         return self.size

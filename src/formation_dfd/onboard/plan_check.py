@@ -25,15 +25,6 @@ against it:
   of an open plan), where the string cuts the corner and the first-order model of the
   response is poorest, decaying back to J_v along the next leg as the string re-forms.
 
-Where the watched vehicle's response to its plan is known better than by one lag (a formation
-of telemetry whose followers' Eq. (1) was identified, docs/telemetry.md), the plan's velocity
-is shaped first by the closed loops of the followers between the leader and it: a cascade of
-second-order sections, one per follower (:func:`response_step`), each the zero-order-hold
-discretisation of Eq. (1), x/u = ω²/(s² + 2ξω s + ω²), or, for a law that also tracks its
-slot's velocity, (2ξω s + ω²)/(s² + 2ξω s + ω²). The sections and the lag τ_n (the leader's
-own lag behind the plan) are linear and time-invariant, so their order does not matter: the
-cascade runs before :func:`plan_step`, on the velocity it is handed.
-
 The functions below are plain Numba functions of arrays and floats: the compiled loop calls
 them per watcher, slot and axis (:func:`formation_dfd.onboard.detector.detect_all`).
 """
@@ -56,8 +47,6 @@ __all__ = [
     "plan_lookup",
     "plan_start",
     "plan_step",
-    "response_start",
-    "response_step",
 ]
 
 # A vertex where the plan turns by less than this is not a corner: a circle drawn as a polygon
@@ -178,45 +167,3 @@ def plan_lookup(
     plan[0] = vx
     plan[1] = vy
     return s - lookahead, seg
-
-
-@jit_inline
-def response_start(coef, state, a, v):
-    """Start axis ``a`` of a response cascade in its steady state at velocity ``v`` (m/s): the
-    output equals the input, as every section's DC gain is 1.
-
-    ``coef``: (K, 5) rows (b0, b1, b2, a1, a2) of the sections H(z) = (b0 + b1 z⁻¹ + b2 z⁻²) /
-    (1 + a1 z⁻¹ + a2 z⁻²); ``state``: (2, K, 2), per axis and section the two delays of the
-    transposed direct form II.
-    """
-    for k in range(coef.shape[0]):
-        b1, b2, a1, a2 = coef[k, 1], coef[k, 2], coef[k, 3], coef[k, 4]
-        state[a, k, 1] = (b2 - a2) * v
-        state[a, k, 0] = (b1 - a1) * v + state[a, k, 1]
-
-
-@jit_inline
-def response_step(coef, state, a, u):
-    """One step of axis ``a`` of the response cascade (:func:`response_start`) on input ``u``
-    (m/s, the plan's velocity); returns the output of its last section (m/s), the velocity a
-    vehicle that responds so would have. No section: ``u`` itself.
-
-    Examples
-    --------
-    A section with b = (0.5, 0, 0), a1 = −0.5 halves the distance to its input at every step:
-
-    >>> import numpy as np
-    >>> coef = np.array([[0.5, 0.0, 0.0, -0.5, 0.0]])
-    >>> state = np.zeros((2, 1, 2))
-    >>> response_start(coef, state, 0, 0.0)
-    >>> [round(response_step(coef, state, 0, 1.0), 3) for _ in range(3)]
-    [0.5, 0.75, 0.875]
-    """
-    y = u
-    for k in range(coef.shape[0]):
-        x = y
-        b0, b1, b2, a1, a2 = coef[k, 0], coef[k, 1], coef[k, 2], coef[k, 3], coef[k, 4]
-        y = b0 * x + state[a, k, 0]
-        state[a, k, 0] = b1 * x - a1 * y + state[a, k, 1]
-        state[a, k, 1] = b2 * x - a2 * y
-    return y

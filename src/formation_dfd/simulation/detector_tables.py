@@ -36,8 +36,6 @@ from formation_dfd.onboard.plan_check import corner_arcs
 from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER, PAPER_THRESHOLDS
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
-
     from formation_dfd.designs.design_file import LoadedDesign
     from formation_dfd.formation.graph import FormationGraph
     from formation_dfd.scenarios.schema import Scenario
@@ -48,7 +46,6 @@ __all__ = [
     "build_detectors",
     "design_rows",
     "resolve_thresholds",
-    "response_sections",
     "scenario_design",
     "slot_width",
     "watch_sets",
@@ -124,37 +121,6 @@ def plan_check_tables(scenario: Scenario) -> PlanCheckTables | None:
     )
 
 
-def response_sections(
-    responses: Sequence[tuple[float, float, bool]], dt: float
-) -> NDArray[np.float64]:
-    """The closed loops of Eq. (1) in series, discretised for the step: (K, 5) rows (b0, b1,
-    b2, a1, a2) of :func:`formation_dfd.onboard.plan_check.response_step`.
-
-    Each ``(omega, xi, feedforward)`` (rad/s, 1, bool) is one follower's x/u = ω²/(s² + 2ξω s +
-    ω²) (Eq. (1)), or with ``feedforward`` (its law also tracks its slot's velocity, as the
-    fit of ``identify --telemetry`` then assumes) (2ξω s + ω²)/(s² + 2ξω s + ω²); both have
-    DC gain 1. Zero-order hold at ``dt`` (s): the plan's velocity is held between steps.
-
-    Examples
-    --------
-    >>> rows = response_sections([(2.0, 0.5, False)], 0.01)
-    >>> rows.shape, round(float(rows[0, :3].sum() / (1 + rows[0, 3:].sum())), 12)  # DC gain
-    ((1, 5), 1.0)
-    """
-    from scipy.signal import cont2discrete
-
-    rows = []
-    for omega, xi, feedforward in responses:
-        if not (math.isfinite(omega) and omega > 0 and math.isfinite(xi) and xi > 0):
-            raise ValueError(f"a response's (omega, xi) = ({omega}, {xi}): both finite and > 0")
-        num = [2.0 * xi * omega, omega * omega] if feedforward else [omega * omega]
-        b, a, _ = cont2discrete((num, [1.0, 2.0 * xi * omega, omega * omega]), dt, method="zoh")
-        b = np.ravel(b)
-        b = np.concatenate([np.zeros(3 - b.size), b]) if b.size < 3 else b[-3:]
-        rows.append([b[0] / a[0], b[1] / a[0], b[2] / a[0], a[1] / a[0], a[2] / a[0]])
-    return np.array(rows, dtype=float).reshape(len(rows), 5)
-
-
 @dataclass(frozen=True, eq=False)
 class DetectorTables:
     """The detectors' arrays for the kernel, and where each threshold came from."""
@@ -189,19 +155,12 @@ class DetectorTables:
         return float(self.thr_class[watcher - 1, self.vclass[watched - 1]])
 
     def pair_detector(
-        self,
-        watcher: int,
-        watched: int,
-        plan_offset: tuple[float, float] = (0.0, 0.0),
-        plan_response: NDArray[np.float64] | None = None,
+        self, watcher: int, watched: int, plan_offset: tuple[float, float] = (0.0, 0.0)
     ) -> PairDetector:
         """The loop's detector of one pair (1-based ids) as a plain Python object: the chain of
         the watcher's design for the watched vehicle's class, its J_th, window and warm-up.
         ``plan_offset`` (m) moves the plan the watched vehicle is held to (its plan channel):
-        a vehicle whose slots are fixed in the world flies the plan translated by them.
-        ``plan_response``: the closed loops between the plan and the watched vehicle, as
-        :func:`response_sections` gives them (its plan channel's nominal; None: the lag τ_n
-        alone, as the loop flies it)."""
+        a vehicle whose slots are fixed in the world flies the plan translated by them."""
         row = int(self.design_of[watcher - 1, self.vclass[watched - 1]])
         plan = None
         if self.plan is not None and self.path is not None:
@@ -213,7 +172,7 @@ class DetectorTables:
                 path = PlanarPath(
                     path.vertices + np.asarray(plan_offset), path.closed, path.speed, path.name
                 )
-            plan = PlanChannel(path, self.plan, leader, plan_response)
+            plan = PlanChannel(path, self.plan, leader)
         return PairDetector(
             self.chains[row],
             self.threshold(watcher, watched),

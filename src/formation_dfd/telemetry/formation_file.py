@@ -16,11 +16,6 @@ A TOML file::
     speed = 1.0                                    # m/s along the plan
     closed = true                                  # loop back to the first point
 
-    [response]                                     # optional: how the vehicles fly the plan
-    identification = "identify/identification.json"   # each follower's Eq. (1), identified
-    # or per follower: "2" = [1.79, 0.571]         # omega (rad/s), xi
-    lookahead = 0.0                                # m: the plan is read this far ahead
-
     [detection]                                    # optional: the detectors' settings
     thresholds = "analytic"                        # or "paper", or a thresholds.json
     window = 1.0                                   # any key of a scenario's [detection]
@@ -42,17 +37,6 @@ our simulator): ``kind`` is ``"waypoints"`` unless given (``"square"`` with ``si
 plan the detectors run the plan channel beside the residue (docs/detection.md, D13; ``[detection]
 plan_check = false`` turns it off); without one, the residue alone. Bad files end in one line
 naming the key, as :class:`~formation_dfd.telemetry.table.TelemetryError`.
-
-``[response]`` gives the plan channel a better nominal than one lag: each follower's closed
-loop of Eq. (1), (ω, ξ), either from the ``identification.json`` that ``identify --telemetry``
-wrote (a path relative to the formation file) or written per follower. The plan's velocity is
-then shaped by the loops of every follower between the leader and the watched vehicle (along
-each one's first predecessor), with the velocity feed-forward's zero where ``[slot]
-feedforward = "velocity"``, before the lag ``plan_lag`` (now the leader's own lag:
-docs/telemetry.md). Every follower on such a chain must have one. ``lookahead`` is how far
-ahead of a vehicle, along its course, the plan is read for it: our guidance's feed-forward
-reads it ``feedforward_lookahead`` = 2 m ahead (docs/model.md M6), a vehicle given the plan as a
-reference in time (RotorPy's) does not read ahead, 0.
 """
 
 from __future__ import annotations
@@ -77,7 +61,7 @@ __all__ = [
     "run_formation",
 ]
 
-_KEYS = {"follows", "watch", "slot", "plan", "response", "detection"}
+_KEYS = {"follows", "watch", "slot", "plan", "detection"}
 SLOT_FRAMES = ("course", "world")  # what [slot] is turned by: the follower's course, or nothing
 SLOT_FEEDFORWARDS = ("none", "velocity")  # what else the follower's law tracks of its slot
 
@@ -108,10 +92,6 @@ class Formation:
     detection: dict[str, Any] = field(default_factory=dict)
     slot: Slot = field(default_factory=Slot)
     plan: TrajectorySpec | None = None
-    # Per follower, its Eq. (1) (omega rad/s, xi): the plan channel's nominal ([response]).
-    response: dict[int, tuple[float, float]] = field(default_factory=dict)
-    # m: how far ahead along its course a vehicle reads the plan (None: our guidance's).
-    lookahead: float | None = None
 
     @property
     def vehicles(self) -> list[int]:
@@ -153,7 +133,7 @@ def formation_from_dict(doc: dict[str, Any], p: str | Path) -> Formation:
     if unknown:
         raise TelemetryError(
             f"{p}: unknown key {unknown[0]!r}; a formation file has follows, watch, [slot], "
-            "[plan], [response], [detection]"
+            "[plan], [detection]"
         )
     if not isinstance(doc.get("follows"), dict) or not doc["follows"]:
         raise TelemetryError(
@@ -185,19 +165,7 @@ def formation_from_dict(doc: dict[str, Any], p: str | Path) -> Formation:
             raise TelemetryError(f"{p}: vehicle {v} follows or watches itself")
     slot = _slot(doc.get("slot", {}), p)
     plan = _plan(doc["plan"], p) if "plan" in doc else None
-    response_doc = doc.get("response", {})
-    lookahead = None
-    if isinstance(response_doc, dict) and "lookahead" in response_doc:
-        response_doc = dict(response_doc)
-        lookahead = response_doc.pop("lookahead")
-        ok = isinstance(lookahead, int | float) and not isinstance(lookahead, bool)
-        if not (ok and math.isfinite(lookahead) and lookahead >= 0):
-            raise TelemetryError(
-                f"{p}: response.lookahead = {lookahead!r}; give a distance of m >= 0"
-            )
-        lookahead = float(lookahead)
-    response = _response(response_doc, p, n)
-    return Formation(str(p), n, follows, watch, dict(detection), slot, plan, response, lookahead)
+    return Formation(str(p), n, follows, watch, dict(detection), slot, plan)
 
 
 def run_formation(path: str | Path) -> Formation:
@@ -321,16 +289,6 @@ def formation_text(formation: Formation, comment: str = "") -> str:
             plan["points"].comment("m, world frame")
             plan.add("closed", spec.closed)
         doc["plan"] = plan
-    if formation.response or formation.lookahead is not None:
-        response = tomlkit.table()
-        if formation.lookahead is not None:
-            response.add("lookahead", formation.lookahead)
-            response["lookahead"].comment("m, the plan read this far ahead along the course")
-        if formation.response:
-            response.add(tomlkit.comment("each follower's Eq. (1): omega (rad/s), xi"))
-        for v, (omega, xi) in sorted(formation.response.items()):
-            response.add(str(v), [omega, xi])
-        doc["response"] = response
     if formation.detection:
         doc["detection"] = dict(formation.detection)
     return tomlkit.dumps(doc)
@@ -380,65 +338,6 @@ def _slot(doc: object, p: Path) -> Slot:
             raise TelemetryError(f"{p}: slot.{key} = {value!r}; give {unit}")
         values[key] = float(value)
     return Slot(**values)
-
-
-def _response(doc: object, p: Path, n: int) -> dict[int, tuple[float, float]]:
-    """``[response]``: per follower (ω, ξ), written out or read from an identification."""
-    if not isinstance(doc, dict):
-        raise TelemetryError(
-            f'{p}: [response]: a table, identification = "identify/identification.json" or '
-            '"2" = [omega, xi] per follower'
-        )
-    out: dict[int, tuple[float, float]] = {}
-    if "identification" in doc:
-        out |= _identified(doc["identification"], p)
-    for key, value in doc.items():
-        if key == "identification":
-            continue
-        v = _id(key, p, "response")
-        ok = (
-            isinstance(value, list)
-            and len(value) == 2
-            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in value)
-            and all(math.isfinite(x) and x > 0 for x in value)
-        )
-        if not ok:
-            raise TelemetryError(
-                f"{p}: response.{key} = {value!r}; give [omega, xi], rad/s and 1, both > 0"
-            )
-        out[v] = (float(value[0]), float(value[1]))
-    for v in out:
-        if not 2 <= v <= n:
-            raise TelemetryError(
-                f"{p}: response.{v}: no such follower (the formation's followers are 2..{n})"
-            )
-    return out
-
-
-def _identified(name: object, p: Path) -> dict[int, tuple[float, float]]:
-    """(ω, ξ) per vehicle of an ``identify --telemetry`` identification.json (a path relative
-    to the formation file)."""
-    import json
-
-    if not isinstance(name, str) or not name:
-        raise TelemetryError(f"{p}: response.identification: the path of an identification.json")
-    path = Path(name) if Path(name).is_absolute() else p.parent / name
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-        fits = {int(f["vehicle"]): (float(f["omega"]), float(f["xi"])) for f in doc["vehicles"]}
-    except OSError:
-        raise TelemetryError(
-            f"{p}: response.identification: no file {path} (write it with identify --telemetry)"
-        ) from None
-    except (ValueError, KeyError, TypeError):
-        raise TelemetryError(
-            f"{p}: response.identification: {path} is not an identify --telemetry "
-            "identification.json (its vehicles' omega and xi)"
-        ) from None
-    bad = [v for v, (w, x) in fits.items() if not (math.isfinite(w + x) and w > 0 and x > 0)]
-    if bad:
-        raise TelemetryError(f"{p}: response.identification: vehicle {bad[0]}'s fit is not usable")
-    return fits
 
 
 def _id(key: object, p: Path, where: str) -> int:

@@ -45,7 +45,6 @@ __all__ = [
     "formation_detectors",
     "formation_scenario",
     "plan_offsets",
-    "plan_responses",
     "stream_flight",
 ]
 
@@ -272,11 +271,8 @@ def formation_scenario(
         str(v): sorted(set(plan.follows.get(v, ())) | set(row)) for v, row in plan.watch.items()
     }
     trajectory = {} if plan.plan is None else plan.plan.model_dump()
-    # How far ahead the plan is read ([response] lookahead): our guidance's unless given.
-    guidance = {} if plan.lookahead is None else {"feedforward_lookahead": plan.lookahead}
     return load_scenario("paper").override(
         n_vehicles=plan.n_vehicles,
-        guidance=guidance,
         dt=dt,
         faults=[],
         relinks=[],
@@ -326,11 +322,8 @@ def stream_flight(
     watchers = {}
     start = float(log.t.min()) if len(log) else 0.0
     offsets = plan_offsets(plan)
-    responses = plan_responses(plan, dt)
     for w in plan.vehicles:
-        pairs = {
-            j: tables.pair_detector(w, j, offsets[j], responses[j]) for j in tables.sensed[w - 1]
-        }
+        pairs = {j: tables.pair_detector(w, j, offsets[j]) for j in tables.sensed[w - 1]}
         if pairs:
             watchers[w] = StreamingDetector(
                 pairs, dt, gap_s=gap_s, max_delay_s=max_delay_s, start_time=start
@@ -340,51 +333,6 @@ def stream_flight(
     for w, step in feed(fleet, log, progress):
         by_pair.setdefault((w, step.target), []).append(step)
     return fleet, by_pair
-
-
-def plan_responses(plan: Formation, dt: float) -> dict[int, np.ndarray | None]:
-    """Per vehicle, the closed loops between the plan and it that its watchers' plan channel
-    shapes the plan's velocity with (:func:`~formation_dfd.simulation.detector_tables.
-    response_sections` at ``dt`` s): the formation's ``[response]`` (ω, ξ) of every follower
-    from the leader down to it, along each one's first predecessor, with the velocity
-    feed-forward's zero where ``[slot] feedforward = "velocity"``. None for every vehicle
-    without a ``[response]`` (the lag ``plan_lag`` alone, as in our simulator), and for the
-    leader.
-
-    Raises
-    ------
-    TelemetryError
-        A follower on such a chain has no (ω, ξ) in ``[response]``.
-
-    Examples
-    --------
-    >>> from formation_dfd.telemetry.formation_file import Formation
-    >>> fits = {2: (1.8, 0.57), 3: (1.9, 0.48)}  # (omega rad/s, xi) per follower
-    >>> string = Formation("f.toml", 3, {2: (1,), 3: (2,)}, response=fits)
-    >>> {v: None if r is None else r.shape for v, r in plan_responses(string, 0.01).items()}
-    {1: None, 2: (1, 5), 3: (2, 5)}
-    """
-    from formation_dfd.simulation.detector_tables import response_sections
-    from formation_dfd.telemetry.table import TelemetryError
-
-    if not plan.response:
-        return dict.fromkeys(plan.vehicles)
-    feedforward = plan.slot.feedforward == "velocity"
-    out: dict[int, np.ndarray | None] = {}
-    for v in plan.vehicles:
-        chain, u = [], v
-        while u in plan.follows:
-            if u not in plan.response:
-                raise TelemetryError(
-                    f"{plan.source}: [response] has no (omega, xi) for vehicle {u}, on the "
-                    f'chain from the leader to {v}: add "{u}" = [omega, xi], or take them all '
-                    'from identify --telemetry (identification = "DIR/identification.json")'
-                )
-            chain.append(u)
-            u = plan.follows[u][0]
-        loops = [(*plan.response[u], feedforward) for u in reversed(chain)]
-        out[v] = response_sections(loops, dt) if loops else None
-    return out
 
 
 def plan_offsets(plan: Formation) -> dict[int, tuple[float, float]]:
