@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FILES",
+    "PEER_PLAN_LAG_S",
     "TELEMETRY_COLUMNS",
     "WRITER",
     "flight_formation",
@@ -78,11 +79,20 @@ def telemetry_columns(result: StringFlightResult) -> dict[str, list[str]]:
     return {name: [r[3][j] for r in rows] for j, name in enumerate(TELEMETRY_COLUMNS)}
 
 
+# s, the plan channel's τ_n (detection.plan_lag): SE3Control flies the leader's reference in
+# time, with no lag of a guidance law behind its plan (our guidance's default, 1.5 s, is ours).
+# Calibrated on the three fault-free flights of docs/telemetry.md (thresholds --telemetry at
+# 0.01 per flight), J_v is 0.196-0.202 m/s for τ_n from 0.05 to 0.3 s, 0.21 at 0.5, 0.29 at 0.8
+# and 0.44 at 1.5 s: 0.2, in the flat part.
+PEER_PLAN_LAG_S = 0.2
+
+
 def flight_formation(flight: StringFlight) -> Formation:
     """The formation of the flight: each follower's predecessor, the slot it flew (``spacing``
     behind, fixed in the world frame along −x for ``slot = "fixed"``, along the course for
-    ``"course"``) and the plan the leader flew (the square, in the scenario's ``[trajectory]``
-    schema: the same path and velocities as our simulator's)."""
+    ``"course"``), the plan the leader flew (the square, in the scenario's ``[trajectory]``
+    schema: the same path and velocities as our simulator's) and the plan channel's lag of
+    the leader behind it (``[detection] plan_lag``, :data:`PEER_PLAN_LAG_S`)."""
     from formation_dfd.scenarios.schema import trajectory_from_dict
     from formation_dfd.telemetry.formation_file import Formation, Slot
 
@@ -98,6 +108,7 @@ def flight_formation(flight: StringFlight) -> Formation:
         # velocity (fixed slot) or nearly (along the course)
         slot=Slot(spacing=flight.spacing, angle=0.0, along=along, feedforward="velocity"),
         plan=plan,
+        detection={"plan_lag": PEER_PLAN_LAG_S},
     )
 
 
