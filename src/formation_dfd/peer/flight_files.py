@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "FILES",
-    "PEER_PLAN_LAG_S",
+    "PEER_DETECTION",
     "TELEMETRY_COLUMNS",
     "WRITER",
     "flight_formation",
@@ -79,12 +79,16 @@ def telemetry_columns(result: StringFlightResult) -> dict[str, list[str]]:
     return {name: [r[3][j] for r in rows] for j, name in enumerate(TELEMETRY_COLUMNS)}
 
 
-# s, the plan channel's τ_n (detection.plan_lag): SE3Control flies the leader's reference in
-# time, with no lag of a guidance law behind its plan (our guidance's default, 1.5 s, is ours).
-# Calibrated on the three fault-free flights of docs/telemetry.md (thresholds --telemetry at
-# 0.01 per flight), J_v is 0.196-0.202 m/s for τ_n from 0.05 to 0.3 s, 0.21 at 0.5, 0.29 at 0.8
-# and 0.44 at 1.5 s: 0.2, in the flat part.
-PEER_PLAN_LAG_S = 0.2
+# The plan channel's settings written into the flights' formation file ([detection]), chosen
+# on flights that judge nothing (docs/telemetry.md, "Peer flights"):
+# * plan_lag, τ_n (s): SE3Control flies the leader's reference in time, with no lag of a
+#   guidance law behind its plan (our guidance's default, 1.5 s). Calibrated on the three
+#   fault-free calibration flights (thresholds --telemetry at 0.01 per flight), J_v is
+#   0.196-0.202 m/s for τ_n from 0.05 to 0.3 s, 0.21 at 0.5, 0.29 at 0.8, 0.44 at 1.5 s: 0.2;
+# * plan_persist (s): of 0.5, 0.2 and 0.1 s (with plan_filter 1.0, 0.7, 0.5 and 0.3 s), the
+#   lowest median first-alarm delay over five tuning hardovers (seeds 11 and 31-34), ties
+#   going to the lowest calibrated J_v: 0.1 s with the default filter (0.39 s; J_v 0.34 m/s).
+PEER_DETECTION: dict[str, float] = {"plan_lag": 0.2, "plan_persist": 0.1}
 
 
 def flight_formation(flight: StringFlight) -> Formation:
@@ -92,7 +96,8 @@ def flight_formation(flight: StringFlight) -> Formation:
     behind, fixed in the world frame along −x for ``slot = "fixed"``, along the course for
     ``"course"``), the plan the leader flew (the square, in the scenario's ``[trajectory]``
     schema: the same path and velocities as our simulator's) and the plan channel's lag of
-    the leader behind it (``[detection] plan_lag``, :data:`PEER_PLAN_LAG_S`)."""
+    the leader behind it and the persistence chosen for these flights (``[detection]``,
+    :data:`PEER_DETECTION`)."""
     from formation_dfd.scenarios.schema import trajectory_from_dict
     from formation_dfd.telemetry.formation_file import Formation, Slot
 
@@ -108,7 +113,7 @@ def flight_formation(flight: StringFlight) -> Formation:
         # velocity (fixed slot) or nearly (along the course)
         slot=Slot(spacing=flight.spacing, angle=0.0, along=along, feedforward="velocity"),
         plan=plan,
-        detection={"plan_lag": PEER_PLAN_LAG_S},
+        detection=dict(PEER_DETECTION),
     )
 
 
