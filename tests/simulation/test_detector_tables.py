@@ -259,6 +259,15 @@ def test_calibrated_thresholds_need_the_packaged_observers(tmp_path, paper):
     (same / "design.json").write_text(json.dumps(doc), encoding="utf-8")
     sc = paper.override(detection={"design": str(same)})
     build_detectors(sc, sc.formation_graph())  # the same observers: accepted
+    # The same LMIs solved on another machine: the type-2 observer 1.6e-8 apart (measured on
+    # 2026-12-21's machine), accepted too.
+    chosen = doc["designs"]["followers_type2"]
+    chosen[chosen.get("chosen", "conditioned")]["filter"]["A_F"][0][0] *= 1.0 + 1.6e-8
+    rounded = tmp_path / "rounded"
+    rounded.mkdir()
+    (rounded / "design.json").write_text(json.dumps(doc), encoding="utf-8")
+    sc = paper.override(detection={"design": str(rounded)})
+    build_detectors(sc, sc.formation_graph())
     chosen = doc["designs"]["followers"]
     chosen[chosen.get("chosen", "conditioned")]["filter"]["A_F"][0][0] *= 1.01
     other = tmp_path / "other"

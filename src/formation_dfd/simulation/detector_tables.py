@@ -242,6 +242,16 @@ def slot_width(followed: list[tuple[int, ...]], sensed: list[tuple[int, ...]]) -
     return width
 
 
+# Relative tolerance within which a design's observer is the packaged one. The same LMIs solved
+# again agree to the solver's rounding, which depends on the machine: on the AMD EPYC of
+# 2026-12-21 the paper pipeline's design stage gave the packaged followers' and leader's
+# A_F, B_F to 5e-10 and 8e-10 and the type-2 followers' to 1.6e-8 (the same with cvxpy 1.9.3 and
+# 1.9.4), above the 1e-9 held before, which refused them. A design of another polytope or
+# setting differs in the first digits (tests/simulation/test_detector_tables.py: 1 % in one
+# entry is refused). 1e-6: 60 times the spread measured, 1e4 times below any other design.
+SAME_OBSERVER_RTOL = 1e-6
+
+
 def _require_packaged_observers(scenario: Scenario) -> None:
     """``"calibrated"`` thresholds belong to the packaged design: a design file of the same
     observers (the paper pipeline designs its own, equal to the packaged one) may use them,
@@ -252,10 +262,8 @@ def _require_packaged_observers(scenario: Scenario) -> None:
     for label, ref in packaged.observers.items():
         obs = ours.observers.get(label)
         same = obs is not None and (obs.tau_f, obs.input_filter) == (ref.tau_f, ref.input_filter)
-        # Relative 1e-9: the same LMIs solved again agree to the solver's rounding, a design
-        # of other polytopes differs in the first digits.
         same = same and all(
-            np.allclose(getattr(obs, m), getattr(ref, m), rtol=1e-9, atol=0.0)
+            np.allclose(getattr(obs, m), getattr(ref, m), rtol=SAME_OBSERVER_RTOL, atol=0.0)
             for m in ("a_f", "b_f", "c_f")
         )
         if not same:
