@@ -506,9 +506,9 @@ def test_median_interval_is_the_narrowest_symmetric_pair_of_ranks_that_covers():
 
 
 def test_the_delay_table_gives_the_medians_interval():
-    from formation_dfd.campaigns.analysis import _quantiles
+    from formation_dfd.campaigns.analysis import delay_quantiles
 
-    q = _quantiles([0.5 + 0.01 * k for k in range(40)] + [None, float("inf")])
+    q = delay_quantiles([0.5 + 0.01 * k for k in range(40)] + [None, float("inf")])
     assert q["n"] == 40
     assert (q["median_low"], q["median_high"]) == pytest.approx((0.63, 0.76))  # ranks 14, 27
-    assert _quantiles([1.0, 2.0])["median_low"] is None
+    assert delay_quantiles([1.0, 2.0])["median_low"] is None

@@ -50,6 +50,7 @@ __all__ = [
     "RunFault",
     "analyse_runs",
     "clopper_pearson",
+    "delay_quantiles",
     "load_campaign",
     "median_interval",
     "proportion",
@@ -133,9 +134,17 @@ def median_interval(
     return (float(x[rank - 1]), float(x[n - rank]))
 
 
-def _quantiles(values: Sequence[float]) -> dict[str, Any]:
-    """Median (with :func:`median_interval`), 90 % quantile (linear interpolation, NumPy's
-    default) and worst of ``values``."""
+def delay_quantiles(values: Sequence[float]) -> dict[str, Any]:
+    """Count, median (with :func:`median_interval`), 90 % quantile (linear interpolation,
+    NumPy's default) and worst of the finite ``values`` (None and NaN left out); None for
+    each but the count when there are none.
+
+    Examples
+    --------
+    >>> q = delay_quantiles([0.7, 0.6, None, 0.9, float("nan"), 0.8])
+    >>> q["n"], q["median"], round(q["p90"], 2), q["worst"]
+    (4, 0.75, 0.87, 0.9)
+    """
     import numpy as np
 
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
@@ -422,7 +431,7 @@ def _detection_rows(runs: Sequence[Run], condition: str) -> list[dict[str, Any]]
                 "detected_within_s": WITHIN_S,
                 "detected_within": proportion(len(soon), len(members)),
                 "by_plan_channel": sum(1 for f in hits if channel[id(f)] == "plan"),
-                "delay_s": _quantiles([f.delay_s for f in hits]),
+                "delay_s": delay_quantiles([f.delay_s for f in hits]),
             }
         )
     return rows

@@ -273,9 +273,9 @@ def first_reach(curve: list | None, level: float) -> tuple[float | None, float |
 
 def _quantiles(values: Sequence[float]) -> dict[str, Any]:
     """The delays' count, median with its 95 % interval, 90 % quantile and worst (s): the
-    campaign analysis's (:func:`formation_dfd.campaigns.analysis.median_interval`), each key
+    campaign analysis's (:func:`formation_dfd.campaigns.analysis.delay_quantiles`), each key
     but the count with its unit."""
-    from formation_dfd.campaigns.analysis import _quantiles as delay_quantiles
+    from formation_dfd.campaigns.analysis import delay_quantiles
 
     return {k if k == "n" else f"{k}_s": v for k, v in delay_quantiles(values).items()}
 

@@ -247,8 +247,8 @@ def slot_width(followed: list[tuple[int, ...]], sensed: list[tuple[int, ...]]) -
 # 2026-12-21 the paper pipeline's design stage gave the packaged followers' and leader's
 # A_F, B_F to 5e-10 and 8e-10 and the type-2 followers' to 1.6e-8 (the same with cvxpy 1.9.3 and
 # 1.9.4), above the 1e-9 held before, which refused them. A design of another polytope or
-# setting differs in the first digits (tests/simulation/test_detector_tables.py: 1 % in one
-# entry is refused). 1e-6: 60 times the spread measured, 1e4 times below any other design.
+# setting differs in the first digits (tests/simulation/test_detector_tables.py refuses 1 % in
+# one entry). 1e-6: 60 times the spread measured, 1e4 times below that 1 %.
 SAME_OBSERVER_RTOL = 1e-6
 
 
