@@ -77,7 +77,21 @@ def test_every_axis_is_labelled(figures, name):
     axes = [ax for ax in figures[name].axes if ax.get_visible()]
     assert axes
     for ax in axes:
-        assert ax.get_xlabel().strip() and ax.get_ylabel().strip(), (name, ax.get_title())
+        assert ax.get_ylabel().strip(), (name, ax.get_title())
+        if ax.get_xlabel().strip():
+            continue
+        # A panel above another on the same time range leaves its time labels to the lowest.
+        assert not ax.xaxis.get_tick_params()["labelbottom"], (name, ax.get_title())
+        figures[name].draw_without_rendering()  # where the layout puts them, in pixels
+        box = ax.get_window_extent()
+        below = [
+            other
+            for other in axes
+            if other.get_xlim() == ax.get_xlim()
+            and other.get_window_extent().y1 < box.y0
+            and other.get_window_extent().x0 < (box.x0 + box.x1) / 2 < other.get_window_extent().x1
+        ]
+        assert any(other.get_xlabel().strip() for other in below), (name, ax.get_title())
 
 
 @pytest.mark.parametrize("name", ["residue_rms", "fig6"])

@@ -27,12 +27,15 @@ if TYPE_CHECKING:
 __all__ = [
     "PNG_COMPRESS_LEVEL",
     "RESULTS_DPI",
+    "TICKS_PER_AXIS",
     "VEHICLE_COLOURS",
+    "few_ticks",
     "keep_layout",
     "laid_out",
     "legend_inside",
     "new_figure",
     "save_png",
+    "time_labels_on_bottom_row",
 ]
 
 # The figures of a results folder are saved at this resolution (SimulationResult.plot); those
@@ -43,6 +46,13 @@ RESULTS_DPI = 110
 # files 3 % larger, written in two thirds of the time (0.3 s less for a results folder's eight
 # figures, benchmarks/run_out.py); levels 1 and 2 are no faster, the row filters dominate.
 PNG_COMPRESS_LEVEL = 3
+
+# At most this many major ticks on a linear axis of a results folder's figures (few_ticks):
+# Matplotlib's automatic choice puts 7 to 9 on a panel 6 inches wide. Each tick is a Python
+# object of five artists whose label the layout measures (twice) and the renderer draws again;
+# with five, the nine figures of the paper run cost about a quarter less to draw and save
+# (benchmarks/run_out.py), and a time axis of 300 s still reads every 100 s (50 s on half of it).
+TICKS_PER_AXIS = 5
 
 
 # Tol's muted scheme, ordered so that neighbours in a string (the vehicles a watcher sees
@@ -70,6 +80,60 @@ def new_figure(width: float, height: float, dpi: float | None = None) -> Figure:
     fig = Figure(figsize=(width, height), layout="constrained", dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
+
+
+def few_ticks(fig: Figure, ticks: int = TICKS_PER_AXIS) -> Figure:
+    """At most ``ticks`` major ticks on each linear axis of ``fig`` whose ticks Matplotlib
+    chooses (an ``AutoLocator``; fixed, log and date locators are left alone), at the same
+    round steps (1, 2, 2.5, 5 and their decades); returns ``fig``.
+
+    Examples
+    --------
+    >>> fig = new_figure(6.0, 2.0)
+    >>> ax = fig.subplots()
+    >>> _ = ax.plot([0.0, 300.0], [0.0, 1.0])
+    >>> [float(t) for t in few_ticks(fig).axes[0].get_xticks()]
+    [0.0, 100.0, 200.0, 300.0]
+    """
+    from matplotlib.ticker import AutoLocator, MaxNLocator
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            # AutoLocator is a MaxNLocator subclass: only its exact type is Matplotlib's default.
+            if type(axis.get_major_locator()) is AutoLocator:
+                axis.set_major_locator(MaxNLocator(nbins=ticks - 1, steps=[1, 2, 2.5, 5, 10]))
+    return fig
+
+
+def time_labels_on_bottom_row(axes: Iterable[Axes]) -> None:
+    """Keep the x tick labels and x label of a grid of panels on one time axis only on the
+    bottom panel of each column (of the panels shown): the others share its time range, and
+    their labels would only be measured and drawn again.
+
+    Examples
+    --------
+    >>> fig = new_figure(6.0, 4.0)
+    >>> top, bottom = fig.subplots(2, 1, sharex=True)
+    >>> _ = [ax.set_xlabel("t (s)") for ax in (top, bottom)]
+    >>> time_labels_on_bottom_row([top, bottom])
+    >>> top.get_xlabel(), bottom.get_xlabel()
+    ('', 't (s)')
+    """
+    shown = [ax for ax in axes if ax.get_visible()]
+    lowest: dict[tuple[int, int], int] = {}
+    for ax in shown:
+        spec = ax.get_subplotspec()
+        if spec is None:
+            continue
+        column = (id(spec.get_gridspec()), spec.colspan.start)
+        lowest[column] = max(lowest.get(column, -1), spec.rowspan.stop)
+    for ax in shown:
+        spec = ax.get_subplotspec()
+        if spec is None:
+            continue
+        if spec.rowspan.stop < lowest[(id(spec.get_gridspec()), spec.colspan.start)]:
+            ax.tick_params(labelbottom=False)
+            ax.set_xlabel("")
 
 
 def laid_out(fig: Figure) -> RendererBase:

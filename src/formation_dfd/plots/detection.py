@@ -25,10 +25,12 @@ import numpy as np
 from formation_dfd.plots.canvas import (
     RESULTS_DPI,
     VEHICLE_COLOURS,
+    few_ticks,
     keep_layout,
     laid_out,
     legend_inside,
     new_figure,
+    time_labels_on_bottom_row,
 )
 
 if TYPE_CHECKING:
@@ -562,6 +564,14 @@ def plot_residue_rms(
         + shown,
         fontsize=10,
     )
+    # Each cell is a subfigure of its own: the panels below one share its time range.
+    shown_cells = len(cell_axes)
+    for k, (_, _, axs) in enumerate(cell_axes):
+        if k + ncols < shown_cells:
+            for ax in axs:
+                ax.tick_params(labelbottom=False)
+                ax.set_xlabel("")
+    few_ticks(fig)
     fig.legend(
         handles=_style_legend_handles(window is not None, glr),
         loc="outside lower center",
@@ -705,7 +715,8 @@ def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None =
         "channel's alarms" + shown,
         fontsize=10,
     )
-    return fig
+    time_labels_on_bottom_row(axes.flat)
+    return few_ticks(fig)
 
 
 def plot_self_check(result: SimulationResult) -> Figure:
@@ -807,7 +818,7 @@ def plot_self_check(result: SimulationResult) -> Figure:
         "Each vehicle's check of itself with its IMU (D11): above the limit it suspects itself",
         fontsize=10,
     )
-    return fig
+    return few_ticks(fig)
 
 
 # ---------------------------------------------------------------------------- Fig. 6
@@ -926,7 +937,7 @@ def plot_fig6(
         f"{' and '.join(map(str, watchers))} (Fig. 6)",
         fontsize=10,
     )
-    return fig
+    return few_ticks(fig)
 
 
 # ---------------------------------------------------------------------------- Fig. 7
@@ -1197,6 +1208,7 @@ def plot_recovery_paths(
         f"Faulty vehicles and their neighbours, {t0:.1f}-{t1:.1f} s (Fig. 7){scales}",
         fontsize=9.5,
     )
+    few_ticks(fig)  # before it is measured: the ids are placed on this layout
     renderer = laid_out(fig)
     # Ids beside the start of each path, clear of the marks; the callouts clear of them.
     marks = [(float(p[0]), float(p[1])) for p, _, _ in events] + fault_marks

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
     from formation_dfd.results.result import SimulationResult
 
-from formation_dfd.plots.canvas import VEHICLE_COLOURS
+from formation_dfd.plots.canvas import VEHICLE_COLOURS, few_ticks
 from formation_dfd.results.result import SETTLE_TIME_S
 
 # Nine vehicles (the paper's fleet) get nine colours a reader tells apart, the same in every
@@ -185,7 +185,7 @@ def plot_paths(result: SimulationResult) -> Figure:
     ax.set_aspect("equal")
     ax.set_title(f"Planar paths, scenario {result.scenario.name}")
     _vehicle_legend(fig, ax, n, "vehicle", bool(_faulty(result)))
-    return fig
+    return few_ticks(fig)
 
 
 def plot_spacing_error(result: SimulationResult) -> Figure:
@@ -205,7 +205,7 @@ def plot_spacing_error(result: SimulationResult) -> Figure:
     ax.set_ylabel("spacing error (m)")
     ax.set_title("Distance of each follower to where Eq. (A4) puts it")
     _vehicle_legend(fig, ax, n, "follower", bool(_faulty(result)))
-    return fig
+    return few_ticks(fig)
 
 
 def plot_altitude(result: SimulationResult) -> Figure:
@@ -223,7 +223,7 @@ def plot_altitude(result: SimulationResult) -> Figure:
     ax.set_ylabel("altitude −z (m)")
     ax.set_title("Altitude")
     _vehicle_legend(fig, ax, n, "vehicle", bool(_faulty(result)))
-    return fig
+    return few_ticks(fig)
 
 
 def plot_spacing_along_string(result: SimulationResult) -> Figure:
@@ -574,7 +574,7 @@ def plot_snapshots(
     ]
     fig.legend(handles=legend, loc="outside lower center", ncols=2, fontsize=8, frameon=False)
     fig.suptitle("Formation snapshots (Fig. 8)", fontsize=10)
-    return fig
+    return few_ticks(fig)
 
 
 def _place_labels(
