@@ -13,11 +13,14 @@ from matplotlib.layout_engine import ConstrainedLayoutEngine
 from formation_dfd.plots.canvas import (
     PNG_COMPRESS_LEVEL,
     RESULTS_DPI,
+    few_ticks,
     keep_layout,
     laid_out,
+    lay_out_panels,
     legend_inside,
     new_figure,
     save_png,
+    time_labels_on_bottom_row,
 )
 
 
@@ -165,3 +168,68 @@ def test_save_png_writes_svg_too_without_pillows_options(tmp_path):
     fig.subplots().plot([0, 1], [0, 1])
     out = save_png(fig, tmp_path / "f.svg")
     assert out.read_text().lstrip().startswith("<?xml")
+
+
+def _grid(nrows: int, ncols: int, y_top: float, hidden: int = 0):
+    fig = new_figure(6.4 * ncols, 2.2 * nrows + 0.9, dpi=RESULTS_DPI)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    for ax in axes.flat[len(axes.flat) - hidden :]:
+        ax.set_visible(False)
+    for k, ax in enumerate(axes.flat):
+        ax.plot([0.0, 300.0], [0.0, y_top])
+        ax.set_xlim(0.0, 300.0)
+        ax.set_ylim(0.0, y_top)
+        ax.set_xlabel("t (s)", fontsize=8)
+        ax.set_ylabel("|r| (m/s)", fontsize=8)
+        ax.set_title(f"vehicle {k + 2}: no alarm", fontsize=8.5, loc="left")
+    fig.suptitle("A grid of panels, laid out from its texts", fontsize=10)
+    time_labels_on_bottom_row(axes.flat)
+    return fig, [ax for ax in axes.flat]
+
+
+def _boxes_of(fig, axes):
+    """Each shown panel's extent with everything it draws (Matplotlib's own measure, the
+    one constrained layout uses), and the suptitle's, in pixels."""
+    fig.draw_without_rendering()
+    renderer = fig.canvas.get_renderer()
+    boxes = [ax.get_tightbbox(renderer) for ax in axes if ax.get_visible()]
+    return boxes, fig._suptitle.get_window_extent(renderer)
+
+
+@pytest.mark.parametrize(
+    ("nrows", "ncols", "y_top", "hidden"),
+    [(4, 2, 0.45, 0), (4, 2, 0.045, 1), (3, 1, 1500.0, 0), (2, 2, 3.0, 1)],
+)
+def test_panels_laid_out_from_their_texts_fit_the_figure_and_do_not_overlap(
+    nrows, ncols, y_top, hidden
+):
+    fig, axes = _grid(nrows, ncols, y_top, hidden)
+    lay_out_panels(few_ticks(fig), axes)
+    assert fig.get_layout_engine() is None
+    boxes, title = _boxes_of(fig, axes)
+    frame = fig.bbox
+    for box in [*boxes, title]:
+        # 1 px: text extents are rounded to whole pixels by the renderer.
+        assert frame.x0 - 1 <= box.x0 and box.x1 <= frame.x1 + 1
+        assert frame.y0 - 1 <= box.y0 and box.y1 <= frame.y1 + 1
+    for i, a in enumerate(boxes):
+        assert a.y1 <= title.y0 + 1
+        for b in boxes[i + 1 :]:
+            assert not a.overlaps(b), (a, b)
+    # Not wasteful either: the panels take as much of the figure as constrained layout gives
+    # them, within 10 % of the figure (measured 1-4 % more here: its pads are larger).
+    ours = sum(ax.bbox.width * ax.bbox.height for ax in axes if ax.get_visible())
+    fig2, axes2 = _grid(nrows, ncols, y_top, hidden)
+    few_ticks(fig2).draw_without_rendering()
+    theirs = sum(ax.bbox.width * ax.bbox.height for ax in axes2 if ax.get_visible())
+    assert abs(ours - theirs) <= 0.1 * fig.bbox.width * fig.bbox.height
+
+
+def test_panels_with_a_legend_below_keep_it_under_them():
+    fig, axes = _grid(2, 2, 1.0)
+    legend = fig.legend(handles=axes[0].get_lines(), labels=["a line"], loc="lower center")
+    lay_out_panels(few_ticks(fig), axes, below=legend)
+    boxes, _ = _boxes_of(fig, axes)
+    under = legend.get_window_extent(fig.canvas.get_renderer())
+    assert under.y0 >= fig.bbox.y0 - 1
+    assert all(under.y1 <= box.y0 + 1 for box in boxes)

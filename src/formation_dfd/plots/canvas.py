@@ -8,12 +8,15 @@ the figure, drawing nothing, before the pass that renders. Here a figure is laid
   (the same pixels as ``savefig``);
 * a figure whose labels are placed by measuring it (:func:`laid_out`, then
   :func:`keep_layout`) keeps the layout they were placed on when none of them reaches past
-  its axes' frame: saving it only renders it.
+  its axes' frame: saving it only renders it;
+* a grid of panels can do without a layout engine: :func:`lay_out_panels` places it from the
+  size of its texts, each measured once; and every figure draws fewer ticks
+  (:func:`few_ticks`), each a handful of artists measured and drawn.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,6 +35,7 @@ __all__ = [
     "few_ticks",
     "keep_layout",
     "laid_out",
+    "lay_out_panels",
     "legend_inside",
     "new_figure",
     "save_png",
@@ -50,7 +54,7 @@ PNG_COMPRESS_LEVEL = 3
 # At most this many major ticks on a linear axis of a results folder's figures (few_ticks):
 # Matplotlib's automatic choice puts 7 to 9 on a panel 6 inches wide. Each tick is a Python
 # object of five artists whose label the layout measures (twice) and the renderer draws again;
-# with five, the nine figures of the paper run cost about a quarter less to draw and save
+# with five, the nine figures of the paper run cost about a fifth less to draw and save
 # (benchmarks/run_out.py), and a time axis of 300 s still reads every 100 s (50 s on half of it).
 TICKS_PER_AXIS = 5
 
@@ -134,6 +138,118 @@ def time_labels_on_bottom_row(axes: Iterable[Axes]) -> None:
         if spec.rowspan.stop < lowest[(id(spec.get_gridspec()), spec.colspan.start)]:
             ax.tick_params(labelbottom=False)
             ax.set_xlabel("")
+
+
+# Space (points) the panel layout leaves around what it measures: Matplotlib's constrained
+# layout pads (figure.constrained_layout.h_pad and w_pad, 3 points) plus as much again, so that
+# labels of neighbouring panels are never closer than about a label's gap.
+PANEL_PAD_PT = 6.0
+
+
+def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = None) -> None:
+    """Place a grid of panels from the size of their texts, without a layout engine.
+
+    ``axes``: the panels, all on one GridSpec (hidden ones are skipped); ``below``: a figure
+    legend to keep under them (put at the figure's lower centre), if any. The margins and the
+    gaps between panels are made just wide enough for what each panel shows beside its frame:
+    its y tick labels (each label's text measured once, at the figure's dpi) and y label to the
+    left, its x tick labels and x label below, its title above, the last x tick label's
+    overhang to the right; the figure's suptitle, if any, goes at the top. A layout engine
+    (constrained layout) measures every tick label of every panel in each of its two passes and
+    again for each axis label's place; for a grid of eight panels, that is nearly a third of
+    what the figure costs (benchmarks/run_out.py). The tick labels must be final (a locator
+    that does not depend on the panel's size, as :func:`few_ticks` sets), and what a panel
+    shows above its frame besides its title must fit in the title's pad.
+
+    Examples
+    --------
+    >>> fig = new_figure(6.0, 4.0)
+    >>> axes = fig.subplots(2, 1).flat
+    >>> _ = [ax.set_ylabel("y (m)") for ax in axes]
+    >>> lay_out_panels(few_ticks(fig), list(axes))
+    >>> fig.get_layout_engine() is None
+    True
+    """
+    import matplotlib
+
+    rc = matplotlib.rcParams
+    renderer = fig.canvas.get_renderer()
+    to_pt = 72.0 / fig.dpi
+
+    def size_pt(text: Artist) -> tuple[float, float]:
+        if not text.get_visible() or not getattr(text, "get_text", lambda: "-")():
+            return 0.0, 0.0
+        box = text.get_window_extent(renderer)
+        return box.width * to_pt, box.height * to_pt
+
+    shown = [ax for ax in axes if ax.get_visible()]
+    grid = shown[0].get_subplotspec().get_gridspec()
+    nrows, ncols = grid.get_geometry()
+    left = [0.0] * ncols
+    right = [0.0] * ncols
+    top = [0.0] * nrows
+    bottom = [0.0] * nrows
+    for ax in shown:
+        spec = ax.get_subplotspec()
+        row, col = spec.rowspan.start, spec.colspan.start
+        low, high = sorted(ax.get_ylim())
+        params = ax.yaxis.get_tick_params()
+        if params.get("labelleft", True):
+            widths = [
+                size_pt(label)[0]
+                for tick, label in zip(ax.get_yticks(), ax.get_yticklabels(), strict=False)
+                if low <= tick <= high
+            ]
+            need = rc["ytick.major.size"] + rc["ytick.major.pad"] + max(widths, default=0.0)
+            need += rc["axes.labelpad"] + size_pt(ax.yaxis.label)[0]
+            left[col] = max(left[col], need)
+        if ax.xaxis.get_tick_params().get("labelbottom", True):
+            labels = ax.get_xticklabels()
+            heights = [size_pt(label)[1] for label in labels]
+            need = rc["xtick.major.size"] + rc["xtick.major.pad"] + max(heights, default=0.0)
+            if ax.get_xlabel():
+                need += rc["axes.labelpad"] + size_pt(ax.xaxis.label)[1]
+            bottom[row] = max(bottom[row], need)
+            hi = max(ax.get_xlim())
+            ticks = zip(ax.get_xticks(), labels, strict=False)
+            ends = [size_pt(label)[0] / 2.0 for t, label in ticks if t == hi]
+            right[col] = max([right[col], *ends])
+        titles = [ax.title, ax._left_title, ax._right_title]
+        height = max(size_pt(title)[1] for title in titles)
+        if height:
+            top[row] = max(top[row], height + rc["axes.titlepad"])
+    width_pt, height_pt = (72.0 * x for x in fig.get_size_inches())
+    head = PANEL_PAD_PT
+    suptitle = fig._suptitle
+    if suptitle is not None and suptitle.get_visible():
+        suptitle.set_y(1.0 - PANEL_PAD_PT / height_pt)
+        suptitle.set_va("top")
+        head += size_pt(suptitle)[1] + PANEL_PAD_PT
+    foot = PANEL_PAD_PT
+    if below is not None:
+        below.set_bbox_to_anchor((0.5, PANEL_PAD_PT / height_pt), transform=fig.transFigure)
+        below.set_loc("lower center")
+        foot += size_pt(below)[1] + PANEL_PAD_PT
+    side_gap = max((right[c] + left[c + 1] + PANEL_PAD_PT for c in range(ncols - 1)), default=0.0)
+    row_gap = max((bottom[r] + top[r + 1] + PANEL_PAD_PT for r in range(nrows - 1)), default=0.0)
+    x0, x1 = PANEL_PAD_PT + left[0], width_pt - PANEL_PAD_PT - right[-1]
+    y1, y0 = height_pt - head - top[0], foot + bottom[-1]
+    panel_w = (x1 - x0 - (ncols - 1) * side_gap) / ncols
+    panel_h = (y1 - y0 - (nrows - 1) * row_gap) / nrows
+    if panel_w <= 0.0 or panel_h <= 0.0:  # texts larger than the figure: let the engine try
+        return
+    grid.update(
+        left=x0 / width_pt,
+        right=x1 / width_pt,
+        bottom=y0 / height_pt,
+        top=y1 / height_pt,
+        wspace=side_gap / panel_w,
+        hspace=row_gap / panel_h,
+    )
+    # GridSpec.update moves the axes of pyplot's figures only.
+    for ax in axes:
+        ax.set_position(ax.get_subplotspec().get_position(fig))
+    _drop_layout_engine(fig)
 
 
 def laid_out(fig: Figure) -> RendererBase:

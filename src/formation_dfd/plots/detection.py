@@ -28,6 +28,7 @@ from formation_dfd.plots.canvas import (
     few_ticks,
     keep_layout,
     laid_out,
+    lay_out_panels,
     legend_inside,
     new_figure,
     time_labels_on_bottom_row,
@@ -716,7 +717,8 @@ def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None =
         fontsize=10,
     )
     time_labels_on_bottom_row(axes.flat)
-    return few_ticks(fig)
+    lay_out_panels(few_ticks(fig), list(axes.flat))
+    return fig
 
 
 def plot_self_check(result: SimulationResult) -> Figure:

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 
     from formation_dfd.results.result import SimulationResult
 
-from formation_dfd.plots.canvas import VEHICLE_COLOURS, few_ticks
+from formation_dfd.plots.canvas import VEHICLE_COLOURS, few_ticks, lay_out_panels
 from formation_dfd.results.result import SETTLE_TIME_S
 
 # Nine vehicles (the paper's fleet) get nine colours a reader tells apart, the same in every
@@ -572,9 +572,10 @@ def plot_snapshots(
         ),
         Line2D([], [], color="0.75", lw=0.8, label="sensing link"),
     ]
-    fig.legend(handles=legend, loc="outside lower center", ncols=2, fontsize=8, frameon=False)
+    below = fig.legend(handles=legend, loc="lower center", ncols=2, fontsize=8, frameon=False)
     fig.suptitle("Formation snapshots (Fig. 8)", fontsize=10)
-    return few_ticks(fig)
+    lay_out_panels(few_ticks(fig), list(axes.flat), below=below)
+    return fig
 
 
 def _place_labels(
