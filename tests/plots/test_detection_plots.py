@@ -247,7 +247,7 @@ def test_a_large_fleet_draws_at_most_max_panels():
     # A watcher involved in a fault is drawn whatever its id: the tail watches a faulty 21.
     faulty = result.scenario.override(faults=[{"vehicle": MAX_PANELS + 5, "time": 3.0}])
     fig = plot_residue_rms(simulate(faulty, seed=2))
-    titles = [sub.get_suptitle() for sub in fig.subfigs if sub.get_visible()]
+    titles = [ax.get_title(loc="left") for ax in fig.axes if ax.get_title(loc="left")]
     assert len(titles) == MAX_PANELS
     assert any(t.startswith(f"vehicle {MAX_PANELS + 6}") for t in titles)
 

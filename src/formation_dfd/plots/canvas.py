@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from matplotlib.backend_bases import RendererBase
     from matplotlib.figure import Figure
     from matplotlib.legend import Legend
+    from matplotlib.transforms import Bbox
 
 __all__ = [
     "PNG_COMPRESS_LEVEL",
@@ -54,9 +55,10 @@ PNG_COMPRESS_LEVEL = 3
 # At most this many major ticks on a linear axis of a results folder's figures (few_ticks):
 # Matplotlib's automatic choice puts 7 to 9 on a panel 6 inches wide. Each tick is a Python
 # object of five artists whose label the layout measures (twice) and the renderer draws again;
-# with five, the nine figures of the paper run cost about a fifth less to draw and save
-# (benchmarks/run_out.py), and a time axis of 300 s still reads every 100 s (50 s on half of it).
-TICKS_PER_AXIS = 5
+# with at most six, the nine figures of the paper run cost about a fifth less to draw and save
+# (benchmarks/run_out.py), a time axis of 300 s reads every 100 s and a residue's axis up to
+# 2 m every 0.5 m (five would leave it 0, 1, 2: too coarse to read a threshold against).
+TICKS_PER_AXIS = 6
 
 
 # Tol's muted scheme, ordered so that neighbours in a string (the vehicles a watcher sees
@@ -153,8 +155,12 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
     legend to keep under them (put at the figure's lower centre), if any. The margins and the
     gaps between panels are made just wide enough for what each panel shows beside its frame:
     its y tick labels (each label's text measured once, at the figure's dpi) and y label to the
-    left, its x tick labels and x label below, its title above, the last x tick label's
-    overhang to the right; the figure's suptitle, if any, goes at the top. A layout engine
+    left, its x tick labels and x label below, the last x tick label's overhang to the right,
+    and whatever of its titles (with their pads), texts and legend lies outside the frame (a
+    legend beside the axes; artists left out of the layout, as :func:`legend_inside` leaves a
+    legend inside its axes, are not measured); the figure's
+    suptitle, if any, goes at the top. A figure with other axes (a colour bar) or subfigures
+    is left to its layout engine. A layout engine
     (constrained layout) measures every tick label of every panel in each of its two passes and
     again for each axis label's place; for a grid of eight panels, that is nearly a third of
     what the figure costs (benchmarks/run_out.py). The tick labels must be final (a locator
@@ -176,6 +182,9 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
     renderer = fig.canvas.get_renderer()
     to_pt = 72.0 / fig.dpi
 
+    def box_of(text: Artist) -> Bbox:
+        return text.get_window_extent(renderer)
+
     def size_pt(text: Artist) -> tuple[float, float]:
         if not text.get_visible() or not getattr(text, "get_text", lambda: "-")():
             return 0.0, 0.0
@@ -183,6 +192,8 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
         return box.width * to_pt, box.height * to_pt
 
     shown = [ax for ax in axes if ax.get_visible()]
+    if any(ax.get_visible() and ax not in shown for ax in fig.axes) or fig.subfigs:
+        return  # a colour bar or subfigure this does not place: the layout engine stays
     grid = shown[0].get_subplotspec().get_gridspec()
     nrows, ncols = grid.get_geometry()
     left = [0.0] * ncols
@@ -192,32 +203,42 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
     for ax in shown:
         spec = ax.get_subplotspec()
         row, col = spec.rowspan.start, spec.colspan.start
-        low, high = sorted(ax.get_ylim())
-        params = ax.yaxis.get_tick_params()
-        if params.get("labelleft", True):
-            widths = [
-                size_pt(label)[0]
-                for tick, label in zip(ax.get_yticks(), ax.get_yticklabels(), strict=False)
-                if low <= tick <= high
-            ]
-            need = rc["ytick.major.size"] + rc["ytick.major.pad"] + max(widths, default=0.0)
-            need += rc["axes.labelpad"] + size_pt(ax.yaxis.label)[0]
-            left[col] = max(left[col], need)
+        frame = ax.bbox
+        if ax.yaxis.get_tick_params().get("labelleft", True):
+            low, high = sorted(ax.get_ylim())
+            ticks = zip(ax.get_yticks(), ax.get_yticklabels(), strict=False)
+            boxes = [box_of(label) for t, label in ticks if low <= t <= high and label.get_text()]
+            widest = max((b.width * to_pt for b in boxes), default=0.0)
+            need = rc["ytick.major.size"] + rc["ytick.major.pad"] + widest
+            left[col] = max(left[col], need + rc["axes.labelpad"] + size_pt(ax.yaxis.label)[0])
+            # The end labels, centred on the frame's edges, reach half their height past them.
+            top[row] = max([top[row], *((b.y1 - frame.y1) * to_pt for b in boxes)])
+            bottom[row] = max([bottom[row], *((frame.y0 - b.y0) * to_pt for b in boxes)])
         if ax.xaxis.get_tick_params().get("labelbottom", True):
-            labels = ax.get_xticklabels()
-            heights = [size_pt(label)[1] for label in labels]
-            need = rc["xtick.major.size"] + rc["xtick.major.pad"] + max(heights, default=0.0)
+            low, high = sorted(ax.get_xlim())
+            ticks = zip(ax.get_xticks(), ax.get_xticklabels(), strict=False)
+            boxes = [box_of(label) for t, label in ticks if low <= t <= high and label.get_text()]
+            tallest = max((b.height * to_pt for b in boxes), default=0.0)
+            need = rc["xtick.major.size"] + rc["xtick.major.pad"] + tallest
             if ax.get_xlabel():
                 need += rc["axes.labelpad"] + size_pt(ax.xaxis.label)[1]
             bottom[row] = max(bottom[row], need)
-            hi = max(ax.get_xlim())
-            ticks = zip(ax.get_xticks(), labels, strict=False)
-            ends = [size_pt(label)[0] / 2.0 for t, label in ticks if t == hi]
-            right[col] = max([right[col], *ends])
-        titles = [ax.title, ax._left_title, ax._right_title]
-        height = max(size_pt(title)[1] for title in titles)
-        if height:
-            top[row] = max(top[row], height + rc["axes.titlepad"])
+            right[col] = max([right[col], *((b.x1 - frame.x1) * to_pt for b in boxes)])
+            left[col] = max([left[col], *((frame.x0 - b.x0) * to_pt for b in boxes)])
+        # Titles (with their pads), texts placed in axes fractions and a legend anchored to
+        # the axes (beside them, say): what of them reaches past the frame.
+        legend = ax.get_legend()
+        outside = [ax.title, ax._left_title, ax._right_title, *ax.texts]
+        if legend is not None:
+            outside.append(legend)
+        for artist in outside:
+            if size_pt(artist) == (0.0, 0.0) or not artist.get_in_layout():
+                continue
+            box = artist.get_window_extent(renderer)
+            right[col] = max(right[col], (box.x1 - frame.x1) * to_pt)
+            left[col] = max(left[col], (frame.x0 - box.x0) * to_pt)
+            top[row] = max(top[row], (box.y1 - frame.y1) * to_pt)
+            bottom[row] = max(bottom[row], (frame.y0 - box.y0) * to_pt)
     width_pt, height_pt = (72.0 * x for x in fig.get_size_inches())
     head = PANEL_PAD_PT
     suptitle = fig._suptitle

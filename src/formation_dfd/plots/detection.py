@@ -37,7 +37,7 @@ from formation_dfd.plots.canvas import (
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.backend_bases import RendererBase
-    from matplotlib.figure import Figure, SubFigure
+    from matplotlib.figure import Figure
 
     from formation_dfd.results.detection import Alarm
     from formation_dfd.results.result import SimulationResult
@@ -57,6 +57,7 @@ __all__ = [
 FAULT_COLOUR = "#d62728"  # the red of plots.formation, for faults only
 AXIS_STYLE = {"x": "-", "y": (0, (1.2, 1.2))}  # r_x solid, r_y dotted
 THRESHOLD_STYLE = (0, (5, 2.5))  # dashed
+TITLE_PAD_PT = 6.0  # Matplotlib's axes.titlepad: a title's gap above its frame
 FAULT_LINE = {"color": FAULT_COLOUR, "ls": "-.", "lw": 1.1, "zorder": 1}
 CAUSE_TEXT = {
     "fault_free": "fault-free flight",
@@ -456,9 +457,9 @@ def plot_residue_rms(
     Returns
     -------
     matplotlib.figure.Figure
-        At :data:`~formation_dfd.plots.canvas.RESULTS_DPI`, laid out once for its labels; that
-        layout is kept if they stay inside their axes
-        (:func:`~formation_dfd.plots.canvas.keep_layout`).
+        At :data:`~formation_dfd.plots.canvas.RESULTS_DPI`, its panels placed from the size of
+        their texts (:func:`~formation_dfd.plots.canvas.lay_out_panels`), the alarms' labels
+        then placed on that layout.
 
     Raises
     ------
@@ -483,16 +484,19 @@ def plot_residue_rms(
     ncols = 1 if len(chosen) <= 3 else 2
     nrows = -(-len(chosen) // ncols)
     fig = new_figure(6.9 * ncols, 2.45 * nrows + 1.0, dpi=RESULTS_DPI)
-    cells = fig.subfigures(nrows, ncols, squeeze=False)
-    for cell in cells.flat[len(chosen) :]:
-        cell.set_visible(False)
-    cell_axes: list[tuple[SubFigure, int, list[Axes]]] = []
-    for cell, w in zip(cells.flat, chosen, strict=False):
+    # One grid for every cell's panels (the run, and the enlarged span beside it), so that it
+    # is placed from its texts (lay_out_panels) rather than by a layout engine.
+    per_cell = 1 if window is None else 2
+    grid = fig.add_gridspec(
+        nrows, ncols * per_cell, width_ratios=([1.0] if window is None else [2.0, 1.15]) * ncols
+    )
+    cell_axes: list[tuple[int, list[Axes]]] = []
+    for k, w in enumerate(chosen):
         segments = watch_segments(result, w)
-        if window is None:
-            axs = [cell.subplots()]
-        else:
-            axs = list(cell.subplots(1, 2, width_ratios=[2.0, 1.15], sharey=True))
+        row, col = divmod(k, ncols)
+        axs = [fig.add_subplot(grid[row, col * per_cell])]
+        if window is not None:
+            axs.append(fig.add_subplot(grid[row, col * per_cell + 1], sharey=axs[0]))
         tr = result.traces
         values = [tr.rms[s.start : s.stop, w - 1, s.slot] for s in segments]
         thresholds = [tr.threshold[s.start : s.stop, w - 1, s.slot] for s in segments]
@@ -549,8 +553,15 @@ def plot_residue_rms(
                     fontsize=7,
                     color=FAULT_COLOUR,
                 )
-        cell.suptitle(_watcher_title(result, w, kinds), fontsize=8.5, x=0.01, ha="left")
-        cell_axes.append((cell, w, axs))
+        # Above what the run's panel shows over its frame (the cut, the fault times' labels).
+        above = bool(cut) or (window is None and any(axs[0].texts))
+        axs[0].set_title(
+            _watcher_title(result, w, kinds),
+            fontsize=8.5,
+            loc="left",
+            pad=TITLE_PAD_PT + (10.0 if above else 0.0),
+        )
+        cell_axes.append((w, axs))
     shown = (
         ""
         if len(chosen) == total
@@ -565,25 +576,20 @@ def plot_residue_rms(
         + shown,
         fontsize=10,
     )
-    # Each cell is a subfigure of its own: the panels below one share its time range.
-    shown_cells = len(cell_axes)
-    for k, (_, _, axs) in enumerate(cell_axes):
-        if k + ncols < shown_cells:
-            for ax in axs:
-                ax.tick_params(labelbottom=False)
-                ax.set_xlabel("")
+    time_labels_on_bottom_row([ax for _, axs in cell_axes for ax in axs])
     few_ticks(fig)
-    fig.legend(
+    below = fig.legend(
         handles=_style_legend_handles(window is not None, glr),
-        loc="outside lower center",
+        loc="lower center",
         ncols=4 if window is not None else 3,
         fontsize=7.5,
         frameon=False,
     )
     # Labels (in the enlarged span, else over the run) are placed on the laid-out figure,
-    # measured by the renderer; a figure without any is laid out only as it is saved.
+    # measured by the renderer.
     to_label = []
-    for _, w, axs in cell_axes:
+    lay_out_panels(fig, [ax for _, axs in cell_axes for ax in axs], below=below)
+    for w, axs in cell_axes:
         lo, hi = axs[-1].get_xlim()
         top = axs[-1].get_ylim()[1]
         items = [
@@ -939,7 +945,8 @@ def plot_fig6(
         f"{' and '.join(map(str, watchers))} (Fig. 6)",
         fontsize=10,
     )
-    return few_ticks(fig)
+    lay_out_panels(few_ticks(fig), list(axs))
+    return fig
 
 
 # ---------------------------------------------------------------------------- Fig. 7

@@ -185,7 +185,8 @@ def plot_paths(result: SimulationResult) -> Figure:
     ax.set_aspect("equal")
     ax.set_title(f"Planar paths, scenario {result.scenario.name}")
     _vehicle_legend(fig, ax, n, "vehicle", bool(_faulty(result)))
-    return few_ticks(fig)
+    lay_out_panels(few_ticks(fig), [ax])
+    return fig
 
 
 def plot_spacing_error(result: SimulationResult) -> Figure:
@@ -205,7 +206,8 @@ def plot_spacing_error(result: SimulationResult) -> Figure:
     ax.set_ylabel("spacing error (m)")
     ax.set_title("Distance of each follower to where Eq. (A4) puts it")
     _vehicle_legend(fig, ax, n, "follower", bool(_faulty(result)))
-    return few_ticks(fig)
+    lay_out_panels(few_ticks(fig), [ax])
+    return fig
 
 
 def plot_altitude(result: SimulationResult) -> Figure:
@@ -223,7 +225,8 @@ def plot_altitude(result: SimulationResult) -> Figure:
     ax.set_ylabel("altitude −z (m)")
     ax.set_title("Altitude")
     _vehicle_legend(fig, ax, n, "vehicle", bool(_faulty(result)))
-    return few_ticks(fig)
+    lay_out_panels(few_ticks(fig), [ax])
+    return fig
 
 
 def plot_spacing_along_string(result: SimulationResult) -> Figure:
