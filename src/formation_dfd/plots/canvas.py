@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from matplotlib.artist import Artist
     from matplotlib.axes import Axes
+    from matplotlib.axis import Axis
     from matplotlib.backend_bases import RendererBase
     from matplotlib.figure import Figure
     from matplotlib.legend import Legend
@@ -182,8 +183,14 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
     renderer = fig.canvas.get_renderer()
     to_pt = 72.0 / fig.dpi
 
-    def box_of(text: Artist) -> Bbox:
-        return text.get_window_extent(renderer)
+    def tick_boxes(axis: Axis, limits: tuple[float, float]) -> list[Bbox]:
+        low, high = sorted(limits)
+        ticks = zip(axis.get_majorticklocs(), axis.get_majorticklabels(), strict=False)
+        return [
+            label.get_window_extent(renderer)
+            for t, label in ticks
+            if low <= t <= high and label.get_text()
+        ]
 
     def size_pt(text: Artist) -> tuple[float, float]:
         if not text.get_visible() or not getattr(text, "get_text", lambda: "-")():
@@ -205,9 +212,7 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
         row, col = spec.rowspan.start, spec.colspan.start
         frame = ax.bbox
         if ax.yaxis.get_tick_params().get("labelleft", True):
-            low, high = sorted(ax.get_ylim())
-            ticks = zip(ax.get_yticks(), ax.get_yticklabels(), strict=False)
-            boxes = [box_of(label) for t, label in ticks if low <= t <= high and label.get_text()]
+            boxes = tick_boxes(ax.yaxis, ax.get_ylim())
             widest = max((b.width * to_pt for b in boxes), default=0.0)
             need = rc["ytick.major.size"] + rc["ytick.major.pad"] + widest
             left[col] = max(left[col], need + rc["axes.labelpad"] + size_pt(ax.yaxis.label)[0])
@@ -215,9 +220,7 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
             top[row] = max([top[row], *((b.y1 - frame.y1) * to_pt for b in boxes)])
             bottom[row] = max([bottom[row], *((frame.y0 - b.y0) * to_pt for b in boxes)])
         if ax.xaxis.get_tick_params().get("labelbottom", True):
-            low, high = sorted(ax.get_xlim())
-            ticks = zip(ax.get_xticks(), ax.get_xticklabels(), strict=False)
-            boxes = [box_of(label) for t, label in ticks if low <= t <= high and label.get_text()]
+            boxes = tick_boxes(ax.xaxis, ax.get_xlim())
             tallest = max((b.height * to_pt for b in boxes), default=0.0)
             need = rc["xtick.major.size"] + rc["xtick.major.pad"] + tallest
             if ax.get_xlabel():
