@@ -185,6 +185,56 @@ def test_inside_handled_the_first_signal_decides_and_later_ones_are_ignored():
     assert stopped.value.exit_status == 143
 
 
+def test_a_signal_turned_into_another_error_on_its_way_still_ends_as_interrupted(
+    monkeypatch, capsys
+):
+    # Seen in a clean-clone CI run: SIGINT at start-up, while NumPy imported datetime, came
+    # out as "ImportError: PyCapsule_Import could not import module "datetime"" and a
+    # traceback (exit 1). The command must still end with its one line and 130.
+    import argparse
+
+    import formation_dfd.cli as cli
+
+    def interrupted_import(args):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # the handler runs between bytecodes
+                time.sleep(0.0001)
+        except KeyboardInterrupt:
+            raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+        return 0
+
+    def parser(commands):
+        p = argparse.ArgumentParser(prog="formation-dfd")
+        p.set_defaults(handler=interrupted_import)
+        return p
+
+    monkeypatch.setattr(cli, "build_parser", parser)
+    assert cli.main([]) == 130
+    err = capsys.readouterr().err
+    assert err == (
+        "formation-dfd: interrupted by SIGINT; stopped, nothing written (an earlier output "
+        "folder is untouched)\n"
+    )
+    # An error that no signal caused is still the error it is.
+    monkeypatch.setattr(
+        cli, "build_parser", lambda commands: _raising_parser(ImportError("no module x"))
+    )
+    with pytest.raises(ImportError, match="no module x"):
+        cli.main([])
+
+
+def _raising_parser(error: Exception):
+    import argparse
+
+    def handler(args):
+        raise error
+
+    p = argparse.ArgumentParser(prog="formation-dfd")
+    p.set_defaults(handler=handler)
+    return p
+
+
 @pytest.fixture(scope="module")
 def earlier_folder(tmp_path_factory) -> Path:
     """A results folder of an earlier run, to be left as it was (compiles the loop first)."""

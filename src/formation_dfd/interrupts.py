@@ -20,7 +20,7 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["HANDLED_SIGNALS", "Interrupted", "deferred", "handled"]
+__all__ = ["HANDLED_SIGNALS", "Interrupted", "deferred", "handled", "raised_signal"]
 
 HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -45,6 +45,7 @@ class _State:
     depth = 0  # nesting of deferred sections
     pending: int | None = None  # a signal that arrived inside a deferred section
     stopping = False  # an Interrupted was raised: later signals are ignored
+    raised: int | None = None  # the signal of the Interrupted raised in this handled block
 
 
 def _on_signal(signum: int, frame: object) -> None:
@@ -54,7 +55,24 @@ def _on_signal(signum: int, frame: object) -> None:
         _State.pending = signum
         return
     _State.stopping = True
+    _State.raised = signum
     raise Interrupted(signum)
+
+
+def raised_signal() -> int | None:
+    """The signal whose :class:`Interrupted` the handler raised in the current :func:`handled`
+    block, if any: what to report when the exception that reaches the command is another one.
+    A C extension that meets the ``KeyboardInterrupt`` turns it into its own error: NumPy,
+    interrupted while it imports ``datetime``, raises ``ImportError: PyCapsule_Import could not
+    import module "datetime"``.
+
+    Examples
+    --------
+    >>> with handled():
+    ...     print(raised_signal())
+    None
+    """
+    return _State.raised
 
 
 def _install() -> dict[int, object]:
@@ -93,7 +111,7 @@ def handled(ignore_after: bool = False) -> Iterator[None]:
         for a process that exits next, where a late signal would otherwise raise during the
         interpreter's shutdown (and print a traceback).
     """
-    _State.stopping, _State.pending = False, None
+    _State.stopping, _State.pending, _State.raised = False, None, None
     replaced = _install()
     try:
         yield
@@ -104,7 +122,7 @@ def handled(ignore_after: bool = False) -> Iterator[None]:
         else:
             _restore(replaced)
         if replaced:
-            _State.stopping, _State.pending = False, None
+            _State.stopping, _State.pending, _State.raised = False, None, None
 
 
 @contextmanager
@@ -129,4 +147,5 @@ def deferred() -> Iterator[None]:
                 # With our handler still in place (inside `handled`) later signals are
                 # ignored; with the caller's restored, they act as the caller set them.
                 _State.stopping = signal.getsignal(signum) is _on_signal
+                _State.raised = signum
                 raise Interrupted(signum)

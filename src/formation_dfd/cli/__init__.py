@@ -26,9 +26,12 @@ import importlib
 import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from formation_dfd.errors import FormationDFDError
+
+if TYPE_CHECKING:
+    from formation_dfd.interrupts import Interrupted
 
 PROG = "formation-dfd"
 
@@ -184,7 +187,7 @@ def chosen_command(argv: Sequence[str]) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``formation-dfd`` console command; returns the exit status."""
-    from formation_dfd.interrupts import Interrupted, handled
+    from formation_dfd.interrupts import Interrupted, handled, raised_signal
     from formation_dfd.results.folder import WRITTEN, release_all
 
     words = sys.argv[1:] if argv is None else list(argv)
@@ -202,20 +205,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return exc.code if isinstance(exc.code, int) else 0
             return int(args.handler(args))
         except FormationDFDError as exc:
+            if raised_signal() is not None:  # the signal, turned into our error on its way
+                return _report_interrupted(prog, Interrupted(raised_signal()), WRITTEN[written:])
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return exc.exit_status
         except Interrupted as exc:
-            done = WRITTEN[written:]
-            what = (
-                f"after {done[-1]} was written whole"
-                if done
-                else "nothing written (an earlier output folder is untouched)"
-            )
-            print(f"{prog}: interrupted by {exc.signal_name}; stopped, {what}", file=sys.stderr)
-            return exc.exit_status
+            return _report_interrupted(prog, exc, WRITTEN[written:])
         except KeyboardInterrupt:
             print(f"{prog}: interrupted; nothing was written", file=sys.stderr)
             return 130
+        except Exception:
+            # Our handler raised Interrupted, and code it went through turned it into another
+            # error (NumPy's import does): the signal stopped the command all the same.
+            signum = raised_signal()
+            if signum is None:
+                raise
+            return _report_interrupted(prog, Interrupted(signum), WRITTEN[written:])
         finally:
             release_all()  # an --out reserved by a command that stopped before writing it
             if argv is None:
@@ -224,6 +229,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                 # garbage to the OS anyway: frozen, they are left to it, and a command stopped
                 # by a signal (or ended) exits at once. Reference counts still free the rest.
                 gc.freeze()
+
+
+def _report_interrupted(prog: str, exc: Interrupted, done: Sequence[object]) -> int:
+    """The one line of a command a signal stopped (``done``: the folders written whole before
+    it); the exit status, 128 + the signal's number."""
+    what = (
+        f"after {done[-1]} was written whole"
+        if done
+        else "nothing written (an earlier output folder is untouched)"
+    )
+    print(f"{prog}: interrupted by {exc.signal_name}; stopped, {what}", file=sys.stderr)
+    return exc.exit_status
 
 
 if __name__ == "__main__":  # pragma: no cover
