@@ -234,6 +234,13 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
         outside = [ax.title, ax._left_title, ax._right_title, *ax.texts]
         if legend is not None:
             outside.append(legend)
+        params = ax.xaxis.get_tick_params()
+        if not params.get("labeltop", False) and ax.xaxis.get_label_position() == "bottom":
+            # Nothing of the axes above its frame: its titles stay where they were measured,
+            # at their pads above it, and drawing skips looking for what they should clear
+            # (Matplotlib measures the x axis for it, making a minor tick: a tenth of a grid
+            # figure's cost). set_title(y=...) sets the same flag.
+            ax._autotitlepos = False
         for artist in outside:
             if size_pt(artist) == (0.0, 0.0) or not artist.get_in_layout():
                 continue
