@@ -233,3 +233,14 @@ def test_panels_with_a_legend_below_keep_it_under_them():
     under = legend.get_window_extent(fig.canvas.get_renderer())
     assert under.y0 >= fig.bbox.y0 - 1
     assert all(under.y1 <= box.y0 + 1 for box in boxes)
+
+
+def test_the_modules_examples_run_as_written():
+    # plots.canvas is not behind formation_dfd.__all__, whose modules' examples
+    # tests/test_docstring_examples.py runs: its own are run here.
+    import doctest
+
+    import formation_dfd.plots.canvas as canvas
+
+    failed, tried = doctest.testmod(canvas, optionflags=doctest.ELLIPSIS)
+    assert tried >= 6 and failed == 0

@@ -99,7 +99,8 @@ def few_ticks(fig: Figure, ticks: int = TICKS_PER_AXIS) -> Figure:
     >>> fig = new_figure(6.0, 2.0)
     >>> ax = fig.subplots()
     >>> _ = ax.plot([0.0, 300.0], [0.0, 1.0])
-    >>> [float(t) for t in few_ticks(fig).axes[0].get_xticks()]
+    >>> locator = few_ticks(fig).axes[0].xaxis.get_major_locator()
+    >>> locator.tick_values(0.0, 300.0).tolist()
     [0.0, 100.0, 200.0, 300.0]
     """
     from matplotlib.ticker import AutoLocator, MaxNLocator
@@ -155,25 +156,24 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
     ``axes``: the panels, all on one GridSpec (hidden ones are skipped); ``below``: a figure
     legend to keep under them (put at the figure's lower centre), if any. The margins and the
     gaps between panels are made just wide enough for what each panel shows beside its frame:
-    its y tick labels (each label's text measured once, at the figure's dpi) and y label to the
-    left, its x tick labels and x label below, the last x tick label's overhang to the right,
-    and whatever of its titles (with their pads), texts and legend lies outside the frame (a
-    legend beside the axes; artists left out of the layout, as :func:`legend_inside` leaves a
-    legend inside its axes, are not measured); the figure's
-    suptitle, if any, goes at the top. A figure with other axes (a colour bar) or subfigures
-    is left to its layout engine. A layout engine
-    (constrained layout) measures every tick label of every panel in each of its two passes and
-    again for each axis label's place; for a grid of eight panels, that is nearly a third of
-    what the figure costs (benchmarks/run_out.py). The tick labels must be final (a locator
-    that does not depend on the panel's size, as :func:`few_ticks` sets), and what a panel
-    shows above its frame besides its title must fit in the title's pad.
+    its y tick labels (each label measured once, at the figure's dpi) and y label to the left,
+    its x tick labels and x label below, the end tick labels' overhangs, and whatever of its
+    titles (with their pads), texts and legend lies outside the frame (a legend beside the
+    axes; artists left out of the layout, as :func:`legend_inside` leaves a legend inside its
+    axes, are not measured). The figure's suptitle, if any, goes at the top. A figure with
+    other axes (a colour bar) or subfigures is left to its layout engine.
+
+    A layout engine (constrained layout) measures every tick label of every panel in each of
+    its two passes and again for each axis label's place: for a grid of eight panels, nearly a
+    third of what the figure costs (benchmarks/run_out.py). Here the tick labels must be final
+    (a locator that does not depend on the panel's size, as :func:`few_ticks` sets).
 
     Examples
     --------
     >>> fig = new_figure(6.0, 4.0)
-    >>> axes = fig.subplots(2, 1).flat
+    >>> axes = list(fig.subplots(2, 1).flat)
     >>> _ = [ax.set_ylabel("y (m)") for ax in axes]
-    >>> lay_out_panels(few_ticks(fig), list(axes))
+    >>> lay_out_panels(few_ticks(fig), axes)
     >>> fig.get_layout_engine() is None
     True
     """
@@ -199,8 +199,8 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
         return box.width * to_pt, box.height * to_pt
 
     shown = [ax for ax in axes if ax.get_visible()]
-    if any(ax.get_visible() and ax not in shown for ax in fig.axes) or fig.subfigs:
-        return  # a colour bar or subfigure this does not place: the layout engine stays
+    if not shown or any(ax.get_visible() and ax not in shown for ax in fig.axes) or fig.subfigs:
+        return  # nothing, or a colour bar or subfigure, to place: the layout engine stays
     grid = shown[0].get_subplotspec().get_gridspec()
     nrows, ncols = grid.get_geometry()
     left = [0.0] * ncols
