@@ -216,13 +216,15 @@ def test_panels_laid_out_from_their_texts_fit_the_figure_and_do_not_overlap(
         assert a.y1 <= title.y0 + 1
         for b in boxes[i + 1 :]:
             assert not a.overlaps(b), (a, b)
-    # Not wasteful either: the panels take as much of the figure as constrained layout gives
-    # them, within 10 % of the figure (measured 1-4 % more here: its pads are larger).
+    # Not wasteful either: the panels take about as much of the figure as constrained layout
+    # gives them. Measured: 1.0 to 2.0 % of the figure less, 5.9 % in the grid with a hidden
+    # cell (the panel above it shows its time labels, and one gap serves every row); 8 %
+    # leaves 2 % for another Matplotlib's text metrics.
     ours = sum(ax.bbox.width * ax.bbox.height for ax in axes if ax.get_visible())
     fig2, axes2 = _grid(nrows, ncols, y_top, hidden)
     few_ticks(fig2).draw_without_rendering()
     theirs = sum(ax.bbox.width * ax.bbox.height for ax in axes2 if ax.get_visible())
-    assert abs(ours - theirs) <= 0.1 * fig.bbox.width * fig.bbox.height
+    assert abs(ours - theirs) <= 0.08 * fig.bbox.width * fig.bbox.height
 
 
 def test_panels_with_a_legend_below_keep_it_under_them():

@@ -205,8 +205,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return exc.code if isinstance(exc.code, int) else 0
             return int(args.handler(args))
         except FormationDFDError as exc:
-            if raised_signal() is not None:  # the signal, turned into our error on its way
-                return _report_interrupted(prog, Interrupted(raised_signal()), WRITTEN[written:])
+            if (signum := raised_signal()) is not None:  # the signal, turned into our error
+                return _report_interrupted(prog, Interrupted(signum), WRITTEN[written:])
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return exc.exit_status
         except Interrupted as exc:

@@ -192,11 +192,15 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
             if low <= t <= high and label.get_text()
         ]
 
-    def size_pt(text: Artist) -> tuple[float, float]:
-        if not text.get_visible() or not getattr(text, "get_text", lambda: "-")():
-            return 0.0, 0.0
-        box = text.get_window_extent(renderer)
-        return box.width * to_pt, box.height * to_pt
+    def drawn_box(artist: Artist) -> Bbox | None:
+        """Its extent in pixels, None if it draws nothing (hidden, or a text without any)."""
+        if not artist.get_visible() or getattr(artist, "get_text", lambda: "-")() == "":
+            return None
+        return artist.get_window_extent(renderer)
+
+    def size_pt(artist: Artist) -> tuple[float, float]:
+        box = drawn_box(artist)
+        return (0.0, 0.0) if box is None else (box.width * to_pt, box.height * to_pt)
 
     shown = [ax for ax in axes if ax.get_visible()]
     if not shown or any(ax.get_visible() and ax not in shown for ax in fig.axes) or fig.subfigs:
@@ -219,7 +223,8 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
             # The end labels, centred on the frame's edges, reach half their height past them.
             top[row] = max([top[row], *((b.y1 - frame.y1) * to_pt for b in boxes)])
             bottom[row] = max([bottom[row], *((frame.y0 - b.y0) * to_pt for b in boxes)])
-        if ax.xaxis.get_tick_params().get("labelbottom", True):
+        x_params = ax.xaxis.get_tick_params()
+        if x_params.get("labelbottom", True):
             boxes = tick_boxes(ax.xaxis, ax.get_xlim())
             tallest = max((b.height * to_pt for b in boxes), default=0.0)
             need = rc["xtick.major.size"] + rc["xtick.major.pad"] + tallest
@@ -234,17 +239,16 @@ def lay_out_panels(fig: Figure, axes: Sequence[Axes], below: Artist | None = Non
         outside = [ax.title, ax._left_title, ax._right_title, *ax.texts]
         if legend is not None:
             outside.append(legend)
-        params = ax.xaxis.get_tick_params()
-        if not params.get("labeltop", False) and ax.xaxis.get_label_position() == "bottom":
+        if not x_params.get("labeltop", False) and ax.xaxis.get_label_position() == "bottom":
             # Nothing of the axes above its frame: its titles stay where they were measured,
             # at their pads above it, and drawing skips looking for what they should clear
             # (Matplotlib measures the x axis for it, making a minor tick: a tenth of a grid
             # figure's cost). set_title(y=...) sets the same flag.
             ax._autotitlepos = False
         for artist in outside:
-            if size_pt(artist) == (0.0, 0.0) or not artist.get_in_layout():
+            box = drawn_box(artist) if artist.get_in_layout() else None
+            if box is None:
                 continue
-            box = artist.get_window_extent(renderer)
             right[col] = max(right[col], (box.x1 - frame.x1) * to_pt)
             left[col] = max(left[col], (frame.x0 - box.x0) * to_pt)
             top[row] = max(top[row], (box.y1 - frame.y1) * to_pt)

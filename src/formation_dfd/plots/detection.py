@@ -57,7 +57,6 @@ __all__ = [
 FAULT_COLOUR = "#d62728"  # the red of plots.formation, for faults only
 AXIS_STYLE = {"x": "-", "y": (0, (1.2, 1.2))}  # r_x solid, r_y dotted
 THRESHOLD_STYLE = (0, (5, 2.5))  # dashed
-TITLE_PAD_PT = 6.0  # Matplotlib's axes.titlepad: a title's gap above its frame
 FAULT_LINE = {"color": FAULT_COLOUR, "ls": "-.", "lw": 1.1, "zorder": 1}
 CAUSE_TEXT = {
     "fault_free": "fault-free flight",
@@ -466,6 +465,8 @@ def plot_residue_rms(
     ValueError
         If the run has no detectors, or a watcher given watches nobody.
     """
+    import matplotlib
+
     if result.detection is None:
         raise ValueError("the run has no detectors (scenario detection.enabled = false)")
     kinds = _kinds(result)
@@ -553,13 +554,13 @@ def plot_residue_rms(
                     fontsize=7,
                     color=FAULT_COLOUR,
                 )
-        # Above what the run's panel shows over its frame (the cut, the fault times' labels).
-        above = bool(cut) or (window is None and any(axs[0].texts))
+        # Above what the run's panel shows over its frame (the cut, the fault times' labels
+        # when there is no enlarged span to carry them): its texts so far.
         axs[0].set_title(
             _watcher_title(result, w, kinds),
             fontsize=8.5,
             loc="left",
-            pad=TITLE_PAD_PT + (10.0 if above else 0.0),
+            pad=matplotlib.rcParams["axes.titlepad"] + (10.0 if axs[0].texts else 0.0),
         )
         cell_axes.append((w, axs))
     shown = (
