@@ -67,3 +67,37 @@ def test_the_worker_writes_the_files_the_command_would_and_covers_its_failure(tm
         timeout=300,
     )
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]
+
+
+# What the figures' process imports to unpickle a run and draw it (figure_worker._warm_up), and
+# the marks of what it must not need: SciPy's linear algebra and Numba's compiler, which a cfunc
+# built at import pulled in (0.4 s and 0.14 s: they delayed the worker past the flight's end).
+WORKER_IMPORTS = r"""
+import sys
+import formation_dfd.simulation.engine, formation_dfd.plots.run, formation_dfd.plots.detection
+import formation_dfd.plots.formation, formation_dfd.faults
+heavy = [m for m in ("scipy.linalg", "numba.np.arraymath", "cffi") if m in sys.modules]
+print(" ".join(heavy))
+"""
+
+
+def test_the_worker_needs_neither_scipy_linalg_nor_numbas_compiler():
+    # A fresh interpreter: the test process has imported everything already.
+    out = subprocess.run(
+        [sys.executable, "-c", WORKER_IMPORTS], capture_output=True, text=True, check=True
+    )
+    assert out.stdout.split() == []
+
+
+def test_no_user_fault_is_the_nominal_force_made_on_first_use():
+    import numba
+
+    from formation_dfd import faults
+    from formation_dfd.faults import kinds
+
+    fn = faults.no_user_fault
+    assert fn is kinds.no_user_fault  # one callback, so the cached loop is compiled once
+    assert isinstance(fn, numba.core.ccallback.CFunc)
+    assert fn.ctypes(0.5, 2.25, 1, 3) == 2.25  # (t s, nominal N, vehicle, motor) -> N
+    with pytest.raises(AttributeError, match="no_user_faults"):
+        faults.no_user_faults  # noqa: B018

@@ -15,6 +15,7 @@ F_in is the nominal motor force after the autopilot's saturation of Eq. (A2).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -208,10 +209,26 @@ simulator's compiled loop is cached once for all of them.
 """
 
 
-@numba.cfunc(USER_FAULT_SIGNATURE, cache=True)
-def no_user_fault(t, nominal, vehicle, motor):
+def _nominal_force(t, nominal, vehicle, motor):
     """The default user fault: none (returns the nominal force)."""
     return nominal
+
+
+@functools.cache
+def _compiled_no_user_fault() -> numba.core.ccallback.CFunc:
+    return numba.cfunc(USER_FAULT_SIGNATURE, cache=True)(_nominal_force)
+
+
+def __getattr__(name: str) -> object:
+    """``no_user_fault``, the default user fault as a C callback, made on first use.
+
+    Not at import: building a cfunc, even from Numba's cache, imports Numba's compiler
+    (0.4 s), which every command would then pay, those that never fly included, and the
+    process that draws ``run --out``'s figures (``plots.figure_worker``) before it is ready.
+    """
+    if name == "no_user_fault":
+        return _compiled_no_user_fault()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @jit_inline

@@ -15,7 +15,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from formation_dfd.errors import ScenarioError
 from formation_dfd.sensors.suite import SensorSuite, sample_periods
@@ -70,6 +69,9 @@ def steady_state_gain(dt: float, period_steps: int, sigma: float, q: float) -> n
     ndarray, shape (2,)
         Gain K applied as x̂ ← x̂ + K (y − x̂_value) at a sample.
     """
+    # Imported here: the figures' process (plots.figure_worker) imports this module, not SciPy.
+    import scipy.linalg
+
     h = period_steps * dt
     # In the units (σ, σ/h) of (value, rate) the sampled system is Φ = [[1, 1], [0, 1]] with
     # R = 1 and Q = x [[1/3, 1/2], [1/2, 1]], x = q h³/σ²: the gain depends on x alone, and the

@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from formation_dfd.onboard.observer import ObserverDesign, chain_matrices
@@ -53,6 +52,9 @@ def discrete_chain(
     dt : float
         s, the loop's step.
     """
+    # Imported here: the figures' process (plots.figure_worker) imports this module, not SciPy.
+    import scipy.linalg
+
     omega, xi = nominal
     a_star = np.array([[0.0, 1.0], [-(omega**2), -2.0 * xi * omega]])  # Eq. (1), Sec. IV
     a, b, c, d = chain_matrices(design, a_star, tau_d)

@@ -11,11 +11,11 @@ import numba
 import numpy as np
 
 from formation_dfd.errors import ScenarioError
+from formation_dfd.faults import kinds as fault_kinds
 from formation_dfd.faults.kinds import (
     CODE_USER,
     USER_FAULT_SIGNATURE,
     build_fault_table,
-    no_user_fault,
 )
 from formation_dfd.guidance.laws import kappa_for, plan_velocity_table
 from formation_dfd.interrupts import deferred
@@ -629,7 +629,7 @@ UserFault = Callable[[float, float, int, int], float]
 def _compiled_user_fault(user_fault: UserFault | None):
     """The user fault as a C callback of ``USER_FAULT_SIGNATURE`` (cached loop, any function)."""
     if user_fault is None:
-        return no_user_fault
+        return fault_kinds.no_user_fault
     if isinstance(user_fault, numba.core.ccallback.CFunc):
         return user_fault
     func = getattr(user_fault, "py_func", user_fault)  # an @njit function: take its source
@@ -782,7 +782,7 @@ def simulate(
     if seed is not None and (isinstance(seed, bool) or not 0 <= seed < 2**64):
         raise ScenarioError(f"seed: {seed!r} is not an integer in 0..2**64-1")
     inputs = prepare(scenario)
-    fn = _compiled_user_fault(user_fault) if user_fault is not None else no_user_fault
+    fn = _compiled_user_fault(user_fault) if user_fault is not None else fault_kinds.no_user_fault
     seed = scenario.seed if seed is None else seed
     rng = np.random.default_rng(seed)
     imu_rng = imu_generator(seed)
@@ -797,7 +797,7 @@ def simulate(
     link_gains = inputs.link_gains.copy()
     heading = np.full(n, inputs.heading0)
     if not np.any(inputs.fault_code == CODE_USER):
-        fn = no_user_fault
+        fn = fault_kinds.no_user_fault
     det, mission, alarms, recoveries, dcfg, on = detector_state(inputs, links)
     args = (
         inputs.n_steps,
