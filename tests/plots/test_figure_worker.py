@@ -29,6 +29,8 @@ scenario = fd.load_scenario("paper").override(n_vehicles=3, duration=6.0, faults
 
 worker = FigureWorker(fork=True)
 assert worker.forked
+handed = FigureWorker(fork=True)  # handed the run, waited for later (result.save's order)
+abandoned = FigureWorker(fork=True)  # handed the run, never waited for
 killed = FigureWorker(fork=True)
 os.kill(killed._child.pid, signal.SIGKILL)  # dies before it is handed the run
 result = fd.simulate(scenario, seed=1)
@@ -42,8 +44,23 @@ with worker:
 assert not worker.forked  # used once, then gone
 with killed:
     redrawn = killed.save_figures(result, jobs, root / "killed", dpi=110)
+(root / "handed").mkdir()
+with handed:
+    finish = handed.hand(result, jobs, root / "handed", dpi=110)
+    assert not handed.forked
+    (root / "handed" / "meanwhile.txt").write_text("written while the worker draws")
+    waited = finish()
+pid = abandoned._child.pid
+(root / "abandoned").mkdir()
+with abandoned:
+    abandoned.hand(result, jobs, root / "abandoned", dpi=110)
+try:
+    os.kill(pid, 0)
+    raise AssertionError("the worker handed a run and never waited for lives on")
+except ProcessLookupError:
+    pass
 assert not FigureWorker(fork=False).forked  # one core: its save_figures is the killed one's
-for paths in (drawn, redrawn):
+for paths in (drawn, redrawn, waited):
     assert list(paths) == names
     for name in names:
         assert paths[name].read_bytes() == reference[name].read_bytes(), name

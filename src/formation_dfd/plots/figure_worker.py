@@ -51,6 +51,7 @@ class FigureWorker:
         if fork is None:
             fork = can_fork()
         self._child: Child | None = Child(_serve, inbox=True) if fork else None
+        self._handed: Child | None = None  # handed a run (hand), not yet waited for
         if self._child is not None:
             try:  # its own process group (it makes it too): killed with what it forks
                 os.setpgid(self._child.pid, self._child.pid)
@@ -75,35 +76,61 @@ class FigureWorker:
         The worker draws them (it computes the same jobs from the run it is handed); those it
         does not report saved are drawn here. Once only: the worker exits after.
         """
-        from formation_dfd.plots.two_processes import save_figures
+        return self.hand(result, jobs, out_dir, dpi)()
 
+    def hand(
+        self,
+        result: SimulationResult,
+        jobs: Sequence[FigureJob],
+        out_dir: str | Path,
+        dpi: int,
+    ) -> Callable[[], dict[str, Path]]:
+        """:meth:`save_figures` in two halves: hand the worker the run now, and return the
+        function that waits for it (and draws here what it did not save), so that this process
+        can write the rest of the folder meanwhile (``SimulationResult.save``)."""
         out = Path(out_dir)
-        missing = list(range(len(jobs)))
         child, self._child = self._child, None
         if child is not None:
             try:
                 payload = pickle.dumps((result, str(out), dpi), protocol=pickle.HIGHEST_PROTOCOL)
             except Exception:  # a run that does not pickle: drawn here
                 _kill(child)
+                child = None
             else:
                 try:
-                    if child.send(payload):
-                        done = set(child.finished(missing))
-                        missing = [k for k in missing if k not in done]
-                    else:
+                    if not child.send(payload):
                         _kill(child)
+                        child = None
                 except BaseException:
                     _kill(child)
                     raise
-        if missing:
-            save_figures([jobs[k] for k in missing], out, dpi)
-        return {name: out / f"{name}.png" for name, _, _ in jobs}
+        self._handed = child
+
+        def finish() -> dict[str, Path]:
+            from formation_dfd.plots.two_processes import save_figures
+
+            missing = list(range(len(jobs)))
+            handed, self._handed = self._handed, None
+            if handed is not None:
+                try:
+                    done = set(handed.finished(missing))
+                except BaseException:
+                    _kill(handed)
+                    raise
+                missing = [k for k in missing if k not in done]
+            if missing:
+                save_figures([jobs[k] for k in missing], out, dpi)
+            return {name: out / f"{name}.png" for name, _, _ in jobs}
+
+        return finish
 
     def close(self) -> None:
-        """Kill the worker if it is still there (not used, or interrupted)."""
-        child, self._child = self._child, None
-        if child is not None:
-            _kill(child)
+        """Kill the worker if it is still there (not used, handed a run not waited for, or
+        interrupted)."""
+        for child in (self._child, self._handed):
+            if child is not None:
+                _kill(child)
+        self._child = self._handed = None
 
     def __enter__(self) -> FigureWorker:
         return self

@@ -686,7 +686,9 @@ class SimulationResult:
         ``draw(result, folder)`` draws into the folder before it is swapped in
         (:func:`formation_dfd.plots.run.plot_run` draws the standard figures;
         :func:`formation_dfd.workflows.run.save_run` passes it), so that a folder with figures is
-        written whole too.
+        written whole too. It is called first; if it returns a function, the figures are being
+        drawn by another process, and that function, called once this one has written its own
+        files, waits for them.
 
         The folder is written whole or not at all: everything goes to a temporary sibling that
         replaces ``out_dir`` only once complete. An existing ``out_dir`` is replaced only if it is
@@ -710,6 +712,8 @@ class SimulationResult:
         ['.formation-dfd.json', 'scenario.json', 'summary.json', 'traces.nc']
         """
         with staged_folder(out_dir, "summary.json", "formation-dfd run") as tmp:
+            # Another process may draw the figures (figure_worker) while this one writes.
+            pending = draw(self, tmp) if draw is not None else None
             summary = json.dumps(self.summary(), indent=2, allow_nan=False)
             (tmp / "summary.json").write_text(summary + "\n")
             (tmp / "scenario.json").write_text(self.scenario.model_dump_json(indent=2) + "\n")
@@ -719,7 +723,7 @@ class SimulationResult:
             # imports (results/traces_file.py); a signal here waits for the whole file.
             with deferred():
                 write_traces(self, tmp / "traces.nc")
-            if draw is not None:
-                draw(self, tmp)
+            if callable(pending):
+                pending()
         out = Path(out_dir).expanduser().resolve()
         return out

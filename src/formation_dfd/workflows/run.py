@@ -53,10 +53,18 @@ def save_run(
     [...'scenario.json', 'summary.json', 'traces.nc'...]
     """
     draw = None
-    if figures:
+    if figures and worker is not None:
+        from formation_dfd.plots.canvas import RESULTS_DPI
+        from formation_dfd.plots.run import figure_jobs
+
+        def draw(run: SimulationResult, folder: Path) -> object:
+            # Handed over now, waited for once the other files are written (result.save).
+            return worker.hand(run, figure_jobs(run), folder, dpi=RESULTS_DPI)
+
+    elif figures:
         from formation_dfd.plots.run import plot_run
 
         def draw(run: SimulationResult, folder: Path) -> object:
-            return plot_run(run, folder, worker=worker)
+            return plot_run(run, folder)
 
     return result.save(out_dir, draw=draw)
