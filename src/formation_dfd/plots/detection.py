@@ -761,6 +761,8 @@ def plot_self_check(result: SimulationResult) -> Figure:
     >>> import matplotlib.pyplot as plt
     >>> plt.close("all")
     """
+    from matplotlib.ticker import LogLocator, NullFormatter
+
     scenario = result.scenario
     limit = scenario.detection.self_check_limit
     if not (scenario.sensors.imu.enabled and limit > 0.0) or scenario.sensors.ideal:
@@ -816,6 +818,10 @@ def plot_self_check(result: SimulationResult) -> Figure:
     _draw_faults(ax, _fault_times(result))
     top = max(10.0 * limit, float(np.nanmax(stat, initial=limit)) * 2.0)
     ax.set_yscale("log")
+    # Every decade up to twelve, and no labels between them, whatever the panel's size: the
+    # tick labels are final before the layout measures them (lay_out_panels).
+    ax.yaxis.set_major_locator(LogLocator(numticks=12))
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_ylim(floor, top)
     ax.set_xlim(t[0], t[-1])
     ax.set_xlabel("t (s)", fontsize=8.5)
@@ -827,7 +833,8 @@ def plot_self_check(result: SimulationResult) -> Figure:
         "Each vehicle's check of itself with its IMU (D11): above the limit it suspects itself",
         fontsize=10,
     )
-    return few_ticks(fig)
+    lay_out_panels(few_ticks(fig), [ax])
+    return fig
 
 
 # ---------------------------------------------------------------------------- Fig. 6

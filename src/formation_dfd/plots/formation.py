@@ -264,6 +264,7 @@ def plot_spacing_along_string(result: SimulationResult) -> Figure:
         marked = sorted(faulty)
         ax.plot(marked, [maxes[ids.index(v)] for v in marked], **FAULT_MARK)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    lay_out_panels(few_ticks(fig), [ax])
     return fig
 
 
