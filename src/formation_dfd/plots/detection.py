@@ -245,6 +245,36 @@ def _watcher_title(result: SimulationResult, watcher: int, kinds: list[tuple[Ala
     return f"{head}: " + "; ".join(parts)
 
 
+def _watched_key(
+    ax: Axes, result: SimulationResult, segments: Sequence[WatchSegment], **legend: object
+) -> None:
+    """Which line is about which vehicle, at the top left of ``ax``: a legend, or, when the
+    watcher watches one vehicle the whole run, its label alone (``about 2``, in its colour,
+    on the legend's white), which costs a fifth of a legend of one entry (benchmarks/run_out.py).
+    """
+    if len(segments) == 1 and segments[0].start == 0 and segments[0].stop == len(result.time):
+        watched = segments[0].watched
+        size = float(legend.get("fontsize", 7))
+        pad = float(legend.get("borderaxespad", 0.5)) * size  # points, as the legend's
+        key = ax.annotate(
+            _segment_label(result, segments[0]),
+            (0.0, 1.0),
+            xycoords="axes fraction",
+            xytext=(pad + 2.0, -pad - 2.0),
+            textcoords="offset points",
+            ha="left",
+            va="top",
+            fontsize=size,
+            color=vehicle_colour(watched),
+            bbox={"boxstyle": "round,pad=0.3", "fc": "white", "ec": "0.8", "lw": 0.8,
+                  "alpha": float(legend.get("framealpha", 0.8))},
+            zorder=6,
+        )  # fmt: skip
+        key.set_in_layout(False)  # inside the frame: nothing for the layout to measure
+        return
+    legend_inside(ax, loc="upper left", **legend)
+
+
 def _segment_label(result: SimulationResult, seg: WatchSegment) -> str:
     """``about 2, to 151.5 s`` (the span in the label only when it is not the whole run)."""
     t = result.time
@@ -528,10 +558,11 @@ def plot_residue_rms(
             axs[0].axvspan(*window, fc="0.92", ec="0.75", lw=0.6, zorder=0)
             axs[1].set_xlim(*window)
             axs[1].tick_params(labelleft=True)
-        legend_inside(
+        _watched_key(
             axs[0],
+            result,
+            segments,
             fontsize=7 if len(segments) <= 2 else 6.5,
-            loc="upper left",
             ncols=min(len(segments), 2),
             handlelength=1.6,
             borderaxespad=0.3,
@@ -705,10 +736,11 @@ def plot_plan_residue(result: SimulationResult, watchers: Sequence[int] | None =
         ax.tick_params(labelsize=7.5)
         ax.grid(True, color="0.92", lw=0.6, zorder=0)
         ax.set_title(_watcher_title(result, w, kinds), fontsize=8.5, loc="left")
-        legend_inside(
+        _watched_key(
             ax,
+            result,
+            segments,
             fontsize=6.5,
-            loc="upper left",
             ncols=min(len(segments), 3),
             framealpha=0.9,
             handlelength=1.4,
