@@ -78,8 +78,9 @@ def test_sending_to_a_child_that_is_gone_says_so():
         report(0)  # leaves without reading its inbox
 
     child = Child(work, inbox=True)
-    # More than the pipe holds: the write waits for the child, which exits unread: EPIPE.
-    assert not child.send(b"x" * 1_000_000)
+    # More than the pipe holds (1 MiB where Linux allows it, forking._widen): the write waits
+    # for the child, which exits unread: EPIPE.
+    assert not child.send(b"x" * 3_000_000)
     assert child.finished([0]) == [0]
 
 
