@@ -6,10 +6,15 @@ mathtext parser, the PNG writer). Drawn by the command itself after the flight, 
 waits for the flight to end, and two processes drawing in turn pay it twice
 (``benchmarks/run_out.py``).
 
-A :class:`FigureWorker` is forked before the command imports what the flight needs (1 s), so
-on a second core it imports the plot modules and draws one small figure meanwhile, then waits.
-When the run is over, :meth:`FigureWorker.save_figures` hands it the run (pickled, 12 MB for
-the paper's, 0.02 s) and the folder; it draws the figures in two processes
+A :class:`FigureWorker` is forked as the flight starts, once the command has imported what a
+run is made of (it inherits those modules: 0.5 s), so on a second core it imports Matplotlib
+and the plot modules and draws two small figures meanwhile (0.75 s), then waits. Nothing it
+imports may pull in what only the flight needs: Numba's compiler and SciPy's linear algebra
+are imported by the flight's first call, not by any module of a run
+(``tests/plots/test_figure_worker.py``), or the worker would be ready after the flight.
+When the run is over, :meth:`FigureWorker.hand` gives it the run (pickled, 12 MB for the
+paper's, 0.03 s with the transfer) and the folder, before the command writes the folder's
+other files; it draws the figures in two processes
 (:func:`formation_dfd.plots.two_processes.save_figures`: it forks once more, warm) and says
 which it saved. What it did not save (it failed, was killed, or was never made: one core,
 ``FORMATION_DFD_FORK=0``) this process draws, so the folder is the same either way: the same
