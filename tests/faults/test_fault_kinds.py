@@ -71,3 +71,17 @@ def test_fault_table_refuses_bad_faults():
         build_fault_table([Fault(2, 1.0), Fault(2, 2.0)], 3, 3.5, 10.0)
     with pytest.raises(ValueError, match="motor"):
         Fault(vehicle=2, time=1.0, motor=5)
+
+
+def test_no_user_fault_is_the_nominal_force_made_on_first_use():
+    import numba
+
+    from formation_dfd import faults
+    from formation_dfd.faults import kinds
+
+    fn = faults.no_user_fault
+    assert fn is kinds.no_user_fault  # one callback, so the cached loop is compiled once
+    assert isinstance(fn, numba.core.ccallback.CFunc)
+    assert fn.ctypes(0.5, 2.25, 1, 3) == 2.25  # (t s, nominal N, vehicle, motor) -> N
+    with pytest.raises(AttributeError, match="no_user_faults"):
+        faults.no_user_faults  # noqa: B018

@@ -104,17 +104,3 @@ def test_the_worker_needs_neither_scipy_linalg_nor_numbas_compiler():
         [sys.executable, "-c", WORKER_IMPORTS], capture_output=True, text=True, check=True
     )
     assert out.stdout.split() == []
-
-
-def test_no_user_fault_is_the_nominal_force_made_on_first_use():
-    import numba
-
-    from formation_dfd import faults
-    from formation_dfd.faults import kinds
-
-    fn = faults.no_user_fault
-    assert fn is kinds.no_user_fault  # one callback, so the cached loop is compiled once
-    assert isinstance(fn, numba.core.ccallback.CFunc)
-    assert fn.ctypes(0.5, 2.25, 1, 3) == 2.25  # (t s, nominal N, vehicle, motor) -> N
-    with pytest.raises(AttributeError, match="no_user_faults"):
-        faults.no_user_faults  # noqa: B018
