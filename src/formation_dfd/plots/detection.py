@@ -250,7 +250,8 @@ def _watched_key(
 ) -> None:
     """Which line is about which vehicle, at the top left of ``ax``: a legend, or, when the
     watcher watches one vehicle the whole run, its label alone (``about 2``, in its colour,
-    on the legend's white), which costs a fifth of a legend of one entry (benchmarks/run_out.py).
+    on the legend's white). A legend of one entry costs about 5 ms a panel: the paper run's
+    residue grids took 0.37 and 0.39 s of CPU with their eight, 0.34 and 0.35 s without.
     """
     if len(segments) == 1 and segments[0].start == 0 and segments[0].stop == len(result.time):
         watched = segments[0].watched
