@@ -300,6 +300,9 @@ def dask_cluster(tmp_path_factory):
                     **common,
                 )
             )
+        # Both workers registered before any test counts them: a campaign started first saw
+        # one (a clean-clone CI run, 2026-12-22: "on 1 workers").
+        _worker_pids(address)
         yield address
     finally:
         for p in reversed(procs):
