@@ -154,8 +154,8 @@ class Child:
 
 
 def _widen(fd: int) -> None:
-    """Make the pipe ``fd`` hold 1 MiB (Linux; 64 KiB by default), so that a large message
-    crosses it in 12 writes per MB rather than 200 (where the system allows it)."""
+    """Make the pipe ``fd`` hold 1 MiB (Linux; 64 KiB by default), where the system allows it:
+    the 12 MB run that ``run --out`` hands over crosses it in about 12 writes rather than 200."""
     try:
         import fcntl
 

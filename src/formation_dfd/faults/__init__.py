@@ -12,6 +12,7 @@ from formation_dfd.faults.kinds import (
     motor_off,
     user_fault,
 )
+from formation_dfd.lazy_exports import lazy_exports
 
 __all__ = [
     "FAULT_KINDS",
@@ -28,10 +29,5 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> object:
-    """``no_user_fault``, compiled on first use (see ``faults.kinds``)."""
-    if name == "no_user_fault":
-        from formation_dfd.faults import kinds
-
-        return kinds.no_user_fault
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# Compiled on first use (faults.kinds): read through the package's lazy names.
+__getattr__, __dir__ = lazy_exports(globals(), {"no_user_fault": "formation_dfd.faults.kinds"})

@@ -109,19 +109,22 @@ class FigureWorker:
                 except BaseException:
                     _kill(child)
                     raise
-        self._handed = child
+        if child is not None:
+            self._handed = child  # killed by close() if never waited for
 
         def finish() -> dict[str, Path]:
             from formation_dfd.plots.two_processes import save_figures
 
             missing = list(range(len(jobs)))
-            handed, self._handed = self._handed, None
-            if handed is not None:
+            if child is not None:
                 try:
-                    done = set(handed.finished(missing))
+                    done = set(child.finished(missing))  # nothing, if close() killed it
                 except BaseException:
-                    _kill(handed)
+                    _kill(child)
                     raise
+                finally:
+                    if self._handed is child:
+                        self._handed = None
                 missing = [k for k in missing if k not in done]
             if missing:
                 save_figures([jobs[k] for k in missing], out, dpi)
