@@ -46,8 +46,15 @@ def test_telemetry_is_accepted_by_our_checks(pair, tmp_path):
     formation = read_formation(out / "formation.toml")
     assert formation.follows == {2: (1,)}
     assert (formation.slot.spacing, formation.slot.along) == (pair.flight.spacing, "world")
-    # The plan channel's settings chosen for these flights: the leader's lag, the persistence.
-    assert formation.detection == {"plan_lag": 0.2, "plan_persist": 0.1}
+    # The plan channel's settings chosen for these flights: the leader's lag, the persistence,
+    # the corner allowance (J_c = 2 J_v, the leader's 2.67 J_v) and the template's 1 m bins.
+    assert formation.detection == {
+        "plan_lag": 0.2,
+        "plan_persist": 0.1,
+        "plan_corner_threshold": 0.3,
+        "plan_leader_corner_threshold": 0.4,
+    }
+    assert formation.plan_template_m == 1.0
     # The plan is what the leader flew: its reference (the 30 m square at 1 m/s, first leg
     # along +x), which SE3Control tracks with no cross-track error (1e-9 m: rounding; no
     # wind) and an along-track lag behind the 1 m/s step at t = 0 that has come down to

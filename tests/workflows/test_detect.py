@@ -73,6 +73,10 @@ def test_detect_on_a_log_of_a_run_finds_the_runs_alarms(flight, tmp_path, capsys
         ('follows = { "2" = 1 }\n[plan]\nspeed = 1.0\nwidth = 2', "plan.width: unknown key"),
         ('follows = { "2" = 1 }\n[plan]\nspeed = -1.0\nkind = "square"', "plan.speed: Input"),
         ('follows = { "2" = 1 }\n[slot]\nalong = "north"', "slot.along = 'north'; give one of"),
+        ('follows = { "2" = 1 }\n[detection]\nplan_template = 0.5', "plan_template needs the"),
+        ('follows = { "2" = 1 }\n[detection]\nplan_template = -1', "plan_template: -1; give"),
+        ('follows = { "2" = 1 }\n[detection]\nplan_template = "1"', "plan_template: '1'; give"),
+        ('follows = { "2" = 1 }\n[detection]\nplan_template = true', "plan_template: True; giv"),
     ],
 )
 def test_a_bad_formation_file_is_refused_in_one_line(tmp_path, formation, message):
@@ -80,6 +84,22 @@ def test_a_bad_formation_file_is_refused_in_one_line(tmp_path, formation, messag
     path.write_text(formation)
     with pytest.raises(TelemetryError, match=message):
         read_formation(path)
+
+
+def test_the_template_key_is_the_formation_files_own_and_is_written_back(tmp_path):
+    from formation_dfd.telemetry.formation_file import formation_text
+
+    path = tmp_path / "f.toml"
+    path.write_text(
+        'follows = { "2" = 1 }\n[plan]\nkind = "square"\nside = 30.0\nspeed = 1.0\n'
+        "[detection]\nplan_template = 0.5\nplan_lag = 0.2\n"
+    )
+    read = read_formation(path)
+    assert read.plan_template_m == 0.5 and read.detection == {"plan_lag": 0.2}
+    again = tmp_path / "again.toml"
+    again.write_text(formation_text(read))
+    back = read_formation(again)
+    assert (back.plan_template_m, back.detection) == (0.5, {"plan_lag": 0.2})
 
 
 def test_bad_input_ends_in_one_line_and_writes_nothing(flight, tmp_path, capsys):

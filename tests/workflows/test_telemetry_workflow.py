@@ -22,6 +22,12 @@ from formation_dfd.workflows.identify import identify_telemetry
 from formation_dfd.workflows.telemetry_thresholds import calibrate_from_telemetry
 
 FORMATION = 'follows = { "2" = 1, "3" = 2 }\n[slot]\nspacing = 1.0\nangle = 0.0\n'
+# The formation with the plan its runs flew (paper's 100 m square at 1 m/s) and the plan channel
+# armed at 5 s (these flights last 40 s).
+ON_THE_SQUARE = (
+    FORMATION
+    + "[plan]\nkind = 'square'\nside = 100.0\nspeed = 1.0\n[detection]\nplan_armed = 5.0\n"
+)
 
 
 def flight(folder, duration, seed, faults=(), ideal=False, feedforward=None, record=0.01):
@@ -144,10 +150,7 @@ def test_the_plan_channel_is_calibrated_with_the_residue_when_the_formation_has_
     from formation_dfd.workflows.detect import formation_detectors
 
     formation = tmp_path / "formation.toml"
-    formation.write_text(
-        FORMATION + "[plan]\nkind = 'square'\nside = 100.0\nspeed = 1.0\n"
-        "[detection]\nplan_armed = 5.0\n"
-    )
+    formation.write_text(ON_THE_SQUARE)
     out = tmp_path / "thresholds"
     done = calibrate_from_telemetry(
         logs["calibration"], formation, false_alarm_rate=0.01, block_s=10.0, out=out
@@ -161,6 +164,126 @@ def test_the_plan_channel_is_calibrated_with_the_residue_when_the_formation_has_
     assert plan["threshold_m_s"] == pytest.approx(tables.plan.threshold)
     quiet = detect_telemetry(logs["held_out"], formation, thresholds=out / "thresholds.json")
     assert quiet.alarms == [] and quiet.plan_traces
+
+
+def test_a_template_is_learnt_leaving_one_flight_out_and_detect_holds_r_less_it(logs, tmp_path):
+    # [detection] plan_template = 5 (m): thresholds --telemetry learns each pair's mean plan
+    # residue per 5 m of the watched vehicle's arc, and fits the channel's scale on each
+    # flight's |r - mean of the other flights|. Checked against pandas' group means of the
+    # flights' own steps (streamed without a template), and the peak ratio recomputed from
+    # them; detect then holds r less the saved template, to the bit, and stays quiet.
+    import math
+
+    import pandas as pd
+
+    from formation_dfd.telemetry.formation_file import read_formation
+    from formation_dfd.telemetry.mapping import read_flights
+    from formation_dfd.workflows.detect import formation_detectors, stream_flight
+
+    formation = tmp_path / "formation.toml"
+    formation.write_text(ON_THE_SQUARE + "plan_template = 5.0\n")
+    out = tmp_path / "thresholds"
+    done = calibrate_from_telemetry(
+        logs["calibration"], formation, false_alarm_rate=0.01, block_s=10.0, out=out
+    )
+    plan_doc = done.document["plan"]
+    saved = {(q["watcher"], q["watched"]): q for q in plan_doc["template"]["pairs"]}
+    assert sorted(saved) == [(2, 1), (3, 2)] and plan_doc["template"]["bin_m"] == 5.0
+
+    form = read_formation(formation)
+    tables = formation_detectors(form, thresholds_off=True)
+    frames = []
+    for k, log in enumerate(read_flights(logs["calibration"], None, form.vehicles)):
+        start = float(log.t.min())
+        _, by_pair = stream_flight(log, form, tables, 0.01)
+        for (w, j), steps in by_pair.items():
+            frames.append(
+                pd.DataFrame(
+                    {
+                        "flight": k,
+                        "w": w,
+                        "j": j,
+                        "t": [s.time_s for s in steps],
+                        "arc": [s.plan_arc for s in steps],
+                        "rx": [s.plan_vector[0] for s in steps],
+                        "ry": [s.plan_vector[1] for s in steps],
+                        "thr": [s.plan_threshold for s in steps],
+                        "holding": [s.holding for s in steps],
+                        "ok": [not s.holding and s.time_s >= start + 5.0 - 1e-9 for s in steps],
+                    }
+                )
+            )
+    steps = pd.concat(frames)
+    steps["bin"] = (steps.arc // 5.0).astype("Int64")
+    good = steps[steps.ok & steps.arc.notna()]
+    for (w, j), q in saved.items():
+        means = good[(good.w == w) & (good.j == j)].groupby("bin")[["rx", "ry"]].mean()
+        mean = np.asarray(q["mean_m_s"])
+        for b, row in means.iterrows():  # rounded to 1e-6 m/s in the file
+            np.testing.assert_allclose(mean[int(b)], row.to_numpy(), atol=1e-6)
+        assert sum(q["samples"]) == len(good[(good.w == w) & (good.j == j)])
+
+    # The scale's peak ratio: per flight, |r - the other flights' bin mean| / threshold held
+    # over the persistence (0.5 s, the default: |r| counts up before the channel is armed,
+    # as in flight), its largest once armed.
+    persist = tables.plan.persist_steps
+    assert persist == 50
+    peak = 0.0
+    for (k, w, j), one in steps.groupby(["flight", "w", "j"]):
+        others = good[(good.flight != k) & (good.w == w) & (good.j == j)]
+        means = others.groupby("bin")[["rx", "ry"]].mean()
+        m = means.reindex(one["bin"].fillna(-1).astype(int)).to_numpy()
+        assert not np.isnan(m[one.ok.to_numpy()]).any()  # these flights overlap bin for bin
+        ratio = np.hypot(one.rx - m[:, 0], one.ry - m[:, 1]) / one.thr
+        live = ~one.holding & np.isfinite(ratio)
+        held = pd.Series(np.where(live, ratio, 0.0)).rolling(persist).min().to_numpy()
+        peak = max(peak, float(np.nanmax(np.where(one.ok, held, np.nan))))
+    # The package reads the template from its own bins (not pandas'): equal to rounding.
+    assert plan_doc["peak_ratio_max"] == pytest.approx(peak, rel=1e-9)
+    assert (
+        plan_doc["scale"] >= plan_doc["peak_ratio_max"]
+        and plan_doc["template"]["in_sample_scale"] > 0
+    )
+
+    thresholds = out / "thresholds.json"
+    with_template = detect_telemetry(logs["held_out"], formation, thresholds=thresholds)
+    assert with_template.alarms == []
+    from formation_dfd.workflows.detect import plan_templates
+
+    templates = plan_templates(thresholds)
+    plain_tables = formation_detectors(form, thresholds=thresholds)
+    for log in read_flights(logs["held_out"], None, form.vehicles):
+        _, raw = stream_flight(log, form, plain_tables, 0.01)
+        for (w, j), steps_raw in raw.items():
+            _, got, _ = with_template.plan_traces[(str(log.source), w, j)]
+            want = [
+                math.hypot(s.plan_vector[0] - mx, s.plan_vector[1] - my)
+                for s in steps_raw
+                for mx, my in [templates[(w, j)].at(s.plan_arc)]
+            ]
+            held = np.isnan(got)
+            assert got[~held].tolist() == np.asarray(want)[~held].tolist()
+
+    # A formation file that names the thresholds file itself runs the same detectors: the
+    # plan channel's calibrated profile and the template come with it.
+    named = tmp_path / "named.toml"
+    named.write_text(formation.read_text() + f"thresholds = '{thresholds.as_posix()}'\n")
+    named_tables = formation_detectors(read_formation(named))
+    assert named_tables.plan.threshold == pytest.approx(plan_doc["threshold_m_s"], rel=1e-12)
+    again = detect_telemetry(logs["held_out"], named)
+    for key, (_, got, _) in with_template.plan_traces.items():
+        np.testing.assert_array_equal(again.plan_traces[key][1], got)
+
+
+def test_a_template_needs_two_flights(logs, tmp_path, capsys):
+    formation = tmp_path / "formation.toml"
+    formation.write_text(ON_THE_SQUARE + "plan_template = 5.0\n")
+    argv = ["thresholds", "--telemetry", str(logs["calibration"][0]), "--formation"]
+    argv += [str(formation), "--false-alarm-rate", "0.1", "--block", "5", "--out"]
+    assert main([*argv, str(tmp_path / "out")]) == 2
+    (line,) = capsys.readouterr().err.splitlines()[-1:]
+    assert "plan_template: the template is learnt leaving one flight out; give two" in line
+    assert not (tmp_path / "out").exists()
 
 
 def test_telemetry_thresholds_state_their_evaluation_and_another_one_refuses_them(logs, tmp_path):

@@ -12,7 +12,10 @@
 * ``stream``: :class:`~formation_dfd.onboard.stream.StreamingDetector`, one watcher's
   detectors fed its own and relative positions at whatever times they arrive (held on the
   loop's step, reordered within a horizon, a dropout held and restarted): the detector on
-  telemetry, the same code again.
+  telemetry, the same code again;
+* ``plan_template``: the plan channel's fault-free mean residue along the plan, learnt from
+  flight logs (:class:`~formation_dfd.onboard.plan_template.PlanTemplate`), which the stream's
+  pairs subtract; the loop runs without one.
 
 Nothing here loads a file, solves an LMI or knows a scenario: designs are read by
 :mod:`formation_dfd.designs`, synthesised by :mod:`formation_dfd.synthesis`, and turned into

@@ -44,6 +44,7 @@ from formation_dfd.onboard.plan_check import (
 )
 
 if TYPE_CHECKING:
+    from formation_dfd.onboard.plan_template import PlanTemplate
     from formation_dfd.trajectories.path import PlanarPath
 
 
@@ -62,6 +63,8 @@ class PairStep:
     axis: int | None
     plan_residue: float = math.nan  # m/s
     plan_threshold: float = math.nan  # m/s
+    plan_arc: float = math.nan  # m, the watched vehicle's arc on its plan (last look-up)
+    plan_vector: tuple[float, float] = (math.nan, math.nan)  # m/s, r (less the template)
 
     @property
     def channel(self) -> str | None:
@@ -84,9 +87,26 @@ class PlanChannel:
         (:func:`formation_dfd.simulation.detector_tables.plan_check_tables`).
     watched_is_leader : bool
         The watched vehicle leads (its watchers hold ``|r|`` to the leader's corner threshold).
+    template : PlanTemplate, optional
+        The pair's fault-free mean residue along the plan, learnt from flights
+        (:mod:`formation_dfd.onboard.plan_template`): the channel holds r − r̄(arc) to its
+        threshold, r̄ read at each look-up. Our loop runs without one.
+
+    Attributes
+    ----------
+    arc : float
+        The watched vehicle's arc on the plan at the last look-up, m.
+    vector : (2,) array
+        The last step's residue, less the template, m/s.
     """
 
-    def __init__(self, path: PlanarPath, tables, watched_is_leader: bool) -> None:
+    def __init__(
+        self,
+        path: PlanarPath,
+        tables,
+        watched_is_leader: bool,
+        template: PlanTemplate | None = None,
+    ) -> None:
         from formation_dfd.guidance.laws import plan_velocity_table
 
         vertices, cumulative, closed, speed = path.as_arrays()
@@ -99,6 +119,10 @@ class PlanChannel:
         self.w, self.n1, self.n2, self.d, self.plan = (np.zeros(2) for _ in range(5))
         self.course = np.array([1.0, 0.0])
         self.hint = 0
+        self.template = template
+        self.arc = math.nan
+        self.mean = (0.0, 0.0)  # m/s, the template at ``arc``
+        self.vector = np.zeros(2)
         self.size = 0.0
         self.threshold = math.inf
         self.count = 0
@@ -132,6 +156,9 @@ class PlanChannel:
                 t.window,
                 t.min_speed,
             )
+            self.arc = here
+            if self.template is not None:
+                self.mean = self.template.at(here)
             length = float(self.cumulative[-1])
             self.threshold = corner_threshold(
                 t.corner_arc,
@@ -149,6 +176,11 @@ class PlanChannel:
         ry = plan_step(
             self.w, self.n1, self.n2, self.d, self.plan, 1, float(y[1]), t.alpha, t.gain, t.beta
         )
+        if self.template is not None:
+            rx -= self.mean[0]
+            ry -= self.mean[1]
+        self.vector[0] = rx
+        self.vector[1] = ry
         self.size = math.hypot(rx, ry)
         self.count = self.count + 1 if self.size >= self.threshold else 0
         return self.size
@@ -328,4 +360,10 @@ class PairDetector:
             axis=axis,
             plan_residue=plan.size if plan is not None else math.nan,
             plan_threshold=plan.threshold if plan is not None else math.nan,
+            plan_arc=plan.arc if plan is not None else math.nan,
+            plan_vector=(
+                (float(plan.vector[0]), float(plan.vector[1]))
+                if plan is not None
+                else (math.nan, math.nan)
+            ),
         )

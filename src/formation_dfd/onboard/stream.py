@@ -52,7 +52,8 @@ class StaleSample(FormationDFDError, ValueError):
 class StreamStep:
     """One step of one pair: time (s), residue and its windowed rms per planar axis (m),
     whether the evaluation held (a gap), the alarm raised at this step, if any, and the plan
-    channel's ``|r|`` and threshold (m/s) where the pair runs it."""
+    channel's ``|r|`` and threshold (m/s), the watched vehicle's arc on the plan (m) and the
+    residue r (m/s, less any template) where the pair runs it."""
 
     time_s: float
     target: int
@@ -63,6 +64,8 @@ class StreamStep:
     axis: int | None
     plan_residue: float = math.nan  # m/s, the plan channel's |r| (NaN without it)
     plan_threshold: float = math.nan  # m/s, its threshold at this step (NaN without it)
+    plan_arc: float = math.nan  # m, the watched vehicle's arc on its plan (NaN without it)
+    plan_vector: tuple[float, float] = (math.nan, math.nan)  # m/s, r less any template
 
 
 @dataclass(frozen=True)
@@ -378,6 +381,8 @@ class StreamingDetector:
             step.axis,
             step.plan_residue,
             step.plan_threshold,
+            step.plan_arc,
+            step.plan_vector,
         )
 
 

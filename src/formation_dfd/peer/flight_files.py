@@ -36,6 +36,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FILES",
     "PEER_DETECTION",
+    "PEER_TEMPLATE_M",
     "TELEMETRY_COLUMNS",
     "WRITER",
     "flight_formation",
@@ -87,8 +88,19 @@ def telemetry_columns(result: StringFlightResult) -> dict[str, list[str]]:
 #   0.196-0.202 m/s for τ_n from 0.05 to 0.3 s, 0.21 at 0.5, 0.29 at 0.8, 0.44 at 1.5 s: 0.2;
 # * plan_persist (s): of 0.5, 0.2 and 0.1 s (with plan_filter 1.0, 0.7, 0.5 and 0.3 s), the
 #   lowest median first-alarm delay over five tuning hardovers (seeds 11 and 31-34), ties
-#   going to the lowest calibrated J_v: 0.1 s with the default filter (0.39 s; J_v 0.34 m/s).
-PEER_DETECTION: dict[str, float] = {"plan_lag": 0.2, "plan_persist": 0.1}
+#   going to the lowest calibrated J_v: 0.1 s with the default filter (0.39 s; J_v 0.34 m/s);
+# * plan_corner_threshold and the leader's (m/s, before the calibration's scale) with the
+#   fault-free template (PEER_TEMPLATE_M): of corner allowances 4 (the defaults' ratio), 2 and
+#   1.5 times J_v and template bins of 0.25, 0.5 and 1 m, by the same rule on the same tuning
+#   flights: J_c = 2 J_v (the leader's 2.67 J_v, the defaults' proportion) with 1 m bins
+#   (0.39 s; J_v 0.38 m/s). Without the template, J_c = 2 J_v costs J_v 0.62 m/s and 0.88 s.
+PEER_DETECTION: dict[str, float] = {
+    "plan_lag": 0.2,
+    "plan_persist": 0.1,
+    "plan_corner_threshold": 0.3,
+    "plan_leader_corner_threshold": 0.4,
+}
+PEER_TEMPLATE_M = 1.0  # m, the bins of the plan channel's fault-free template
 
 
 def flight_formation(flight: StringFlight) -> Formation:
@@ -96,8 +108,9 @@ def flight_formation(flight: StringFlight) -> Formation:
     behind, fixed in the world frame along −x for ``slot = "fixed"``, along the course for
     ``"course"``), the plan the leader flew (the square, in the scenario's ``[trajectory]``
     schema: the same path and velocities as our simulator's) and the plan channel's lag of
-    the leader behind it and the persistence chosen for these flights (``[detection]``,
-    :data:`PEER_DETECTION`)."""
+    the leader behind it, the persistence and corner allowance chosen for these flights, and
+    the bins of the fault-free template that ``thresholds --telemetry`` learns
+    (``[detection]``, :data:`PEER_DETECTION`, :data:`PEER_TEMPLATE_M`)."""
     from formation_dfd.scenarios.schema import trajectory_from_dict
     from formation_dfd.telemetry.formation_file import Formation, Slot
 
@@ -114,6 +127,7 @@ def flight_formation(flight: StringFlight) -> Formation:
         slot=Slot(spacing=flight.spacing, angle=0.0, along=along, feedforward="velocity"),
         plan=plan,
         detection=dict(PEER_DETECTION),
+        plan_template_m=PEER_TEMPLATE_M,
     )
 
 

@@ -194,3 +194,68 @@ def plot_block_peaks(result: TelemetryThresholds, path: str | Path) -> Path:
         fontsize=9.5,
     )
     return save_png(fig, path, dpi=110)
+
+
+def plot_plan_template(document: dict, path: str | Path) -> Path:
+    """The plan channel's fault-free template of a ``thresholds --telemetry`` document
+    (``plan.template``): per pair, the mean residue r̄ (m/s) along the watched vehicle's plan,
+    x and y, ± the samples' spread about it (what is left to the threshold), the plan's
+    corners, and where no calibration flight went (shaded: interpolated)."""
+    import numpy as np
+
+    template = document["plan"]["template"]
+    pairs = template["pairs"]
+    fig = new_figure(8.0, 1.2 + 1.6 * len(pairs))
+    axes = np.atleast_1d(fig.subplots(len(pairs), 1, sharex=True, squeeze=False)[:, 0])
+    # Two axes, two hues far apart (Okabe-Ito blue and vermilion), so the template's x and y
+    # read apart; the pair is in the panel's title, not in a colour.
+    hues = {"x": "#0072B2", "y": "#D55E00"}
+    for ax, row in zip(axes, pairs, strict=True):
+        mean = np.asarray(row["mean_m_s"])
+        spread = np.asarray(row["spread_m_s"])
+        samples = np.asarray(row["samples"])
+        bin_m = row["bin_m"]
+        arc = (np.arange(mean.shape[0]) + 0.5) * bin_m
+        for a, name in enumerate("xy"):
+            ax.fill_between(
+                arc,
+                mean[:, a] - spread[:, a],
+                mean[:, a] + spread[:, a],
+                color=hues[name],
+                alpha=0.15,
+                lw=0,
+            )
+            ax.plot(arc, mean[:, a], color=hues[name], lw=1.0, label=f"r̄_{name} ± spread")
+        empty = samples == 0
+        ax.fill_between(
+            arc,
+            0,
+            1,
+            where=empty,
+            step="mid",
+            color="0.88",
+            lw=0,
+            transform=ax.get_xaxis_transform(),
+            label="not flown (interpolated)",
+        )
+        for c in template.get("corners_m", []):
+            ax.axvline(c, color="0.45", ls=":", lw=0.9)
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_title(
+            f"{row['watcher']} watching {row['watched']}: {int(samples.sum())} samples",
+            fontsize=8.5,
+            loc="left",
+        )
+        ax.set_ylabel("m/s", fontsize=8)
+        ax.tick_params(labelsize=7.5)
+        ax.grid(True, color="0.94", lw=0.6)
+    axes[0].legend(fontsize=7, loc="upper left", ncols=3)
+    axes[-1].set_xlabel(
+        "watched vehicle's arc on its plan (m); dotted: the plan's corners", fontsize=8
+    )
+    fig.suptitle(
+        f"The plan channel's fault-free template: mean residue along the plan in bins of "
+        f"{template['bin_m']:g} m, from {len(document['flights'])} flights",
+        fontsize=9.5,
+    )
+    return save_png(fig, path, dpi=110)

@@ -38,6 +38,7 @@ from formation_dfd.onboard.thresholds import CLASS_FOLLOWER, CLASS_LEADER, PAPER
 if TYPE_CHECKING:
     from formation_dfd.designs.design_file import LoadedDesign
     from formation_dfd.formation.graph import FormationGraph
+    from formation_dfd.onboard.plan_template import PlanTemplate
     from formation_dfd.scenarios.schema import Scenario
     from formation_dfd.trajectories.path import PlanarPath
 
@@ -155,12 +156,18 @@ class DetectorTables:
         return float(self.thr_class[watcher - 1, self.vclass[watched - 1]])
 
     def pair_detector(
-        self, watcher: int, watched: int, plan_offset: tuple[float, float] = (0.0, 0.0)
+        self,
+        watcher: int,
+        watched: int,
+        plan_offset: tuple[float, float] = (0.0, 0.0),
+        plan_template: PlanTemplate | None = None,
     ) -> PairDetector:
         """The loop's detector of one pair (1-based ids) as a plain Python object: the chain of
         the watcher's design for the watched vehicle's class, its J_th, window and warm-up.
         ``plan_offset`` (m) moves the plan the watched vehicle is held to (its plan channel):
-        a vehicle whose slots are fixed in the world flies the plan translated by them."""
+        a vehicle whose slots are fixed in the world flies the plan translated by them.
+        ``plan_template``: the pair's fault-free mean plan residue learnt from flights
+        (:mod:`formation_dfd.onboard.plan_template`; the loop has none)."""
         row = int(self.design_of[watcher - 1, self.vclass[watched - 1]])
         plan = None
         if self.plan is not None and self.path is not None:
@@ -172,7 +179,7 @@ class DetectorTables:
                 path = PlanarPath(
                     path.vertices + np.asarray(plan_offset), path.closed, path.speed, path.name
                 )
-            plan = PlanChannel(path, self.plan, leader)
+            plan = PlanChannel(path, self.plan, leader, plan_template)
         return PairDetector(
             self.chains[row],
             self.threshold(watcher, watched),

@@ -19,6 +19,8 @@ A TOML file::
     [detection]                                    # optional: the detectors' settings
     thresholds = "analytic"                        # or "paper", or a thresholds.json
     window = 1.0                                   # any key of a scenario's [detection]
+    plan_template = 0.5                            # m: learn the plan residue's fault-free
+                                                   # mean in bins of 0.5 m (thresholds)
 
 Vehicles are numbered 1..n; vehicle 1 is the leader (it follows nobody), every other vehicle
 follows one or more (the graph a DAG, as in a scenario's ``graph.links``). ``[slot]`` is what
@@ -37,6 +39,11 @@ our simulator): ``kind`` is ``"waypoints"`` unless given (``"square"`` with ``si
 plan the detectors run the plan channel beside the residue (docs/detection.md, D13; ``[detection]
 plan_check = false`` turns it off); without one, the residue alone. Bad files end in one line
 naming the key, as :class:`~formation_dfd.telemetry.table.TelemetryError`.
+
+``[detection] plan_template`` is the formation file's own key, not a scenario's: a bin width
+(m, 0 or absent: off) for ``thresholds --telemetry`` to learn the plan channel's fault-free
+mean residue along the plan from its flights (:mod:`formation_dfd.onboard.plan_template`), kept
+in the thresholds file with the thresholds calibrated on it.
 """
 
 from __future__ import annotations
@@ -92,6 +99,7 @@ class Formation:
     detection: dict[str, Any] = field(default_factory=dict)
     slot: Slot = field(default_factory=Slot)
     plan: TrajectorySpec | None = None
+    plan_template_m: float = 0.0  # m, bins of the plan channel's template (0: none)
 
     @property
     def vehicles(self) -> list[int]:
@@ -165,7 +173,25 @@ def formation_from_dict(doc: dict[str, Any], p: str | Path) -> Formation:
             raise TelemetryError(f"{p}: vehicle {v} follows or watches itself")
     slot = _slot(doc.get("slot", {}), p)
     plan = _plan(doc["plan"], p) if "plan" in doc else None
-    return Formation(str(p), n, follows, watch, dict(detection), slot, plan)
+    detection = dict(detection)
+    template = _template_bin(detection.pop("plan_template", 0.0), p, plan)
+    return Formation(str(p), n, follows, watch, detection, slot, plan, template)
+
+
+def _template_bin(value: object, p: Path, plan: TrajectorySpec | None) -> float:
+    """``[detection] plan_template``: a bin width in m, 0 for none; it needs the plan."""
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    if not ok or not (math.isfinite(value) and 0.0 <= value <= 100.0):
+        raise TelemetryError(
+            f"{p}: [detection] plan_template: {value!r}; give the template's bin in m "
+            "(0.5, say; 0 for none)"
+        )
+    if value > 0.0 and plan is None:
+        raise TelemetryError(
+            f"{p}: [detection] plan_template needs the mission plan: add a [plan] table or "
+            "remove plan_template"
+        )
+    return float(value)
 
 
 def run_formation(path: str | Path) -> Formation:
@@ -289,8 +315,11 @@ def formation_text(formation: Formation, comment: str = "") -> str:
             plan["points"].comment("m, world frame")
             plan.add("closed", spec.closed)
         doc["plan"] = plan
-    if formation.detection:
-        doc["detection"] = dict(formation.detection)
+    detection = dict(formation.detection)
+    if formation.plan_template_m > 0.0:
+        detection["plan_template"] = formation.plan_template_m
+    if detection:
+        doc["detection"] = detection
     return tomlkit.dumps(doc)
 
 

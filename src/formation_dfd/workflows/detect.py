@@ -33,6 +33,7 @@ from formation_dfd.errors import CommandFailed, ScenarioError
 from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
 
 if TYPE_CHECKING:
+    from formation_dfd.onboard.plan_template import PlanTemplate
     from formation_dfd.onboard.stream import FleetDetector, StreamStep
     from formation_dfd.scenarios.schema import Scenario
     from formation_dfd.simulation.detector_tables import DetectorTables
@@ -145,6 +146,7 @@ def detect_telemetry(
     if out is not None:
         check_replaceable(out, ALARMS_NAME, WRITER)
     tables = formation_detectors(plan, dt=dt, design=design, thresholds=thresholds)
+    templates = plan_templates(effective_thresholds(plan, thresholds)) if tables.plan else {}
     alarms: list[dict[str, Any]] = []
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]] = {}
     plan_traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -154,7 +156,14 @@ def detect_telemetry(
         path = log.source
         step = None if progress is None else (lambda done, b=before: progress(b + done, total))
         fleet, by_pair = stream_flight(
-            log, plan, tables, dt, gap_s=gap_s, max_delay_s=max_delay_s, progress=step
+            log,
+            plan,
+            tables,
+            dt,
+            gap_s=gap_s,
+            max_delay_s=max_delay_s,
+            progress=step,
+            templates=templates,
         )
         before += len(log)
         for (w, j), rows in sorted(by_pair.items()):
@@ -263,7 +272,9 @@ def formation_scenario(
         detection["design"] = str(design)
     if thresholds is not None:
         detection["thresholds"] = str(thresholds)
-        detection |= _calibrated_plan(thresholds) if detection.get("plan_check") else {}
+    calibrated = None if thresholds_off else effective_thresholds(plan, thresholds)
+    if calibrated is not None and detection.get("plan_check"):
+        detection |= _calibrated_plan(calibrated)
     if thresholds_off:
         detection["thresholds"] = "analytic"
         detection["threshold"] = {str(v): UNREACHABLE_M for v in plan.vehicles}
@@ -299,6 +310,62 @@ def _calibrated_plan(thresholds: str | Path) -> dict[str, float]:
     return {name: float(plan[key]) for key, name in keys.items() if key in plan}
 
 
+def effective_thresholds(plan: Formation, thresholds: str | Path | None) -> str | Path | None:
+    """The thresholds file the detectors run on: ``thresholds`` if given, else the formation
+    file's ``[detection] thresholds`` where it names a file (not ``paper``, ``analytic`` or
+    ``calibrated``); None for neither.
+
+    Examples
+    --------
+    >>> from formation_dfd.telemetry.formation_file import Formation
+    >>> plan = Formation("f.toml", 2, {2: (1,)}, detection={"thresholds": "analytic"})
+    >>> effective_thresholds(plan, None), effective_thresholds(plan, "t.json")
+    (None, 't.json')
+    """
+    if thresholds is not None:
+        return thresholds
+    named = plan.detection.get("thresholds")
+    if isinstance(named, str) and named not in ("paper", "analytic", "calibrated"):
+        return named
+    return None
+
+
+def plan_templates(thresholds: str | Path | None) -> dict[tuple[int, int], PlanTemplate]:
+    """The plan channel's templates a ``thresholds --telemetry`` file holds (its
+    ``plan.template``, :mod:`formation_dfd.onboard.plan_template`), by (watcher, watched);
+    none for no file or a file without.
+
+    Raises
+    ------
+    ScenarioError
+        A template that cannot be read (one line naming the pair).
+
+    Examples
+    --------
+    >>> plan_templates(None)
+    {}
+    """
+    from formation_dfd.designs.thresholds_file import load_threshold_document
+    from formation_dfd.errors import ModelError
+    from formation_dfd.onboard.plan_template import PlanTemplate
+
+    if thresholds is None:
+        return {}
+    doc = load_threshold_document(thresholds).get("plan")
+    template = doc.get("template") if isinstance(doc, dict) else None
+    if not isinstance(template, dict):
+        return {}
+    out = {}
+    for row in template.get("pairs", []):
+        try:
+            out[(int(row["watcher"]), int(row["watched"]))] = PlanTemplate.from_dict(row)
+        except (KeyError, TypeError, ValueError, ModelError) as exc:
+            raise ScenarioError(
+                f"{thresholds}: plan.template: a pair that cannot be read ({exc})"
+            ) from None
+    return out
+
+
 UNREACHABLE_M = 1.0e9  # m: a J_th no residue reaches (a calibration watches, never alarms)
 
 
@@ -311,11 +378,13 @@ def stream_flight(
     gap_s: float = 0.5,
     max_delay_s: float = 0.0,
     progress: Callable[[int], None] | None = None,
+    templates: dict[tuple[int, int], PlanTemplate] | None = None,
 ) -> tuple[FleetDetector, dict[tuple[int, int], list[StreamStep]]]:
     """One log played into one :class:`~formation_dfd.onboard.stream.FleetDetector` of the
     formation's pairs (steps from the log's first time); the fleet and each (watcher, watched)
     pair's steps in time order. ``progress(rows_done)``: as
-    :func:`~formation_dfd.telemetry.table.feed`."""
+    :func:`~formation_dfd.telemetry.table.feed`. ``templates``: the pairs' plan templates
+    (:func:`plan_templates`)."""
     from formation_dfd.onboard.stream import FleetDetector, StreamingDetector
     from formation_dfd.telemetry.table import feed
 
@@ -323,7 +392,10 @@ def stream_flight(
     start = float(log.t.min()) if len(log) else 0.0
     offsets = plan_offsets(plan)
     for w in plan.vehicles:
-        pairs = {j: tables.pair_detector(w, j, offsets[j]) for j in tables.sensed[w - 1]}
+        pairs = {
+            j: tables.pair_detector(w, j, offsets[j], (templates or {}).get((w, j)))
+            for j in tables.sensed[w - 1]
+        }
         if pairs:
             watchers[w] = StreamingDetector(
                 pairs, dt, gap_s=gap_s, max_delay_s=max_delay_s, start_time=start

@@ -14,6 +14,8 @@ independent and alike). With an output folder, written whole or not at all::
     DIR/peaks.csv         every block's peak per pair: flight, block, start_s, watcher,
                           watched, peak_rms_m
     DIR/thresholds.png    each block's largest relative peak against the Gumbel factor
+    DIR/plan_template.png with ``[detection] plan_template``: each pair's fault-free mean
+                          plan residue along the plan (onboard.plan_template), ± its spread
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from formation_dfd.errors import CommandFailed, FormationDFDError
+from formation_dfd.errors import CommandFailed, FormationDFDError, ModelError
 from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
 
 __all__ = ["TelemetryThresholds", "calibrate_from_telemetry", "format_telemetry_thresholds"]
@@ -35,6 +37,7 @@ WRITER = "formation-dfd thresholds"
 JSON_NAME = "thresholds.json"
 PEAKS_NAME = "peaks.csv"
 FIGURE_NAME = "thresholds.png"
+TEMPLATE_FIGURE_NAME = "plan_template.png"
 
 
 @dataclass(frozen=True)
@@ -146,7 +149,7 @@ def calibrate_from_telemetry(
     tables = build_detectors(scenario, scenario.formation_graph())
     flights = read_flights(telemetry, mapping, plan.vehicles)
     pairs = sorted({(w, j) for w in plan.vehicles for j in tables.sensed[w - 1]})
-    rows, owner, starts, spans, plan_rows = [], [], [], [], []
+    rows, owner, starts, spans, plan_flights = [], [], [], [], []
     for k, flight in enumerate(flights):
         t0, t1 = float(flight.t.min()), float(flight.t.max())
         spans.append(t1 - t0)
@@ -161,8 +164,7 @@ def calibrate_from_telemetry(
         }
         peaks = block_peaks(traces, pairs, t0, t1, block, dt, tables.warmup_steps)
         if tables.plan is not None:
-            plan_traces = _plan_ratio_traces(by_pair, tables.plan, t0, dt)
-            plan_rows.append(block_peaks(plan_traces, pairs, t0, t1, block, dt, 0))
+            plan_flights.append((t0, t1, plan_arrays(by_pair, tables.plan, t0, dt)))
         say(f"{flight.source}: {t1 - t0:.1f} s, {peaks.shape[0]} blocks of {block:g} s")
         rows.append(peaks)
         owner += [k] * peaks.shape[0]
@@ -207,8 +209,46 @@ def calibrate_from_telemetry(
             + ", ".join(f"{u['watcher']}->{u['watched']}" for u in uncalibrated)
         )
     plan_doc = None
-    if plan_rows:
+    if plan_flights:
+        assert tables.path is not None  # the plan channel runs on a plan
+        templates: dict[tuple[int, int], Any] = {}
+        if plan.plan_template_m > 0.0:
+            say(f"plan channel: learning its template in bins of {plan.plan_template_m:g} m")
+            templates, held_out = leave_one_out_templates(
+                [arrays for _, _, arrays in plan_flights],
+                tables.path.length,
+                tables.path.closed,
+                plan.plan_template_m,
+            )
+        else:
+            held_out = [{} for _ in plan_flights]
+        plan_rows = [
+            block_peaks(_plan_ratio_traces(arrays, tables.plan, kept), pairs, t0, t1, block, dt, 0)
+            for (t0, t1, arrays), kept in zip(plan_flights, held_out, strict=True)
+        ]
         plan_doc, plan_warnings = _plan_scale(np.concatenate(plan_rows), p, flight_len, block)
+        if templates:
+            in_sample = [
+                block_peaks(
+                    _plan_ratio_traces(arrays, tables.plan, templates), pairs, t0, t1, block, dt, 0
+                )
+                for t0, t1, arrays in plan_flights
+            ]
+            in_doc, _ = _plan_scale(np.concatenate(in_sample), p, flight_len, block)
+            plan_doc["template"] = {
+                "bin_m": plan.plan_template_m,
+                "corners_m": [float(c) for c in tables.plan.corner_arc],
+                "method": "per pair, the mean residue r (m/s) of the calibration flights in "
+                "each bin of the watched vehicle's arc on its plan; the scale is fitted on "
+                "each flight's |r - mean| with the mean of the other flights (leave one "
+                "flight out), the saved mean is of them all",
+                "in_sample_scale": in_doc["scale"],
+                "pairs": [
+                    {"watcher": w, "watched": j, **templates[(w, j)].to_dict()}
+                    for (w, j) in pairs
+                    if (w, j) in templates
+                ],
+            }
         plan_doc |= {
             key: value * plan_doc["scale"]
             for key, value in (
@@ -274,25 +314,118 @@ def calibrate_from_telemetry(
     return result
 
 
-def _plan_ratio_traces(
+@dataclass(frozen=True)
+class PlanArrays:
+    """One pair's plan channel over one flight, step by step: time (s), the watched vehicle's
+    arc on its plan (m), the residue r and ``|r|`` (m/s), the threshold profile (m/s), whether
+    the step is held (a gap, or no residue) and whether the channel is armed."""
+
+    t: np.ndarray
+    arc: np.ndarray
+    r: np.ndarray
+    size: np.ndarray
+    threshold: np.ndarray
+    holding: np.ndarray
+    armed: np.ndarray
+
+    @property
+    def counted(self) -> np.ndarray:
+        """The steps a template learns from: evaluated, armed."""
+        return ~self.holding & self.armed
+
+
+def plan_arrays(
     by_pair: dict[tuple[int, int], list], plan: Any, start_s: float, dt: float
+) -> dict[tuple[int, int], PlanArrays]:
+    """Per pair, its plan channel's steps from :func:`~formation_dfd.workflows.detect.
+    stream_flight` as arrays (:class:`PlanArrays`); steps before the channel is armed
+    (``plan.armed_step`` after ``start_s``) do not count."""
+    out = {}
+    for pair, steps in by_pair.items():
+        t = np.array([s.time_s for s in steps])
+        r = np.array([s.plan_vector for s in steps], dtype=np.float64).reshape(-1, 2)
+        threshold = np.array([s.plan_threshold for s in steps])
+        size = np.array([s.plan_residue for s in steps])
+        holding = np.array([s.holding for s in steps]) | ~np.isfinite(size / threshold)
+        armed = t >= start_s + plan.armed_step * dt - 1e-9
+        arc = np.array([s.plan_arc for s in steps])
+        out[pair] = PlanArrays(t, arc, r, size, threshold, holding, armed)
+    return out
+
+
+def leave_one_out_templates(
+    flights: Sequence[dict[tuple[int, int], PlanArrays]],
+    length_m: float,
+    closed: bool,
+    bin_m: float,
+) -> tuple[dict[tuple[int, int], Any], list[dict[tuple[int, int], Any]]]:
+    """Each pair's template (:func:`~formation_dfd.onboard.plan_template.learn_plan_template`)
+    from every flight, and for each flight the templates learnt without it: what a flight the
+    calibration has not seen is held to, so that the scale fitted on those residues covers
+    the template's own error (with one flight's template, its in-sample residues would).
+
+    Raises
+    ------
+    FormationDFDError
+        Fewer than two flights.
+    """
+    from formation_dfd.onboard.plan_template import learn_plan_template
+
+    if len(flights) < 2:
+        raise FormationDFDError(
+            "[detection] plan_template: the template is learnt leaving one flight out; give "
+            "two or more fault-free flights (--telemetry A B ...), or remove plan_template"
+        )
+
+    def learn(pair: tuple[int, int], which: Sequence[int]) -> Any:
+        arcs = [
+            np.where(f[pair].counted, f[pair].arc, np.nan)
+            for k in which
+            if pair in (f := flights[k])
+        ]
+        rs = [flights[k][pair].r for k in which if pair in flights[k]]
+        return learn_plan_template(arcs, rs, length_m, closed, bin_m) if arcs else None
+
+    try:
+        pairs = sorted({pair for f in flights for pair in f})
+        every = range(len(flights))
+        full = {pair: learn(pair, every) for pair in pairs}
+        held_out = [
+            {pair: learn(pair, [j for j in every if j != k]) for pair in flights[k]} for k in every
+        ]
+    except ModelError as exc:
+        raise FormationDFDError(f"[detection] plan_template: {exc}") from None
+    drop = lambda d: {pair: t for pair, t in d.items() if t is not None}  # noqa: E731
+    return drop(full), [drop(d) for d in held_out]
+
+
+def _plan_ratio_traces(
+    arrays: dict[tuple[int, int], PlanArrays], plan: Any, templates: dict[tuple[int, int], Any]
 ) -> dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per pair, the plan channel's |r| relative to its threshold profile as an alarm reads
-    it: the least ratio over the last ``persist_steps`` steps (|r| must hold at or above its
-    threshold that long), from the step the channel is armed; as the rms traces of
+    """Per pair, the plan channel's |r| (less the pair's template, if given) relative to its
+    threshold profile as an alarm reads it: the least ratio over the last ``persist_steps``
+    steps (|r| must hold at or above its threshold that long); as the rms traces of
     :func:`~formation_dfd.campaigns.block_level.block_peaks` (both columns the ratio)."""
     from scipy.ndimage import minimum_filter1d
 
     out = {}
-    for pair, steps in by_pair.items():
-        t = np.array([s.time_s for s in steps])
-        ratio = np.array([s.plan_residue / s.plan_threshold for s in steps])
-        holding = np.array([s.holding for s in steps]) | ~np.isfinite(ratio)
+    for pair, a in arrays.items():
+        size = a.size
+        template = templates.get(pair)
+        if template is not None:
+            # As the channel computes it (math.hypot of r less the template), to the bit.
+            size = np.array(
+                [
+                    math.hypot(x - mx, y - my)
+                    for (x, y), (mx, my) in zip(a.r, map(template.at, a.arc), strict=True)
+                ]
+            )
+        ratio = size / a.threshold
+        holding = a.holding | ~np.isfinite(ratio)
         held = minimum_filter1d(
             np.where(holding, 0.0, ratio), plan.persist_steps, origin=(plan.persist_steps - 1) // 2
         )
-        armed = t >= start_s + plan.armed_step * dt - 1e-9
-        out[pair] = (t, np.stack((held, held), axis=1), holding | ~armed)
+        out[pair] = (a.t, np.stack((held, held), axis=1), holding | ~a.armed)
     return out
 
 
@@ -323,7 +456,7 @@ def _plan_scale(
 
 def _write_folder(out: Path, result: TelemetryThresholds) -> None:
     from formation_dfd.designs.design_file import to_json
-    from formation_dfd.plots.telemetry import plot_block_peaks
+    from formation_dfd.plots.telemetry import plot_block_peaks, plot_plan_template
 
     lines = ["flight,block,start_s,watcher,watched,peak_rms_m"]
     for b in range(result.peaks.shape[0]):
@@ -338,6 +471,8 @@ def _write_folder(out: Path, result: TelemetryThresholds) -> None:
             (tmp / JSON_NAME).write_text(to_json(result.document), encoding="utf-8")
             (tmp / PEAKS_NAME).write_text("\n".join(lines) + "\n", encoding="utf-8")
             plot_block_peaks(result, tmp / FIGURE_NAME)
+            if "template" in result.document.get("plan", {}):
+                plot_plan_template(result.document, tmp / TEMPLATE_FIGURE_NAME)
     except OutputFolderError:
         raise
     except OSError as exc:
