@@ -61,6 +61,8 @@ _ORIGINS = {
     "GlrTest": "formation_dfd.onboard.evaluation",
     "CusumTest": "formation_dfd.onboard.evaluation",
     "FleetDetector": "formation_dfd.onboard.stream",
+    "PlanTemplate": "formation_dfd.onboard.plan_template",
+    "learn_plan_template": "formation_dfd.onboard.plan_template",
     "read_telemetry": "formation_dfd.telemetry.table",
     "read_traces": "formation_dfd.telemetry.traces",
     "plot_run": "formation_dfd.plots.run",

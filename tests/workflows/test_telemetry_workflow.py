@@ -274,6 +274,14 @@ def test_a_template_is_learnt_leaving_one_flight_out_and_detect_holds_r_less_it(
     for key, (_, got, _) in with_template.plan_traces.items():
         np.testing.assert_array_equal(again.plan_traces[key][1], got)
 
+    # A template learnt on this 400 m square is refused on another plan, in one line.
+    from formation_dfd.errors import ScenarioError
+
+    other = tmp_path / "other.toml"
+    other.write_text(ON_THE_SQUARE.replace("side = 100.0", "side = 90.0"))
+    with pytest.raises(ScenarioError, match=r"2->1 was learnt on a closed plan of 400 m, the "):
+        detect_telemetry(logs["held_out"], other, thresholds=thresholds)
+
 
 def test_a_template_needs_two_flights(logs, tmp_path, capsys):
     formation = tmp_path / "formation.toml"

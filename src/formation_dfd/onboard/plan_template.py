@@ -74,7 +74,16 @@ class PlanTemplate:
 
     def at(self, arc: float) -> tuple[float, float]:
         """r̄ (m/s, x and y) at arc ``arc`` (m): the bin it falls in (wrapped round a closed
-        plan, clipped to an open plan's ends); (0, 0) for an arc that is not a number."""
+        plan, clipped to an open plan's ends); (0, 0) for an arc that is not a number.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> t = PlanTemplate(1.0, 2.0, False, np.array([[0.1, 0.0], [0.2, 0.0]]),
+        ...                  np.array([4, 4]), np.zeros((2, 2)))
+        >>> t.at(0.5), t.at(7.0), t.at(float("nan"))  # m/s; past the open plan's end: its last
+        ((0.1, 0.0), (0.2, 0.0), (0.0, 0.0))
+        """
         if not math.isfinite(arc):
             return 0.0, 0.0
         n = self.mean.shape[0]
@@ -110,6 +119,18 @@ class PlanTemplate:
         ------
         ModelError
             A document that is not a template (one line naming what is wrong).
+
+        Examples
+        --------
+        >>> t = PlanTemplate.from_dict(
+        ...     {"bin_m": 2.0, "length_m": 4.0, "closed": True, "samples": [9, 9],
+        ...      "mean_m_s": [[0.1, 0.0], [0.0, -0.1]], "spread_m_s": [[0.02, 0.02]] * 2})
+        >>> t.at(3.0), t.spread[1].tolist()  # m/s
+        ((0.0, -0.1), [0.02, 0.02])
+        >>> PlanTemplate.from_dict({"bin_m": 1.0})
+        Traceback (most recent call last):
+        ...
+        formation_dfd.errors.ModelError: a plan template needs bin_m, length_m, closed, ...
         """
         try:
             mean = np.asarray(doc["mean_m_s"], dtype=np.float64)

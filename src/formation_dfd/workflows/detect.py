@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from formation_dfd.simulation.detector_tables import DetectorTables
     from formation_dfd.telemetry.formation_file import Formation
     from formation_dfd.telemetry.table import Telemetry
+    from formation_dfd.trajectories.path import PlanarPath
 
 __all__ = [
     "TelemetryDetection",
@@ -146,7 +147,9 @@ def detect_telemetry(
     if out is not None:
         check_replaceable(out, ALARMS_NAME, WRITER)
     tables = formation_detectors(plan, dt=dt, design=design, thresholds=thresholds)
-    templates = plan_templates(effective_thresholds(plan, thresholds)) if tables.plan else {}
+    templates = {}
+    if tables.plan is not None and tables.path is not None:
+        templates = plan_templates(effective_thresholds(plan, thresholds), tables.path)
     alarms: list[dict[str, Any]] = []
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]] = {}
     plan_traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -330,15 +333,19 @@ def effective_thresholds(plan: Formation, thresholds: str | Path | None) -> str 
     return None
 
 
-def plan_templates(thresholds: str | Path | None) -> dict[tuple[int, int], PlanTemplate]:
+def plan_templates(
+    thresholds: str | Path | None, path: PlanarPath | None = None
+) -> dict[tuple[int, int], PlanTemplate]:
     """The plan channel's templates a ``thresholds --telemetry`` file holds (its
     ``plan.template``, :mod:`formation_dfd.onboard.plan_template`), by (watcher, watched);
-    none for no file or a file without.
+    none for no file or a file without. Given the formation's plan ``path``, each template
+    must have been learnt on a plan of its length and kind (closed or open).
 
     Raises
     ------
     ScenarioError
-        A template that cannot be read (one line naming the pair).
+        A template that cannot be read, or that was learnt on another plan (one line naming
+        the pair and the fix).
 
     Examples
     --------
@@ -358,11 +365,23 @@ def plan_templates(thresholds: str | Path | None) -> dict[tuple[int, int], PlanT
     out = {}
     for row in template.get("pairs", []):
         try:
-            out[(int(row["watcher"]), int(row["watched"]))] = PlanTemplate.from_dict(row)
+            pair = (int(row["watcher"]), int(row["watched"]))
+            read = PlanTemplate.from_dict(row)
         except (KeyError, TypeError, ValueError, ModelError) as exc:
             raise ScenarioError(
                 f"{thresholds}: plan.template: a pair that cannot be read ({exc})"
             ) from None
+        if path is not None and (
+            abs(read.length_m - path.length) > 1e-6 * path.length or read.closed != path.closed
+        ):
+            kind = {True: "closed", False: "open"}
+            raise ScenarioError(
+                f"{thresholds}: plan.template of {pair[0]}->{pair[1]} was learnt on a "
+                f"{kind[read.closed]} plan of {read.length_m:g} m, the formation's is "
+                f"{kind[path.closed]} and {path.length:g} m: calibrate the thresholds on "
+                "flights of this plan (thresholds --telemetry)"
+            )
+        out[pair] = read
     return out
 
 

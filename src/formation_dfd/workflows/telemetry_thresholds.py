@@ -378,25 +378,26 @@ def leave_one_out_templates(
         )
 
     def learn(pair: tuple[int, int], which: Sequence[int]) -> Any:
-        arcs = [
-            np.where(f[pair].counted, f[pair].arc, np.nan)
-            for k in which
-            if pair in (f := flights[k])
-        ]
-        rs = [flights[k][pair].r for k in which if pair in flights[k]]
-        return learn_plan_template(arcs, rs, length_m, closed, bin_m) if arcs else None
+        """The pair's template from the flights ``which`` that have it; None if none has."""
+        have = [flights[k][pair] for k in which if pair in flights[k]]
+        if not have:
+            return None
+        arcs = [np.where(a.counted, a.arc, np.nan) for a in have]
+        return learn_plan_template(arcs, [a.r for a in have], length_m, closed, bin_m)
 
+    def learnt(pairs: Sequence[tuple[int, int]], which: Sequence[int]) -> dict:
+        found = {pair: learn(pair, which) for pair in pairs}
+        return {pair: t for pair, t in found.items() if t is not None}
+
+    every = range(len(flights))
     try:
-        pairs = sorted({pair for f in flights for pair in f})
-        every = range(len(flights))
-        full = {pair: learn(pair, every) for pair in pairs}
-        held_out = [
-            {pair: learn(pair, [j for j in every if j != k]) for pair in flights[k]} for k in every
-        ]
+        full = learnt(sorted({pair for f in flights for pair in f}), every)
+        # A pair that only one flight has keeps no template there: its raw residue, the
+        # cautious side of the scale.
+        held_out = [learnt(sorted(flights[k]), [j for j in every if j != k]) for k in every]
     except ModelError as exc:
         raise FormationDFDError(f"[detection] plan_template: {exc}") from None
-    drop = lambda d: {pair: t for pair, t in d.items() if t is not None}  # noqa: E731
-    return drop(full), [drop(d) for d in held_out]
+    return full, held_out
 
 
 def _plan_ratio_traces(
