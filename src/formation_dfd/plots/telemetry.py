@@ -19,8 +19,8 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
     """One panel per (log, watcher): the rms of r_x (solid) and r_y (dashed) of each vehicle
     it watches (its colour), J_th dotted, each alarm a marker labelled with its time; where
     the plan channel ran (a formation file with a ``[plan]``), a panel below it of the plan
-    channel's ``|r|`` (m/s) against its threshold (dotted: J_v on the legs, J_c at the corners),
-    its alarms marked."""
+    channel's ``|r|`` (m/s; ``|r − r̄|`` with a fault-free template) against its threshold
+    (dotted: J_v on the legs, J_c at the corners), its alarms marked."""
     panels = sorted({(log, w, "rms") for log, w, _ in result.traces})
     panels += sorted({(log, w, "plan") for log, w, _ in result.plan_traces})
     panels.sort(key=lambda p: (p[0], p[1], p[2] == "plan"))
@@ -56,7 +56,8 @@ def plot_residues(result: TelemetryDetection, path: str | Path) -> Path:
         axes[0].text(0.5, 0.5, "no watcher had samples", ha="center", transform=axes[0].transAxes)
     title = "Residue rms on the logs, against J_th (▼ alarm)"
     if result.plan_traces:
-        title = "Residue rms against J_th, plan channel |r| against its threshold (▼ alarm)"
+        size = "|r − r̄|" if result.plan_template else "|r|"
+        title = f"Residue rms against J_th, plan channel {size} against its threshold (▼ alarm)"
     fig.suptitle(title, fontsize=10)
     return save_png(fig, path, dpi=110)
 
@@ -89,15 +90,16 @@ def _plan_panel(ax, result: TelemetryDetection, log: str, w: int) -> None:
     import numpy as np
 
     top = 0.0
+    what = "|r − r̄|" if result.plan_template else "|r|"  # r̄: the fault-free template
     for (lg, ww, j), (t, size, threshold) in sorted(result.plan_traces.items()):
         if (lg, ww) != (log, w):
             continue
         colour = vehicle_colour(j)
-        ax.plot(t, size, color=colour, lw=0.9, label=f"{j}: |r|")
+        ax.plot(t, size, color=colour, lw=0.9, label=f"{j}: {what}")
         ax.plot(t, threshold, color=colour, lw=0.9, ls=":", label=f"{j}: threshold")
         finite = np.concatenate([size[np.isfinite(size)], threshold[np.isfinite(threshold)]])
         top = max(top, float(finite.max()) if finite.size else 0.0)
-    ax.set_ylabel("|r| (m/s)", fontsize=8)
+    ax.set_ylabel(f"{what} (m/s)", fontsize=8)
     if top > 0.0:  # headroom for the legend above the traces
         ax.set_ylim(top=1.35 * top)
 

@@ -60,13 +60,16 @@ ALARMS_FORMAT = "formation-dfd alarms 1"
 class TelemetryDetection:
     """What :func:`detect_telemetry` found: the alarms (dicts, as in ``alarms.json``) and, per
     log and watched pair, the rms traces it evaluated (time s, rms (n, 2) m, J_th m) and,
-    where the plan channel ran, its traces (time s, ``|r|`` (n,) m/s, threshold (n,) m/s)."""
+    where the plan channel ran, its traces (time s, ``|r|`` (n,) m/s, threshold (n,) m/s);
+    ``plan_template``: whether the plan channel held ``|r − r̄|`` (a fault-free template) instead
+    of ``|r|``."""
 
     alarms: list[dict[str, Any]]
     traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, float]]
     plan_traces: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = field(
         default_factory=dict
     )
+    plan_template: bool = False
 
 
 def detect_telemetry(
@@ -191,7 +194,7 @@ def detect_telemetry(
                     "unit": "m/s" if a.channel == "plan" else "m",
                 }
             )
-    result = TelemetryDetection(alarms=alarms, traces=traces, plan_traces=plan_traces)
+    result = TelemetryDetection(alarms, traces, plan_traces, plan_template=bool(templates))
     if out is not None:
         pages = _flight_pages(result, logs, plan, tables, dt, design, thresholds)
         _write_folder(Path(out), result, plan, dt, pages)

@@ -337,9 +337,9 @@ class PlanArrays:
 def plan_arrays(
     by_pair: dict[tuple[int, int], list], plan: Any, start_s: float, dt: float
 ) -> dict[tuple[int, int], PlanArrays]:
-    """Per pair, its plan channel's steps from :func:`~formation_dfd.workflows.detect.
-    stream_flight` as arrays (:class:`PlanArrays`); steps before the channel is armed
-    (``plan.armed_step`` after ``start_s``) do not count."""
+    """Per pair, its plan channel's steps from
+    :func:`~formation_dfd.workflows.detect.stream_flight` as arrays (:class:`PlanArrays`);
+    steps before the channel is armed (``plan.armed_step`` after ``start_s``) do not count."""
     out = {}
     for pair, steps in by_pair.items():
         t = np.array([s.time_s for s in steps])
