@@ -291,3 +291,41 @@ def test_fuzz_a_formation_files_plan_is_read_or_refused_in_one_line(tmp_path_fac
     ref = expected.as_arrays()
     assert vertices.tolist() == ref[0].tolist() and cumulative.tolist() == ref[1].tolist()
     assert (closed, speed) == (ref[2], ref[3])
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.one_of(
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.integers(-5, 200),
+        st.booleans(),
+        st.text(max_size=3),
+        st.lists(st.floats(0.0, 1.0), max_size=2),
+    ),
+    st.booleans(),
+)
+def test_fuzz_a_formation_files_plan_template_is_read_or_refused_in_one_line(
+    tmp_path_factory, value, with_plan
+):
+    # [detection] plan_template is a bin in m: a number (not a bool) from 0 to 100 m, more
+    # than 0 only with a [plan]; read, it is that number and leaves [detection] (it is no
+    # scenario key); refused, it is one line naming the key.
+    import math
+
+    import tomlkit
+
+    doc = {"follows": {"2": 1}, "detection": {"plan_template": value}}
+    if with_plan:
+        doc["plan"] = {"kind": "square", "side": 30.0, "speed": 1.0}
+    path = tmp_path_factory.mktemp("template") / "f.toml"
+    path.write_text(tomlkit.dumps(doc))
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    good = number and math.isfinite(value) and 0.0 <= value <= 100.0
+    good = good and (with_plan or value == 0)
+    try:
+        found = read_formation(path)
+    except TelemetryError as exc:
+        assert not good and "\n" not in str(exc) and "plan_template" in str(exc), str(exc)
+        return
+    assert good, value
+    assert found.plan_template_m == float(value) and "plan_template" not in found.detection

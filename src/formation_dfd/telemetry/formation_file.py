@@ -183,7 +183,7 @@ def _template_bin(value: object, p: Path, plan: TrajectorySpec | None) -> float:
     ok = isinstance(value, int | float) and not isinstance(value, bool)
     if not ok or not (math.isfinite(value) and 0.0 <= value <= 100.0):
         raise TelemetryError(
-            f"{p}: [detection] plan_template: {value!r}; give the template's bin in m "
+            f"{p}: [detection] plan_template: {value!r}; give the template's bin, 0 to 100 m "
             "(0.5, say; 0 for none)"
         )
     if value > 0.0 and plan is None:
