@@ -20,11 +20,12 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import re
 import statistics
+from dataclasses import replace
 from pathlib import Path
 
 from formation_dfd.scenarios import load_scenario
+from formation_dfd.telemetry.formation_file import Formation, formation_text, read_formation
 from formation_dfd.workflows.detect import detect_telemetry
 from formation_dfd.workflows.telemetry_thresholds import calibrate_from_telemetry
 
@@ -37,20 +38,14 @@ def onset(folder: Path) -> tuple[int, float]:
     return int(fault["vehicle"]), float(fault["time"])
 
 
-def formation_with(text: str, bin_m: float, ratio: float, j_v: float) -> str:
-    """``text`` with its [detection] template and corner keys replaced."""
-    keys = ("plan_template", "plan_corner_threshold", "plan_leader_corner_threshold")
-    lines = [ln for ln in text.splitlines() if not re.match(rf"\s*({'|'.join(keys)})\s*=", ln)]
-    extra = [
-        f"plan_corner_threshold = {ratio * j_v:.9g}",
-        f"plan_leader_corner_threshold = {ratio * j_v * LEADER_RATIO:.9g}",
-    ]
-    if bin_m > 0.0:
-        extra.append(f"plan_template = {bin_m:g}")
-    if not any(ln.strip() == "[detection]" for ln in lines):
-        lines.append("[detection]")
-    at = lines.index("[detection]") + 1
-    return "\n".join(lines[:at] + extra + lines[at:]) + "\n"
+def formation_with(base: Formation, bin_m: float, ratio: float, j_v: float) -> str:
+    """``base`` with the template's bins and the corner allowance set, as a formation file."""
+    detection = {
+        **base.detection,
+        "plan_corner_threshold": ratio * j_v,
+        "plan_leader_corner_threshold": ratio * j_v * LEADER_RATIO,
+    }
+    return formation_text(replace(base, detection=detection, plan_template_m=bin_m))
 
 
 def main() -> None:
@@ -66,7 +61,7 @@ def main() -> None:
     args = parser.parse_args()
 
     j_v = load_scenario("paper").detection.plan_threshold
-    text = args.formation.read_text(encoding="utf-8")
+    base = read_formation(args.formation)
     args.out.mkdir(parents=True, exist_ok=True)
     cal = [str(f / "telemetry.csv") for f in args.calibration]
     faulty = {str(f / "telemetry.csv"): onset(f) for f in args.tuning}
@@ -74,7 +69,7 @@ def main() -> None:
     for bin_m, ratio in itertools.product(args.bins, args.ratios):
         tag = f"bin{bin_m:g}_jc{ratio:g}"
         formation = args.out / f"{tag}.toml"
-        formation.write_text(formation_with(text, bin_m, ratio, j_v), encoding="utf-8")
+        formation.write_text(formation_with(base, bin_m, ratio, j_v), encoding="utf-8")
         thresholds = args.out / f"thresholds_{tag}"
         done = calibrate_from_telemetry(
             cal,

@@ -80,7 +80,9 @@ def test_the_document_reads_back_and_a_bad_one_is_refused():
     assert back.spread.tolist() == [[0.0, 0.0], [0.0, 0.0]]  # one sample a bin: no spread
     for doc, message in [
         ({}, "needs bin_m"),
-        ({**t.to_dict(), "mean_m_s": [1.0, 2.0]}, "a list of \\[x, y\\] per bin"),
+        ({**t.to_dict(), "mean_m_s": [1.0, 2.0]}, "lists of \\[x, y\\] per bin"),
+        ({**t.to_dict(), "spread_m_s": [[0.0, 0.0]]}, "lists of \\[x, y\\] per bin"),
+        ({k: v for k, v in t.to_dict().items() if k != "spread_m_s"}, "spread_m_s"),
         ({**t.to_dict(), "bin_m": 0.0}, "are > 0 m"),
         ({**t.to_dict(), "mean_m_s": [[math.nan, 0.0], [0.0, 0.0]]}, "means finite"),
     ]:

@@ -86,9 +86,7 @@ class PlanTemplate:
         """
         if not math.isfinite(arc):
             return 0.0, 0.0
-        n = self.mean.shape[0]
-        b = math.floor(arc / self.bin_m)
-        b = b % n if self.closed else min(max(b, 0), n - 1)
+        b = _wrap(math.floor(arc / self.bin_m), self.mean.shape[0], self.closed)
         return float(self.mean[b, 0]), float(self.mean[b, 1])
 
     def to_dict(self) -> dict:
@@ -135,17 +133,19 @@ class PlanTemplate:
         try:
             mean = np.asarray(doc["mean_m_s"], dtype=np.float64)
             samples = np.asarray(doc["samples"], dtype=np.int64)
-            spread = np.asarray(doc.get("spread_m_s", np.zeros_like(mean)), dtype=np.float64)
+            spread = np.asarray(doc["spread_m_s"], dtype=np.float64)
             bin_m, length = float(doc["bin_m"]), float(doc["length_m"])
             closed = bool(doc["closed"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelError(
-                f"a plan template needs bin_m, length_m, closed, mean_m_s, samples ({exc})"
+                "a plan template needs bin_m, length_m, closed, mean_m_s, samples, spread_m_s "
+                f"({exc})"
             ) from None
         shapes = spread.shape == mean.shape and samples.shape == (mean.shape[0],)
         if mean.ndim != 2 or mean.shape[1] != 2 or not shapes:
             raise ModelError(
-                "a plan template's mean_m_s is a list of [x, y] per bin, samples one count per bin"
+                "a plan template's mean_m_s and spread_m_s are lists of [x, y] per bin, samples "
+                "one count per bin"
             )
         if not (bin_m > 0.0 and length > 0.0 and np.all(np.isfinite(mean))):
             raise ModelError("a plan template's bin_m and length_m are > 0 m and its means finite")
@@ -245,5 +245,10 @@ def _binned(
     if s.shape[0] != r.shape[0]:
         raise ModelError("plan template: an arc per residue sample")
     ok = np.isfinite(s) & np.all(np.isfinite(r), axis=1)
-    b = np.floor(s[ok] / bin_m).astype(np.int64)
-    return (b % n if closed else np.clip(b, 0, n - 1)), r[ok]
+    return _wrap(np.floor(s[ok] / bin_m).astype(np.int64), n, closed), r[ok]
+
+
+def _wrap(b, n: int, closed: bool):
+    """Bin index ``b`` (an int or an array of them) onto the ``n`` bins: round a closed plan,
+    clipped to an open plan's ends (the one rule of :meth:`PlanTemplate.at` and the learning)."""
+    return b % n if closed else np.clip(b, 0, n - 1)

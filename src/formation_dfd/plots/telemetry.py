@@ -240,7 +240,7 @@ def plot_plan_template(document: dict, path: str | Path) -> Path:
             transform=ax.get_xaxis_transform(),
             label="not flown (interpolated)",
         )
-        for c in template.get("corners_m", []):
+        for c in template["corners_m"]:
             ax.axvline(c, color="0.45", ls=":", lw=0.9)
         ax.axhline(0.0, color="0.6", lw=0.6)
         ax.set_title(

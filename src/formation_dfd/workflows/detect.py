@@ -413,9 +413,10 @@ def stream_flight(
     watchers = {}
     start = float(log.t.min()) if len(log) else 0.0
     offsets = plan_offsets(plan)
+    templates = templates or {}
     for w in plan.vehicles:
         pairs = {
-            j: tables.pair_detector(w, j, offsets[j], (templates or {}).get((w, j)))
+            j: tables.pair_detector(w, j, offsets[j], templates.get((w, j)))
             for j in tables.sensed[w - 1]
         }
         if pairs:

@@ -24,12 +24,15 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from formation_dfd.errors import CommandFailed, FormationDFDError, ModelError
 from formation_dfd.results.folder import OutputFolderError, check_replaceable, staged_folder
+
+if TYPE_CHECKING:
+    from formation_dfd.onboard.plan_template import PlanTemplate
 
 __all__ = ["TelemetryThresholds", "calibrate_from_telemetry", "format_telemetry_thresholds"]
 
@@ -211,7 +214,7 @@ def calibrate_from_telemetry(
     plan_doc = None
     if plan_flights:
         assert tables.path is not None  # the plan channel runs on a plan
-        templates: dict[tuple[int, int], Any] = {}
+        templates: dict[tuple[int, int], PlanTemplate] = {}
         if plan.plan_template_m > 0.0:
             say(f"plan channel: learning its template in bins of {plan.plan_template_m:g} m")
             templates, held_out = leave_one_out_templates(
@@ -358,7 +361,7 @@ def leave_one_out_templates(
     length_m: float,
     closed: bool,
     bin_m: float,
-) -> tuple[dict[tuple[int, int], Any], list[dict[tuple[int, int], Any]]]:
+) -> tuple[dict[tuple[int, int], PlanTemplate], list[dict[tuple[int, int], PlanTemplate]]]:
     """Each pair's template (:func:`~formation_dfd.onboard.plan_template.learn_plan_template`)
     from every flight, and for each flight the templates learnt without it: what a flight the
     calibration has not seen is held to, so that the scale fitted on those residues covers
@@ -377,7 +380,7 @@ def leave_one_out_templates(
             "two or more fault-free flights (--telemetry A B ...), or remove plan_template"
         )
 
-    def learn(pair: tuple[int, int], which: Sequence[int]) -> Any:
+    def learn(pair: tuple[int, int], which: Sequence[int]) -> PlanTemplate | None:
         """The pair's template from the flights ``which`` that have it; None if none has."""
         have = [flights[k][pair] for k in which if pair in flights[k]]
         if not have:
@@ -385,7 +388,9 @@ def leave_one_out_templates(
         arcs = [np.where(a.counted, a.arc, np.nan) for a in have]
         return learn_plan_template(arcs, [a.r for a in have], length_m, closed, bin_m)
 
-    def learnt(pairs: Sequence[tuple[int, int]], which: Sequence[int]) -> dict:
+    def learnt(
+        pairs: Sequence[tuple[int, int]], which: Sequence[int]
+    ) -> dict[tuple[int, int], PlanTemplate]:
         found = {pair: learn(pair, which) for pair in pairs}
         return {pair: t for pair, t in found.items() if t is not None}
 
@@ -401,7 +406,9 @@ def leave_one_out_templates(
 
 
 def _plan_ratio_traces(
-    arrays: dict[tuple[int, int], PlanArrays], plan: Any, templates: dict[tuple[int, int], Any]
+    arrays: dict[tuple[int, int], PlanArrays],
+    plan: Any,
+    templates: dict[tuple[int, int], PlanTemplate],
 ) -> dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Per pair, the plan channel's |r| (less the pair's template, if given) relative to its
     threshold profile as an alarm reads it: the least ratio over the last ``persist_steps``
